@@ -1,0 +1,15 @@
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace pipewall::cli {
+
+/// Each subcommand registers its options on `app` and returns the action to run when chosen.
+using Action = std::function<int()>;
+
+Action AddRunCommand(CLI::App& app);
+Action AddSynthCommand(CLI::App& app);
+Action AddCompareCommand(CLI::App& app);
+
+}  // namespace pipewall::cli

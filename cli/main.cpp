@@ -1,0 +1,36 @@
+#include <iostream>
+#include <map>
+
+#include "commands.h"
+#include "pipewall/error.h"
+#include "pipewall/version.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"pipewall: exact 2.5D wall-thickness maps from 3D scans of exhumed pipes"};
+    app.set_version_flag("--version", pipewall::kVersion);
+    app.require_subcommand(1);
+
+    std::map<CLI::App*, pipewall::cli::Action> actions;
+    const auto add = [&](pipewall::cli::Action (*adder)(CLI::App&)) {
+        const std::size_t before = app.get_subcommands({}).size();
+        pipewall::cli::Action action = adder(app);
+        actions[app.get_subcommands({}).at(before)] = std::move(action);
+    };
+    add(pipewall::cli::AddRunCommand);
+    add(pipewall::cli::AddSynthCommand);
+    add(pipewall::cli::AddCompareCommand);
+
+    CLI11_PARSE(app, argc, argv);
+    try {
+        for (auto& [subcommand, action] : actions) {
+            if (subcommand->parsed()) return action();
+        }
+    } catch (const pipewall::Error& e) {
+        std::cerr << "error: " << e.what() << "\n";
+        return 1;
+    } catch (const std::exception& e) {
+        std::cerr << "error: unexpected failure: " << e.what() << "\n";
+        return 2;
+    }
+    return 1;
+}

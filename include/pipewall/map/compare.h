@@ -1,0 +1,40 @@
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "pipewall/map/thickness_map.h"
+
+namespace pipewall {
+
+/// Statistics of B − A over the pixels where both are finite.
+struct CompareStats {
+    std::size_t pixels = 0;
+    double coverage_a = 0.0;     ///< finite fraction of A
+    double coverage_b = 0.0;     ///< finite fraction of B
+    double coverage_both = 0.0;  ///< fraction finite in both
+    /// Pixels finite in A but not in B, and the reverse.
+    std::size_t missing_in_b = 0;
+    std::size_t missing_in_a = 0;
+    /// Pixels inside A's hole mask where B nevertheless has a value (invented or filled wall).
+    std::size_t b_finite_in_a_holes = 0;
+    double rmse = 0.0;
+    double bias = 0.0;  ///< mean of B − A
+    double mean_abs = 0.0;
+    double p95_abs = 0.0;
+    double p99_abs = 0.0;
+    double max_abs = 0.0;
+};
+
+struct MapComparison {
+    /// B − A, NaN where either is NaN; same grid as the inputs.
+    ThicknessMap difference;
+    CompareStats stats;
+};
+
+/// Compares the thickness layers of two maps on the same grid. When `a` carries a hole mask
+/// (synth ground truth), pixels inside it are excluded from the "missing" counts of B.
+/// Throws InputError when the grids differ (naming both) or a map is empty.
+MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
+
+}  // namespace pipewall

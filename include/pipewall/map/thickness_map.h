@@ -1,0 +1,82 @@
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace pipewall {
+
+/// The (x, θ) sampling grid of a 2.5D map (DESIGN §3). Row i is at x_i = x_start + i·dx, column j
+/// at θ_j = j·dtheta (radians, θ = atan2(z, y)); n_theta·dtheta covers the full turn, so column
+/// n_theta wraps to column 0.
+struct MapGrid {
+    /// Axial position of row 0, mm.
+    double x_start = 0.0;
+    /// Axial step, mm, > 0.
+    double dx = 0.5;
+    /// Number of rows, >= 1.
+    int n_x = 0;
+    /// Number of columns, >= 1; dtheta = 2π / n_theta.
+    int n_theta = 0;
+
+    double dtheta() const { return 2.0 * M_PI / n_theta; }
+    double X(int i) const { return x_start + i * dx; }
+    double Theta(int j) const { return j * dtheta(); }
+    std::size_t size() const { return static_cast<std::size_t>(n_x) * n_theta; }
+    std::size_t Index(int i, int j) const { return static_cast<std::size_t>(i) * n_theta + j; }
+    bool operator==(const MapGrid& o) const {
+        return x_start == o.x_start && dx == o.dx && n_x == o.n_x && n_theta == o.n_theta;
+    }
+    bool operator!=(const MapGrid& o) const { return !(*this == o); }
+};
+
+/// The grid whose rows sit at the centres of the dx-wide slices of [x_min, x_max] (so no ray runs
+/// exactly along an open mesh's end edge) and whose angular step is the one nearest to
+/// `dtheta_deg` that divides the full turn. Throws ConfigError when dx <= 0, dtheta_deg <= 0 or
+/// x_max - x_min < dx.
+MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg);
+
+/// Throws ConfigError naming `where` unless the grid has positive steps and counts.
+void ValidateGrid(const MapGrid& grid, const std::string& where);
+
+/// A 2.5D wall-thickness map: float32 layers on a MapGrid, row-major (rows x, columns θ).
+/// NaN means no data. Layers that a producer does not have are left empty.
+struct ThicknessMap {
+    MapGrid grid;
+    /// Radial wall thickness (outer − inner radius), mm.
+    std::vector<float> thickness;
+    /// Distance from the axis to the inner / outer wall along each ray, mm.
+    std::vector<float> inner_radius;
+    std::vector<float> outer_radius;
+    /// 1 where `thickness` was filled by hole filling rather than measured; empty or grid.size().
+    std::vector<std::uint8_t> filled;
+    /// 1 where the source has a known hole (synth ground truth); empty or grid.size().
+    std::vector<std::uint8_t> hole_mask;
+    /// Free-form provenance written into file headers: units, frame, mode, config hash, version.
+    std::map<std::string, std::string> metadata;
+
+    /// A map of `grid` with every layer named here allocated and set to NaN / 0.
+    static ThicknessMap Empty(const MapGrid& grid, bool with_radii);
+
+    float& at(int i, int j) { return thickness[grid.Index(i, j)]; }
+    float at(int i, int j) const { return thickness[grid.Index(i, j)]; }
+};
+
+/// Summary statistics of a map's measured (finite) thickness.
+struct MapStats {
+    std::size_t pixels = 0;
+    std::size_t finite = 0;
+    double coverage = 0.0;  ///< finite / pixels
+    double min = std::numeric_limits<double>::quiet_NaN();
+    double mean = std::numeric_limits<double>::quiet_NaN();
+    double max = std::numeric_limits<double>::quiet_NaN();
+    /// Connected regions of NaN pixels (8-connected, θ wraps around).
+    std::size_t hole_count = 0;
+};
+
+MapStats ComputeMapStats(const ThicknessMap& map);
+
+}  // namespace pipewall

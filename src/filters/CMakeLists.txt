@@ -1,0 +1,1 @@
+# owned by the filters module; placeholder until its sources land

@@ -1,0 +1,2 @@
+pipewall_add_module(io
+    SOURCES atomic_file.cpp)

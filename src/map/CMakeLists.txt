@@ -1,0 +1,1 @@
+# owned by the map module; placeholder until its sources land

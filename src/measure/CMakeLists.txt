@@ -1,0 +1,1 @@
+# owned by the measure module; placeholder until its sources land

@@ -1,0 +1,1 @@
+# owned by the pipeline module; placeholder until its sources land

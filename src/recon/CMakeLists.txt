@@ -1,0 +1,1 @@
+# owned by the recon module; placeholder until its sources land

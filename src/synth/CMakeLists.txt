@@ -1,0 +1,1 @@
+# owned by the synth module; placeholder until its sources land
