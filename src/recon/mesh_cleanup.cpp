@@ -1,0 +1,204 @@
+#include "pipewall/recon/mesh_cleanup.h"
+
+#include <tbb/parallel_sort.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+
+namespace {
+
+constexpr const char* kWhere = "recon.mesh_cleanup";
+
+class UnionFind {
+   public:
+    explicit UnionFind(std::size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0); }
+    std::uint32_t Find(std::uint32_t x) {
+        while (parent_[x] != x) x = parent_[x] = parent_[parent_[x]];
+        return x;
+    }
+    void Unite(std::uint32_t a, std::uint32_t b) {
+        a = Find(a);
+        b = Find(b);
+        if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+    }
+
+   private:
+    std::vector<std::uint32_t> parent_;
+};
+
+void CheckIndices(const TriangleMesh& mesh) {
+    const int n = static_cast<int>(mesh.vertices.size());
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+        for (int e = 0; e < 3; ++e)
+            if (mesh.triangles[t][e] < 0 || mesh.triangles[t][e] >= n)
+                throw InputError(std::string(kWhere) + ": triangle " + std::to_string(t) +
+                                 " indexes a missing vertex, got " +
+                                 std::to_string(mesh.triangles[t][e]) + " of " +
+                                 std::to_string(n));
+}
+
+// Component id (0, 1, ... in order of first triangle) of every triangle; returns the count.
+std::size_t LabelComponents(const TriangleMesh& mesh, std::vector<std::uint32_t>& label) {
+    UnionFind sets(mesh.vertices.size());
+    for (const auto& t : mesh.triangles) {
+        sets.Unite(static_cast<std::uint32_t>(t[0]), static_cast<std::uint32_t>(t[1]));
+        sets.Unite(static_cast<std::uint32_t>(t[1]), static_cast<std::uint32_t>(t[2]));
+    }
+    std::vector<std::uint32_t> id_of_root(mesh.vertices.size(), UINT32_MAX);
+    label.resize(mesh.triangles.size());
+    std::uint32_t count = 0;
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const std::uint32_t root = sets.Find(static_cast<std::uint32_t>(mesh.triangles[t][0]));
+        if (id_of_root[root] == UINT32_MAX) id_of_root[root] = count++;
+        label[t] = id_of_root[root];
+    }
+    return count;
+}
+
+// Maps every vertex to the first vertex with the bit-identical position.
+std::size_t MergeDuplicates(TriangleMesh& mesh) {
+    const std::size_t n = mesh.vertices.size();
+    std::vector<std::uint32_t> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    const auto less = [&](std::uint32_t a, std::uint32_t b) {
+        const auto& p = mesh.vertices[a];
+        const auto& q = mesh.vertices[b];
+        if (p.x() != q.x()) return p.x() < q.x();
+        if (p.y() != q.y()) return p.y() < q.y();
+        if (p.z() != q.z()) return p.z() < q.z();
+        return a < b;
+    };
+    tbb::parallel_sort(order.begin(), order.end(), less);
+    std::vector<int> target(n);
+    std::size_t merged = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const bool same = i > 0 && mesh.vertices[order[i]] == mesh.vertices[order[i - 1]];
+        target[order[i]] = same ? target[order[i - 1]] : static_cast<int>(order[i]);
+        merged += same;
+    }
+    if (merged == 0) return 0;
+    for (auto& t : mesh.triangles)
+        for (int e = 0; e < 3; ++e) t[e] = target[t[e]];
+    return merged;
+}
+
+}  // namespace
+
+void MeshCleanupParams::Validate() const {
+    if (!(min_component_fraction >= 0.0 && min_component_fraction <= 1.0)) {
+        throw ConfigError(std::string(kWhere) + ": min_component_fraction must be in [0, 1], got " +
+                          std::to_string(min_component_fraction));
+    }
+    if (!(min_component_area >= 0.0) || !std::isfinite(min_component_area)) {
+        throw ConfigError(std::string(kWhere) + ": min_component_area must be >= 0, got " +
+                          std::to_string(min_component_area));
+    }
+}
+
+MeshCleanupReport CleanMesh(TriangleMesh& mesh, const MeshCleanupParams& params) {
+    params.Validate();
+    CheckIndices(mesh);
+    MeshCleanupReport report;
+    report.merged_vertices = MergeDuplicates(mesh);
+
+    const auto degenerate = [](const Eigen::Vector3i& t) {
+        return t[0] == t[1] || t[1] == t[2] || t[2] == t[0];
+    };
+    const auto old_size = mesh.triangles.size();
+    mesh.triangles.erase(std::remove_if(mesh.triangles.begin(), mesh.triangles.end(), degenerate),
+                         mesh.triangles.end());
+    report.degenerate_triangles = old_size - mesh.triangles.size();
+
+    std::vector<std::uint32_t> label;
+    const std::size_t components = LabelComponents(mesh, label);
+    report.components_before = components;
+    std::vector<RemovedComponent> info(components);
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const Eigen::Vector3i& tri = mesh.triangles[t];
+        const Eigen::Vector3d a = mesh.vertices[tri[0]].cast<double>();
+        const Eigen::Vector3d b = mesh.vertices[tri[1]].cast<double>();
+        const Eigen::Vector3d c = mesh.vertices[tri[2]].cast<double>();
+        const double area = 0.5 * (b - a).cross(c - a).norm();
+        RemovedComponent& comp = info[label[t]];
+        ++comp.faces;
+        comp.area += area;
+        comp.centroid += area * (a + b + c) / 3.0;
+    }
+    for (const auto& comp : info)
+        report.largest_component_faces = std::max(report.largest_component_faces, comp.faces);
+    const double min_faces =
+        params.min_component_fraction * static_cast<double>(report.largest_component_faces);
+    std::vector<bool> remove(components, false);
+    for (std::size_t c = 0; c < components; ++c) {
+        RemovedComponent& comp = info[c];
+        if (static_cast<double>(comp.faces) >= min_faces || comp.area >= params.min_component_area)
+            continue;
+        remove[c] = true;
+        if (comp.area > 0.0) comp.centroid /= comp.area;
+        report.removed_component_faces += comp.faces;
+        report.removed_components.push_back(comp);
+    }
+    report.components_after = components - report.removed_components.size();
+    if (!report.removed_components.empty()) {
+        std::size_t out = 0;
+        for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+            if (!remove[label[t]]) mesh.triangles[out++] = mesh.triangles[t];
+        mesh.triangles.resize(out);
+    }
+
+    std::vector<int> new_index(mesh.vertices.size(), -1);
+    for (const auto& t : mesh.triangles)
+        for (int e = 0; e < 3; ++e) new_index[t[e]] = 0;
+    int next = 0;
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+        if (new_index[v] < 0) continue;
+        new_index[v] = next;
+        mesh.vertices[next++] = mesh.vertices[v];
+    }
+    report.unreferenced_vertices = mesh.vertices.size() - static_cast<std::size_t>(next);
+    mesh.vertices.resize(next);
+    for (auto& t : mesh.triangles)
+        for (int e = 0; e < 3; ++e) t[e] = new_index[t[e]];
+    return report;
+}
+
+MeshTopology AnalyzeTopology(const TriangleMesh& mesh) {
+    CheckIndices(mesh);
+    // Each directed edge as (min << 32 | max, direction bit).
+    std::vector<std::pair<std::uint64_t, std::uint8_t>> edges;
+    edges.reserve(mesh.triangles.size() * 3);
+    for (const auto& t : mesh.triangles)
+        for (int e = 0; e < 3; ++e) {
+            const auto a = static_cast<std::uint32_t>(t[e]);
+            const auto b = static_cast<std::uint32_t>(t[(e + 1) % 3]);
+            edges.emplace_back((std::uint64_t{std::min(a, b)} << 32) | std::max(a, b),
+                               static_cast<std::uint8_t>(a > b));
+        }
+    tbb::parallel_sort(edges.begin(), edges.end());
+    MeshTopology topo;
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i;
+        while (j < edges.size() && edges[j].first == edges[i].first) ++j;
+        ++topo.edges;
+        const std::size_t uses = j - i;
+        if (uses == 1) ++topo.boundary_edges;
+        if (uses > 2) ++topo.non_manifold_edges;
+        if (uses == 2 && edges[i].second == edges[i + 1].second) ++topo.misoriented_edges;
+        i = j;
+    }
+    std::vector<std::uint32_t> label;
+    topo.components = LabelComponents(mesh, label);
+    return topo;
+}
+
+}  // namespace pipewall
