@@ -1,10 +1,120 @@
-// Placeholder until the compare subcommand lands; replaced by its owner.
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
 #include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
+#include "pipewall/map/compare.h"
+#include "pipewall/map/map_image_io.h"
 
 namespace pipewall::cli {
-Action AddCompareCommand(CLI::App& app) {
-    app.add_subcommand("compare", "not built yet");
-    return [] () -> int { throw Error("compare: not built yet"); };
+namespace {
+
+nlohmann::json GridJson(const MapGrid& grid) {
+    return {{"x_start", grid.x_start},
+            {"dx", grid.dx},
+            {"n_x", grid.n_x},
+            {"n_theta", grid.n_theta},
+            {"dtheta_deg", 360.0 / grid.n_theta}};
 }
+
+// NaN statistics (no overlap) become JSON null, which nlohmann writes for non-finite numbers.
+nlohmann::json StatsJson(const CompareStats& s) {
+    return {{"pixels", s.pixels},
+            {"coverage_a", s.coverage_a},
+            {"coverage_b", s.coverage_b},
+            {"coverage_both", s.coverage_both},
+            {"missing_in_a", s.missing_in_a},
+            {"missing_in_b", s.missing_in_b},
+            {"b_finite_in_a_holes", s.b_finite_in_a_holes},
+            {"rmse", s.rmse},
+            {"bias", s.bias},
+            {"mean_abs", s.mean_abs},
+            {"p95_abs", s.p95_abs},
+            {"p99_abs", s.p99_abs},
+            {"max_abs", s.max_abs}};
+}
+
+}  // namespace
+
+Action AddCompareCommand(CLI::App& app) {
+    struct Options {
+        std::string a;
+        std::string b;
+        std::string output_dir;
+    };
+    auto options = std::make_shared<Options>();
+    CLI::App* compare = app.add_subcommand(
+        "compare", "Two thickness maps on the same grid -> difference B - A (difference.exr/.png, "
+                   "comparison.json)");
+    compare->add_option("a", options->a, "Reference map A (EXR)")->required()->check(CLI::ExistingFile);
+    compare->add_option("b", options->b, "Compared map B (EXR)")->required()->check(CLI::ExistingFile);
+    compare->add_option("-o,--output", options->output_dir, "Output directory")->required();
+
+    return [options]() -> int {
+        const ThicknessMap a = ReadThicknessExr(options->a);
+        const ThicknessMap b = ReadThicknessExr(options->b);
+        MapComparison comparison = CompareMaps(a, b);
+        const CompareStats& s = comparison.stats;
+        comparison.difference.metadata["a"] = options->a;
+        comparison.difference.metadata["b"] = options->b;
+
+        namespace fs = std::filesystem;
+        std::error_code error;
+        fs::create_directories(options->output_dir, error);
+        if (error) {
+            throw IoError(options->output_dir + ": cannot create output directory: " +
+                          error.message());
+        }
+        const std::string exr_path = (fs::path(options->output_dir) / "difference.exr").string();
+        const std::string png_path = (fs::path(options->output_dir) / "difference.png").string();
+        const std::string json_path = (fs::path(options->output_dir) / "comparison.json").string();
+
+        // A symmetric ±p99 range keeps a few outliers from washing out the picture.
+        MapImageOptions picture;
+        picture.diverging = true;
+        picture.label = "B - A [mm]";
+        double range = s.p99_abs;
+        if (!(range > 0.0)) range = s.max_abs;
+        if (range > 0.0) {
+            picture.value_min = -range;
+            picture.value_max = range;
+        }
+
+        nlohmann::json report = {{"a", options->a},
+                                 {"b", options->b},
+                                 {"units", "mm"},
+                                 {"difference", "B - A"},
+                                 {"grid", GridJson(a.grid)},
+                                 {"stats", StatsJson(s)},
+                                 {"png_range", {-range, range}}};
+
+        OutputTransaction outputs;
+        outputs.Stage(exr_path, [&](const std::string& temporary) {
+            WriteThicknessExr(temporary, comparison.difference);
+        });
+        outputs.Stage(png_path, [&](const std::string& temporary) {
+            WriteMapPng(temporary, comparison.difference.grid, comparison.difference.thickness,
+                        comparison.difference.filled, picture);
+        });
+        outputs.StageText(json_path, report.dump(2) + "\n");
+        outputs.Commit();
+
+        std::cout << "compared " << s.pixels << " pixels: coverage A " << s.coverage_a * 100.0
+                  << " %, B " << s.coverage_b * 100.0 << " %, both " << s.coverage_both * 100.0
+                  << " %\n"
+                  << "B - A: bias " << s.bias << " mm, RMSE " << s.rmse << " mm, |diff| p95 "
+                  << s.p95_abs << ", p99 " << s.p99_abs << ", max " << s.max_abs << " mm\n"
+                  << "missing: " << s.missing_in_b << " in B, " << s.missing_in_a << " in A";
+        if (!b.hole_mask.empty() || !a.hole_mask.empty()) {
+            std::cout << "; B finite in A's holes: " << s.b_finite_in_a_holes;
+        }
+        std::cout << "\nwritten: " << exr_path << ", " << png_path << ", " << json_path << "\n";
+        return 0;
+    };
+}
+
 }  // namespace pipewall::cli

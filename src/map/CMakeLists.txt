@@ -1,1 +1,25 @@
-# owned by the map module; placeholder until its sources land
+# Debian 12's OpenImageIO config lists /usr/include/opencv4 among its include directories even
+# when OpenCV is not installed, which CMake rejects at generate time: keep only existing ones.
+get_target_property(_oiio_includes OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
+if(_oiio_includes)
+    set(_oiio_existing "")
+    foreach(_dir IN LISTS _oiio_includes)
+        if(_dir MATCHES "^\\$<" OR EXISTS "${_dir}")
+            list(APPEND _oiio_existing "${_dir}")
+        endif()
+    endforeach()
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES
+        INTERFACE_INCLUDE_DIRECTORIES "${_oiio_existing}")
+endif()
+
+pipewall_add_module(map
+    SOURCES
+        thickness_map.cpp
+        hole_filling.cpp
+        compare.cpp
+        map_image_io.cpp
+        detail/nan_regions.cpp
+        detail/colormap.cpp
+        detail/raster.cpp
+    PUBLIC_DEPS pipewall_io
+    PRIVATE_DEPS OpenImageIO::OpenImageIO)

@@ -1,1 +1,7 @@
-# tests of the map module
+pipewall_add_tests(map
+    SOURCES
+        thickness_map_test.cpp
+        hole_filling_test.cpp
+        compare_test.cpp
+        map_image_io_test.cpp
+    DEPS pipewall_map OpenImageIO::OpenImageIO)

@@ -1,0 +1,115 @@
+#include "pipewall/map/compare.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+std::string Describe(const MapGrid& grid) {
+    std::ostringstream out;
+    out.precision(17);
+    out << "x_start=" << grid.x_start << " dx=" << grid.dx << " n_x=" << grid.n_x
+        << " n_theta=" << grid.n_theta;
+    return out.str();
+}
+
+void CheckUsable(const ThicknessMap& map, const char* name) {
+    if (map.grid.n_x < 1 || map.grid.n_theta < 1 || map.thickness.empty()) {
+        throw InputError(std::string("compare: map ") + name + " is empty, got grid " +
+                         Describe(map.grid));
+    }
+    if (map.thickness.size() != map.grid.size()) {
+        throw InputError(std::string("compare: map ") + name + " must have n_x * n_theta = " +
+                         std::to_string(map.grid.size()) + " thickness values, got " +
+                         std::to_string(map.thickness.size()));
+    }
+    for (const auto* mask : {&map.filled, &map.hole_mask}) {
+        if (!mask->empty() && mask->size() != map.grid.size()) {
+            throw InputError(std::string("compare: map ") + name +
+                             " has a mask layer of the wrong size, got " +
+                             std::to_string(mask->size()));
+        }
+    }
+}
+
+// Nearest-rank percentile (the smallest value with at least p·n values at or below it).
+double Percentile(std::vector<double>& values, double p) {
+    const std::size_t rank = static_cast<std::size_t>(std::ceil(p * values.size()));
+    const auto nth = values.begin() + static_cast<std::ptrdiff_t>(std::max<std::size_t>(rank, 1) - 1);
+    std::nth_element(values.begin(), nth, values.end());
+    return *nth;
+}
+
+}  // namespace
+
+MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
+    CheckUsable(a, "A");
+    CheckUsable(b, "B");
+    if (a.grid != b.grid) {
+        throw InputError("compare: grids differ, A has " + Describe(a.grid) + ", got B with " +
+                         Describe(b.grid));
+    }
+    const std::size_t n = a.grid.size();
+    MapComparison result;
+    result.difference.grid = a.grid;
+    result.difference.thickness.assign(n, std::numeric_limits<float>::quiet_NaN());
+    // Filled pixels of either input stay recognisable in the difference picture.
+    if (!a.filled.empty() || !b.filled.empty()) {
+        result.difference.filled.assign(n, 0);
+        for (std::size_t p = 0; p < n; ++p) {
+            result.difference.filled[p] = (!a.filled.empty() && a.filled[p]) ||
+                                          (!b.filled.empty() && b.filled[p]);
+        }
+    }
+    result.difference.metadata["units"] = "mm";
+    result.difference.metadata["content"] = "difference B - A";
+
+    CompareStats& s = result.stats;
+    s.pixels = n;
+    std::size_t finite_a = 0;
+    std::size_t finite_b = 0;
+    double sum = 0.0;
+    double sum_sq = 0.0;
+    std::vector<double> abs_diff;
+    for (std::size_t p = 0; p < n; ++p) {
+        const bool has_a = std::isfinite(a.thickness[p]);
+        const bool has_b = std::isfinite(b.thickness[p]);
+        const bool in_a_hole = !a.hole_mask.empty() && a.hole_mask[p];
+        finite_a += has_a;
+        finite_b += has_b;
+        if (has_a && !has_b && !in_a_hole) ++s.missing_in_b;
+        if (has_b && !has_a) ++s.missing_in_a;
+        if (has_b && in_a_hole) ++s.b_finite_in_a_holes;
+        if (!has_a || !has_b) continue;
+        const double d = static_cast<double>(b.thickness[p]) - a.thickness[p];
+        result.difference.thickness[p] = static_cast<float>(d);
+        sum += d;
+        sum_sq += d * d;
+        abs_diff.push_back(std::abs(d));
+    }
+    s.coverage_a = static_cast<double>(finite_a) / n;
+    s.coverage_b = static_cast<double>(finite_b) / n;
+    s.coverage_both = static_cast<double>(abs_diff.size()) / n;
+    if (abs_diff.empty()) {
+        // No overlap: "no error" would be a lie, so the error figures are undefined.
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        s.rmse = s.bias = s.mean_abs = s.p95_abs = s.p99_abs = s.max_abs = nan;
+        return result;
+    }
+    const double m = static_cast<double>(abs_diff.size());
+    s.rmse = std::sqrt(sum_sq / m);
+    s.bias = sum / m;
+    double abs_sum = 0.0;
+    for (const double v : abs_diff) abs_sum += v;
+    s.mean_abs = abs_sum / m;
+    s.max_abs = *std::max_element(abs_diff.begin(), abs_diff.end());
+    s.p95_abs = Percentile(abs_diff, 0.95);
+    s.p99_abs = Percentile(abs_diff, 0.99);
+    return result;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,38 @@
+#include "map/detail/nan_regions.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pipewall::detail {
+
+NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values) {
+    NanRegions regions;
+    regions.label.assign(values.size(), -1);
+    std::vector<bool> seen(values.size(), false);
+    std::vector<std::size_t> stack;
+    for (std::size_t start = 0; start < values.size(); ++start) {
+        if (seen[start] || std::isfinite(values[start])) continue;
+        const int id = static_cast<int>(regions.pixels.size());
+        std::vector<std::size_t>& members = regions.pixels.emplace_back();
+        seen[start] = true;
+        stack.push_back(start);
+        while (!stack.empty()) {
+            const std::size_t p = stack.back();
+            stack.pop_back();
+            regions.label[p] = id;
+            members.push_back(p);
+            const int i = static_cast<int>(p / grid.n_theta);
+            const int j = static_cast<int>(p % grid.n_theta);
+            ForEachNeighbour(grid, i, j, [&](std::size_t q, double) {
+                if (!seen[q] && !std::isfinite(values[q])) {
+                    seen[q] = true;
+                    stack.push_back(q);
+                }
+            });
+        }
+        std::sort(members.begin(), members.end());
+    }
+    return regions;
+}
+
+}  // namespace pipewall::detail

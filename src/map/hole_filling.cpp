@@ -1,0 +1,188 @@
+#include "pipewall/map/hole_filling.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "map/detail/nan_regions.h"
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+std::string Format(double value) {
+    std::ostringstream out;
+    out.precision(17);
+    out << value;
+    return out.str();
+}
+
+void CheckLayerSize(std::size_t size, std::size_t expected, const char* layer) {
+    if (size != 0 && size != expected) {
+        throw InputError(std::string("hole_filling: layer ") + layer + " must be empty or have " +
+                         std::to_string(expected) + " values, got " + std::to_string(size));
+    }
+}
+
+double ReferenceRadius(const ThicknessMap& map, const HoleFillParams& params) {
+    if (params.reference_radius > 0.0) return params.reference_radius;
+    std::vector<float> radii;
+    radii.reserve(map.outer_radius.size());
+    for (const float r : map.outer_radius) {
+        if (std::isfinite(r) && r > 0.0f) radii.push_back(r);
+    }
+    if (radii.empty()) {
+        throw ConfigError(
+            "hole_filling.reference_radius: must be > 0 when the map has no measured "
+            "outer_radius layer, got " +
+            Format(params.reference_radius));
+    }
+    const auto middle = radii.begin() + static_cast<std::ptrdiff_t>(radii.size() / 2);
+    std::nth_element(radii.begin(), middle, radii.end());
+    return *middle;
+}
+
+// Diameter of a region as the larger of its axial and circumferential extents, counted in whole
+// pixels (a single-pixel hole is dx by r·dθ wide). The circumferential extent is the full turn
+// minus the largest run of columns the region does not touch, so a hole straddling θ = 0 is as
+// wide as it looks on the pipe, not almost 2π.
+double RegionDiameter(const MapGrid& grid, const std::vector<std::size_t>& pixels,
+                      double radius) {
+    int row_min = grid.n_x;
+    int row_max = -1;
+    std::vector<int> columns;
+    columns.reserve(pixels.size());
+    for (const std::size_t p : pixels) {
+        const int i = static_cast<int>(p / grid.n_theta);
+        row_min = std::min(row_min, i);
+        row_max = std::max(row_max, i);
+        columns.push_back(static_cast<int>(p % grid.n_theta));
+    }
+    std::sort(columns.begin(), columns.end());
+    columns.erase(std::unique(columns.begin(), columns.end()), columns.end());
+    int largest_gap = columns.front() + grid.n_theta - columns.back() - 1;
+    for (std::size_t k = 1; k < columns.size(); ++k) {
+        largest_gap = std::max(largest_gap, columns[k] - columns[k - 1] - 1);
+    }
+    const int column_extent = grid.n_theta - largest_gap;
+    const double axial = (row_max - row_min + 1) * grid.dx;
+    const double circumferential = column_extent * grid.dtheta() * radius;
+    return std::max(axial, circumferential);
+}
+
+// Kernel-weighted mean of the finite neighbours of `p` in `layer`; NaN when there are none.
+float NeighbourMean(const MapGrid& grid, const std::vector<float>& layer, std::size_t p) {
+    double weighted = 0.0;
+    double weights = 0.0;
+    detail::ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
+                             static_cast<int>(p % grid.n_theta), [&](std::size_t q, double k) {
+                                 if (std::isfinite(layer[q])) {
+                                     weighted += k * layer[q];
+                                     weights += k;
+                                 }
+                             });
+    return weights > 0.0 ? static_cast<float>(weighted / weights)
+                         : std::numeric_limits<float>::quiet_NaN();
+}
+
+}  // namespace
+
+void HoleFillParams::Validate() const {
+    if (!(max_diameter > 0.0) || !std::isfinite(max_diameter)) {
+        throw ConfigError("hole_filling.max_diameter: must be > 0, got " + Format(max_diameter));
+    }
+    if (std::isnan(reference_radius) || std::isinf(reference_radius)) {
+        throw ConfigError("hole_filling.reference_radius: must be finite (<= 0 = automatic), got " +
+                          Format(reference_radius));
+    }
+    if (max_iterations < 1) {
+        throw ConfigError("hole_filling.max_iterations: must be >= 1, got " +
+                          std::to_string(max_iterations));
+    }
+}
+
+HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
+    params.Validate();
+    ValidateGrid(map.grid, "hole_filling");
+    const MapGrid& grid = map.grid;
+    if (map.thickness.size() != grid.size()) {
+        throw InputError("hole_filling: thickness layer must have n_x * n_theta = " +
+                         std::to_string(grid.size()) + " values, got " +
+                         std::to_string(map.thickness.size()));
+    }
+    CheckLayerSize(map.inner_radius.size(), grid.size(), "inner_radius");
+    CheckLayerSize(map.outer_radius.size(), grid.size(), "outer_radius");
+    CheckLayerSize(map.filled.size(), grid.size(), "filled");
+    const double radius = ReferenceRadius(map, params);
+    if (map.filled.empty()) map.filled.assign(grid.size(), 0);
+
+    const detail::NanRegions regions = detail::LabelNanRegions(grid, map.thickness);
+    HoleFillReport report;
+    report.holes_total = regions.pixels.size();
+
+    std::vector<std::size_t> pending;
+    std::vector<int> small_regions;
+    for (std::size_t r = 0; r < regions.pixels.size(); ++r) {
+        if (RegionDiameter(grid, regions.pixels[r], radius) < params.max_diameter) {
+            small_regions.push_back(static_cast<int>(r));
+            pending.insert(pending.end(), regions.pixels[r].begin(), regions.pixels[r].end());
+        }
+    }
+
+    std::vector<std::vector<float>*> radius_layers;
+    if (!map.inner_radius.empty()) radius_layers.push_back(&map.inner_radius);
+    if (!map.outer_radius.empty()) radius_layers.push_back(&map.outer_radius);
+
+    // Jacobi sweeps: every value of a sweep is computed from the previous sweep's map and written
+    // only after the sweep (the paper's temporary and normalisation maps), so the result does not
+    // depend on the visiting order. A pixel keeps the value of the sweep that first reaches it.
+    std::vector<std::size_t> ready;
+    std::vector<float> values;
+    std::vector<std::size_t> still_pending;
+    while (!pending.empty() && report.iterations < params.max_iterations) {
+        ready.clear();
+        values.clear();
+        still_pending.clear();
+        for (const std::size_t p : pending) {
+            const float v = NeighbourMean(grid, map.thickness, p);
+            if (std::isfinite(v)) {
+                ready.push_back(p);
+                values.push_back(v);
+            } else {
+                still_pending.push_back(p);
+            }
+        }
+        // A "small" region with no known pixel around it (the whole map is empty) stays a hole.
+        if (ready.empty()) break;
+        std::vector<std::vector<float>> radius_values(radius_layers.size());
+        for (std::size_t l = 0; l < radius_layers.size(); ++l) {
+            const std::vector<float>& layer = *radius_layers[l];
+            for (const std::size_t p : ready) {
+                // A radius measured where the thickness is missing (one wall hit) is kept.
+                radius_values[l].push_back(std::isfinite(layer[p]) ? layer[p]
+                                                                    : NeighbourMean(grid, layer, p));
+            }
+        }
+        for (std::size_t k = 0; k < ready.size(); ++k) {
+            map.thickness[ready[k]] = values[k];
+            map.filled[ready[k]] = 1;
+            for (std::size_t l = 0; l < radius_layers.size(); ++l) {
+                (*radius_layers[l])[ready[k]] = radius_values[l][k];
+            }
+        }
+        report.pixels_filled += ready.size();
+        ++report.iterations;
+        pending.swap(still_pending);
+    }
+
+    for (const int r : small_regions) {
+        const auto& pixels = regions.pixels[static_cast<std::size_t>(r)];
+        if (std::all_of(pixels.begin(), pixels.end(),
+                        [&](std::size_t p) { return std::isfinite(map.thickness[p]); })) {
+            ++report.holes_filled;
+        }
+    }
+    return report;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,105 @@
+#include "pipewall/map/thickness_map.h"
+
+#include <cmath>
+#include <sstream>
+
+#include "map/detail/nan_regions.h"
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+std::string Format(double value) {
+    std::ostringstream out;
+    out.precision(17);
+    out << value;
+    return out.str();
+}
+
+}  // namespace
+
+MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg) {
+    if (!(dx > 0.0) || !std::isfinite(dx)) {
+        throw ConfigError("map: dx must be > 0, got " + Format(dx));
+    }
+    if (!(dtheta_deg > 0.0) || !std::isfinite(dtheta_deg)) {
+        throw ConfigError("map: dtheta_deg must be > 0, got " + Format(dtheta_deg));
+    }
+    // The tolerance keeps a range that is an exact multiple of dx in floating point (1.5 / 0.5)
+    // from losing its last slice to rounding.
+    const double slices = std::floor((x_max - x_min) / dx + 1e-9);
+    if (!std::isfinite(x_min) || !std::isfinite(x_max) || !(slices >= 1.0) ||
+        slices > std::numeric_limits<int>::max()) {
+        throw ConfigError("map: x range must be at least dx = " + Format(dx) + " long, got [" +
+                          Format(x_min) + ", " + Format(x_max) + "]");
+    }
+    MapGrid grid;
+    grid.dx = dx;
+    grid.n_x = static_cast<int>(slices);
+    // Rows at the slice centres, the leftover (< dx) split evenly between both ends; for an
+    // exact multiple this is x_min + dx/2.
+    grid.x_start = x_min + 0.5 * (x_max - x_min - (grid.n_x - 1) * dx);
+    grid.n_theta = std::max(1, static_cast<int>(std::lround(360.0 / dtheta_deg)));
+    return grid;
+}
+
+void ValidateGrid(const MapGrid& grid, const std::string& where) {
+    if (!(grid.dx > 0.0) || !std::isfinite(grid.dx)) {
+        throw ConfigError(where + ": grid dx must be > 0, got " + Format(grid.dx));
+    }
+    if (!std::isfinite(grid.x_start)) {
+        throw ConfigError(where + ": grid x_start must be finite, got " + Format(grid.x_start));
+    }
+    if (grid.n_x < 1) {
+        throw ConfigError(where + ": grid n_x must be >= 1, got " + std::to_string(grid.n_x));
+    }
+    if (grid.n_theta < 1) {
+        throw ConfigError(where + ": grid n_theta must be >= 1, got " +
+                          std::to_string(grid.n_theta));
+    }
+}
+
+ThicknessMap ThicknessMap::Empty(const MapGrid& grid, bool with_radii) {
+    ValidateGrid(grid, "map");
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    ThicknessMap map;
+    map.grid = grid;
+    map.thickness.assign(grid.size(), nan);
+    if (with_radii) {
+        map.inner_radius.assign(grid.size(), nan);
+        map.outer_radius.assign(grid.size(), nan);
+    }
+    map.filled.assign(grid.size(), 0);
+    return map;
+}
+
+MapStats ComputeMapStats(const ThicknessMap& map) {
+    ValidateGrid(map.grid, "map");
+    if (map.thickness.size() != map.grid.size()) {
+        throw InputError("map: thickness layer must have n_x * n_theta = " +
+                         std::to_string(map.grid.size()) + " values, got " +
+                         std::to_string(map.thickness.size()));
+    }
+    MapStats stats;
+    stats.pixels = map.thickness.size();
+    double sum = 0.0;
+    double lo = std::numeric_limits<double>::infinity();
+    double hi = -std::numeric_limits<double>::infinity();
+    for (const float v : map.thickness) {
+        if (!std::isfinite(v)) continue;
+        ++stats.finite;
+        sum += v;
+        lo = std::min(lo, static_cast<double>(v));
+        hi = std::max(hi, static_cast<double>(v));
+    }
+    stats.coverage = static_cast<double>(stats.finite) / static_cast<double>(stats.pixels);
+    if (stats.finite > 0) {
+        stats.min = lo;
+        stats.mean = sum / static_cast<double>(stats.finite);
+        stats.max = hi;
+    }
+    stats.hole_count = detail::LabelNanRegions(map.grid, map.thickness).pixels.size();
+    return stats;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,249 @@
+#include "pipewall/map/map_image_io.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TempDir {
+   public:
+    TempDir() {
+        static int counter = 0;
+        path_ = fs::temp_directory_path() /
+                ("pipewall_map_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+        fs::create_directories(path_);
+    }
+    ~TempDir() {
+        std::error_code ignored;
+        fs::remove_all(path_, ignored);
+    }
+    std::string File(const std::string& name) const { return (path_ / name).string(); }
+    std::size_t EntryCount() const {
+        return static_cast<std::size_t>(std::distance(fs::directory_iterator(path_), {}));
+    }
+
+   private:
+    fs::path path_;
+};
+
+ThicknessMap FullMap() {
+    // x_start and dx that a float attribute or a %g string would not carry exactly.
+    ThicknessMap m = ThicknessMap::Empty(MapGrid{0.1 + 0.2, 1.0 / 3.0, 7, 12}, true);
+    for (std::size_t p = 0; p < m.grid.size(); ++p) {
+        m.thickness[p] = 10.0f + 0.001f * static_cast<float>(p * p) / 7.0f;
+        m.inner_radius[p] = 90.0f + std::sin(static_cast<float>(p));
+        m.outer_radius[p] = m.inner_radius[p] + m.thickness[p];
+        m.filled[p] = p % 5 == 0;
+    }
+    m.thickness[3] = NAN;
+    m.outer_radius[4] = NAN;
+    m.hole_mask.assign(m.grid.size(), 0);
+    m.hole_mask[3] = 1;
+    m.metadata = {{"units", "mm"}, {"mode", "embree"}, {"config_hash", "abc123"},
+                  {"frame", "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1"}};
+    return m;
+}
+
+void ExpectSameLayer(const std::vector<float>& a, const std::vector<float>& b) {
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t p = 0; p < a.size(); ++p) {
+        if (std::isnan(a[p])) {
+            EXPECT_TRUE(std::isnan(b[p])) << p;
+        } else {
+            EXPECT_EQ(a[p], b[p]) << p;  // float32 stored as float32: bit-exact
+        }
+    }
+}
+
+TEST(ThicknessExr, RoundTripIsExact) {
+    TempDir dir;
+    const ThicknessMap m = FullMap();
+    const std::string path = dir.File("map.exr");
+    WriteThicknessExr(path, m);
+    EXPECT_EQ(dir.EntryCount(), 1u);  // no temporary left behind
+    const ThicknessMap r = ReadThicknessExr(path);
+    EXPECT_EQ(r.grid.x_start, m.grid.x_start);
+    EXPECT_EQ(r.grid.dx, m.grid.dx);
+    EXPECT_EQ(r.grid.n_x, m.grid.n_x);
+    EXPECT_EQ(r.grid.n_theta, m.grid.n_theta);
+    ExpectSameLayer(m.thickness, r.thickness);
+    ExpectSameLayer(m.inner_radius, r.inner_radius);
+    ExpectSameLayer(m.outer_radius, r.outer_radius);
+    EXPECT_EQ(m.filled, r.filled);
+    EXPECT_EQ(m.hole_mask, r.hole_mask);
+    EXPECT_EQ(m.metadata, r.metadata);
+}
+
+TEST(ThicknessExr, ThicknessOnlyMapKeepsAbsentLayersEmpty) {
+    TempDir dir;
+    ThicknessMap m;
+    m.grid = MapGrid{-5.0, 0.5, 3, 4};
+    m.thickness = {1, 2, 3, 4, 5, 6, NAN, 8, 9, 10, 11, 12};
+    const std::string path = dir.File("thin.exr");
+    WriteThicknessExr(path, m);
+    const ThicknessMap r = ReadThicknessExr(path);
+    ExpectSameLayer(m.thickness, r.thickness);
+    EXPECT_TRUE(r.inner_radius.empty());
+    EXPECT_TRUE(r.outer_radius.empty());
+    EXPECT_TRUE(r.filled.empty());
+    EXPECT_TRUE(r.hole_mask.empty());
+    EXPECT_EQ(r.metadata.at("units"), "mm");  // always written
+}
+
+void ExpectIoErrorNaming(const std::string& path, const std::string& also) {
+    try {
+        ReadThicknessExr(path);
+        FAIL() << "no throw for " << path;
+    } catch (const IoError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find(path), std::string::npos) << what;
+        EXPECT_NE(what.find(also), std::string::npos) << what;
+    }
+}
+
+TEST(ThicknessExr, MissingTruncatedAndCorruptFilesAreIoErrors) {
+    TempDir dir;
+    ExpectIoErrorNaming(dir.File("absent.exr"), "absent.exr");
+
+    const std::string good = dir.File("good.exr");
+    ThicknessMap big = ThicknessMap::Empty(MapGrid{0.0, 0.5, 200, 360}, true);
+    for (std::size_t p = 0; p < big.grid.size(); ++p) {
+        big.thickness[p] = std::sin(0.37f * p);  // incompressible enough for a real truncation
+        big.inner_radius[p] = std::cos(0.11f * p);
+    }
+    WriteThicknessExr(good, big);
+    std::ifstream in(good, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_GT(bytes.size(), 10000u);
+
+    const std::string truncated = dir.File("truncated.exr");
+    std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+    ExpectIoErrorNaming(truncated, "truncated.exr");
+
+    const std::string corrupt = dir.File("corrupt.exr");
+    std::ofstream(corrupt, std::ios::binary) << std::string(4096, '\x5a');
+    ExpectIoErrorNaming(corrupt, "corrupt.exr");
+}
+
+TEST(ThicknessExr, ForeignExrLacksGridOrThickness) {
+    TempDir dir;
+    const auto write = [](const std::string& path, const std::vector<std::string>& channels,
+                          bool with_grid) {
+        OIIO::ImageSpec spec(4, 2, static_cast<int>(channels.size()), OIIO::TypeDesc::FLOAT);
+        spec.channelnames = channels;
+        if (with_grid) {
+            spec.attribute("pipewall:x_start", "0");
+            spec.attribute("pipewall:dx", "1");
+            spec.attribute("pipewall:n_theta", "4");
+        }
+        std::vector<float> pixels(8 * channels.size(), 1.0f);
+        auto out = OIIO::ImageOutput::create(path);
+        ASSERT_TRUE(out && out->open(path, spec) &&
+                    out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) && out->close());
+    };
+    const std::string no_grid = dir.File("no_grid.exr");
+    write(no_grid, {"thickness"}, false);
+    ExpectIoErrorNaming(no_grid, "pipewall:x_start");
+    const std::string no_thickness = dir.File("no_thickness.exr");
+    write(no_thickness, {"R", "G", "B"}, true);
+    ExpectIoErrorNaming(no_thickness, "thickness");
+}
+
+TEST(ThicknessExr, UnwritablePathIsIoErrorNamingFile) {
+    TempDir dir;
+    const std::string path = dir.File("missing_dir/map.exr");
+    try {
+        WriteThicknessExr(path, FullMap());
+        FAIL() << "no throw";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+}
+
+struct Png {
+    int width = 0;
+    int height = 0;
+    int channels = 0;
+    std::vector<std::uint8_t> pixels;
+    std::size_t Count(std::uint8_t r, std::uint8_t g, std::uint8_t b) const {
+        std::size_t n = 0;
+        for (std::size_t p = 0; p + 2 < pixels.size(); p += 3) {
+            n += pixels[p] == r && pixels[p + 1] == g && pixels[p + 2] == b;
+        }
+        return n;
+    }
+};
+
+Png ReadPng(const std::string& path) {
+    Png png;
+    auto in = OIIO::ImageInput::open(path);
+    EXPECT_TRUE(in) << OIIO::geterror();
+    if (!in) return png;
+    png.width = in->spec().width;
+    png.height = in->spec().height;
+    png.channels = in->spec().nchannels;
+    png.pixels.resize(static_cast<std::size_t>(png.width) * png.height * png.channels);
+    EXPECT_TRUE(in->read_image(0, 0, 0, png.channels, OIIO::TypeDesc::UINT8, png.pixels.data()));
+    return png;
+}
+
+TEST(MapPng, SmallMapIsMagnifiedWithGreyNoData) {
+    TempDir dir;
+    const MapGrid grid{0.0, 1.0, 20, 50};
+    std::vector<float> values(grid.size());
+    for (std::size_t p = 0; p < values.size(); ++p) values[p] = 8.0f + 0.01f * p;
+    for (int j = 10; j < 15; ++j) values[grid.Index(5, j)] = NAN;  // 5 no-data pixels
+    std::vector<std::uint8_t> filled(grid.size(), 0);
+    filled[grid.Index(10, 10)] = 1;
+    const std::string path = dir.File("map.png");
+    WriteMapPng(path, grid, values, filled, MapImageOptions{});
+    EXPECT_EQ(dir.EntryCount(), 1u);
+    const Png png = ReadPng(path);
+    EXPECT_EQ(png.channels, 3);
+    // 50 columns are magnified 8 times to 400 px, plus the colour bar panel on the right.
+    EXPECT_GT(png.width, 400 + 60);
+    EXPECT_LT(png.width, 1000);
+    EXPECT_GE(png.height, 160);
+    // 5 NaN map pixels of 8 x 8 screen pixels each, plus the "no data" legend swatch.
+    EXPECT_GE(png.Count(0x80, 0x80, 0x80), 5u * 64u);
+}
+
+TEST(MapPng, LargeMapIsDownsampledToAtMost2000Pixels) {
+    TempDir dir;
+    const MapGrid grid{0.0, 0.5, 300, 4000};
+    std::vector<float> values(grid.size());
+    for (std::size_t p = 0; p < values.size(); ++p) values[p] = std::sin(0.001f * p);
+    const std::string path = dir.File("big.png");
+    MapImageOptions options;
+    options.diverging = true;
+    options.label = "B - A [mm]";
+    WriteMapPng(path, grid, values, {}, options);
+    const Png png = ReadPng(path);
+    EXPECT_GT(png.width, 2000);   // 2000 px of map plus the colour bar
+    EXPECT_LT(png.width, 2400);
+    EXPECT_GE(png.height, 150);
+}
+
+TEST(MapPng, RejectsMismatchedSizesAndBadRange) {
+    TempDir dir;
+    const MapGrid grid{0.0, 1.0, 2, 2};
+    EXPECT_THROW(WriteMapPng(dir.File("a.png"), grid, {1, 2, 3}, {}, {}), InputError);
+    MapImageOptions options;
+    options.value_min = 5;
+    options.value_max = 1;
+    EXPECT_THROW(WriteMapPng(dir.File("b.png"), grid, {1, 2, 3, 4}, {}, options), ConfigError);
+    EXPECT_EQ(dir.EntryCount(), 0u);
+}
+
+}  // namespace
+}  // namespace pipewall
