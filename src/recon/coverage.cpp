@@ -1,0 +1,131 @@
+#include "pipewall/recon/coverage.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "pipewall/error.h"
+#include "recon/detail/point_grid.h"
+
+namespace pipewall {
+
+namespace {
+
+constexpr const char* kWhere = "recon.coverage";
+
+detail::PointGrid MakeGrid(const PointCloud& cloud, double radius, const char* wall) {
+    for (std::size_t i = 0; i < cloud.points.size(); ++i)
+        if (!cloud.points[i].allFinite())
+            throw InputError(std::string(kWhere) + ": " + wall + " point " + std::to_string(i) +
+                             " must be finite, got a NaN or infinite coordinate");
+    const Aabb box = BoundsOf(cloud.points);
+    const Eigen::Vector3d origin =
+        box.valid() ? Eigen::Vector3d(box.min.cast<double>()) : Eigen::Vector3d::Zero();
+    return detail::PointGrid(cloud.points, radius, origin);
+}
+
+bool Covered(const detail::PointGrid& grid, const PointCloud& cloud, const Eigen::Vector3d& p,
+             double radius) {
+    const double r2 = radius * radius;
+    bool found = false;
+    grid.ForEachCellInBox(p.array() - radius, p.array() + radius,
+                          [&](std::uint32_t begin, std::uint32_t end) {
+                              for (std::uint32_t k = begin; k < end && !found; ++k)
+                                  found = (cloud.points[grid.order()[k]].cast<double>() - p)
+                                              .squaredNorm() <= r2;
+                          });
+    return found;
+}
+
+struct Counts {
+    std::size_t checked = 0, masked = 0, inner = 0, outer = 0;
+    void Add(const Counts& o) {
+        checked += o.checked;
+        masked += o.masked;
+        inner += o.inner;
+        outer += o.outer;
+    }
+};
+
+}  // namespace
+
+void CoverageParams::Validate() const {
+    const auto fail = [](const std::string& what, double got) {
+        throw ConfigError(std::string(kWhere) + ": " + what + ", got " + std::to_string(got));
+    };
+    if (!(max_distance >= 0.0) || !std::isfinite(max_distance))
+        fail("max_distance must be >= 0", max_distance);
+    if (!(point_spacing >= 0.0) || !std::isfinite(point_spacing))
+        fail("point_spacing must be >= 0", point_spacing);
+    if (!(spacing_multiple > 0.0) || !std::isfinite(spacing_multiple))
+        fail("spacing_multiple must be > 0", spacing_multiple);
+    if (max_distance == 0.0 && point_spacing == 0.0)
+        fail("max_distance or point_spacing must be > 0", 0.0);
+}
+
+CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inner_points,
+                                       const PointCloud& outer_points,
+                                       const CoverageParams& params) {
+    params.Validate();
+    ValidateGrid(map.grid, kWhere);
+    const std::size_t n = map.grid.size();
+    if (map.thickness.size() != n || map.inner_radius.size() != n || map.outer_radius.size() != n) {
+        throw InputError(std::string(kWhere) +
+                         ": the map needs thickness, inner_radius and outer_radius layers of " +
+                         std::to_string(n) + " pixels, got " + std::to_string(map.thickness.size()) +
+                         ", " + std::to_string(map.inner_radius.size()) + ", " +
+                         std::to_string(map.outer_radius.size()));
+    }
+    const bool has_filled = map.filled.size() == n;
+    const double radius = params.Radius();
+    const detail::PointGrid inner_grid = MakeGrid(inner_points, radius, "inner");
+    const detail::PointGrid outer_grid = MakeGrid(outer_points, radius, "outer");
+    const MapGrid& g = map.grid;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+
+    const Counts counts = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, g.n_x), Counts{},
+        [&](const tbb::blocked_range<int>& rows, Counts c) {
+            for (int i = rows.begin(); i != rows.end(); ++i) {
+                const double x = g.X(i);
+                for (int j = 0; j < g.n_theta; ++j) {
+                    const std::size_t k = g.Index(i, j);
+                    if (!std::isfinite(map.thickness[k]) || (has_filled && map.filled[k])) continue;
+                    ++c.checked;
+                    const double t = g.Theta(j);
+                    const Eigen::Vector3d dir(0.0, std::cos(t), std::sin(t));
+                    const Eigen::Vector3d axis(x, 0.0, 0.0);
+                    const double r_in = map.inner_radius[k];
+                    const double r_out = map.outer_radius[k];
+                    const bool inner_ok = std::isfinite(r_in) &&
+                                          Covered(inner_grid, inner_points, axis + r_in * dir, radius);
+                    const bool outer_ok = std::isfinite(r_out) &&
+                                          Covered(outer_grid, outer_points, axis + r_out * dir, radius);
+                    if (inner_ok && outer_ok) continue;
+                    c.inner += !inner_ok;
+                    c.outer += !outer_ok;
+                    ++c.masked;
+                    map.thickness[k] = map.inner_radius[k] = map.outer_radius[k] = nan;
+                }
+            }
+            return c;
+        },
+        [](Counts a, const Counts& b) {
+            a.Add(b);
+            return a;
+        });
+
+    CoverageMaskReport report;
+    report.max_distance = radius;
+    report.checked = counts.checked;
+    report.masked = counts.masked;
+    report.inner_uncovered = counts.inner;
+    report.outer_uncovered = counts.outer;
+    return report;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,166 @@
+#include "pipewall/recon/coverage.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+constexpr double kRin = 50.0, kRout = 56.0;
+
+// A measured map: thickness 6 mm everywhere, rows x = 0.25 .. 19.75, 5° columns.
+ThicknessMap MeasuredMap() {
+    ThicknessMap map;
+    map.grid.x_start = 0.25;
+    map.grid.dx = 0.5;
+    map.grid.n_x = 40;
+    map.grid.n_theta = 72;
+    map.thickness.assign(map.grid.size(), float(kRout - kRin));
+    map.inner_radius.assign(map.grid.size(), float(kRin));
+    map.outer_radius.assign(map.grid.size(), float(kRout));
+    return map;
+}
+
+// Jittered samples of the cylinder of radius r over x in [x0, x1], spacing ≈ 1 mm, minus the
+// points for which `hole` is true.
+PointCloud Cylinder(double r, double x0, double x1, std::mt19937& rng,
+                    const std::function<bool(double x, double theta)>& hole) {
+    std::uniform_real_distribution<double> jitter(-0.2, 0.2);
+    PointCloud cloud;
+    const int n_theta = static_cast<int>(std::round(2.0 * M_PI * r));
+    for (double x = x0; x <= x1 + 1e-9; x += 1.0)
+        for (int j = 0; j < n_theta; ++j) {
+            const double t = 2.0 * M_PI * (j + jitter(rng)) / n_theta;
+            const double xx = x + jitter(rng);
+            if (hole(xx, t)) continue;
+            cloud.points.emplace_back(float(xx), float(r * std::cos(t)), float(r * std::sin(t)));
+        }
+    return cloud;
+}
+
+bool BruteCovered(const PointCloud& cloud, const Eigen::Vector3d& p, double d) {
+    for (const auto& q : cloud.points)
+        if ((q.cast<double>() - p).norm() <= d) return true;
+    return false;
+}
+
+TEST(MaskUncoveredPixels, MatchesBruteForceAroundHolesAndShortWalls) {
+    std::mt19937 rng(7);
+    const double deg = M_PI / 180.0;
+    // Inner wall: a hole at x in [5, 10], θ in [90°, 120°]. Outer wall scanned only up to x = 15.
+    const PointCloud inner = Cylinder(kRin, 0.0, 20.0, rng, [&](double x, double t) {
+        return x > 5.0 && x < 10.0 && t > 90 * deg && t < 120 * deg;
+    });
+    const PointCloud outer = Cylinder(kRout, 0.0, 15.0, rng, [](double, double) { return false; });
+    ThicknessMap map = MeasuredMap();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    map.thickness[map.grid.Index(2, 3)] = nan;  // already no data: not checked
+    map.inner_radius[map.grid.Index(3, 3)] = nan;  // cannot be verified: masked
+    ThicknessMap expected = map;
+    CoverageParams params;
+    params.point_spacing = 1.0;
+    const auto report = MaskUncoveredPixels(map, inner, outer, params);
+    EXPECT_DOUBLE_EQ(report.max_distance, 2.0);
+    EXPECT_EQ(report.checked, map.grid.size() - 1);
+
+    std::size_t masked = 0, inner_bad = 0, outer_bad = 0;
+    for (int i = 0; i < map.grid.n_x; ++i)
+        for (int j = 0; j < map.grid.n_theta; ++j) {
+            const std::size_t k = map.grid.Index(i, j);
+            if (std::isnan(expected.thickness[k])) {
+                EXPECT_TRUE(std::isnan(map.thickness[k]));
+                continue;
+            }
+            const double t = map.grid.Theta(j), x = map.grid.X(i);
+            const Eigen::Vector3d dir(0.0, std::cos(t), std::sin(t));
+            const Eigen::Vector3d axis(x, 0.0, 0.0);
+            const bool in_ok = std::isfinite(expected.inner_radius[k]) &&
+                               BruteCovered(inner, axis + kRin * dir, 2.0);
+            const bool out_ok = BruteCovered(outer, axis + kRout * dir, 2.0);
+            const bool keep = in_ok && out_ok;
+            EXPECT_EQ(std::isfinite(map.thickness[k]), keep) << "row " << i << " col " << j;
+            EXPECT_EQ(std::isfinite(map.inner_radius[k]), keep);
+            EXPECT_EQ(std::isfinite(map.outer_radius[k]), keep);
+            masked += !keep;
+            inner_bad += !in_ok;
+            outer_bad += !out_ok;
+        }
+    EXPECT_EQ(report.masked, masked);
+    EXPECT_EQ(report.inner_uncovered, inner_bad);
+    EXPECT_EQ(report.outer_uncovered, outer_bad);
+    // Where the truth is obvious: the hole's middle and the unscanned outer end are masked, the
+    // rest of the wall is kept.
+    EXPECT_TRUE(std::isnan(map.at(15, 21)));  // x = 7.75, θ = 105°
+    EXPECT_TRUE(std::isnan(map.at(39, 0)));   // x = 19.75 > 15 + 2
+    EXPECT_FALSE(std::isnan(map.at(6, 0)));   // x = 3.25
+    EXPECT_FALSE(std::isnan(map.at(24, 40)));
+    EXPECT_GT(masked, 5u * 72);
+    EXPECT_LT(masked, 12u * 72);
+}
+
+TEST(MaskUncoveredPixels, LeavesHoleFilledPixelsAndHonoursExplicitRadius) {
+    std::mt19937 rng(3);
+    const PointCloud inner = Cylinder(kRin, 0.0, 20.0, rng, [](double, double) { return false; });
+    const PointCloud outer = Cylinder(kRout, 0.0, 20.0, rng, [](double, double) { return false; });
+    ThicknessMap map = MeasuredMap();
+    map.filled.assign(map.grid.size(), 0);
+    map.filled[map.grid.Index(5, 5)] = 1;
+    map.outer_radius[map.grid.Index(5, 5)] = 80.0f;  // far from every point, but hole-filled
+    map.outer_radius[map.grid.Index(6, 6)] = 80.0f;  // far from every point: masked
+    CoverageParams params;
+    params.max_distance = 1.5;
+    params.point_spacing = 100.0;  // ignored: max_distance wins
+    const auto report = MaskUncoveredPixels(map, inner, outer, params);
+    EXPECT_DOUBLE_EQ(report.max_distance, 1.5);
+    EXPECT_EQ(report.checked, map.grid.size() - 1);
+    EXPECT_EQ(report.masked, 1u);
+    EXPECT_EQ(report.outer_uncovered, 1u);
+    EXPECT_EQ(report.inner_uncovered, 0u);
+    EXPECT_FALSE(std::isnan(map.at(5, 5)));
+    EXPECT_TRUE(std::isnan(map.at(6, 6)));
+}
+
+TEST(MaskUncoveredPixels, EmptyWallMasksEverything) {
+    std::mt19937 rng(5);
+    const PointCloud inner = Cylinder(kRin, 0.0, 20.0, rng, [](double, double) { return false; });
+    ThicknessMap map = MeasuredMap();
+    CoverageParams params;
+    params.point_spacing = 1.0;
+    const auto report = MaskUncoveredPixels(map, inner, PointCloud{}, params);
+    EXPECT_EQ(report.masked, map.grid.size());
+    EXPECT_EQ(report.outer_uncovered, map.grid.size());
+}
+
+TEST(MaskUncoveredPixels, RejectsBadInput) {
+    ThicknessMap map = MeasuredMap();
+    PointCloud cloud;
+    cloud.points.emplace_back(0.f, 50.f, 0.f);
+    try {
+        MaskUncoveredPixels(map, cloud, cloud, CoverageParams{});
+        ADD_FAILURE();
+    } catch (const ConfigError& e) {
+        EXPECT_NE(std::string(e.what()).find("recon.coverage"), std::string::npos);
+        EXPECT_NE(std::string(e.what()).find("point_spacing"), std::string::npos);
+    }
+    CoverageParams params;
+    params.max_distance = 1.0;
+    params.spacing_multiple = 0.0;
+    EXPECT_THROW(MaskUncoveredPixels(map, cloud, cloud, params), ConfigError);
+    params.spacing_multiple = 2.0;
+    map.inner_radius.clear();
+    EXPECT_THROW(MaskUncoveredPixels(map, cloud, cloud, params), InputError);
+    map = MeasuredMap();
+    cloud.points.emplace_back(std::nanf(""), 0.f, 0.f);
+    EXPECT_THROW(MaskUncoveredPixels(map, cloud, cloud, params), InputError);
+}
+
+}  // namespace
+}  // namespace pipewall
