@@ -1,0 +1,127 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "pipewall/map/thickness_map.h"
+#include "pipewall/measure/ray_caster.h"
+#include "pipewall/types.h"
+
+namespace pipewall {
+
+/// Parameters of the octree caster (paper §4, the "octree" mode).
+struct OctreeParams {
+    /// Edge length v of the smallest (leaf) voxel, mm, > 0. The paper sweeps 3.0 down to 0.6.
+    double voxel_resolution = 1.0;
+    /// Only voxels whose centre lies at most this far along the ray count, mm, > 0. The default
+    /// (+inf) lets every ray run to the edge of the octree's bounding cube, as in paper §4.2.
+    double max_range = std::numeric_limits<double>::infinity();
+    /// Spread rays over TBB worker threads; the result does not depend on it.
+    bool parallel = true;
+
+    /// Throws ConfigError unless voxel_resolution > 0 (finite) and max_range > 0.
+    void Validate() const;
+};
+
+/// The paper's baseline: radial rays cast through a voxelised point cloud with PCL's
+/// `OctreePointCloudSearch::getIntersectedVoxelCenters` (paper §4.2; traversal after Revelles et
+/// al. 2000). The cloud is either the filtered scan or the upsampled one (reconstructed mesh
+/// vertices, paper §3).
+///
+/// Voxel lattice: leaf voxels are cubes of edge v whose centres sit at integer multiples of v in
+/// the pipe frame, so the axis (y = z = 0) is a line of voxel centres and a ray at θ = k·90° runs
+/// along a row of centres rather than along voxel faces. The octree's bounding cube starts at the
+/// lowest occupied voxel on each axis and has the smallest power-of-two edge that holds the cloud.
+/// (PCL's default anchors the lattice on the first point added; fixing it makes the result
+/// independent of point order.) Internally the cloud
+/// is shifted along x by a multiple of v near the centre of its x extent, computed in double, so
+/// a scan far from the origin keeps float precision; the shift is invisible in the results.
+///
+/// Counting and thickness rule, per ray from (x_i, 0, 0) along d = (0, cos θ_j, sin θ_j):
+/// - The intersected voxels are the occupied leaf voxels PCL reports for the ray, restricted to
+///   those whose centre c has t = (c − origin)·d in (0, max_range]. PCL's traversal treats the
+///   ray as a half-line (nodes left behind the origin are pruned) but keeps a voxel that contains
+///   the origin; the t > 0 rule drops that one too.
+/// - `RadialHit::hit_count` = the number of intersected voxels (not surface crossings). 0 is the
+///   paper's "zero voxel intersection"; 2 is "Voxel[2]" (one inner and one outer wall voxel).
+/// - The voxels are ordered by t and split into clusters wherever consecutive t differ by more
+///   than √3·v: voxels that touch (even at a corner) have centres at most √3·v apart, so a larger
+///   step means empty space between them.
+/// - Two or more clusters: inner = t of the first voxel of the first cluster, outer = t of the
+///   last voxel of the last cluster; clusters in between (debris, spurious sheets) are ignored.
+/// - One cluster whose span (last t − first t) exceeds 2·v: a wall too thin to leave a gap;
+///   inner = first t, outer = last t. A single surface seen along a near-normal ray spans at most
+///   about √3·v, so a narrower cluster is one wall only: inner = first t, outer = +inf (no
+///   thickness, as it cannot be told whether that wall was the inner or the outer one).
+/// - No voxel: inner = outer = +inf.
+/// Distances are therefore quantised to voxel centres (the paper's behaviour): the thickness
+/// error is of the order of v and shrinks with it.
+///
+/// Thread-safe: CastRadial only reads the octree.
+class OctreeRayCaster : public RayCaster {
+   public:
+    /// Builds the octree over `cloud` (pipe frame, mm). Throws ConfigError for invalid `params`,
+    /// InputError when the cloud is empty or has a non-finite coordinate (PCL would skip such
+    /// points silently), and InputError when it is so large in v units that the octree would
+    /// exceed PCL's maximum depth.
+    explicit OctreeRayCaster(const PointCloud& cloud, const OctreeParams& params = {});
+    ~OctreeRayCaster() override;
+    OctreeRayCaster(OctreeRayCaster&&) noexcept;
+    OctreeRayCaster& operator=(OctreeRayCaster&&) noexcept;
+
+    /// One RadialHit per grid cell, row-major, following the rule above. Throws ConfigError for
+    /// an invalid grid.
+    std::vector<RadialHit> CastRadial(const MapGrid& grid) const override;
+    /// "octree".
+    std::string name() const override;
+
+    const OctreeParams& params() const;
+    /// Occupied leaf voxels (octree leaf nodes).
+    std::size_t leaf_count() const;
+    /// Branch (inner) nodes of the octree, root included.
+    std::size_t branch_count() const;
+    /// Levels below the root; the bounding cube has edge 2^depth · v.
+    int tree_depth() const;
+
+   private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+/// The octree figures the paper plots against v (Figures 6–8) for one CastRadial result.
+struct OctreeStats {
+    /// Occupied voxels (leaf nodes), Figure 6.
+    std::size_t leaf_count = 0;
+    /// Branch nodes, a measure of the octree's size.
+    std::size_t branch_count = 0;
+    /// The paper's upper bound on ray-casting intersections (§4.2: "the number of occupied voxels
+    /// ... determine[s] an upper bound on the maximum number of ray casting intersections"), i.e.
+    /// equal to leaf_count; kept as its own figure to match the paper's reporting.
+    std::size_t max_possible_intersections = 0;
+    /// Rays cast; = voxel2_count + zero_count + other_count.
+    std::size_t rays = 0;
+    /// Rays with exactly two intersected voxels, "Voxel[2]" (Figure 7).
+    std::size_t voxel2_count = 0;
+    /// Rays with no intersected voxel (Figure 8).
+    std::size_t zero_count = 0;
+    /// Rays with one or with three or more intersected voxels.
+    std::size_t other_count = 0;
+    /// Sum of hit_count over all rays.
+    std::size_t total_intersections = 0;
+};
+
+/// Combines the caster's octree size with the classification of `hits` (a result of
+/// `caster.CastRadial`) by `RadialHit::hit_count`.
+OctreeStats ComputeOctreeStats(const OctreeRayCaster& caster, const std::vector<RadialHit>& hits);
+
+/// The paper's ray pattern for voxel size v (§4.2): Δx = v/2 and an angular step whose arc on the
+/// outer wall, outer_radius·Δθ, is v/2 (Nyquist), rows covering [x_min, x_max] as GridCovering
+/// does. Throws ConfigError when v <= 0, outer_radius <= 0 or the range is shorter than v/2.
+MapGrid NyquistGridForVoxel(double x_min, double x_max, double voxel_resolution,
+                            double outer_radius);
+
+}  // namespace pipewall

@@ -1,0 +1,6 @@
+pipewall_add_module(octree
+    SOURCES octree_ray_caster.cpp
+    PUBLIC_DEPS pipewall_map
+    PRIVATE_DEPS pcl_octree pcl_common TBB::tbb)
+# PCL's headers are noisy under -Wall -Wextra; they are not ours to fix.
+target_include_directories(pipewall_octree SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
