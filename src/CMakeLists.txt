@@ -3,10 +3,11 @@ add_subdirectory(io)
 add_subdirectory(filters)
 add_subdirectory(synth)
 add_subdirectory(measure)
+add_subdirectory(octree)
 add_subdirectory(recon)
 add_subdirectory(pipeline)
 
 add_library(pipewall INTERFACE)
 add_library(pipewall::pipewall ALIAS pipewall)
 target_link_libraries(pipewall INTERFACE pipewall_pipeline pipewall_recon pipewall_measure
-    pipewall_synth pipewall_filters pipewall_io pipewall_map)
+    pipewall_octree pipewall_synth pipewall_filters pipewall_io pipewall_map)

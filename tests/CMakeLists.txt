@@ -10,6 +10,7 @@ add_subdirectory(io)
 add_subdirectory(filters)
 add_subdirectory(synth)
 add_subdirectory(measure)
+add_subdirectory(octree)
 add_subdirectory(recon)
 add_subdirectory(pipeline)
 
