@@ -1,1 +1,5 @@
-# owned by the synth module; placeholder until its sources land
+pipewall_add_module(synth
+    SOURCES pipe_model.cpp sample_scan.cpp tessellate.cpp synth_pipe.cpp synth_report.cpp
+        synth_output.cpp
+    PUBLIC_DEPS pipewall_map
+    PRIVATE_DEPS pipewall_io TBB::tbb nlohmann_json::nlohmann_json)

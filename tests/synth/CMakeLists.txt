@@ -1,1 +1,3 @@
-# tests of the synth module
+pipewall_add_tests(synth
+    SOURCES synth_test.cpp
+    DEPS pipewall_synth TBB::tbb)

@@ -1,0 +1,123 @@
+#include <nlohmann/json.hpp>
+
+#include "pipewall/synth/synth_pipe.h"
+#include "pipewall/version.h"
+
+namespace pipewall {
+namespace {
+
+using nlohmann::json;
+
+const char* WallName(Wall wall) { return wall == Wall::kOuter ? "outer" : "inner"; }
+
+const char* ClusterKindName(ClusterKind kind) {
+    switch (kind) {
+        case ClusterKind::kBeyondEnd:
+            return "beyond_end";
+        case ClusterKind::kOffOuterWall:
+            return "off_outer_wall";
+        case ClusterKind::kOffInnerWall:
+            return "off_inner_wall";
+    }
+    return "unknown";
+}
+
+json ParamsJson(const SynthParams& p) {
+    return {{"length", p.length},
+            {"outer_radius", p.outer_radius},
+            {"wall", p.wall},
+            {"outer_pits", p.outer_pits},
+            {"inner_pits", p.inner_pits},
+            {"pit_depth_min", p.pit_depth_min},
+            {"pit_depth_max", p.pit_depth_max},
+            {"pit_width_min", p.pit_width_min},
+            {"pit_width_max", p.pit_width_max},
+            {"min_wall_fraction", p.min_wall_fraction},
+            {"ovality", p.ovality},
+            {"noise", p.noise},
+            {"points", p.points},
+            {"density_ratio", p.density_ratio},
+            {"end_outlier_clusters", p.end_outlier_clusters},
+            {"sparse_outliers", p.sparse_outliers},
+            {"holes", p.holes},
+            {"hole_radius_min", p.hole_radius_min},
+            {"hole_radius_max", p.hole_radius_max},
+            {"seed", p.seed},
+            {"mesh_dx", p.mesh_dx},
+            {"mesh_dtheta_deg", p.mesh_dtheta_deg},
+            {"map_dx", p.map_dx},
+            {"map_dtheta_deg", p.map_dtheta_deg}};
+}
+
+json Vec(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+std::string SynthReportJson(const SynthPipe& pipe) {
+    const PipeModel& model = pipe.model;
+    json pits = json::array();
+    for (const SynthPit& pit : model.pits()) {
+        pits.push_back({{"wall", WallName(pit.wall)},
+                        {"x", pit.x},
+                        {"theta", pit.theta},
+                        {"theta_deg", pit.theta * 180.0 / M_PI},
+                        {"depth", pit.depth},
+                        {"width", pit.width}});
+    }
+    json holes = json::array();
+    for (const SynthHole& hole : model.holes()) {
+        holes.push_back({{"wall", WallName(hole.wall)},
+                         {"x", hole.x},
+                         {"theta", hole.theta},
+                         {"theta_deg", hole.theta * 180.0 / M_PI},
+                         {"radius", hole.radius},
+                         {"diameter", 2.0 * hole.radius}});
+    }
+    json clusters = json::array();
+    for (const SynthCluster& c : pipe.scan.clusters) {
+        clusters.push_back({{"kind", ClusterKindName(c.kind)},
+                            {"centre", {c.centre.x(), c.centre.y(), c.centre.z()}},
+                            {"sigma", c.sigma},
+                            {"count", c.count}});
+    }
+    const SynthScan& scan = pipe.scan;
+    const MapStats stats = ComputeMapStats(pipe.truth);
+    const MapGrid& grid = pipe.truth.grid;
+    std::size_t hole_pixels = 0;
+    for (std::uint8_t h : pipe.truth.hole_mask) hole_pixels += h;
+    const json report = {
+        {"pipewall_version", kVersion},
+        {"units", "mm"},
+        {"model",
+         "R_o = (R_o0 - P_o)(1 + ovality cos 2theta), R_i = (R_i0 + P_i)(1 + ovality cos 2theta);"
+         " pit = depth (1 - (s/h)^2)^3, h = width/2, s = surface distance on the nominal radius"},
+        {"params", ParamsJson(pipe.params)},
+        {"pits", pits},
+        {"holes", holes},
+        {"clusters", clusters},
+        {"counts",
+         {{"total_points", scan.cloud.size()},
+          {"outer_points", scan.outer_points},
+          {"inner_points", scan.inner_points},
+          {"cluster_points", scan.cluster_points},
+          {"sparse_points", scan.sparse_points},
+          {"outer_triangles", pipe.outer_wall.triangles.size()},
+          {"inner_triangles", pipe.inner_wall.triangles.size()},
+          {"wall_triangles", pipe.walls.triangles.size()},
+          {"wall_vertices", pipe.walls.vertices.size()}}},
+        {"point_order", {"outer_points", "inner_points", "cluster_points", "sparse_points"}},
+        {"sparse_box", {{"min", Vec(scan.sparse_box.min)}, {"max", Vec(scan.sparse_box.max)}}},
+        {"truth",
+         {{"x_start", grid.x_start},
+          {"dx", grid.dx},
+          {"n_x", grid.n_x},
+          {"n_theta", grid.n_theta},
+          {"dtheta_deg", grid.dtheta() * 180.0 / M_PI},
+          {"thickness_min", stats.min},
+          {"thickness_mean", stats.mean},
+          {"thickness_max", stats.max},
+          {"hole_pixels", hole_pixels}}}};
+    return report.dump(2) + "\n";
+}
+
+}  // namespace pipewall
