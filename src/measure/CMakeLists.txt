@@ -1,1 +1,4 @@
-# owned by the measure module; placeholder until its sources land
+pipewall_add_module(measure
+    SOURCES embree_ray_caster.cpp thickness.cpp
+    PUBLIC_DEPS pipewall_map
+    PRIVATE_DEPS embree TBB::tbb)

@@ -1,1 +1,3 @@
-# tests of the measure module
+pipewall_add_tests(measure
+    SOURCES embree_ray_caster_test.cpp thickness_test.cpp
+    DEPS pipewall_measure)

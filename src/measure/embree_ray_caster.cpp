@@ -1,0 +1,375 @@
+#include "pipewall/measure/embree_ray_caster.h"
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+constexpr char kWhere[] = "measure.embree";
+/// Crossings of one mesh closer than this along a ray are one crossing (edge/vertex hits, and
+/// triangles that a spatial-split BVH references from several leaves), mm.
+constexpr float kDuplicateCrossing = 1e-3f;
+constexpr int kMaxCrossings = 16;
+/// Below this many rays a grid is cast on the calling thread: TBB's task overhead would dominate.
+constexpr std::size_t kSerialRays = 4096;
+constexpr std::size_t kGrainRays = 1024;
+constexpr std::uint8_t kInnerWall = 0;
+constexpr std::uint8_t kOuterWall = 1;
+
+struct DeviceErrors {
+    std::mutex mutex;
+    RTCError code = RTC_ERROR_NONE;
+    std::string message;
+};
+
+// Embree may call this from its TBB build threads, so it only records; our code throws.
+void RecordDeviceError(void* user_ptr, RTCError code, const char* message) {
+    auto* errors = static_cast<DeviceErrors*>(user_ptr);
+    std::lock_guard<std::mutex> lock(errors->mutex);
+    if (errors->code == RTC_ERROR_NONE) {
+        errors->code = code;
+        errors->message = message ? message : "";
+    }
+}
+
+/// The crossings of one ray so far, nearest first; filled by the filter in traversal order.
+struct Crossings {
+    float t[kMaxCrossings];
+    std::uint8_t wall[kMaxCrossings];
+    int stored = 0;
+    std::uint32_t count = 0;
+
+    void Add(float hit_t, std::uint8_t hit_wall) {
+        for (int k = 0; k < stored; ++k) {
+            if (wall[k] == hit_wall && std::abs(t[k] - hit_t) < kDuplicateCrossing) return;
+        }
+        ++count;
+        int pos = stored;
+        while (pos > 0 && t[pos - 1] > hit_t) --pos;
+        if (pos == kMaxCrossings) return;
+        for (int k = std::min(stored, kMaxCrossings - 1); k > pos; --k) {
+            t[k] = t[k - 1];
+            wall[k] = wall[k - 1];
+        }
+        t[pos] = hit_t;
+        wall[pos] = hit_wall;
+        stored = std::min(stored + 1, kMaxCrossings);
+    }
+};
+
+/// Embree hands the filter back the context pointer we pass in, so the per-ray crossing lists
+/// travel behind it (the layout trick of Embree's tutorials; `rtc` must stay the first member).
+struct CastContext {
+    RTCIntersectContext rtc;
+    Crossings* crossings;
+};
+
+// One traversal per ray collects every crossing: rejecting each hit leaves tfar at +inf, so
+// Embree goes on through the whole BVH along the ray. Re-casting from t + eps after each hit would
+// traverse once per crossing (three times on a clean pipe) and needs an epsilon that can skip a
+// real surface; the filter costs one indirect call per crossing.
+void CollectCrossing(const RTCFilterFunctionNArguments* args) {
+    const auto* context = reinterpret_cast<const CastContext*>(args->context);
+    for (unsigned lane = 0; lane < args->N; ++lane) {
+        if (args->valid[lane] != -1) continue;
+        args->valid[lane] = 0;
+        // The ray id, not the lane, names the list: in hybrid packet traversal Embree may call
+        // the filter with a different N than the packet width.
+        const unsigned ray = RTCRayN_id(args->ray, args->N, lane);
+        const auto wall = static_cast<std::uint8_t>(RTCHitN_geomID(args->hit, args->N, lane));
+        context->crossings[ray].Add(RTCRayN_tfar(args->ray, args->N, lane), wall);
+    }
+}
+
+RadialHit ResolveWalls(const Crossings& c, bool two_meshes) {
+    RadialHit hit;
+    hit.hit_count = c.count;
+    if (!two_meshes) {
+        if (c.stored > 0) hit.inner = c.t[0];
+        if (c.stored > 1) hit.outer = c.t[1];
+        return hit;
+    }
+    for (int k = 0; k + 1 < c.stored; ++k) {
+        if (c.wall[k] == kInnerWall && c.wall[k + 1] == kOuterWall) {
+            hit.inner = c.t[k];
+            hit.outer = c.t[k + 1];
+            return hit;
+        }
+    }
+    const std::uint8_t* first_inner = std::find(c.wall, c.wall + c.stored, kInnerWall);
+    if (first_inner != c.wall + c.stored) {
+        hit.inner = c.t[first_inner - c.wall];
+    } else if (c.stored > 0) {
+        hit.outer = c.t[0];
+    }
+    return hit;
+}
+
+/// The radial rays of a grid in the re-centred frame: row origins and column directions.
+struct RayFan {
+    std::vector<float> origin_x;
+    std::vector<float> dir_y;
+    std::vector<float> dir_z;
+    std::size_t n_theta = 0;
+
+    RayFan(const MapGrid& grid, double x_offset) : n_theta(grid.n_theta) {
+        for (int i = 0; i < grid.n_x; ++i) {
+            origin_x.push_back(static_cast<float>(grid.X(i) - x_offset));
+        }
+        for (int j = 0; j < grid.n_theta; ++j) {
+            dir_y.push_back(static_cast<float>(std::cos(grid.Theta(j))));
+            dir_z.push_back(static_cast<float>(std::sin(grid.Theta(j))));
+        }
+    }
+};
+
+template <int W>
+struct Packet;
+template <>
+struct Packet<4> {
+    using RayHit = RTCRayHit4;
+    static void Intersect(const int* valid, RTCScene scene, RTCIntersectContext* ctx, RayHit* rh) {
+        rtcIntersect4(valid, scene, ctx, rh);
+    }
+};
+template <>
+struct Packet<8> {
+    using RayHit = RTCRayHit8;
+    static void Intersect(const int* valid, RTCScene scene, RTCIntersectContext* ctx, RayHit* rh) {
+        rtcIntersect8(valid, scene, ctx, rh);
+    }
+};
+template <>
+struct Packet<16> {
+    using RayHit = RTCRayHit16;
+    static void Intersect(const int* valid, RTCScene scene, RTCIntersectContext* ctx, RayHit* rh) {
+        rtcIntersect16(valid, scene, ctx, rh);
+    }
+};
+
+void CastSingle(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t begin,
+                std::size_t end, RadialHit* out) {
+    Crossings crossings;
+    CastContext context;
+    rtcInitIntersectContext(&context.rtc);
+    context.crossings = &crossings;
+    for (std::size_t k = begin; k < end; ++k) {
+        const std::size_t j = k % fan.n_theta;
+        RTCRayHit rh;
+        rh.ray.org_x = fan.origin_x[k / fan.n_theta];
+        rh.ray.org_y = 0.0f;
+        rh.ray.org_z = 0.0f;
+        rh.ray.dir_x = 0.0f;
+        rh.ray.dir_y = fan.dir_y[j];
+        rh.ray.dir_z = fan.dir_z[j];
+        rh.ray.tnear = 0.0f;
+        rh.ray.tfar = std::numeric_limits<float>::infinity();
+        rh.ray.time = 0.0f;
+        rh.ray.mask = 0xFFFFFFFFu;  // Debian's Embree has masks on: mask 0 would hit nothing
+        rh.ray.id = 0;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        crossings = Crossings{};
+        rtcIntersect1(scene, &context.rtc, &rh);
+        out[k] = ResolveWalls(crossings, two_meshes);
+    }
+}
+
+template <int W>
+void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t begin,
+                 std::size_t end, RadialHit* out) {
+    Crossings crossings[W];
+    CastContext context;
+    rtcInitIntersectContext(&context.rtc);
+    context.crossings = crossings;
+    alignas(64) typename Packet<W>::RayHit rh;
+    alignas(64) int valid[W];
+    for (std::size_t k0 = begin; k0 < end; k0 += W) {
+        for (int lane = 0; lane < W; ++lane) {
+            const std::size_t k = std::min(k0 + lane, end - 1);
+            const std::size_t j = k % fan.n_theta;
+            valid[lane] = k0 + lane < end ? -1 : 0;
+            rh.ray.org_x[lane] = fan.origin_x[k / fan.n_theta];
+            rh.ray.org_y[lane] = 0.0f;
+            rh.ray.org_z[lane] = 0.0f;
+            rh.ray.dir_x[lane] = 0.0f;
+            rh.ray.dir_y[lane] = fan.dir_y[j];
+            rh.ray.dir_z[lane] = fan.dir_z[j];
+            rh.ray.tnear[lane] = 0.0f;
+            rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
+            rh.ray.time[lane] = 0.0f;
+            rh.ray.mask[lane] = 0xFFFFFFFFu;  // see CastSingle
+            rh.ray.id[lane] = static_cast<unsigned>(lane);
+            rh.ray.flags[lane] = 0;
+            rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+            crossings[lane] = Crossings{};
+        }
+        Packet<W>::Intersect(valid, scene, &context.rtc, &rh);
+        for (int lane = 0; lane < W && k0 + lane < end; ++lane) {
+            out[k0 + lane] = ResolveWalls(crossings[lane], two_meshes);
+        }
+    }
+}
+
+void CastRange(RayTraversal traversal, RTCScene scene, const RayFan& fan, bool two_meshes,
+               std::size_t begin, std::size_t end, RadialHit* out) {
+    switch (traversal) {
+        case RayTraversal::kSingle:
+            return CastSingle(scene, fan, two_meshes, begin, end, out);
+        case RayTraversal::kPacket4:
+            return CastPackets<4>(scene, fan, two_meshes, begin, end, out);
+        case RayTraversal::kPacket8:
+            return CastPackets<8>(scene, fan, two_meshes, begin, end, out);
+        case RayTraversal::kPacket16:
+            return CastPackets<16>(scene, fan, two_meshes, begin, end, out);
+    }
+}
+
+void CheckMesh(const TriangleMesh& mesh, const std::string& name) {
+    if (mesh.empty()) {
+        throw InputError(std::string(kWhere) + ": " + name + " has no triangles, got 0");
+    }
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+        if (!mesh.vertices[v].allFinite()) {
+            throw InputError(std::string(kWhere) + ": " + name + " vertex must be finite, got vertex " +
+                             std::to_string(v));
+        }
+    }
+    const auto n = static_cast<long long>(mesh.vertices.size());
+    for (const auto& tri : mesh.triangles) {
+        for (int c = 0; c < 3; ++c) {
+            if (tri[c] < 0 || tri[c] >= n) {
+                throw InputError(std::string(kWhere) + ": " + name + " triangle index out of range [0, " +
+                                 std::to_string(n) + "), got " + std::to_string(tri[c]));
+            }
+        }
+    }
+}
+
+class EmbreeRayCaster final : public RayCaster {
+   public:
+    EmbreeRayCaster(const std::vector<const TriangleMesh*>& walls,
+                    const std::vector<std::string>& names, const EmbreeRayCasterParams& params)
+        : params_(params), two_meshes_(walls.size() == 2) {
+        for (std::size_t w = 0; w < walls.size(); ++w) CheckMesh(*walls[w], names[w]);
+
+        double x_min = std::numeric_limits<double>::infinity();
+        double x_max = -x_min;
+        for (const TriangleMesh* mesh : walls) {
+            for (const auto& v : mesh->vertices) {
+                x_min = std::min(x_min, static_cast<double>(v.x()));
+                x_max = std::max(x_max, static_cast<double>(v.x()));
+            }
+        }
+        x_offset_ = 0.5 * (x_min + x_max);
+
+        device_.reset(rtcNewDevice(nullptr));
+        if (!device_) {
+            throw Error(std::string(kWhere) + ": cannot create the Embree device, got error " +
+                        std::to_string(rtcGetDeviceError(nullptr)));
+        }
+        rtcSetDeviceErrorFunction(device_.get(), RecordDeviceError, errors_.get());
+        ThrowOnDeviceError("device creation");
+
+        scene_.reset(rtcNewScene(device_.get()));
+        rtcSetSceneFlags(scene_.get(), RTC_SCENE_FLAG_ROBUST);
+        rtcSetSceneBuildQuality(scene_.get(), RTC_BUILD_QUALITY_HIGH);
+        for (std::size_t w = 0; w < walls.size(); ++w) AttachMesh(*walls[w], static_cast<unsigned>(w));
+        ThrowOnDeviceError("geometry setup");
+        rtcCommitScene(scene_.get());
+        ThrowOnDeviceError("BVH build");
+    }
+
+    std::vector<RadialHit> CastRadial(const MapGrid& grid) const override {
+        ValidateGrid(grid, kWhere);
+        const RayFan fan(grid, x_offset_);
+        std::vector<RadialHit> hits(grid.size());
+        RTCScene scene = scene_.get();
+        if (!params_.parallel || hits.size() < kSerialRays) {
+            CastRange(params_.traversal, scene, fan, two_meshes_, 0, hits.size(), hits.data());
+        } else {
+            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, hits.size(), kGrainRays),
+                              [&](const tbb::blocked_range<std::size_t>& r) {
+                                  CastRange(params_.traversal, scene, fan, two_meshes_, r.begin(),
+                                            r.end(), hits.data());
+                              });
+        }
+        ThrowOnDeviceError("ray casting");
+        return hits;
+    }
+
+    std::string name() const override { return "embree"; }
+
+   private:
+    void AttachMesh(const TriangleMesh& mesh, unsigned geom_id) {
+        RTCGeometry geom = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
+        if (!geom) return;  // the error callback has recorded why
+        auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+            geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), mesh.vertices.size()));
+        auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+            geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), mesh.triangles.size()));
+        if (vertices && indices) {
+            for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+                // Shift in double: the float result is exact near the pipe, whatever its x.
+                vertices[3 * v] = static_cast<float>(mesh.vertices[v].x() - x_offset_);
+                vertices[3 * v + 1] = mesh.vertices[v].y();
+                vertices[3 * v + 2] = mesh.vertices[v].z();
+            }
+            for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+                for (int c = 0; c < 3; ++c) indices[3 * t + c] = static_cast<unsigned>(mesh.triangles[t][c]);
+            }
+            rtcSetGeometryIntersectFilterFunction(geom, CollectCrossing);
+            rtcCommitGeometry(geom);
+            rtcAttachGeometryByID(scene_.get(), geom, geom_id);
+        }
+        rtcReleaseGeometry(geom);
+    }
+
+    void ThrowOnDeviceError(const char* stage) const {
+        std::lock_guard<std::mutex> lock(errors_->mutex);
+        if (errors_->code != RTC_ERROR_NONE) {
+            throw Error(std::string(kWhere) + ": Embree failed during " + stage + ", got error " +
+                        std::to_string(errors_->code) + " (" + errors_->message + ")");
+        }
+    }
+
+    EmbreeRayCasterParams params_;
+    bool two_meshes_;
+    double x_offset_ = 0.0;
+    // Declared in release order: the scene goes before the device, and the device before the
+    // error record its callback writes to.
+    std::unique_ptr<DeviceErrors> errors_ = std::make_unique<DeviceErrors>();
+    std::unique_ptr<RTCDeviceTy, decltype(&rtcReleaseDevice)> device_{nullptr, rtcReleaseDevice};
+    std::unique_ptr<RTCSceneTy, decltype(&rtcReleaseScene)> scene_{nullptr, rtcReleaseScene};
+};
+
+}  // namespace
+
+std::unique_ptr<RayCaster> MakeEmbreeRayCaster(const TriangleMesh& inner_wall,
+                                               const TriangleMesh& outer_wall,
+                                               const EmbreeRayCasterParams& params) {
+    return std::make_unique<EmbreeRayCaster>(std::vector<const TriangleMesh*>{&inner_wall, &outer_wall},
+                                             std::vector<std::string>{"inner_wall", "outer_wall"},
+                                             params);
+}
+
+std::unique_ptr<RayCaster> MakeEmbreeRayCaster(const TriangleMesh& both_walls,
+                                               const EmbreeRayCasterParams& params) {
+    return std::make_unique<EmbreeRayCaster>(std::vector<const TriangleMesh*>{&both_walls},
+                                             std::vector<std::string>{"both_walls"}, params);
+}
+
+}  // namespace pipewall
