@@ -1,10 +1,11 @@
 #include "pipewall/io/atomic_file.h"
 
+#include <unistd.h>
+
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 #include "pipewall/error.h"
 

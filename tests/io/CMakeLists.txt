@@ -1,1 +1,8 @@
-# tests of the io module
+# tests of the io module; PCL's own PCD writer and loader serve as the independent producer and
+# oracle for the PCD reader. libpcl_io is linked by file: its imported target's link interface
+# reaches VTK::mpi, which needs MPI::MPI_C, which cannot be found in this CXX-only project.
+find_library(PIPEWALL_PCL_IO_LIBRARY pcl_io REQUIRED)
+pipewall_add_tests(io
+    SOURCES point_cloud_io_test.cpp mesh_io_test.cpp
+    DEPS pipewall_io ${PIPEWALL_PCL_IO_LIBRARY} pcl_common)
+target_include_directories(pipewall_io_tests SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -1,0 +1,19 @@
+#pragma once
+
+#include <string>
+
+#include "pipewall/types.h"
+
+namespace pipewall::detail {
+
+/// Reads a PCD file in any of PCL's encodings (ascii, binary, binary_compressed): x y z, plus
+/// normal_x normal_y normal_z when present; other fields are skipped. Points of an organized cloud
+/// (HEIGHT > 1) with a NaN coordinate are dropped, as PCL marks missing returns that way. Throws
+/// IoError naming `path` on a malformed, truncated or inconsistent file, InputError on a
+/// non-finite coordinate that is not such a missing return. May return an empty cloud.
+PointCloud ReadPcd(const std::string& path);
+
+/// Writes a binary PCD (float x y z [normal_x normal_y normal_z]), atomically.
+void WritePcd(const std::string& path, const PointCloud& cloud);
+
+}  // namespace pipewall::detail
