@@ -1,0 +1,75 @@
+// The paper's octree ray caster on a synthetic Ø 550 mm pipe (12 mm wall, both walls scanned,
+// 0.5 mm jittered lattice, about 1 M points). Arg = voxel resolution in tenths of a mm; rays follow
+// the paper's Nyquist pattern for that voxel size (NyquistGridForVoxel). BM_Raycast_Octree reads
+// as rays/s, BM_Raycast_OctreeBuild as points/s.
+
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <random>
+
+#include "pipewall/octree/octree_ray_caster.h"
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kLength = 74.0;
+
+void AddWall(pipewall::PointCloud& cloud, double r, double spacing, std::mt19937& rng) {
+    std::uniform_real_distribution<double> jitter(-0.5, 0.5);
+    const int rows = static_cast<int>(kLength / spacing);
+    const int cols = static_cast<int>(2 * kPi * r / spacing);
+    for (int i = 0; i <= rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+            const double t = (j + jitter(rng)) * 2 * kPi / cols, x = (i + jitter(rng)) * spacing;
+            cloud.points.emplace_back(float(x), float(r * std::cos(t)), float(r * std::sin(t)));
+        }
+    }
+}
+
+const pipewall::PointCloud& PipeCloud() {
+    static const pipewall::PointCloud cloud = [] {
+        std::mt19937 rng(1);
+        pipewall::PointCloud c;
+        AddWall(c, 263.0, 0.5, rng);
+        AddWall(c, 275.0, 0.5, rng);
+        return c;
+    }();
+    return cloud;
+}
+
+pipewall::OctreeParams ParamsFor(const benchmark::State& state) {
+    pipewall::OctreeParams params;
+    params.voxel_resolution = double(state.range(0)) / 10.0;
+    return params;
+}
+
+void BM_Raycast_OctreeBuild(benchmark::State& state) {
+    const pipewall::PointCloud& cloud = PipeCloud();
+    for (auto _ : state) {
+        pipewall::OctreeRayCaster caster(cloud, ParamsFor(state));
+        benchmark::DoNotOptimize(caster.leaf_count());
+    }
+    state.SetItemsProcessed(state.iterations() * int64_t(cloud.size()));
+}
+BENCHMARK(BM_Raycast_OctreeBuild)->Arg(10)->Arg(20)->Unit(benchmark::kMillisecond);
+
+void BM_Raycast_Octree(benchmark::State& state) {
+    const pipewall::OctreeRayCaster caster(PipeCloud(), ParamsFor(state));
+    const pipewall::MapGrid grid =
+        pipewall::NyquistGridForVoxel(5.0, kLength - 5.0, caster.params().voxel_resolution, 275.0);
+    const pipewall::OctreeStats warm =
+        pipewall::ComputeOctreeStats(caster, caster.CastRadial(grid));
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(caster.CastRadial(grid).data());
+    }
+    state.SetItemsProcessed(state.iterations() * int64_t(grid.size()));
+    state.counters["points"] = double(PipeCloud().size());
+    state.counters["leaves"] = double(warm.leaf_count);
+    state.counters["voxel2"] = double(warm.voxel2_count) / double(warm.rays);
+    state.counters["zero"] = double(warm.zero_count) / double(warm.rays);
+}
+// Real time: the rays run on TBB workers whose CPU time the main thread does not see.
+BENCHMARK(BM_Raycast_Octree)->Arg(10)->Arg(20)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+}  // namespace
