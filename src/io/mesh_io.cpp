@@ -219,13 +219,13 @@ TriangleMesh ReadStl(const std::string& path) {
 // One index of an OBJ face corner ("v", "v/vt", "v//vn", "v/vt/vn"): 1-based, or negative
 // counting back from the last element defined so far.
 int ResolveObjIndex(std::string_view text, std::size_t defined, const char* what,
-                    const std::function<void(const std::string&)>& fail) {
+                    const char* what_plural, const std::function<void(const std::string&)>& fail) {
     long long index = 0;
     if (!detail::ParseInteger(text, index)) fail("malformed face index " + detail::Quoted(text));
     const long long resolved = index > 0 ? index - 1 : static_cast<long long>(defined) + index;
     if (index == 0 || resolved < 0 || resolved >= static_cast<long long>(defined)) {
         fail("face refers to " + std::string(what) + " " + std::to_string(index) + ", but " +
-             std::to_string(defined) + " " + what + "s are defined so far");
+             std::to_string(defined) + " " + what_plural + " are defined so far");
     }
     return static_cast<int>(resolved);
 }
@@ -285,11 +285,14 @@ TriangleMesh ReadObj(const std::string& path) {
                     if (slash == std::string_view::npos) break;
                     rest.remove_prefix(slash + 1);
                 }
-                polygon.push_back(ResolveObjIndex(parts[0], mesh.vertices.size(), "vertex", fail));
+                polygon.push_back(
+                    ResolveObjIndex(parts[0], mesh.vertices.size(), "vertex", "vertices", fail));
                 if (!parts[1].empty()) {
-                    ResolveObjIndex(parts[1], texture_coordinates, "texture coordinate", fail);
+                    ResolveObjIndex(parts[1], texture_coordinates, "texture coordinate",
+                                    "texture coordinates", fail);
                 }
-                if (!parts[2].empty()) ResolveObjIndex(parts[2], normals, "normal", fail);
+                if (!parts[2].empty())
+                    ResolveObjIndex(parts[2], normals, "normal", "normals", fail);
             }
             if (polygon.size() < 3) {
                 fail("a face needs at least 3 vertices, got " + std::to_string(polygon.size()));
@@ -310,9 +313,9 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
 }
 
 [[noreturn]] void FailExtension(const std::string& path, const std::string& extension,
-                                const char* expected) {
-    throw IoError(path + ": unsupported " + std::string(expected) + " extension '" + extension +
-                  "'");
+                                const char* kind, const char* expected) {
+    throw IoError(path + ": unsupported " + kind + " extension '" + extension + "' (expected " +
+                  expected + ")");
 }
 
 }  // namespace
@@ -327,7 +330,7 @@ TriangleMesh ReadMesh(const std::string& path) {
     } else if (extension == ".stl") {
         mesh = ReadStl(path);
     } else {
-        FailExtension(path, extension, "mesh (expected .ply, .obj or .stl)");
+        FailExtension(path, extension, "mesh", ".ply, .obj or .stl");
     }
     detail::CheckFinite(path, mesh.vertices, "vertex");
     if (mesh.triangles.empty()) throw InputError(path + ": the file holds no faces");
@@ -355,8 +358,7 @@ GeometryKind ProbeGeometryKind(const std::string& path) {
     const bool cloud_format =
         extension == ".pcd" || extension == ".xyz" || extension == ".txt" || extension == ".csv";
     if (extension != ".ply" && !mesh_format && !cloud_format) {
-        FailExtension(path, extension,
-                      "geometry (expected .ply, .obj, .stl, .pcd, .xyz, .txt or .csv)");
+        FailExtension(path, extension, "geometry", ".ply, .obj, .stl, .pcd, .xyz, .txt or .csv");
     }
     // Mapping touches no data pages; only a PLY header is actually read.
     const detail::MappedFile file(path);

@@ -192,6 +192,10 @@ class BodyReader {
         const PlyElement* vertex = header_.Find("vertex");
         if (vertex == nullptr) Fail(path_, "no vertex element in the header");
         vertex_count_ = vertex->count;
+        // Check the layouts before any data, so header mistakes are reported as such.
+        layout_ = LayoutVertices(path_, *vertex);
+        const PlyElement* face = header_.Find("face");
+        if (read_faces_ && face != nullptr) face_list_ = FindFaceIndexList(path_, *face);
         if (header_.encoding == PlyEncoding::kAscii) {
             ReadAscii();
         } else {
@@ -209,14 +213,12 @@ class BodyReader {
 
     void Prepare(const PlyElement& element, Role role, std::uint64_t reservable) {
         if (role == Role::kVertices) {
-            layout_ = LayoutVertices(path_, element);
             // Reserve no more than the data could hold, so a lying header cannot make us
             // allocate gigabytes.
             const std::size_t count = static_cast<std::size_t>(std::min(element.count, reservable));
             geometry_.vertices.reserve(count);
             if (layout_.has_normals) geometry_.normals.reserve(count);
         } else if (role == Role::kFaces) {
-            face_list_ = FindFaceIndexList(path_, element);
             geometry_.triangles.reserve(
                 static_cast<std::size_t>(std::min(element.count, reservable)));
         }
