@@ -7,7 +7,9 @@
 
 namespace pipewall {
 
-/// Statistics of B − A over the pixels where both are finite.
+/// Statistics of B − A over the pixels where both are finite. Percentiles are nearest-rank
+/// (the smallest |B − A| with at least p·n values at or below it). With no pixel finite in both,
+/// rmse, bias and the |B − A| figures are NaN ("no error" would be a lie).
 struct CompareStats {
     std::size_t pixels = 0;
     double coverage_a = 0.0;     ///< finite fraction of A
@@ -26,8 +28,10 @@ struct CompareStats {
     double max_abs = 0.0;
 };
 
+/// Result of CompareMaps.
 struct MapComparison {
-    /// B − A, NaN where either is NaN; same grid as the inputs.
+    /// B − A, NaN where either is NaN; same grid as the inputs. Its `filled` layer is the union of
+    /// the inputs' filled masks (empty when neither has one).
     ThicknessMap difference;
     CompareStats stats;
 };

@@ -1,6 +1,9 @@
 #pragma once
 
+#include <cstdint>
+#include <limits>
 #include <string>
+#include <vector>
 
 #include "pipewall/map/thickness_map.h"
 
@@ -9,18 +12,21 @@ namespace pipewall {
 /// Writes a map as OpenEXR, float32, one image row per map row (x ascending), atomically.
 /// Channels: `thickness` always; `inner_radius`, `outer_radius`, `filled`, `hole_mask` when the map
 /// has them. The grid (`pipewall:x_start`, `pipewall:dx`, `pipewall:n_theta`, units "mm") and every
-/// `metadata` entry go into the header as `pipewall:<key>` string attributes.
-/// Throws IoError naming the file when OpenImageIO fails.
+/// `metadata` entry go into the header as `pipewall:<key>` string attributes; x_start and dx are
+/// written with 17 significant digits so they read back bit-exactly. Masks are stored as 0/1.
+/// Throws InputError for layers that do not match the grid, a metadata key named like a grid
+/// attribute or `units` other than "mm"; IoError naming the file when OpenImageIO fails.
 void WriteThicknessExr(const std::string& path, const ThicknessMap& map);
 
-/// Reads a map written by WriteThicknessExr (grid and metadata from the header). Throws IoError
-/// naming the file when it cannot be read or lacks the pipewall grid attributes or the thickness
-/// channel.
+/// Reads a map written by WriteThicknessExr (grid and metadata from the header; `metadata`
+/// always holds units = "mm"). Throws IoError naming the file when it cannot be read (missing,
+/// truncated, not EXR) or lacks the pipewall grid attributes or the thickness channel.
 ThicknessMap ReadThicknessExr(const std::string& path);
 
 /// Options for rendering a float layer as a picture.
 struct MapImageOptions {
-    /// Colour-scale range, mm; both NaN = the finite data's min and max.
+    /// Colour-scale range, mm; NaN = taken from the finite data (min and max; for the diverging
+    /// map ±max |value|). Values outside are clamped.
     double value_min = std::numeric_limits<double>::quiet_NaN();
     double value_max = std::numeric_limits<double>::quiet_NaN();
     /// Title printed above the colour bar, e.g. "thickness [mm]".
@@ -31,8 +37,12 @@ struct MapImageOptions {
 
 /// Renders `values` (grid layout) as an 8-bit RGB PNG: perceptually uniform colour map (viridis,
 /// or a blue-white-red diverging map), NaN shown in a distinct grey, filled pixels (when
-/// `filled` is non-empty) hatched lighter, and a colour bar with mm tick labels. Written
-/// atomically; throws IoError naming the file on failure.
+/// `filled` is non-empty) hatched lighter, and a colour bar with mm tick labels. θ runs across
+/// (columns) and x down (rows), as in the EXR; map pixels stay square, replicated up to about
+/// 400 px on the long side for small maps and block-averaged (finite values only) to at most
+/// 2000 px for large ones. Text uses a built-in bitmap font (no font file needed).
+/// Written atomically; throws InputError when the sizes do not match the grid, ConfigError when
+/// value_min > value_max, IoError naming the file on failure.
 void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector<float>& values,
                  const std::vector<std::uint8_t>& filled, const MapImageOptions& options);
 

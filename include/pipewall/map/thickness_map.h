@@ -58,7 +58,9 @@ struct ThicknessMap {
     /// Free-form provenance written into file headers: units, frame, mode, config hash, version.
     std::map<std::string, std::string> metadata;
 
-    /// A map of `grid` with every layer named here allocated and set to NaN / 0.
+    /// A map of `grid` with `thickness` (and, with `with_radii`, both radius layers) set to NaN
+    /// and `filled` set to 0; `hole_mask` stays empty (only synth ground truth has one).
+    /// Throws ConfigError for an invalid grid.
     static ThicknessMap Empty(const MapGrid& grid, bool with_radii);
 
     float& at(int i, int j) { return thickness[grid.Index(i, j)]; }
@@ -77,6 +79,7 @@ struct MapStats {
     std::size_t hole_count = 0;
 };
 
+/// Statistics of `map.thickness`. Throws InputError when the layer does not match the grid.
 MapStats ComputeMapStats(const ThicknessMap& map);
 
 }  // namespace pipewall
