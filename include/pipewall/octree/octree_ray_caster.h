@@ -70,6 +70,7 @@ class OctreeRayCaster : public RayCaster {
     /// exceed PCL's maximum depth.
     explicit OctreeRayCaster(const PointCloud& cloud, const OctreeParams& params = {});
     ~OctreeRayCaster() override;
+    /// Movable, not copyable; a moved-from caster may only be destroyed or assigned to.
     OctreeRayCaster(OctreeRayCaster&&) noexcept;
     OctreeRayCaster& operator=(OctreeRayCaster&&) noexcept;
 
@@ -79,6 +80,7 @@ class OctreeRayCaster : public RayCaster {
     /// "octree".
     std::string name() const override;
 
+    /// The parameters the octree was built with.
     const OctreeParams& params() const;
     /// Occupied leaf voxels (octree leaf nodes).
     std::size_t leaf_count() const;
