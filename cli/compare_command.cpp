@@ -48,10 +48,15 @@ Action AddCompareCommand(CLI::App& app) {
     };
     auto options = std::make_shared<Options>();
     CLI::App* compare = app.add_subcommand(
-        "compare", "Two thickness maps on the same grid -> difference B - A (difference.exr/.png, "
-                   "comparison.json)");
-    compare->add_option("a", options->a, "Reference map A (EXR)")->required()->check(CLI::ExistingFile);
-    compare->add_option("b", options->b, "Compared map B (EXR)")->required()->check(CLI::ExistingFile);
+        "compare",
+        "Two thickness maps on the same grid -> difference B - A (difference.exr/.png, "
+        "comparison.json)");
+    compare->add_option("a", options->a, "Reference map A (EXR)")
+        ->required()
+        ->check(CLI::ExistingFile);
+    compare->add_option("b", options->b, "Compared map B (EXR)")
+        ->required()
+        ->check(CLI::ExistingFile);
     compare->add_option("-o,--output", options->output_dir, "Output directory")->required();
 
     return [options]() -> int {
@@ -66,8 +71,8 @@ Action AddCompareCommand(CLI::App& app) {
         std::error_code error;
         fs::create_directories(options->output_dir, error);
         if (error) {
-            throw IoError(options->output_dir + ": cannot create output directory: " +
-                          error.message());
+            throw IoError(options->output_dir +
+                          ": cannot create output directory: " + error.message());
         }
         const std::string exr_path = (fs::path(options->output_dir) / "difference.exr").string();
         const std::string png_path = (fs::path(options->output_dir) / "difference.png").string();

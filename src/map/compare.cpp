@@ -2,19 +2,19 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <string>
 
+#include "map/detail/format.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
 namespace {
 
+// Full precision: grids that differ only in the last digits of x_start must not print alike.
 std::string Describe(const MapGrid& grid) {
-    std::ostringstream out;
-    out.precision(17);
-    out << "x_start=" << grid.x_start << " dx=" << grid.dx << " n_x=" << grid.n_x
-        << " n_theta=" << grid.n_theta;
-    return out.str();
+    return "x_start=" + detail::FormatNumber(grid.x_start, 17) +
+           " dx=" + detail::FormatNumber(grid.dx, 17) + " n_x=" + std::to_string(grid.n_x) +
+           " n_theta=" + std::to_string(grid.n_theta);
 }
 
 void CheckUsable(const ThicknessMap& map, const char* name) {
@@ -23,9 +23,9 @@ void CheckUsable(const ThicknessMap& map, const char* name) {
                          Describe(map.grid));
     }
     if (map.thickness.size() != map.grid.size()) {
-        throw InputError(std::string("compare: map ") + name + " must have n_x * n_theta = " +
-                         std::to_string(map.grid.size()) + " thickness values, got " +
-                         std::to_string(map.thickness.size()));
+        throw InputError(std::string("compare: map ") + name +
+                         " must have n_x * n_theta = " + std::to_string(map.grid.size()) +
+                         " thickness values, got " + std::to_string(map.thickness.size()));
     }
     for (const auto* mask : {&map.filled, &map.hole_mask}) {
         if (!mask->empty() && mask->size() != map.grid.size()) {
@@ -39,7 +39,8 @@ void CheckUsable(const ThicknessMap& map, const char* name) {
 // Nearest-rank percentile (the smallest value with at least p·n values at or below it).
 double Percentile(std::vector<double>& values, double p) {
     const std::size_t rank = static_cast<std::size_t>(std::ceil(p * values.size()));
-    const auto nth = values.begin() + static_cast<std::ptrdiff_t>(std::max<std::size_t>(rank, 1) - 1);
+    const auto nth =
+        values.begin() + static_cast<std::ptrdiff_t>(std::max<std::size_t>(rank, 1) - 1);
     std::nth_element(values.begin(), nth, values.end());
     return *nth;
 }
@@ -61,8 +62,8 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
     if (!a.filled.empty() || !b.filled.empty()) {
         result.difference.filled.assign(n, 0);
         for (std::size_t p = 0; p < n; ++p) {
-            result.difference.filled[p] = (!a.filled.empty() && a.filled[p]) ||
-                                          (!b.filled.empty() && b.filled[p]);
+            result.difference.filled[p] =
+                (!a.filled.empty() && a.filled[p]) || (!b.filled.empty() && b.filled[p]);
         }
     }
     result.difference.metadata["units"] = "mm";

@@ -2,20 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 
+#include "map/detail/format.h"
 #include "map/detail/nan_regions.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
 namespace {
-
-std::string Format(double value) {
-    std::ostringstream out;
-    out.precision(17);
-    out << value;
-    return out.str();
-}
 
 void CheckLayerSize(std::size_t size, std::size_t expected, const char* layer) {
     if (size != 0 && size != expected) {
@@ -35,7 +28,7 @@ double ReferenceRadius(const ThicknessMap& map, const HoleFillParams& params) {
         throw ConfigError(
             "hole_filling.reference_radius: must be > 0 when the map has no measured "
             "outer_radius layer, got " +
-            Format(params.reference_radius));
+            detail::FormatNumber(params.reference_radius));
     }
     const auto middle = radii.begin() + static_cast<std::ptrdiff_t>(radii.size() / 2);
     std::nth_element(radii.begin(), middle, radii.end());
@@ -46,8 +39,7 @@ double ReferenceRadius(const ThicknessMap& map, const HoleFillParams& params) {
 // pixels (a single-pixel hole is dx by r·dθ wide). The circumferential extent is the full turn
 // minus the largest run of columns the region does not touch, so a hole straddling θ = 0 is as
 // wide as it looks on the pipe, not almost 2π.
-double RegionDiameter(const MapGrid& grid, const std::vector<std::size_t>& pixels,
-                      double radius) {
+double RegionDiameter(const MapGrid& grid, const std::vector<std::size_t>& pixels, double radius) {
     int row_min = grid.n_x;
     int row_max = -1;
     std::vector<int> columns;
@@ -89,11 +81,12 @@ float NeighbourMean(const MapGrid& grid, const std::vector<float>& layer, std::s
 
 void HoleFillParams::Validate() const {
     if (!(max_diameter > 0.0) || !std::isfinite(max_diameter)) {
-        throw ConfigError("hole_filling.max_diameter: must be > 0, got " + Format(max_diameter));
+        throw ConfigError("hole_filling.max_diameter: must be > 0, got " +
+                          detail::FormatNumber(max_diameter));
     }
     if (std::isnan(reference_radius) || std::isinf(reference_radius)) {
         throw ConfigError("hole_filling.reference_radius: must be finite (<= 0 = automatic), got " +
-                          Format(reference_radius));
+                          detail::FormatNumber(reference_radius));
     }
     if (max_iterations < 1) {
         throw ConfigError("hole_filling.max_iterations: must be >= 1, got " +
@@ -160,7 +153,7 @@ HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
             for (const std::size_t p : ready) {
                 // A radius measured where the thickness is missing (one wall hit) is kept.
                 radius_values[l].push_back(std::isfinite(layer[p]) ? layer[p]
-                                                                    : NeighbourMean(grid, layer, p));
+                                                                   : NeighbourMean(grid, layer, p));
             }
         }
         for (std::size_t k = 0; k < ready.size(); ++k) {

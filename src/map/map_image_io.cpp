@@ -11,6 +11,7 @@
 #include <type_traits>
 
 #include "map/detail/colormap.h"
+#include "map/detail/format.h"
 #include "map/detail/raster.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
@@ -26,12 +27,8 @@ bool IsGridKey(const std::string& key) {
     return std::find(std::begin(kGridKeys), std::end(kGridKeys), key) != std::end(kGridKeys);
 }
 
-// %.17g round-trips every double exactly, which a float attribute would not.
-std::string ExactString(double value) {
-    char buffer[32];
-    std::snprintf(buffer, sizeof buffer, "%.17g", value);
-    return buffer;
-}
+// 17 digits round-trip every double exactly, which a float attribute would not.
+std::string ExactString(double value) { return detail::FormatNumber(value, 17); }
 
 std::string OiioError(const std::string& specific) {
     std::string message = specific.empty() ? OIIO::geterror() : specific;
@@ -112,13 +109,15 @@ void WriteExr(const std::string& file, const std::string& path, const ThicknessM
     }
     auto out = OIIO::ImageOutput::create(file);
     if (!out) throw IoError(path + ": cannot create an EXR writer: " + OiioError(""));
-    if (!out->open(file, spec)) throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
+    if (!out->open(file, spec))
+        throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
     if (!out->write_image(OIIO::TypeDesc::FLOAT, interleaved.data())) {
         const std::string error = OiioError(out->geterror());
         out->close();
         throw IoError(path + ": cannot write EXR pixels: " + error);
     }
-    if (!out->close()) throw IoError(path + ": cannot finish EXR file: " + OiioError(out->geterror()));
+    if (!out->close())
+        throw IoError(path + ": cannot finish EXR file: " + OiioError(out->geterror()));
 }
 
 std::string RequiredAttribute(const OIIO::ImageSpec& spec, const std::string& path,
@@ -155,7 +154,7 @@ constexpr int kTickGap = 12;
 struct Display {
     int rows = 0;
     int cols = 0;
-    std::vector<double> values;       // NaN = no data
+    std::vector<double> values;        // NaN = no data
     std::vector<std::uint8_t> filled;  // majority of the block's finite values filled
 };
 
@@ -172,15 +171,16 @@ Display Downsample(const MapGrid& grid, const std::vector<float>& values,
         for (int j = 0; j < grid.n_theta; ++j) {
             const float v = values[grid.Index(i, j)];
             if (!std::isfinite(v)) continue;
-            const std::size_t q = static_cast<std::size_t>(i / factor_x) * d.cols + j / factor_theta;
+            const std::size_t q =
+                static_cast<std::size_t>(i / factor_x) * d.cols + j / factor_theta;
             d.values[q] += v;
             ++finite[q];
             if (!filled.empty() && filled[grid.Index(i, j)]) ++finite_filled[q];
         }
     }
     for (std::size_t q = 0; q < d.values.size(); ++q) {
-        d.values[q] = finite[q] > 0 ? d.values[q] / finite[q]
-                                    : std::numeric_limits<double>::quiet_NaN();
+        d.values[q] =
+            finite[q] > 0 ? d.values[q] / finite[q] : std::numeric_limits<double>::quiet_NaN();
         d.filled[q] = finite[q] > 0 && 2 * finite_filled[q] >= finite[q];
     }
     return d;
@@ -231,8 +231,8 @@ void ResolveRange(const std::vector<float>& values, const MapImageOptions& optio
     lo = std::isnan(options.value_min) ? data_lo : options.value_min;
     hi = std::isnan(options.value_max) ? data_hi : options.value_max;
     if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi) {
-        throw ConfigError("map_png: value_min must not exceed value_max, got [" +
-                          ExactString(lo) + ", " + ExactString(hi) + "]");
+        throw ConfigError("map_png: value_min must not exceed value_max, got [" + ExactString(lo) +
+                          ", " + ExactString(hi) + "]");
     }
     if (lo == hi) {  // a constant map still gets a readable scale
         lo -= 0.5;
@@ -283,8 +283,8 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
     const std::string no_data = "no data";
     const std::string filled_text = "filled";
     const int legend_w = text_h + 6 + detail::TextWidth(no_data, kTextScale);
-    const int panel_w = std::max({bar_w + kTickGap + label_w, detail::TextWidth(options.label, kTextScale),
-                                  legend_w});
+    const int panel_w = std::max(
+        {bar_w + kTickGap + label_w, detail::TextWidth(options.label, kTextScale), legend_w});
     char caption_x[96];
     char caption_theta[96];
     std::snprintf(caption_x, sizeof caption_x, "x %.6g - %.6g mm (down)", grid.X(0),
@@ -299,8 +299,7 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
     const int bar_y = margin + title_h + text_h / 2;
     const int legend_y = bar_y + bar_h + text_h;
     const int width = panel_x + panel_w + margin;
-    const int height =
-        std::max(caption_y + 2 * text_h + 6, legend_y + 2 * (text_h + 8)) + margin;
+    const int height = std::max(caption_y + 2 * text_h + 6, legend_y + 2 * (text_h + 8)) + margin;
 
     detail::Canvas canvas(width, height, kWhite);
     for (int r = 0; r < d.rows; ++r) {
@@ -326,7 +325,8 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
         canvas.FillRect(bar_x, bar_y + y, bar_x + bar_w, bar_y + y + 1, colour_of(v));
     }
     for (std::size_t k = 0; k < ticks.size(); ++k) {
-        const int y = bar_y + static_cast<int>(std::lround((hi - ticks[k]) / (hi - lo) * (bar_h - 1)));
+        const int y =
+            bar_y + static_cast<int>(std::lround((hi - ticks[k]) / (hi - lo) * (bar_h - 1)));
         canvas.FillRect(bar_x + bar_w, y, bar_x + bar_w + 4, y + 1, kInk);
         detail::DrawText(canvas, bar_x + bar_w + kTickGap, y - text_h / 2, tick_labels[k],
                          kTextScale, kInk);
@@ -335,7 +335,8 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
     detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, kTextScale, kInk);
     if (any_filled) {
         const int y0 = legend_y + text_h + 8;
-        const detail::Rgb sample = options.diverging ? detail::Diverging(0.1) : detail::Viridis(0.5);
+        const detail::Rgb sample =
+            options.diverging ? detail::Diverging(0.1) : detail::Viridis(0.5);
         for (int y = 0; y < text_h; ++y) {
             for (int x = 0; x < text_h; ++x) {
                 canvas.Set(bar_x + x, y0 + y, ((x + y) % 4) < 2 ? Lighten(sample) : sample);
@@ -358,14 +359,16 @@ void WritePng(const std::string& file, const std::string& path, const detail::Ca
         out->close();
         throw IoError(path + ": cannot write PNG pixels: " + error);
     }
-    if (!out->close()) throw IoError(path + ": cannot finish PNG file: " + OiioError(out->geterror()));
+    if (!out->close())
+        throw IoError(path + ": cannot finish PNG file: " + OiioError(out->geterror()));
 }
 
 }  // namespace
 
 void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
     CheckWritable(path, map);
-    WriteFileAtomically(path, [&](const std::string& temporary) { WriteExr(temporary, path, map); });
+    WriteFileAtomically(path,
+                        [&](const std::string& temporary) { WriteExr(temporary, path, map); });
 }
 
 ThicknessMap ReadThicknessExr(const std::string& path) {

@@ -1,37 +1,30 @@
 #include "pipewall/map/thickness_map.h"
 
+#include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <string>
 
+#include "map/detail/format.h"
 #include "map/detail/nan_regions.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
-namespace {
-
-std::string Format(double value) {
-    std::ostringstream out;
-    out.precision(17);
-    out << value;
-    return out.str();
-}
-
-}  // namespace
 
 MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg) {
     if (!(dx > 0.0) || !std::isfinite(dx)) {
-        throw ConfigError("map: dx must be > 0, got " + Format(dx));
+        throw ConfigError("map: dx must be > 0, got " + detail::FormatNumber(dx));
     }
     if (!(dtheta_deg > 0.0) || !std::isfinite(dtheta_deg)) {
-        throw ConfigError("map: dtheta_deg must be > 0, got " + Format(dtheta_deg));
+        throw ConfigError("map: dtheta_deg must be > 0, got " + detail::FormatNumber(dtheta_deg));
     }
     // The tolerance keeps a range that is an exact multiple of dx in floating point (1.5 / 0.5)
     // from losing its last slice to rounding.
     const double slices = std::floor((x_max - x_min) / dx + 1e-9);
     if (!std::isfinite(x_min) || !std::isfinite(x_max) || !(slices >= 1.0) ||
         slices > std::numeric_limits<int>::max()) {
-        throw ConfigError("map: x range must be at least dx = " + Format(dx) + " long, got [" +
-                          Format(x_min) + ", " + Format(x_max) + "]");
+        throw ConfigError("map: x range must be at least dx = " + detail::FormatNumber(dx) +
+                          " long, got [" + detail::FormatNumber(x_min) + ", " +
+                          detail::FormatNumber(x_max) + "]");
     }
     MapGrid grid;
     grid.dx = dx;
@@ -45,10 +38,11 @@ MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg) {
 
 void ValidateGrid(const MapGrid& grid, const std::string& where) {
     if (!(grid.dx > 0.0) || !std::isfinite(grid.dx)) {
-        throw ConfigError(where + ": grid dx must be > 0, got " + Format(grid.dx));
+        throw ConfigError(where + ": grid dx must be > 0, got " + detail::FormatNumber(grid.dx));
     }
     if (!std::isfinite(grid.x_start)) {
-        throw ConfigError(where + ": grid x_start must be finite, got " + Format(grid.x_start));
+        throw ConfigError(where + ": grid x_start must be finite, got " +
+                          detail::FormatNumber(grid.x_start));
     }
     if (grid.n_x < 1) {
         throw ConfigError(where + ": grid n_x must be >= 1, got " + std::to_string(grid.n_x));
@@ -76,9 +70,9 @@ ThicknessMap ThicknessMap::Empty(const MapGrid& grid, bool with_radii) {
 MapStats ComputeMapStats(const ThicknessMap& map) {
     ValidateGrid(map.grid, "map");
     if (map.thickness.size() != map.grid.size()) {
-        throw InputError("map: thickness layer must have n_x * n_theta = " +
-                         std::to_string(map.grid.size()) + " values, got " +
-                         std::to_string(map.thickness.size()));
+        throw InputError(
+            "map: thickness layer must have n_x * n_theta = " + std::to_string(map.grid.size()) +
+            " values, got " + std::to_string(map.thickness.size()));
     }
     MapStats stats;
     stats.pixels = map.thickness.size();

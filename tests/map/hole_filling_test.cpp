@@ -45,7 +45,7 @@ class SmoothFieldHoles : public ::testing::Test {
         grid_ = MapGrid{0.25, 0.5, 60, 360};
         truth_ = [](double x, double theta) { return 12.0 + std::sin(theta) + 0.01 * x; };
         map_ = Sample(grid_, truth_);
-        small_ = {Block(20, 22, {100, 101, 102}),  // interior 3 x 3
+        small_ = {Block(20, 22, {100, 101, 102}),   // interior 3 x 3
                   Block(30, 31, {358, 359, 0, 1}),  // straddles θ = 0
                   Block(0, 1, {200, 201, 202}),     // touches the first row
                   Block(50, 50, {50})};             // single pixel

@@ -19,8 +19,8 @@ class TempDir {
    public:
     TempDir() {
         static int counter = 0;
-        path_ = fs::temp_directory_path() /
-                ("pipewall_map_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+        path_ = fs::temp_directory_path() / ("pipewall_map_test_" + std::to_string(::getpid()) +
+                                             "_" + std::to_string(counter++));
         fs::create_directories(path_);
     }
     ~TempDir() {
@@ -49,7 +49,9 @@ ThicknessMap FullMap() {
     m.outer_radius[4] = NAN;
     m.hole_mask.assign(m.grid.size(), 0);
     m.hole_mask[3] = 1;
-    m.metadata = {{"units", "mm"}, {"mode", "embree"}, {"config_hash", "abc123"},
+    m.metadata = {{"units", "mm"},
+                  {"mode", "embree"},
+                  {"config_hash", "abc123"},
                   {"frame", "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1"}};
     return m;
 }
@@ -229,7 +231,7 @@ TEST(MapPng, LargeMapIsDownsampledToAtMost2000Pixels) {
     options.label = "B - A [mm]";
     WriteMapPng(path, grid, values, {}, options);
     const Png png = ReadPng(path);
-    EXPECT_GT(png.width, 2000);   // 2000 px of map plus the colour bar
+    EXPECT_GT(png.width, 2000);  // 2000 px of map plus the colour bar
     EXPECT_LT(png.width, 2400);
     EXPECT_GE(png.height, 150);
 }

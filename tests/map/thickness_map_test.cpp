@@ -95,8 +95,7 @@ TEST(ComputeMapStats, CountsHolesWithThetaWrapButNotAcrossRows) {
         ".##.##.",  // row 0: the NaNs at columns 0 and 6 touch across θ = 0
         "####.##",  // column 4 joins the hole above it (8-connected)
         "######.",  // column 6 of row 2 touches column 0 of row 3 diagonally across the wrap
-        ".######",
-        "#######",
+        ".######", "#######",
         "###.###",  // isolated
         "######.",  // last row's end must not wrap to row 0's start
     });

@@ -7,8 +7,8 @@
 
 namespace pipewall::detail {
 
-/// The 8-connected regions of no-data (non-finite) pixels of one layer: θ (columns) wraps around, x (rows) does
-/// not, because the pipe is closed circumferentially but has two open ends.
+/// The 8-connected regions of no-data (non-finite) pixels of one layer: θ (columns) wraps around, x
+/// (rows) does not, because the pipe is closed circumferentially but has two open ends.
 struct NanRegions {
     /// Region index of each pixel, -1 for finite pixels; grid.size() entries.
     std::vector<int> label;
