@@ -3,6 +3,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <random>
 
@@ -21,7 +22,10 @@ constexpr double kSparsePadding = 10.0;
 // Max of |d/ds of d(1 − s²/h²)³| is (6/√5)(16/25)·d/h at s = h/√5.
 constexpr double kBumpSlope = 1.71741;
 
-// Upper bound of the area element √(r²(1 + r_x²) + r_θ²) over one wall, for rejection sampling.
+// Upper bound of the area element J = √(r²(1 + r_x²) + r_θ²) over one wall, for rejection
+// sampling. With r = B·O (B = R_nom ± P, O = 1 + ε cos 2θ), r·r_x = B·O²·P_x and
+// r_θ = ±R_nom·O·P_s − 2εB sin 2θ (P_s the arc-length derivative), and |∇P| <= the steepest pit
+// slope, so J² <= r_max² + (B_max·O_max²·slope + 2|ε|·B_max)².
 double BoundAreaElement(const PipeModel& model, Wall wall) {
     double max_depth = 0.0, max_slope = 0.0;
     for (const SynthPit& pit : model.pits()) {
@@ -30,11 +34,11 @@ double BoundAreaElement(const PipeModel& model, Wall wall) {
         max_slope = std::max(max_slope, kBumpSlope * pit.depth / (0.5 * pit.width));
     }
     const double eps = std::abs(model.ovality());
+    const double oval = 1.0 + eps;
     const double base = model.NominalRadius(wall) + (wall == Wall::kInner ? max_depth : 0.0);
-    const double r = base * (1.0 + eps);
-    const double r_x = max_slope * (1.0 + eps);
-    const double r_theta = model.NominalRadius(wall) * max_slope * (1.0 + eps) + 2.0 * eps * base;
-    return 1.0001 * std::sqrt(r * r * (1.0 + r_x * r_x) + r_theta * r_theta);
+    const double r = base * oval;
+    const double tangential = base * oval * oval * max_slope + 2.0 * eps * base;
+    return 1.0001 * std::sqrt(r * r + tangential * tangential);
 }
 
 struct ChunkPoints {
@@ -62,6 +66,7 @@ ChunkPoints SampleChunk(const PipeModel& model, const DensityField& density, dou
         const double bound = (wall == Wall::kOuter ? outer_bound : inner_bound) * density.ratio();
         const Eigen::Vector3d g = model.RadiusAndGradient(wall, x, theta);
         const double area_element = std::sqrt(g[0] * g[0] * (1.0 + g[1] * g[1]) + g[2] * g[2]);
+        assert(area_element * density.ratio() <= bound);
         // Cheap test first: reject on the area element alone before evaluating the density.
         if (u * bound >= area_element * density.ratio()) continue;
         if (u * bound >= area_element * density(x, theta)) continue;

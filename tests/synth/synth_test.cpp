@@ -426,6 +426,54 @@ TEST(SampleScan, DensityRatioMatchesTheRequest) {
                 p.outer_radius / (p.outer_radius - p.wall), 0.02);
 }
 
+TEST(SampleScan, PointsFollowTheAreaOfSteepPits) {
+    // Uniform density: the points in a steep pit's support follow its true (larger) area.
+    SynthParams p;
+    p.length = 40.0;
+    p.points = 200000;
+    p.density_ratio = 1.0;
+    p.noise = 0.0;
+    p.end_outlier_clusters = 0;
+    p.sparse_outliers = 0.0;
+    const double r_o = p.outer_radius;
+    const SynthPit pit{Wall::kOuter, 20.0, 1.0, 4.0, 6.0};
+    const PipeModel model(p.length, r_o, p.wall, 0.05, {pit}, {});
+    const SynthScan scan = SampleScan(model, DensityField(p.length, 1.0, p.seed), p);
+    const double h = 0.5 * pit.width;
+    const auto in_support = [&](double x, double t) {
+        return std::hypot(x - pit.x, r_o * Wrap(t - pit.theta)) < h;
+    };
+    std::int64_t inside = 0;
+    for (std::int64_t k = 0; k < scan.outer_points; ++k) {
+        const Eigen::Vector3f& q = scan.cloud.points[k];
+        inside += in_support(q.x(), ThetaOf(q));
+    }
+    // Area by the cross product of finite-difference tangents, midpoint rule.
+    const auto area = [&](double x0, double x1, double t0, double t1, int n, bool support_only) {
+        double total = 0.0;
+        const double dx = (x1 - x0) / n, dt = (t1 - t0) / n, e = 1e-6;
+        for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < n; ++j) {
+                const double x = x0 + (i + 0.5) * dx, t = t0 + (j + 0.5) * dt;
+                if (support_only && !in_support(x, t)) continue;
+                const Eigen::Vector3d tx = (model.SurfacePoint(Wall::kOuter, x + e, t) -
+                                            model.SurfacePoint(Wall::kOuter, x - e, t)) / (2 * e);
+                const Eigen::Vector3d tt = (model.SurfacePoint(Wall::kOuter, x, t + e) -
+                                            model.SurfacePoint(Wall::kOuter, x, t - e)) / (2 * e);
+                total += tx.cross(tt).norm() * dx * dt;
+            }
+        }
+        return total;
+    };
+    const double support = area(pit.x - h, pit.x + h, pit.theta - h / r_o, pit.theta + h / r_o,
+                                400, true);
+    const double whole = area(0.0, p.length, 0.0, 2 * kPi, 1000, false);
+    const double flat = kPi * h * h;
+    ASSERT_GT(support, 1.5 * flat);  // the pit really is steep
+    const double expected = scan.outer_points * support / whole;
+    EXPECT_NEAR(inside, expected, 5.0 * std::sqrt(expected));
+}
+
 TEST(SampleScan, DeterministicForASeedAndThreadCount) {
     SynthParams p = SmallParams();
     p.points = 150000;  // several chunks
