@@ -12,7 +12,6 @@
 #include <fstream>
 #include <limits>
 #include <random>
-#include <regex>
 
 #include "io_test_support.h"
 #include "pipewall/error.h"
@@ -324,10 +323,10 @@ TEST(PointCloudIo, ReadsStanfordRangeScanWithRangeGrid) {
     std::ifstream in(path);
     std::string line;
     std::size_t header_count = 0;
-    const std::regex vertex_line(R"(element vertex (\d+)\s*)");
-    std::smatch match;
+    const std::string vertex_line = "element vertex ";
     while (std::getline(in, line) && line != "end_header") {
-        if (std::regex_match(line, match, vertex_line)) header_count = std::stoul(match[1]);
+        if (line.rfind(vertex_line, 0) == 0)
+            header_count = std::stoul(line.substr(vertex_line.size()));
     }
     ASSERT_GT(header_count, 0u);
     const PointCloud cloud = ReadPointCloud(path);

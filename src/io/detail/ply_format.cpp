@@ -308,11 +308,33 @@ class BodyReader {
             offset += SizeOf(element.properties[p].type);
         }
         const int slots = layout_.has_normals ? kSlotCount : 3;
+        bool native_floats = !swap;
+        for (int s = 0; s < slots; ++s)
+            native_floats = native_floats && types[s] == PlyScalar::kFloat32;
+        if (native_floats) {
+            // The common case (our own writer, most scanners): plain copies, no conversions.
+            const auto count = static_cast<std::size_t>(element.count);
+            geometry_.vertices.resize(count);
+            if (layout_.has_normals) geometry_.normals.resize(count);
+            for (std::size_t i = 0; i < count; ++i) {
+                const char* record = data + i * stride;
+                float* point = geometry_.vertices[i].data();
+                for (int a = 0; a < 3; ++a)
+                    std::memcpy(point + a, record + offsets[a], sizeof(float));
+                if (!layout_.has_normals) continue;
+                float* normal = geometry_.normals[i].data();
+                for (int a = 0; a < 3; ++a) {
+                    std::memcpy(normal + a, record + offsets[3 + a], sizeof(float));
+                }
+            }
+            return;
+        }
         std::array<double, kSlotCount> values{};
         for (std::uint64_t i = 0; i < element.count; ++i) {
             const char* record = data + i * stride;
-            for (int s = 0; s < slots; ++s)
+            for (int s = 0; s < slots; ++s) {
                 values[s] = LoadScalar(record + offsets[s], types[s], swap);
+            }
             StoreVertex(values);
         }
     }
