@@ -50,8 +50,8 @@ NormalsReport Orient(PointCloud& cloud, Wall wall, const NormalParams& params,
         Eigen::Vector3f& ni = cloud.normals[i];
         const float len = ni.norm();
         if (!(len > 1e-6f) || !std::isfinite(len))
-            throw InputError("recon.normals: normal " + Str(i) + " is zero or non-finite, got length " +
-                             Str(len));
+            throw InputError("recon.normals: normal " + Str(i) +
+                             " is zero or non-finite, got length " + Str(len));
         ni /= len;
         const double c = want * ni.cast<double>().dot(RadialOf(cloud.points[i]));
         if (std::abs(c) >= params.unsure_threshold) {
@@ -83,7 +83,8 @@ NormalsReport Orient(PointCloud& cloud, Wall wall, const NormalParams& params,
 
     // Strongest link first (Hoppe et al. 1992): a normal copies its sign from the best aligned
     // neighbour that is already oriented. Ties break on indices, so the order is deterministic.
-    using Link = std::tuple<float, std::uint32_t, std::uint32_t>;  // |n_u . n_v|, target v, source u
+    using Link =
+        std::tuple<float, std::uint32_t, std::uint32_t>;  // |n_u . n_v|, target v, source u
     auto less = [](const Link& a, const Link& b) {
         if (std::get<0>(a) != std::get<0>(b)) return std::get<0>(a) < std::get<0>(b);
         if (std::get<1>(a) != std::get<1>(b)) return std::get<1>(a) > std::get<1>(b);
@@ -124,7 +125,8 @@ NormalsReport Orient(PointCloud& cloud, Wall wall, const NormalParams& params,
 void NormalParams::Validate() const {
     if (k < 3) throw ConfigError("recon.normals: k must be >= 3, got " + Str(k));
     if (!(unsure_threshold >= 0.0 && unsure_threshold < 1.0))
-        throw ConfigError("recon.normals: unsure_threshold must be in [0, 1), got " + Str(unsure_threshold));
+        throw ConfigError("recon.normals: unsure_threshold must be in [0, 1), got " +
+                          Str(unsure_threshold));
 }
 
 NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params) {
@@ -134,27 +136,33 @@ NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const Norm
     if (n < 3) throw InputError("recon.normals: at least 3 points are needed, got " + Str(n));
     const detail::KNearest knn = detail::FindKNearest(wall_points.points, params.k);
     wall_points.normals.assign(n, Eigen::Vector3f::Zero());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 512), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const std::uint32_t* row = knn.Row(i);
-            // Centre on the point itself in double: pipe-frame coordinates are hundreds of mm.
-            const Eigen::Vector3d base = wall_points.points[i].cast<double>();
-            Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-            for (int j = 0; j < knn.k; ++j) mean += wall_points.points[row[j]].cast<double>() - base;
-            mean /= knn.k;
-            Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-            for (int j = 0; j < knn.k; ++j) {
-                const Eigen::Vector3d d = wall_points.points[row[j]].cast<double>() - base - mean;
-                cov += d * d.transpose();
-            }
-            Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-            Eigen::Vector3d normal = eig.eigenvectors().col(0);
-            // Coincident neighbours give no plane: fall back on the radial direction.
-            if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite()) normal = RadialOf(wall_points.points[i]);
-            if (normal.squaredNorm() == 0.0) normal = Eigen::Vector3d::UnitY();
-            wall_points.normals[i] = normal.normalized().cast<float>();
-        }
-    });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 512),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                          for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                              const std::uint32_t* row = knn.Row(i);
+                              // Centre on the point itself in double: pipe-frame coordinates are
+                              // hundreds of mm.
+                              const Eigen::Vector3d base = wall_points.points[i].cast<double>();
+                              Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+                              for (int j = 0; j < knn.k; ++j)
+                                  mean += wall_points.points[row[j]].cast<double>() - base;
+                              mean /= knn.k;
+                              Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+                              for (int j = 0; j < knn.k; ++j) {
+                                  const Eigen::Vector3d d =
+                                      wall_points.points[row[j]].cast<double>() - base - mean;
+                                  cov += d * d.transpose();
+                              }
+                              Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+                              Eigen::Vector3d normal = eig.eigenvectors().col(0);
+                              // Coincident neighbours give no plane: fall back on the radial
+                              // direction.
+                              if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite())
+                                  normal = RadialOf(wall_points.points[i]);
+                              if (normal.squaredNorm() == 0.0) normal = Eigen::Vector3d::UnitY();
+                              wall_points.normals[i] = normal.normalized().cast<float>();
+                          }
+                      });
     return Orient(wall_points, wall, params, knn);
 }
 
@@ -162,8 +170,9 @@ NormalsReport OrientWallNormals(PointCloud& wall_points, Wall wall, const Normal
     params.Validate();
     CheckWall(wall);
     if (!wall_points.has_normals())
-        throw InputError("recon.normals: normals are required, got " + Str(wall_points.normals.size()) +
-                         " normals for " + Str(wall_points.size()) + " points");
+        throw InputError("recon.normals: normals are required, got " +
+                         Str(wall_points.normals.size()) + " normals for " +
+                         Str(wall_points.size()) + " points");
     const detail::KNearest knn = detail::FindKNearest(wall_points.points, params.k);
     return Orient(wall_points, wall, params, knn);
 }

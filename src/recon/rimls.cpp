@@ -54,10 +54,12 @@ struct Neighbour {
 }  // namespace
 
 void RimlsParams::Validate() const {
-    Require(filter_scale >= 1.4 && filter_scale <= 4.0, "filter_scale must be in [1.4, 4]", filter_scale);
+    Require(filter_scale >= 1.4 && filter_scale <= 4.0, "filter_scale must be in [1.4, 4]",
+            filter_scale);
     Require(sigma_r >= 0.0 && std::isfinite(sigma_r), "sigma_r must be >= 0", sigma_r);
     Require(sigma_n >= 0.1 && sigma_n <= 4.0, "sigma_n must be in [0.1, 4]", sigma_n);
-    Require(max_fitting_iterations >= 1, "max_fitting_iterations must be >= 1", max_fitting_iterations);
+    Require(max_fitting_iterations >= 1, "max_fitting_iterations must be >= 1",
+            max_fitting_iterations);
     Require(max_projection_iterations >= 1, "max_projection_iterations must be >= 1",
             max_projection_iterations);
     Require(projection_threshold > 0.0 && std::isfinite(projection_threshold),
@@ -66,7 +68,8 @@ void RimlsParams::Validate() const {
     Require(h_clamp_low_percentile >= 0.0 && h_clamp_low_percentile < 100.0,
             "h_clamp_low_percentile must be in [0, 100)", h_clamp_low_percentile);
     Require(h_clamp_high_percentile > h_clamp_low_percentile && h_clamp_high_percentile <= 100.0,
-            "h_clamp_high_percentile must be in (h_clamp_low_percentile, 100]", h_clamp_high_percentile);
+            "h_clamp_high_percentile must be in (h_clamp_low_percentile, 100]",
+            h_clamp_high_percentile);
     Require(min_neighbors >= 1, "min_neighbors must be >= 1", min_neighbors);
 }
 
@@ -129,17 +132,18 @@ struct RimlsField::Impl {
             sw = 0.0, swh = 0.0;
             Eigen::Vector3d sn = Eigen::Vector3d::Zero(), sgw = Eigen::Vector3d::Zero(),
                             sgf = Eigen::Vector3d::Zero();
-            double min_wr = 1.0, min_wn = 1.0;
+            double max_er = 0.0, max_en = 0.0;
             for (const Neighbour& q : nb) {
                 double a = 1.0;
                 if (weighted) {
-                    const double ex = q.n[0] - g_unit.x(), ey = q.n[1] - g_unit.y(), ez = q.n[2] - g_unit.z();
+                    const double ex = q.n[0] - g_unit.x(), ey = q.n[1] - g_unit.y(),
+                                 ez = q.n[2] - g_unit.z();
                     const double en = (ex * ex + ey * ey + ez * ez) * inv_sigma_n2;
                     const double res = q.r - f;
                     const double er = res * res * q.inv_residual_sq;
                     a = std::exp(-(en + er));
-                    min_wn = std::min(min_wn, std::exp(-en));
-                    min_wr = std::min(min_wr, std::exp(-er));
+                    max_en = std::max(max_en, en);
+                    max_er = std::max(max_er, er);
                 }
                 const double w = a * q.phi;
                 const double wd = a * q.dphi;
@@ -157,8 +161,8 @@ struct RimlsField::Impl {
             g = (sn + sgf - f * sgw) / sw;
             ++pass;
             if (weighted) {
-                out.min_residual_weight = min_wr;
-                out.min_normal_weight = min_wn;
+                out.min_residual_weight = std::exp(-max_er);
+                out.min_normal_weight = std::exp(-max_en);
             }
             if ((g - g_prev).squaredNorm() <= kGradientChangeSq) break;
             // The normal weight compares unit vectors: the raw gradient shrinks near the border
@@ -190,8 +194,8 @@ RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
     const std::size_t n = oriented.size();
     const std::size_t min_points = std::max<std::size_t>(2, params.min_neighbors);
     if (n < min_points)
-        throw InputError("recon.rimls: the cloud needs at least " + Str(min_points) + " points, got " +
-                         Str(n));
+        throw InputError("recon.rimls: the cloud needs at least " + Str(min_points) +
+                         " points, got " + Str(n));
     if (!oriented.has_normals())
         throw InputError("recon.rimls: oriented normals are required, got " +
                          Str(oriented.normals.size()) + " normals for " + Str(n) + " points");
@@ -207,8 +211,8 @@ RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
         local[i] = (oriented.points[i].cast<double>() - m.origin).cast<float>();
         const double len = oriented.normals[i].cast<double>().norm();
         if (!(len > 1e-6) || !std::isfinite(len))
-            throw InputError("recon.rimls: normal " + Str(i) + " is zero or non-finite, got length " +
-                             Str(len));
+            throw InputError("recon.rimls: normal " + Str(i) +
+                             " is zero or non-finite, got length " + Str(len));
         unit_normals[i] = (oriented.normals[i].cast<double>() / len).cast<float>();
     }
 
@@ -231,8 +235,8 @@ RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
     const double h_lo = percentile(params.h_clamp_low_percentile);
     const double h_hi = percentile(params.h_clamp_high_percentile);
     if (!(h_hi > 0.0))
-        throw InputError("recon.rimls: the samples coincide (h at the upper percentile is 0), got " +
-                         Str(h_hi));
+        throw InputError(
+            "recon.rimls: the samples coincide (h at the upper percentile is 0), got " + Str(h_hi));
     double h_sum = 0.0;
     for (double& hi : h) {
         hi = std::clamp(hi, std::max(h_lo, 1e-3 * h_hi), h_hi);
@@ -258,7 +262,8 @@ RimlsField::~RimlsField() = default;
 RimlsField::RimlsField(RimlsField&&) noexcept = default;
 RimlsField& RimlsField::operator=(RimlsField&&) noexcept = default;
 
-bool RimlsField::Evaluate(const Eigen::Vector3d& x, double& value, Eigen::Vector3d* gradient) const {
+bool RimlsField::Evaluate(const Eigen::Vector3d& x, double& value,
+                          Eigen::Vector3d* gradient) const {
     RimlsEvaluation e;
     if (!impl_->Evaluate(x, e)) return false;
     value = e.value;
@@ -292,19 +297,21 @@ bool RimlsField::Project(Eigen::Vector3d& x, Eigen::Vector3d* normal) const {
     return true;
 }
 
-void RimlsField::SupportBalls(std::vector<Eigen::Vector3f>& centres, std::vector<float>& radii) const {
+void RimlsField::SupportBalls(std::vector<Eigen::Vector3f>& centres,
+                              std::vector<float>& radii) const {
     const auto& samples = impl_->samples;
     centres.resize(samples.size());
     radii.resize(samples.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 4096),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                          for (std::size_t s = range.begin(); s != range.end(); ++s) {
-                              const Sample& q = samples[s];
-                              centres[s] = (impl_->origin + Eigen::Vector3d(q.p[0], q.p[1], q.p[2]))
-                                               .cast<float>();
-                              radii[s] = std::sqrt(q.rho2);
-                          }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, samples.size(), 4096),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+            for (std::size_t s = range.begin(); s != range.end(); ++s) {
+                const Sample& q = samples[s];
+                centres[s] =
+                    (impl_->origin + Eigen::Vector3d(q.p[0], q.p[1], q.p[2])).cast<float>();
+                radii[s] = std::sqrt(q.rho2);
+            }
+        });
 }
 
 std::size_t RimlsField::size() const { return impl_->samples.size(); }

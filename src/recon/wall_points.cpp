@@ -106,8 +106,10 @@ void WallClassifyParams::Validate() const {
     auto fail = [](const std::string& what, double got) {
         throw ConfigError("recon.walls: " + what + ", got " + Str(got));
     };
-    if (!(bin_length > 0.0) || !std::isfinite(bin_length)) fail("bin_length must be > 0", bin_length);
-    if (!(bin_angle_deg > 0.0 && bin_angle_deg <= 90.0)) fail("bin_angle_deg must be in (0, 90]", bin_angle_deg);
+    if (!(bin_length > 0.0) || !std::isfinite(bin_length))
+        fail("bin_length must be > 0", bin_length);
+    if (!(bin_angle_deg > 0.0 && bin_angle_deg <= 90.0))
+        fail("bin_angle_deg must be in (0, 90]", bin_angle_deg);
     if (!(min_gap > 0.0) || !std::isfinite(min_gap)) fail("min_gap must be > 0", min_gap);
     if (min_points < 1) fail("min_points must be >= 1", min_points);
     if (neighborhood_bins < 1) fail("neighborhood_bins must be >= 1", neighborhood_bins);
@@ -129,35 +131,39 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             x_min = std::min(x_min, double(p.x()));
             x_max = std::max(x_max, double(p.x()));
         }
-    if (!(x_min <= x_max)) throw InputError("recon.walls: no finite point off the axis, got " + Str(n) + " points");
+    if (!(x_min <= x_max))
+        throw InputError("recon.walls: no finite point off the axis, got " + Str(n) + " points");
 
     BinGrid g;
     g.nt = std::max(1, static_cast<int>(std::lround(360.0 / params.bin_angle_deg)));
     const double nx_real = std::floor((x_max - x_min) / params.bin_length) + 1.0;
     if (nx_real * g.nt > double(kMaxBins))
-        throw InputError("recon.walls: the cloud spans too many bins along x (crop it first), got x from " +
-                         Str(x_min) + " to " + Str(x_max) + " mm");
+        throw InputError(
+            "recon.walls: the cloud spans too many bins along x (crop it first), got x from " +
+            Str(x_min) + " to " + Str(x_max) + " mm");
     g.nx = static_cast<int>(nx_real);
     const std::size_t bins = static_cast<std::size_t>(g.nx) * g.nt;
 
     constexpr std::uint32_t kNoBin = std::numeric_limits<std::uint32_t>::max();
     std::vector<Entry> entries(n);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const auto& p = cloud.points[i];
-            const double rad = std::hypot(double(p.y()), double(p.z()));
-            Entry& e = entries[i];
-            e.index = static_cast<std::uint32_t>(i);
-            e.r = static_cast<float>(rad);
-            e.bin = kNoBin;
-            if (!p.allFinite() || !(rad > 0.0)) continue;
-            double theta = std::atan2(double(p.z()), double(p.y()));
-            if (theta < 0.0) theta += kTwoPi;
-            const int ix = std::min(g.nx - 1, static_cast<int>((p.x() - x_min) / params.bin_length));
-            const int it = std::min(g.nt - 1, static_cast<int>(theta / kTwoPi * g.nt));
-            e.bin = static_cast<std::uint32_t>(g.Index(ix, it));
-        }
-    });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                const auto& p = cloud.points[i];
+                const double rad = std::hypot(double(p.y()), double(p.z()));
+                Entry& e = entries[i];
+                e.index = static_cast<std::uint32_t>(i);
+                e.r = static_cast<float>(rad);
+                e.bin = kNoBin;
+                if (!p.allFinite() || !(rad > 0.0)) continue;
+                double theta = std::atan2(double(p.z()), double(p.y()));
+                if (theta < 0.0) theta += kTwoPi;
+                const int ix =
+                    std::min(g.nx - 1, static_cast<int>((p.x() - x_min) / params.bin_length));
+                const int it = std::min(g.nt - 1, static_cast<int>(theta / kTwoPi * g.nt));
+                e.bin = static_cast<std::uint32_t>(g.Index(ix, it));
+            }
+        });
     tbb::parallel_sort(entries.begin(), entries.end());
     std::vector<std::size_t> begin(bins + 1, 0);
     {
@@ -191,8 +197,9 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
     // carries the split into bins where one wall is missing.
     std::vector<double> reference = WindowMedian(g, own, params.neighborhood_bins);
     if (std::none_of(reference.begin(), reference.end(), [](double v) { return std::isfinite(v); }))
-        throw InputError("recon.walls: no bin shows both walls separated by min_gap " + Str(params.min_gap) +
-                         " mm, got " + Str(result.occupied_bins) + " occupied bins");
+        throw InputError("recon.walls: no bin shows both walls separated by min_gap " +
+                         Str(params.min_gap) + " mm, got " + Str(result.occupied_bins) +
+                         " occupied bins");
     FillByPropagation(g, reference);
 
     // Pass 3: final split = middle of the bin's gap that holds the reference, else the reference.
@@ -206,7 +213,8 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
         std::size_t k = lo;
         while (k < hi && radius(k) < ref) ++k;
         double s = ref;
-        if (k > lo && k < hi && radius(k) - radius(k - 1) >= params.min_gap) s = 0.5 * (radius(k) + radius(k - 1));
+        if (k > lo && k < hi && radius(k) - radius(k - 1) >= params.min_gap)
+            s = 0.5 * (radius(k) + radius(k - 1));
         split[b] = s;
         borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - s) < 1e-9);
         std::vector<double> wall;
@@ -216,7 +224,8 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
         for (std::size_t j = k; j < hi; ++j) wall.push_back(radius(j));
         if (static_cast<int>(wall.size()) >= params.min_points) outer_median[b] = MedianOf(wall);
     });
-    for (std::size_t b = 0; b < bins; ++b) result.borrowed_split_bins += (begin[b + 1] > begin[b]) && borrowed[b];
+    for (std::size_t b = 0; b < bins; ++b)
+        result.borrowed_split_bins += (begin[b + 1] > begin[b]) && borrowed[b];
     FillByPropagation(g, inner_median);
     FillByPropagation(g, outer_median);
 
@@ -227,22 +236,27 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             const bool inner = r < split[b];
             const double m = inner ? inner_median[b] : outer_median[b];
             Wall label = inner ? Wall::kInner : Wall::kOuter;
-            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance) label = Wall::kUnknown;
+            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance)
+                label = Wall::kUnknown;
             result.labels[entries[k].index] = label;
         }
     }
     for (Wall w : result.labels) {
-        if (w == Wall::kInner) ++result.inner_count;
-        else if (w == Wall::kOuter) ++result.outer_count;
-        else ++result.unknown_count;
+        if (w == Wall::kInner)
+            ++result.inner_count;
+        else if (w == Wall::kOuter)
+            ++result.outer_count;
+        else
+            ++result.unknown_count;
     }
     return result;
 }
 
 std::pair<PointCloud, PointCloud> SplitByWall(const PointCloud& cloud, const WallLabels& labels) {
     if (labels.labels.size() != cloud.size())
-        throw InputError("recon.walls: one label per point is needed, got " + Str(labels.labels.size()) +
-                         " labels for " + Str(cloud.size()) + " points");
+        throw InputError("recon.walls: one label per point is needed, got " +
+                         Str(labels.labels.size()) + " labels for " + Str(cloud.size()) +
+                         " points");
     std::pair<PointCloud, PointCloud> out;
     const bool normals = cloud.has_normals();
     for (std::size_t i = 0; i < cloud.size(); ++i) {

@@ -40,7 +40,8 @@ Agreement Compare(const PointCloud& estimated, const PointCloud& truth, double l
             const float x = truth.points[i].x();
             if (x < 2.0f || x > length - 2.0f) ++a.wrong_at_ends;
         }
-        a.max_angle_deg = std::max(a.max_angle_deg, std::acos(std::min(1.0, std::abs(c))) * 180.0 / test::kPi);
+        a.max_angle_deg =
+            std::max(a.max_angle_deg, std::acos(std::min(1.0, std::abs(c))) * 180.0 / test::kPi);
     }
     return a;
 }
@@ -54,8 +55,8 @@ TEST(EstimateWallNormals, OrientsBothWallsIncludingPipeEnds) {
         const NormalsReport report = EstimateWallNormals(cloud, wall);
         const Agreement a = Compare(cloud, truth, spec.length);
         std::printf("%s wall: %zu points, %zu flipped, %zu unsure, worst angle %.2f deg\n",
-                    wall == Wall::kInner ? "inner" : "outer", report.points, report.flipped, report.unsure,
-                    a.max_angle_deg);
+                    wall == Wall::kInner ? "inner" : "outer", report.points, report.flipped,
+                    report.unsure, a.max_angle_deg);
         EXPECT_EQ(report.points, truth.size());
         EXPECT_EQ(a.wrong, 0u);
         EXPECT_EQ(report.unsure, 0u);
@@ -95,7 +96,8 @@ TEST(OrientWallNormals, FixesRandomlyFlippedNormals) {
         const RimlsField field(c);
         std::size_t errors = 0;
         for (std::size_t i = 0; i < truth.size(); i += 7) {
-            const Eigen::Vector3d p = truth.points[i].cast<double>() + 0.5 * truth.normals[i].cast<double>();
+            const Eigen::Vector3d p =
+                truth.points[i].cast<double>() + 0.5 * truth.normals[i].cast<double>();
             double f;
             if (!field.Evaluate(p, f, nullptr) || f <= 0.0) ++errors;
         }
@@ -105,8 +107,8 @@ TEST(OrientWallNormals, FixesRandomlyFlippedNormals) {
 
     const NormalsReport report = OrientWallNormals(cloud, Wall::kOuter);
     const std::size_t errors_after = sign_errors(cloud);
-    std::printf("5%% flipped: %zu flipped in, %zu flipped back; RIMLS sign errors %zu -> %zu\n", flipped,
-                report.flipped, errors_before, errors_after);
+    std::printf("5%% flipped: %zu flipped in, %zu flipped back; RIMLS sign errors %zu -> %zu\n",
+                flipped, report.flipped, errors_before, errors_after);
     EXPECT_EQ(report.flipped, flipped);
     EXPECT_EQ(report.unsure, 0u);
     EXPECT_EQ(Compare(cloud, truth, spec.length).wrong, 0u);
@@ -135,7 +137,8 @@ TEST(OrientWallNormals, UnsureFlankNormalsFollowConfidentNeighbours) {
             if (flip(rng)) n = -n;
         const NormalsReport report = OrientWallNormals(cloud, wall, params);
         std::printf("pitted %s wall: %zu unsure, %zu propagated, %zu unresolved\n",
-                    wall == Wall::kInner ? "inner" : "outer", report.unsure, report.propagated, report.unresolved);
+                    wall == Wall::kInner ? "inner" : "outer", report.unsure, report.propagated,
+                    report.unresolved);
         EXPECT_GT(report.unsure, 100u);
         EXPECT_EQ(report.propagated, report.unsure);
         EXPECT_EQ(report.unresolved, 0u);

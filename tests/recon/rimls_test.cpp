@@ -11,6 +11,8 @@
 #include <string>
 
 #include "pipewall/error.h"
+#include "pipewall/recon/normals.h"
+#include "pipewall/recon/wall_points.h"
 #include "support/pipe_sampler.h"
 
 namespace pipewall {
@@ -148,8 +150,10 @@ TEST(RimlsField, NoisyPlaneMatchesSignedDistance) {
                 s.mean += e, s.max = std::max(s.max, e), ++s.count;
             }
     s.mean /= double(s.count);
-    std::printf("plane sigma 0.05: |f - d| mean %.4f max %.4f mm over %zu queries, mean h %.3f, spacing %.3f\n",
-                s.mean, s.max, s.count, field.mean_h(), field.mean_spacing());
+    std::printf(
+        "plane sigma 0.05: |f - d| mean %.4f max %.4f mm over %zu queries, mean h %.3f, spacing "
+        "%.3f\n",
+        s.mean, s.max, s.count, field.mean_h(), field.mean_spacing());
     // sigma 0.05 averaged by t^4 weights over ~16 neighbours (~6 effective):
     // E|err| ~ 0.8 sigma / sqrt(6) = 0.016 mm; measured 0.017 mean / 0.077 max.
     EXPECT_LT(s.mean, 0.02);
@@ -162,8 +166,8 @@ TEST(RimlsField, NoisyCylinderMatchesSignedDistance) {
     const test::PipeSpec spec = Cylinder(0.05);
     const RimlsField field(test::SamplePipe(spec).cloud);
     const ErrorStats s = CylinderFieldError(field, spec, 0.5);
-    std::printf("cylinder sigma 0.05: |f - d| mean %.4f max %.4f mm over %zu queries\n", s.mean, s.max,
-                s.count);
+    std::printf("cylinder sigma 0.05: |f - d| mean %.4f max %.4f mm over %zu queries\n", s.mean,
+                s.max, s.count);
     EXPECT_EQ(s.undefined, 0u);
     // Same noise average as on the plane (measured 0.017 mean / 0.099 max); the curvature bias,
     // ~rho^2 / (2 R) weighted, stays below 0.005 mm (noise-free projection test).
@@ -183,11 +187,12 @@ TEST(RimlsField, ProjectLandsOnTheAnalyticCylinder) {
                 Eigen::Vector3d p(x, r * std::cos(t), r * std::sin(t)), n;
                 ASSERT_TRUE(field.Project(p, &n));
                 worst = std::max(worst, std::abs(std::hypot(p.y(), p.z()) - spec.r_outer));
-                worst_normal = std::max(worst_normal, (n - Eigen::Vector3d(0, std::cos(t), std::sin(t))).norm());
+                worst_normal = std::max(worst_normal,
+                                        (n - Eigen::Vector3d(0, std::cos(t), std::sin(t))).norm());
                 ++count;
             }
-    std::printf("noise-free cylinder: projection radial error max %.5f mm, normal error max %.5f\n", worst,
-                worst_normal);
+    std::printf("noise-free cylinder: projection radial error max %.5f mm, normal error max %.5f\n",
+                worst, worst_normal);
     EXPECT_GT(count, 0);
     EXPECT_LT(worst, 0.005);
     EXPECT_LT(worst_normal, 0.02);
@@ -210,9 +215,9 @@ TEST(RimlsField, ProjectReachesTheZeroSetOnNoisyData) {
 TEST(RimlsField, UndefinedAwayFromTheData) {
     const RimlsField field(test::SamplePipe(Cylinder(0.05)).cloud);
     double f = 12.5;
-    EXPECT_FALSE(field.Evaluate({30.0, 0.0, 0.0}, f, nullptr));       // on the axis
+    EXPECT_FALSE(field.Evaluate({30.0, 0.0, 0.0}, f, nullptr));  // on the axis
     EXPECT_FALSE(field.Evaluate({30.0, 275.0 + 2.0 * field.max_support_radius(), 0.0}, f, nullptr));
-    EXPECT_FALSE(field.Evaluate({-10.0, 275.0, 0.0}, f, nullptr));     // beyond the pipe end
+    EXPECT_FALSE(field.Evaluate({-10.0, 275.0, 0.0}, f, nullptr));  // beyond the pipe end
     EXPECT_FALSE(field.Evaluate({NAN, 275.0, 0.0}, f, nullptr));
     Eigen::Vector3d p(30.0, 200.0, 0.0);
     const Eigen::Vector3d before = p;
@@ -295,6 +300,61 @@ TEST(RimlsField, RejectsBadParamsAndInput) {
     PointCloud zero = plane;
     zero.normals[3].setZero();
     EXPECT_THROW(RimlsField{zero}, InputError);
+}
+
+}  // namespace
+}  // namespace pipewall
+
+namespace pipewall {
+namespace {
+
+TEST(RimlsField, FullChainOnPittedOvalPipe) {
+    // Classification -> per-wall PCA normals -> RIMLS: probes 0.5 mm off the analytic surface on
+    // both sides must get the right sign and about the right distance, pits included.
+    test::PipeSpec spec;
+    spec.length = 40.0;
+    spec.noise = 0.05;
+    spec.ovality = 0.01;
+    spec.seed = 31;
+    for (int k = 0; k < 8; ++k)
+        spec.pits.push_back({k % 2 ? Wall::kInner : Wall::kOuter, 20.0, 0.8 * k, 8.0, 4.0});
+    const test::SampledPipe pipe = test::SamplePipe(spec);
+    const auto [inner, outer] = SplitByWall(pipe.cloud, ClassifyWallPoints(pipe.cloud));
+    for (Wall wall : {Wall::kInner, Wall::kOuter}) {
+        PointCloud cloud = wall == Wall::kInner ? inner : outer;
+        EstimateWallNormals(cloud, wall);
+        const RimlsField field(cloud);
+        std::size_t probes = 0, wrong_sign = 0, undefined = 0;
+        double err_sum = 0.0, err_max = 0.0, pit_err_max = 0.0;
+        for (double x = 5.0; x <= 35.0; x += 0.5)
+            for (double t = 0.0; t < 2.0 * test::kPi; t += 0.004) {
+                const double r = test::SurfaceRadius(spec, wall, x, t);
+                const Eigen::Vector3d p(x, r * std::cos(t), r * std::sin(t));
+                const Eigen::Vector3d n = test::SurfaceNormal(spec, wall, x, t);
+                const bool in_pit =
+                    std::abs(n.dot(Eigen::Vector3d(0, std::cos(t), std::sin(t)))) < 0.999;
+                for (double d : {-0.5, 0.5}) {
+                    double f;
+                    ++probes;
+                    if (!field.Evaluate(p + d * n, f, nullptr)) {
+                        ++undefined;
+                        continue;
+                    }
+                    wrong_sign += f * d <= 0.0;
+                    const double e = std::abs(f - d);
+                    err_sum += e, err_max = std::max(err_max, e);
+                    if (in_pit) pit_err_max = std::max(pit_err_max, e);
+                }
+            }
+        std::printf(
+            "%s wall chain: %zu probes, %zu wrong sign, %zu undefined, |f - d| mean %.4f max %.4f "
+            "(pits %.4f)\n",
+            wall == Wall::kInner ? "inner" : "outer", probes, wrong_sign, undefined,
+            err_sum / double(probes - undefined), err_max, pit_err_max);
+        EXPECT_EQ(wrong_sign, 0u);
+        EXPECT_EQ(undefined, 0u);
+        EXPECT_LT(err_sum / double(probes - undefined), 0.03);
+    }
 }
 
 }  // namespace

@@ -21,7 +21,8 @@ test::PipeSpec HardPipe() {
     spec.ovality = 0.01;
     spec.density_variation = 0.5;
     spec.outlier_fraction = 0.002;
-    spec.hole_theta_lo = 1.0, spec.hole_theta_hi = 1.6, spec.hole_x_lo = 30.0, spec.hole_x_hi = 90.0;
+    spec.hole_theta_lo = 1.0, spec.hole_theta_hi = 1.6, spec.hole_x_lo = 30.0,
+    spec.hole_x_hi = 90.0;
     spec.seed = 21;
     for (int k = 0; k < 12; ++k) {
         const double x = 8.0 + 9.5 * k, theta = 0.5 * k;
@@ -55,9 +56,10 @@ TEST(ClassifyWallPoints, OvalPittedPipeWithHoleAndOutliers) {
     const WallLabels labels = ClassifyWallPoints(pipe.cloud);
     const Score s = ScoreLabels(pipe, labels);
     const double accuracy = double(s.wall_correct) / double(s.wall_points);
-    std::printf("walls: %zu/%zu correct (%.5f), outliers %zu/%zu unknown, %zu of %zu bins borrowed\n",
-                s.wall_correct, s.wall_points, accuracy, s.outliers_unknown, s.outliers,
-                labels.borrowed_split_bins, labels.occupied_bins);
+    std::printf(
+        "walls: %zu/%zu correct (%.5f), outliers %zu/%zu unknown, %zu of %zu bins borrowed\n",
+        s.wall_correct, s.wall_points, accuracy, s.outliers_unknown, s.outliers,
+        labels.borrowed_split_bins, labels.occupied_bins);
     ASSERT_EQ(labels.labels.size(), pipe.cloud.size());
     EXPECT_GT(accuracy, 0.999);
     EXPECT_GT(s.outliers, 100u);

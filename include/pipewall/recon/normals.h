@@ -35,13 +35,15 @@ struct NormalsReport {
 /// with OrientWallNormals. Overwrites `wall_points.normals`. Pipe frame (axis = x), mm.
 /// Deterministic whatever the thread count. Throws ConfigError on bad params or wall == kUnknown,
 /// InputError when the cloud has fewer than 3 points.
-NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params = {});
+NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall,
+                                  const NormalParams& params = {});
 
 /// Orients the existing normals of one wall by the radial prior (outer wall: away from the axis,
 /// inner wall: toward it). Normals with |n · e_r| < unsure_threshold are oriented instead from
 /// already oriented neighbours, strongest |n_i · n_j| link first over the k-NN graph (Hoppe et al.
 /// 1992 style propagation seeded by the confident normals). Normals are renormalised. Throws
 /// ConfigError on bad params or wall == kUnknown, InputError when normals are missing or zero.
-NormalsReport OrientWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params = {});
+NormalsReport OrientWallNormals(PointCloud& wall_points, Wall wall,
+                                const NormalParams& params = {});
 
 }  // namespace pipewall

@@ -43,11 +43,11 @@ struct RimlsParams {
 
 /// Everything one evaluation computed, for diagnostics and tests.
 struct RimlsEvaluation {
-    double value = 0.0;                                     ///< f, mm
-    Eigen::Vector3d gradient = Eigen::Vector3d::Zero();     ///< grad f (|grad f| ~ 1 on the surface)
-    int neighbors = 0;        ///< samples whose support ball contains x
-    int iterations = 0;       ///< refitting passes run
-    double local_h = 0.0;     ///< phi-weighted mean h_i of the neighbours, mm
+    double value = 0.0;                                  ///< f, mm
+    Eigen::Vector3d gradient = Eigen::Vector3d::Zero();  ///< grad f (|grad f| ~ 1 on the surface)
+    int neighbors = 0;                                   ///< samples whose support ball contains x
+    int iterations = 0;                                  ///< refitting passes run
+    double local_h = 0.0;  ///< phi-weighted mean h_i of the neighbours, mm
     /// Smallest residual and normal weight of the last pass (1 in the first, unweighted pass).
     double min_residual_weight = 1.0;
     double min_normal_weight = 1.0;
@@ -63,16 +63,24 @@ class RimlsField : public ImplicitField {
     /// Throws ConfigError on bad params, InputError when normals are missing, zero or non-finite,
     /// or the cloud has fewer than max(2, min_neighbors) points.
     explicit RimlsField(const PointCloud& oriented, const RimlsParams& params = {});
+    /// Releases the samples and the neighbour grid.
     ~RimlsField() override;
+    /// Movable, not copyable (the grid can be large).
     RimlsField(RimlsField&&) noexcept;
+    /// Movable, not copyable.
     RimlsField& operator=(RimlsField&&) noexcept;
 
-    bool Evaluate(const Eigen::Vector3d& x, double& value, Eigen::Vector3d* gradient) const override;
+    /// f and grad f at `x` (mm) after the refitting passes; false outside the domain (fewer than
+    /// min_neighbors supports contain x), for non-finite x, or when every robust weight vanishes.
+    bool Evaluate(const Eigen::Vector3d& x, double& value,
+                  Eigen::Vector3d* gradient) const override;
     /// Newton steps x <- x - f grad f / |grad f|^2 (each step at most the local h long) until
     /// |f| <= projection_threshold × local h or max_projection_iterations steps. Returns true
     /// with the last position when the cap is reached while the field stays defined.
     bool Project(Eigen::Vector3d& x, Eigen::Vector3d* normal) const override;
-    void SupportBalls(std::vector<Eigen::Vector3f>& centres, std::vector<float>& radii) const override;
+    /// One ball per sample: its position and its support radius rho_i = F · h_i, mm.
+    void SupportBalls(std::vector<Eigen::Vector3f>& centres,
+                      std::vector<float>& radii) const override;
 
     /// Evaluates at `x` and fills every diagnostic; returns false where Evaluate would.
     bool EvaluateDetailed(const Eigen::Vector3d& x, RimlsEvaluation& out) const;

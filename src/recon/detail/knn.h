@@ -29,14 +29,17 @@ struct PointsAdaptor {
     std::size_t kdtree_get_point_count() const { return pts.size(); }
     float kdtree_get_pt(std::uint32_t i, std::size_t d) const { return pts[i][d]; }
     template <class Box>
-    bool kdtree_get_bbox(Box&) const { return false; }
+    bool kdtree_get_bbox(Box&) const {
+        return false;
+    }
 };
 
 /// Finds the k nearest neighbours (self included) of every point with a nanoflann kd-tree, in
 /// parallel; results do not depend on the thread count.
 inline KNearest FindKNearest(const std::vector<Eigen::Vector3f>& points, int k) {
     using Tree = nanoflann::KDTreeSingleIndexAdaptor<
-        nanoflann::L2_Simple_Adaptor<float, PointsAdaptor, float, std::uint32_t>, PointsAdaptor, 3, std::uint32_t>;
+        nanoflann::L2_Simple_Adaptor<float, PointsAdaptor, float, std::uint32_t>, PointsAdaptor, 3,
+        std::uint32_t>;
 
     KNearest out;
     out.k = static_cast<int>(std::min<std::size_t>(k, points.size()));

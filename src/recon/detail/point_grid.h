@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pipewall/error.h"
@@ -51,7 +52,8 @@ class PointGrid {
             while (j < n && keyed[j].first == keyed[i].first) ++j;
             std::size_t s = Hash(keyed[i].first) & mask_;
             while (table_[s].key != kEmpty) s = (s + 1) & mask_;
-            table_[s] = {keyed[i].first, static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)};
+            table_[s] = {keyed[i].first, static_cast<std::uint32_t>(i),
+                         static_cast<std::uint32_t>(j)};
             i = j;
         }
     }
@@ -65,7 +67,8 @@ class PointGrid {
     /// Calls `visit(begin, end)` for every occupied cell overlapping the box [lo, hi] (same frame
     /// as the points); [begin, end) are positions in order().
     template <class Visit>
-    void ForEachCellInBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, Visit&& visit) const {
+    void ForEachCellInBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                          Visit&& visit) const {
         if (table_.empty()) return;
         const Eigen::Vector3i c0 = CellOf(lo);
         const Eigen::Vector3i c1 = CellOf(hi);

@@ -29,9 +29,9 @@ struct PipeSpec {
     double r_outer = 275.0;
     double x_start = 0.0;
     double length = 200.0;
-    double spacing = 1.0;   // lattice step, mm
-    double noise = 0.0;     // radial Gaussian sigma, mm
-    double ovality = 0.0;   // r(theta) = r (1 + ovality cos 2 theta), relative to r_outer
+    double spacing = 1.0;  // lattice step, mm
+    double noise = 0.0;    // radial Gaussian sigma, mm
+    double ovality = 0.0;  // r(theta) = r (1 + ovality cos 2 theta), relative to r_outer
     /// Density factor range over theta: the lattice step along the arc is spacing / factor with
     /// factor = 1 + density_variation sin(theta) (0 = uniform).
     double density_variation = 0.0;
@@ -45,8 +45,8 @@ struct PipeSpec {
 };
 
 struct SampledPipe {
-    PointCloud cloud;          // with exact unit normals pointing out of the material
-    std::vector<Wall> truth;   // kUnknown for outliers
+    PointCloud cloud;         // with exact unit normals pointing out of the material
+    std::vector<Wall> truth;  // kUnknown for outliers
 };
 
 /// Surface radius of `wall` at (x, theta), pits included.
@@ -69,8 +69,10 @@ inline double SurfaceRadius(const PipeSpec& s, Wall wall, double x, double theta
 inline Eigen::Vector3d SurfaceNormal(const PipeSpec& s, Wall wall, double x, double theta) {
     const double e = 1e-4;
     const double r = SurfaceRadius(s, wall, x, theta);
-    const double rx = (SurfaceRadius(s, wall, x + e, theta) - SurfaceRadius(s, wall, x - e, theta)) / (2 * e);
-    const double rt = (SurfaceRadius(s, wall, x, theta + e) - SurfaceRadius(s, wall, x, theta - e)) / (2 * e);
+    const double rx =
+        (SurfaceRadius(s, wall, x + e, theta) - SurfaceRadius(s, wall, x - e, theta)) / (2 * e);
+    const double rt =
+        (SurfaceRadius(s, wall, x, theta + e) - SurfaceRadius(s, wall, x, theta - e)) / (2 * e);
     const Eigen::Vector3d er(0.0, std::cos(theta), std::sin(theta));
     const Eigen::Vector3d et(0.0, -std::sin(theta), std::cos(theta));
     Eigen::Vector3d grad = er - rx * Eigen::Vector3d::UnitX() - (rt / r) * et;
@@ -92,11 +94,12 @@ inline SampledPipe SamplePipe(const PipeSpec& s) {
             while (theta < 2.0 * kPi) {
                 const double factor = 1.0 + s.density_variation * std::sin(theta);
                 const double step = s.spacing / factor / r0;
-                const double x = s.x_start + std::clamp((i + jitter(rng)) * s.spacing, 0.0, s.length);
+                const double x =
+                    s.x_start + std::clamp((i + jitter(rng)) * s.spacing, 0.0, s.length);
                 const double t = theta + jitter(rng) * step;
                 theta += step;
-                if (wall == Wall::kOuter && t > s.hole_theta_lo && t < s.hole_theta_hi && x > s.hole_x_lo &&
-                    x < s.hole_x_hi)
+                if (wall == Wall::kOuter && t > s.hole_theta_lo && t < s.hole_theta_hi &&
+                    x > s.hole_x_lo && x < s.hole_x_hi)
                     continue;
                 double r = SurfaceRadius(s, wall, x, t);
                 const Eigen::Vector3d n = SurfaceNormal(s, wall, x, t);
@@ -114,7 +117,8 @@ inline SampledPipe SamplePipe(const PipeSpec& s) {
     for (std::size_t k = 0; k < outliers; ++k) {
         const double x = ux(rng), t = ut(rng), off = uoff(rng);
         const bool bore = k % 2 == 0;
-        const double r = bore ? SurfaceRadius(s, Wall::kInner, x, t) - off : SurfaceRadius(s, Wall::kOuter, x, t) + off;
+        const double r = bore ? SurfaceRadius(s, Wall::kInner, x, t) - off
+                              : SurfaceRadius(s, Wall::kOuter, x, t) + off;
         out.cloud.points.emplace_back(float(x), float(r * std::cos(t)), float(r * std::sin(t)));
         out.cloud.normals.emplace_back(0.0f, float(std::cos(t)), float(std::sin(t)));
         out.truth.push_back(Wall::kUnknown);
