@@ -1,10 +1,50 @@
-// Placeholder until the run subcommand lands; replaced by its owner.
+#include <iostream>
+#include <memory>
+
 #include "commands.h"
-#include "pipewall/error.h"
+#include "pipewall/pipeline/pipeline.h"
+#include "progress.h"
 
 namespace pipewall::cli {
+
 Action AddRunCommand(CLI::App& app) {
-    app.add_subcommand("run", "not built yet");
-    return [] () -> int { throw Error("run: not built yet"); };
+    struct Options {
+        std::vector<std::string> inputs;
+        std::string output_dir;
+        std::string config_path;
+        std::vector<std::string> overrides;
+    };
+    auto options = std::make_shared<Options>();
+    CLI::App* run = app.add_subcommand(
+        "run", "Scan or wall meshes -> thickness map (thickness.exr/.png, summary.json, meshes)");
+    run->add_option("inputs", options->inputs,
+                    "One point cloud, one mesh holding both walls, or two meshes (inner outer)")
+        ->required()
+        ->expected(1, 2)
+        ->check(CLI::ExistingFile);
+    run->add_option("-o,--output", options->output_dir, "Output directory")->required();
+    run->add_option("--config", options->config_path, "Pipeline JSON")->check(CLI::ExistingFile);
+    run->add_option("--set", options->overrides, "Override a config key: key=value (repeatable)");
+
+    return [options]() -> int {
+        const PipelineConfig config = LoadPipelineConfig(options->config_path, options->overrides);
+        TerminalProgress progress;
+        RunOptions run_options;
+        run_options.inputs = options->inputs;
+        run_options.output_dir = options->output_dir;
+        run_options.progress = [&progress](const std::string& stage, double fraction) {
+            progress(stage, fraction);
+        };
+        const RunReport report = RunPipeline(config, run_options);
+        std::cout << "coverage " << report.before_filling.coverage * 100.0 << " % measured, "
+                  << report.after_filling.coverage * 100.0 << " % after hole filling; thickness "
+                  << report.after_filling.min << " .. " << report.after_filling.max
+                  << " mm (mean " << report.after_filling.mean << ")\n"
+                  << "thickness map: " << report.map_path << "\n";
+        if (!report.png_path.empty()) std::cout << "picture:       " << report.png_path << "\n";
+        std::cout << "summary:       " << report.summary_path << "\n";
+        return 0;
+    };
 }
+
 }  // namespace pipewall::cli

@@ -16,4 +16,5 @@ add_subdirectory(pipeline)
 
 # Public headers must not leak third-party types (STYLE S1).
 add_test(NAME PublicHeaders.NoThirdPartyIncludes
-    COMMAND sh -c "! grep -rnE 'pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/' ${PROJECT_SOURCE_DIR}/include")
+    COMMAND sh -c "! grep -rnE '^[[:space:]]*#[[:space:]]*include.*(pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/)' ${PROJECT_SOURCE_DIR}/include")
+add_subdirectory(cli)

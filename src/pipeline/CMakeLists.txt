@@ -1,1 +1,4 @@
-# owned by the pipeline module; placeholder until its sources land
+pipewall_add_module(pipeline
+    SOURCES pipeline.cpp json_config.cpp
+    PUBLIC_DEPS pipewall_map pipewall_filters pipewall_recon
+    PRIVATE_DEPS pipewall_io pipewall_measure nlohmann_json::nlohmann_json)

@@ -1,1 +1,3 @@
-# tests of the pipeline module
+pipewall_add_tests(pipeline
+    SOURCES config_test.cpp
+    DEPS pipewall_pipeline)

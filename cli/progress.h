@@ -1,0 +1,36 @@
+#pragma once
+
+#include <cstdio>
+#include <string>
+#include <unistd.h>
+
+namespace pipewall::cli {
+
+/// A one-line progress display on stderr, drawn only when stderr is a terminal so that logs and
+/// CI stay quiet.
+class TerminalProgress {
+   public:
+    TerminalProgress() : enabled_(::isatty(STDERR_FILENO) == 1) {}
+    ~TerminalProgress() {
+        if (enabled_ && drawn_) std::fputs("\r\033[K", stderr);
+    }
+
+    void operator()(const std::string& stage, double fraction) {
+        if (!enabled_) return;
+        const int percent = static_cast<int>(fraction * 100.0 + 0.5);
+        if (stage == stage_ && percent == percent_) return;
+        stage_ = stage;
+        percent_ = percent;
+        std::fprintf(stderr, "\r\033[K%-14s %3d%%", stage.c_str(), percent);
+        std::fflush(stderr);
+        drawn_ = true;
+    }
+
+   private:
+    bool enabled_;
+    bool drawn_ = false;
+    std::string stage_;
+    int percent_ = -1;
+};
+
+}  // namespace pipewall::cli

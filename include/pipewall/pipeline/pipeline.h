@@ -1,0 +1,105 @@
+#pragma once
+
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "pipewall/filters/filter_chain.h"
+#include "pipewall/map/hole_filling.h"
+#include "pipewall/map/thickness_map.h"
+#include "pipewall/recon/wall_reconstruction.h"
+
+namespace pipewall {
+
+/// The (x, θ) grid of the output map. NaN fields are derived from the data (paper §4.2): x_start
+/// and x_end from the walls' axial extent, dx = half the voxel-grid leaf (0.5 mm without one),
+/// dtheta_deg such that r_outer·Δθ = dx.
+struct MapConfig {
+    double x_start = std::numeric_limits<double>::quiet_NaN();  ///< mm
+    double x_end = std::numeric_limits<double>::quiet_NaN();    ///< mm, > x_start
+    double dx = std::numeric_limits<double>::quiet_NaN();       ///< mm, > 0
+    double dtheta_deg = std::numeric_limits<double>::quiet_NaN();  ///< degrees, (0, 90]
+
+    void Validate() const;  ///< throws ConfigError naming `map.<key>`
+};
+
+/// How the thickness is measured along the rays.
+enum class MeasureMode {
+    kEmbree,  ///< exact intersections with the wall meshes (Embree BVH)
+};
+
+struct MeasurementConfig {
+    MeasureMode mode = MeasureMode::kEmbree;
+};
+
+/// The coverage mask of a map made from scan points: a ray hit counts only where a scan point of
+/// the same wall lies near it, because the reconstructed surface overshoots the data.
+struct CoverageConfig {
+    bool enabled = true;
+    /// Coverage radius, mm; 0 = `spacing_multiple` × the wall's mean point spacing.
+    double max_distance = 0.0;
+    double spacing_multiple = 2.0;
+};
+
+struct HoleFillConfig {
+    bool enabled = true;
+    HoleFillParams params;
+};
+
+struct OutputConfig {
+    bool png = true;     ///< write thickness.png
+    bool meshes = true;  ///< write the wall meshes used
+};
+
+/// The whole run, every field with its default; the JSON keys equal the field names.
+struct PipelineConfig {
+    /// Applied in order to a point-cloud input (paper §2.2–2.3); ignored for mesh inputs.
+    std::vector<FilterStage> filters = DefaultFilters();
+    ReconstructionParams reconstruction;
+    CoverageConfig coverage;
+    MeasurementConfig measurement;
+    MapConfig map;
+    HoleFillConfig hole_filling;
+    OutputConfig output;
+
+    /// Voxel grid (1 mm, the middle of the paper's 0.8–1.2 mm), radius outliers, statistical
+    /// outliers, with the outlier parameters derived from the point resolution.
+    static std::vector<FilterStage> DefaultFilters();
+
+    void Validate() const;
+};
+
+/// Reads a pipeline JSON file (empty path = all defaults) and applies `overrides`, each
+/// `dotted.key=value` (value parsed as JSON, else taken as a string). Unknown keys, wrong types and
+/// out-of-range values throw ConfigError naming the file and the key.
+PipelineConfig LoadPipelineConfig(const std::string& path, const std::vector<std::string>& overrides);
+
+/// The fully defaulted config as JSON text (what `summary.json` records).
+std::string PipelineConfigJson(const PipelineConfig& config);
+
+/// Called with a stage name and its completed fraction in [0, 1].
+using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
+
+struct RunOptions {
+    /// One mesh holding both walls, two meshes (inner then outer), or one point cloud.
+    std::vector<std::string> inputs;
+    std::string output_dir;
+    ProgressCallback progress;  ///< may be empty
+};
+
+struct RunReport {
+    std::string map_path;
+    std::string png_path;  ///< empty when not written
+    std::string summary_path;
+    std::vector<std::string> mesh_paths;
+    MapStats before_filling;
+    MapStats after_filling;
+};
+
+/// Runs inputs → walls → Embree casting → map → hole filling and writes into `output_dir`:
+/// thickness.exr, thickness.png, summary.json and the wall meshes. Outputs appear all together
+/// or not at all. Throws pipewall::Error subclasses naming the input or key on bad input.
+RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options);
+
+}  // namespace pipewall

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Sets up a fresh Debian 12 machine (as root), builds pipewall (Release) and then either runs the
+# main job on the bundled sample (`sample`) or runs the whole test suite (`test`).
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${PIPEWALL_BUILD_DIR:-$here/build}"
+mode="${1:-}"
+case "$mode" in
+    sample|test) ;;
+    *) echo "usage: $0 sample|test" >&2; exit 2 ;;
+esac
+
+packages=(
+    build-essential cmake ninja-build pkg-config
+    libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev
+    libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
+)
+missing=()
+for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+    echo "installing: ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+jobs="$(nproc)"
+benchmarks=OFF
+[[ "$mode" == test ]] && benchmarks=ON
+cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+    -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS="$benchmarks" >/dev/null
+cmake --build "$build" -j "$jobs"
+
+if [[ "$mode" == sample ]]; then
+    out="$here/out/sample"
+    "$build/cli/pipewall" run "$here/samples/pipe_scan.ply" -o "$out" \
+        --config "$here/samples/pipelines/sample.json"
+else
+    ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 900
+fi

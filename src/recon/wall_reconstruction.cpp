@@ -1,0 +1,105 @@
+#include "pipewall/recon/wall_reconstruction.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+MarchingCubesParams ExtractorParams(const ReconstructionParams& params, double mean_spacing) {
+    MarchingCubesParams mc = params.marching_cubes;
+    if (params.grid_resolution > 0) {
+        mc.grid_resolution = params.grid_resolution;
+        mc.cell_size = 0.0;
+    } else {
+        mc.cell_size = std::isnan(params.cell_size) ? params.cell_size_spacing * mean_spacing
+                                                    : params.cell_size;
+    }
+    return mc;
+}
+
+TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const ReconstructionParams& params,
+                             const std::string& stage, const ReconstructionProgress& progress,
+                             WallReconstructionReport& report) {
+    report.points = points.size();
+    const auto report_progress = [&](double fraction) {
+        if (progress) progress(stage, fraction);
+    };
+    report_progress(0.0);
+    auto t = Clock::now();
+    report.normals = EstimateWallNormals(points, wall, params.normals);
+    report.normals_seconds = SecondsSince(t);
+    report_progress(0.1);
+
+    t = Clock::now();
+    const RimlsField field(points, params.rimls);
+    report.field_seconds = SecondsSince(t);
+    report.mean_spacing = field.mean_spacing();
+    report.mean_h = field.mean_h();
+
+    MarchingCubesResult extracted =
+        ExtractIsoSurface(field, ExtractorParams(params, field.mean_spacing()),
+                          [&](double fraction) { report_progress(0.1 + 0.85 * fraction); });
+    report.marching_cubes = extracted.report;
+    report.cleanup = CleanMesh(extracted.mesh, params.cleanup);
+    report_progress(1.0);
+    return std::move(extracted.mesh);
+}
+
+}  // namespace
+
+void ReconstructionParams::Validate() const {
+    classify.Validate();
+    normals.Validate();
+    rimls.Validate();
+    marching_cubes.Validate();
+    cleanup.Validate();
+    if (!std::isnan(cell_size) && !(cell_size > 0)) {
+        throw ConfigError("reconstruction.cell_size: must be > 0 or null, got " +
+                          std::to_string(cell_size));
+    }
+    if (!(cell_size_spacing > 0)) {
+        throw ConfigError("reconstruction.cell_size_spacing: must be > 0, got " +
+                          std::to_string(cell_size_spacing));
+    }
+    if (grid_resolution < 0) {
+        throw ConfigError("reconstruction.grid_resolution: must be >= 0, got " +
+                          std::to_string(grid_resolution));
+    }
+}
+
+WallReconstruction ReconstructWalls(const PointCloud& filtered, const ReconstructionParams& params,
+                                    const ReconstructionProgress& progress) {
+    params.Validate();
+    WallReconstruction result;
+    auto t = Clock::now();
+    if (progress) progress("classify", 0.0);
+    WallLabels labels = ClassifyWallPoints(filtered, params.classify);
+    std::tie(result.inner_points, result.outer_points) = SplitByWall(filtered, labels);
+    labels.labels.clear();
+    labels.labels.shrink_to_fit();
+    result.labels_summary = std::move(labels);
+    result.classify_seconds = SecondsSince(t);
+    if (progress) progress("classify", 1.0);
+
+    result.inner = ReconstructWall(result.inner_points, Wall::kInner, params, "inner wall",
+                                   progress, result.inner_report);
+    result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params, "outer wall",
+                                   progress, result.outer_report);
+    if (result.inner.empty() || result.outer.empty()) {
+        throw InputError(std::string("reconstruction: the ") +
+                         (result.inner.empty() ? "inner" : "outer") +
+                         " wall produced no surface; are both walls in the scan?");
+    }
+    return result;
+}
+
+}  // namespace pipewall

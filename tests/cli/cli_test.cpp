@@ -1,0 +1,115 @@
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+
+#include "pipewall/io/mesh_io.h"
+#include "pipewall/io/point_cloud_io.h"
+
+namespace pipewall {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CommandResult {
+    int exit_code = -1;
+    std::string output;  // stdout and stderr together
+};
+
+CommandResult RunCli(const std::string& arguments) {
+    const std::string command = std::string(PIPEWALL_CLI_PATH) + " " + arguments + " 2>&1";
+    CommandResult result;
+    FILE* pipe = ::popen(command.c_str(), "r");
+    if (!pipe) return result;
+    std::array<char, 4096> buffer;
+    while (std::fgets(buffer.data(), buffer.size(), pipe)) result.output += buffer.data();
+    const int status = ::pclose(pipe);
+    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return result;
+}
+
+class Cli : public ::testing::Test {
+   protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("pipewall_cli_test_" +
+                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+
+    std::string WriteText(const std::string& name, const std::string& text) const {
+        std::ofstream(Path(name), std::ios::binary) << text;
+        return Path(name);
+    }
+
+    static std::size_t FilesIn(const fs::path& dir) {
+        if (!fs::exists(dir)) return 0;
+        return static_cast<std::size_t>(
+            std::distance(fs::directory_iterator(dir), fs::directory_iterator{}));
+    }
+
+    // Bad input must fail with a message naming the file and leave no output behind.
+    void ExpectCleanFailure(const std::string& input, const std::string& expected_text) {
+        const std::string out = Path("out");
+        const CommandResult r = RunCli("run " + input + " -o " + out);
+        EXPECT_NE(r.exit_code, 0) << r.output;
+        EXPECT_NE(r.output.find("error:"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find(fs::path(input).filename().string()), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find(expected_text), std::string::npos) << r.output;
+        EXPECT_EQ(FilesIn(out), 0u) << "partial output left in " << out;
+    }
+
+    fs::path dir_;
+};
+
+TEST_F(Cli, TruncatedPlyFailsCleanly) {
+    const std::string header =
+        "ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\n"
+        "property float y\nproperty float z\nend_header\n";
+    ExpectCleanFailure(WriteText("truncated.ply", header + std::string(100, '\0')), "truncated");
+}
+
+TEST_F(Cli, NanCoordinatesFailCleanly) {
+    ExpectCleanFailure(WriteText("nan.xyz", "0 275 0\n1 nan 0\n2 0 275\n"), "NaN");
+}
+
+TEST_F(Cli, EmptyCloudFailsCleanly) {
+    const std::string ply =
+        "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n";
+    ExpectCleanFailure(WriteText("empty.ply", ply), "no points");
+}
+
+TEST_F(Cli, FaceIndexingMissingVertexFailsCleanly) {
+    const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n";
+    ExpectCleanFailure(WriteText("bad.obj", obj), "vertex");
+}
+
+TEST_F(Cli, UnknownConfigKeyFailsBeforeReadingInput) {
+    const std::string config = WriteText("pipeline.json", R"({"map": {"dxx": 1}})");
+    const std::string obj = WriteText("tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    const CommandResult r = RunCli("run " + obj + " -o " + Path("out") + " --config " + config);
+    EXPECT_NE(r.exit_code, 0);
+    EXPECT_NE(r.output.find("dxx"), std::string::npos) << r.output;
+    EXPECT_EQ(FilesIn(Path("out")), 0u);
+}
+
+TEST_F(Cli, MeshThatIsNotAPipeFailsCleanly) {
+    // A small triangle far from the x axis is not a pipe: no ray from the axis hits two walls.
+    const std::string obj = WriteText("tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    const CommandResult r = RunCli("run " + obj + " -o " + Path("out"));
+    EXPECT_NE(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find("pipe"), std::string::npos) << r.output;
+    EXPECT_EQ(FilesIn(Path("out")), 0u);
+}
+
+}  // namespace
+}  // namespace pipewall
