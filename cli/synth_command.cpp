@@ -32,8 +32,7 @@ Action AddSynthCommand(CLI::App& app) {
         ->capture_default_str();
     cmd->add_option("--pit-width-min", p.pit_width_min, "Smallest pit width (support diameter)")
         ->capture_default_str();
-    cmd->add_option("--pit-width-max", p.pit_width_max, "Largest pit width")
-        ->capture_default_str();
+    cmd->add_option("--pit-width-max", p.pit_width_max, "Largest pit width")->capture_default_str();
     cmd->add_option("--min-wall-fraction", p.min_wall_fraction,
                     "Thinnest wall as a fraction of the nominal wall")
         ->capture_default_str();
@@ -75,12 +74,12 @@ Action AddSynthCommand(CLI::App& app) {
         const Clock::time_point generated = Clock::now();
         WriteSynthOutputs(pipe, *out_dir);
         const Clock::time_point written = Clock::now();
-        std::cout << "synth: " << pipe.scan.cloud.size() << " points ("
-                  << pipe.scan.outer_points << " outer, " << pipe.scan.inner_points << " inner, "
-                  << pipe.scan.cluster_points << " in " << pipe.scan.clusters.size()
-                  << " clusters, " << pipe.scan.sparse_points << " sparse), "
-                  << pipe.walls.triangles.size() << " wall triangles, " << pipe.model.pits().size()
-                  << " pits, " << pipe.model.holes().size() << " holes -> " << *out_dir << "\n"
+        std::cout << "synth: " << pipe.scan.cloud.size() << " points (" << pipe.scan.outer_points
+                  << " outer, " << pipe.scan.inner_points << " inner, " << pipe.scan.cluster_points
+                  << " in " << pipe.scan.clusters.size() << " clusters, " << pipe.scan.sparse_points
+                  << " sparse), " << pipe.walls.triangles.size() << " wall triangles, "
+                  << pipe.model.pits().size() << " pits, " << pipe.model.holes().size()
+                  << " holes -> " << *out_dir << "\n"
                   << "synth: generated in " << seconds(start, generated) << " s, written in "
                   << seconds(generated, written) << " s\n";
         return 0;

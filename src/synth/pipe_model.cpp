@@ -15,7 +15,8 @@ using detail::WrapAngleDifference;
 
 template <typename T>
 void Require(bool ok, const char* key, const char* what, const T& value) {
-    if (!ok) throw ConfigError(std::string("synth: ") + key + " " + what + ", got " + ToText(value));
+    if (!ok)
+        throw ConfigError(std::string("synth: ") + key + " " + what + ", got " + ToText(value));
 }
 
 // Pits and holes are placed on the inner nominal radius: arcs there are the shortest, so supports
@@ -61,8 +62,8 @@ void SynthParams::Validate() const {
     Require(mesh_dtheta_deg > 0.0 && mesh_dtheta_deg <= 30.0, "mesh_dtheta_deg",
             "must be in (0, 30]", mesh_dtheta_deg);
     Require(map_dx > 0.0 && map_dx <= length, "map_dx", "must be in (0, length]", map_dx);
-    Require(map_dtheta_deg > 0.0 && map_dtheta_deg <= 30.0, "map_dtheta_deg",
-            "must be in (0, 30]", map_dtheta_deg);
+    Require(map_dtheta_deg > 0.0 && map_dtheta_deg <= 30.0, "map_dtheta_deg", "must be in (0, 30]",
+            map_dtheta_deg);
 }
 
 PipeModel::PipeModel(double length, double outer_radius, double wall, double ovality,
@@ -177,9 +178,9 @@ PipeModel MakePipeModel(const SynthParams& params) {
             pit.theta = 2.0 * M_PI * unit(pit_rng);
             pit.width = params.pit_width_min +
                         (params.pit_width_max - params.pit_width_min) * unit(pit_rng);
-            pit.depth = std::min(max_depth, params.pit_depth_min + (params.pit_depth_max -
-                                                                    params.pit_depth_min) *
-                                                                       unit(pit_rng));
+            pit.depth = std::min(max_depth,
+                                 params.pit_depth_min +
+                                     (params.pit_depth_max - params.pit_depth_min) * unit(pit_rng));
             placed = std::all_of(pits.begin(), pits.end(), [&](const SynthPit& other) {
                 const double reach = 0.5 * (pit.width + other.width);
                 return SurfaceDistanceSquared(pit.x - other.x, pit.theta - other.theta,
@@ -199,8 +200,9 @@ PipeModel MakePipeModel(const SynthParams& params) {
             SynthHole hole;
             hole.wall = k % 2 == 0 ? Wall::kOuter : Wall::kInner;
             // Stratified radii: hole k draws from the k-th sub-range.
-            hole.radius = params.hole_radius_min + (params.hole_radius_max - params.hole_radius_min) *
-                                                       (k + unit(hole_rng)) / params.holes;
+            hole.radius =
+                params.hole_radius_min + (params.hole_radius_max - params.hole_radius_min) *
+                                             (k + unit(hole_rng)) / params.holes;
             hole.x = hole.radius + (params.length - 2.0 * hole.radius) * unit(hole_rng);
             hole.theta = 2.0 * M_PI * unit(hole_rng);
             placed = std::all_of(holes.begin(), holes.end(), [&](const SynthHole& other) {
@@ -227,8 +229,8 @@ DensityField::DensityField(double length, double ratio, std::uint64_t seed) : ra
         int turns;
         double amplitude;
     };
-    constexpr Wave kWaves[] = {{1.0, 0, 1.0}, {0.0, 1, 0.8}, {1.5, 1, 0.6}, {0.5, 2, 0.5},
-                               {2.5, 0, 0.3}};
+    constexpr Wave kWaves[] = {
+        {1.0, 0, 1.0}, {0.0, 1, 0.8}, {1.5, 1, 0.6}, {0.5, 2, 0.5}, {2.5, 0, 0.3}};
     std::mt19937_64 rng = detail::MakeRandomStream(seed, detail::kDensityStream);
     std::uniform_real_distribution<double> phase(0.0, 2.0 * M_PI);
     for (const Wave& w : kWaves) {

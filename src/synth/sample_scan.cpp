@@ -138,16 +138,15 @@ SynthScan SampleScan(const PipeModel& model, const DensityField& density,
     const double inner_bound = BoundAreaElement(model, Wall::kInner);
     const std::int64_t chunk_count = (wall_points + kChunkPoints - 1) / kChunkPoints;
     std::vector<ChunkPoints> chunks(static_cast<std::size_t>(chunk_count));
-    tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, chunk_count, 1),
-                      [&](const tbb::blocked_range<std::int64_t>& range) {
-                          for (std::int64_t c = range.begin(); c != range.end(); ++c) {
-                              const std::int64_t n =
-                                  std::min(kChunkPoints, wall_points - c * kChunkPoints);
-                              chunks[c] = SampleChunk(model, density, params.noise, params.seed,
-                                                      static_cast<std::uint32_t>(c), n,
-                                                      outer_bound, inner_bound);
-                          }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::int64_t>(0, chunk_count, 1),
+        [&](const tbb::blocked_range<std::int64_t>& range) {
+            for (std::int64_t c = range.begin(); c != range.end(); ++c) {
+                const std::int64_t n = std::min(kChunkPoints, wall_points - c * kChunkPoints);
+                chunks[c] = SampleChunk(model, density, params.noise, params.seed,
+                                        static_cast<std::uint32_t>(c), n, outer_bound, inner_bound);
+            }
+        });
 
     std::vector<Eigen::Vector3f>& points = scan.cloud.points;
     points.reserve(static_cast<std::size_t>(params.points));
@@ -162,15 +161,16 @@ SynthScan SampleScan(const PipeModel& model, const DensityField& density,
     std::normal_distribution<double> gauss(0.0, 1.0);
     for (const SynthCluster& c : scan.clusters) {
         for (std::int64_t k = 0; k < c.count; ++k) {
-            const Eigen::Vector3d offset(gauss(cluster_rng), gauss(cluster_rng), gauss(cluster_rng));
+            const Eigen::Vector3d offset(gauss(cluster_rng), gauss(cluster_rng),
+                                         gauss(cluster_rng));
             points.push_back((c.centre + c.sigma * offset).cast<float>());
         }
     }
 
     const double r_max = model.NominalRadius(Wall::kOuter) * (1.0 + std::abs(model.ovality()));
-    scan.sparse_box.min = Eigen::Vector3d(-kSparsePadding, -r_max - kSparsePadding,
-                                          -r_max - kSparsePadding)
-                              .cast<float>();
+    scan.sparse_box.min =
+        Eigen::Vector3d(-kSparsePadding, -r_max - kSparsePadding, -r_max - kSparsePadding)
+            .cast<float>();
     scan.sparse_box.max = Eigen::Vector3d(model.length() + kSparsePadding, r_max + kSparsePadding,
                                           r_max + kSparsePadding)
                               .cast<float>();

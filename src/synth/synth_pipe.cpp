@@ -21,8 +21,10 @@ SynthPipe GenerateSynthPipe(const SynthParams& params) {
     PipeModel model = MakePipeModel(params);
     DensityField density(params.length, params.density_ratio, params.seed);
     SynthScan scan = SampleScan(model, density, params);
-    TriangleMesh outer = TessellateWall(model, Wall::kOuter, params.mesh_dx, params.mesh_dtheta_deg);
-    TriangleMesh inner = TessellateWall(model, Wall::kInner, params.mesh_dx, params.mesh_dtheta_deg);
+    TriangleMesh outer =
+        TessellateWall(model, Wall::kOuter, params.mesh_dx, params.mesh_dtheta_deg);
+    TriangleMesh inner =
+        TessellateWall(model, Wall::kInner, params.mesh_dx, params.mesh_dtheta_deg);
     TriangleMesh walls = MergeWalls(outer, inner);
     ThicknessMap truth =
         TruthMap(model, GridCovering(0.0, params.length, params.map_dx, params.map_dtheta_deg));

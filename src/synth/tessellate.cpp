@@ -93,8 +93,8 @@ ThicknessMap TruthMap(const PipeModel& model, const MapGrid& grid) {
                 map.outer_radius[k] = static_cast<float>(outer);
                 map.inner_radius[k] = static_cast<float>(inner);
                 map.thickness[k] = static_cast<float>(outer - inner);
-                map.hole_mask[k] = model.InHole(x, theta, Wall::kOuter) ||
-                                   model.InHole(x, theta, Wall::kInner);
+                map.hole_mask[k] =
+                    model.InHole(x, theta, Wall::kOuter) || model.InHole(x, theta, Wall::kInner);
             }
         }
     });

@@ -194,9 +194,9 @@ TEST(PipeModel, PitDeepestPointHasTheRequestedDepth) {
 }
 
 TEST(PipeModel, GradientAndNormalMatchFiniteDifferences) {
-    const PipeModel model(80.0, 275.0, 12.0, 0.05,
-                          {{Wall::kOuter, 30.0, 1.0, 2.5, 12.0}, {Wall::kInner, 40.0, 4.0, 1.5, 8.0}},
-                          {});
+    const PipeModel model(
+        80.0, 275.0, 12.0, 0.05,
+        {{Wall::kOuter, 30.0, 1.0, 2.5, 12.0}, {Wall::kInner, 40.0, 4.0, 1.5, 8.0}}, {});
     const double h = 1e-6;
     for (Wall wall : {Wall::kOuter, Wall::kInner}) {
         for (double x : {27.0, 31.0, 38.5, 41.0}) {
@@ -350,7 +350,8 @@ TEST(SampleScan, OutlierCountsAreAsRequested) {
         mean += q.cast<double>();
     }
     mean /= static_cast<double>(scan.sparse_points);
-    const Eigen::Vector3d centre = (0.5 * (scan.sparse_box.min + scan.sparse_box.max)).cast<double>();
+    const Eigen::Vector3d centre =
+        (0.5 * (scan.sparse_box.min + scan.sparse_box.max)).cast<double>();
     const Eigen::Vector3d extent = (scan.sparse_box.max - scan.sparse_box.min).cast<double>();
     EXPECT_LE(scan.sparse_box.min.x(), -5.0f);
     EXPECT_GE(scan.sparse_box.max.y(), static_cast<float>(p.outer_radius));
@@ -457,16 +458,18 @@ TEST(SampleScan, PointsFollowTheAreaOfSteepPits) {
                 const double x = x0 + (i + 0.5) * dx, t = t0 + (j + 0.5) * dt;
                 if (support_only && !in_support(x, t)) continue;
                 const Eigen::Vector3d tx = (model.SurfacePoint(Wall::kOuter, x + e, t) -
-                                            model.SurfacePoint(Wall::kOuter, x - e, t)) / (2 * e);
+                                            model.SurfacePoint(Wall::kOuter, x - e, t)) /
+                                           (2 * e);
                 const Eigen::Vector3d tt = (model.SurfacePoint(Wall::kOuter, x, t + e) -
-                                            model.SurfacePoint(Wall::kOuter, x, t - e)) / (2 * e);
+                                            model.SurfacePoint(Wall::kOuter, x, t - e)) /
+                                           (2 * e);
                 total += tx.cross(tt).norm() * dx * dt;
             }
         }
         return total;
     };
-    const double support = area(pit.x - h, pit.x + h, pit.theta - h / r_o, pit.theta + h / r_o,
-                                400, true);
+    const double support =
+        area(pit.x - h, pit.x + h, pit.theta - h / r_o, pit.theta + h / r_o, 400, true);
     const double whole = area(0.0, p.length, 0.0, 2 * kPi, 1000, false);
     const double flat = kPi * h * h;
     ASSERT_GT(support, 1.5 * flat);  // the pit really is steep
@@ -570,8 +573,8 @@ TEST(TessellateWall, ChordErrorIsBoundedByTheFormula) {
     std::uniform_real_distribution<double> around(-h, h);
     for (int k = 0; k < 300; ++k) {
         const double x = pit.x + around(rng), t = pit.theta + around(rng) / r_o;
-        pit_worst = std::max(pit_worst, std::abs(MeshRadiusAlongRay(pit_mesh, x, t) -
-                                                 pitted.OuterRadius(x, t)));
+        pit_worst = std::max(
+            pit_worst, std::abs(MeshRadiusAlongRay(pit_mesh, x, t) - pitted.OuterRadius(x, t)));
     }
     EXPECT_LE(pit_worst, pit_bound);
 }

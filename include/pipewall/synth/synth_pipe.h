@@ -11,31 +11,31 @@
 
 namespace pipewall {
 
-/// Synthetic exhumed pipes with analytic ground truth: the basis of every accuracy test.
-///
-/// Model (all lengths mm, angles radians, pipe frame of DESIGN §3):
-/// - The pipe runs along x from 0 to `length`; θ = atan2(z, y).
-/// - Each wall is a star-shaped surface r(x, θ) seen from the axis, so a radial ray meets it once:
-///     R_o(x, θ) = (R_o0 − P_o(x, θ)) · (1 + ε cos 2θ)
-///     R_i(x, θ) = (R_i0 + P_i(x, θ)) · (1 + ε cos 2θ)
-///   with R_o0 = `outer_radius`, R_i0 = R_o0 − `wall`, ε = `ovality` (it scales both walls, so the
-///   thickness scales with it too) and P_o, P_i the sums of the corrosion pits on that wall.
-/// - A pit of depth d and width w centred at (x_c, θ_c) is the C² compact bump
-///     d · (1 − (s / h)²)³ for s < h = w / 2, else 0,
-///   where s = √(Δx² + (R_nom·Δθ)²) is the surface distance on the wall's nominal radius R_nom
-///   (Δθ wrapped to (−π, π]). Its deepest point, at the centre, is exactly d deep. Pit supports
-///   never overlap one another (on either wall), and d is clamped so the thinnest wall is at least
-///   `min_wall_fraction` of the nominal wall.
-/// - Thickness along a ray = R_o − R_i (exact, radial).
-/// - A hole is a disk of surface radius ρ on one wall (same surface distance as pits) where the
-///   scanner saw nothing: no scan points, no mesh triangles, hole_mask = 1 in the truth map.
-///
-/// The scan: points sampled on both walls (outside holes) with probability proportional to
-/// area × a smooth density field (max/min = `density_ratio`, a few low-frequency sinusoids with
-/// random phases, like a hand-held scanner moving at uneven speed), displaced by Gaussian noise of
-/// σ = `noise` along the surface normal; then clusters of outliers near the pipe ends and sparse
-/// outliers uniform in the padded bounding box. Deterministic for a seed, independent of the number
-/// of threads.
+// Synthetic exhumed pipes with analytic ground truth: the basis of every accuracy test.
+//
+// Model (all lengths mm, angles radians, pipe frame of DESIGN §3):
+// - The pipe runs along x from 0 to `length`; θ = atan2(z, y).
+// - Each wall is a star-shaped surface r(x, θ) seen from the axis, so a radial ray meets it once:
+//     R_o(x, θ) = (R_o0 − P_o(x, θ)) · (1 + ε cos 2θ)
+//     R_i(x, θ) = (R_i0 + P_i(x, θ)) · (1 + ε cos 2θ)
+//   with R_o0 = `outer_radius`, R_i0 = R_o0 − `wall`, ε = `ovality` (it scales both walls, so the
+//   thickness scales with it too) and P_o, P_i the sums of the corrosion pits on that wall.
+// - A pit of depth d and width w centred at (x_c, θ_c) is the C² compact bump
+//     d · (1 − (s / h)²)³ for s < h = w / 2, else 0,
+//   where s = √(Δx² + (R_nom·Δθ)²) is the surface distance on the wall's nominal radius R_nom
+//   (Δθ wrapped to (−π, π]). Its deepest point, at the centre, is exactly d deep. Pit supports
+//   never overlap one another (on either wall), and d is clamped so the thinnest wall is at least
+//   `min_wall_fraction` of the nominal wall.
+// - Thickness along a ray = R_o − R_i (exact, radial).
+// - A hole is a disk of surface radius ρ on one wall (same surface distance as pits) where the
+//   scanner saw nothing: no scan points, no mesh triangles, hole_mask = 1 in the truth map.
+//
+// The scan: points sampled on both walls (outside holes) with probability proportional to
+// area × a smooth density field (max/min = `density_ratio`, a few low-frequency sinusoids with
+// random phases, like a hand-held scanner moving at uneven speed), displaced by Gaussian noise of
+// σ = `noise` along the surface normal; then clusters of outliers near the pipe ends and sparse
+// outliers uniform in the padded bounding box. Deterministic for a seed, independent of the number
+// of threads.
 
 /// Which wall of the pipe.
 enum class Wall { kOuter, kInner };
