@@ -1,6 +1,7 @@
 # tests of the io module; PCL's own PCD writer and loader serve as the independent producer and
-# oracle for the PCD reader. libpcl_io is linked by file: its imported target's link interface
-# reaches VTK::mpi, which needs MPI::MPI_C, which cannot be found in this CXX-only project.
+# oracle for the PCD reader. libpcl_io is linked by file, so that these tests do not depend on its
+# imported target's link interface, which reaches VTK::mpi and needs MPI::MPI_C (found only when
+# the project enables the C language).
 find_library(PIPEWALL_PCL_IO_LIBRARY pcl_io REQUIRED)
 pipewall_add_tests(io
     SOURCES point_cloud_io_test.cpp mesh_io_test.cpp

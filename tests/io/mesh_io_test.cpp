@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <random>
@@ -359,6 +360,46 @@ TEST(MeshIoErrors, BadStl) {
     const std::string unknown = dir.File("mesh.off");
     ExpectThrowWithMessage<IoError>([&] { ReadMesh(unknown); }, unknown,
                                     {"unsupported mesh extension '.off'"});
+}
+
+// Every prefix and many random corruptions of valid files either read or throw a pipewall error.
+TEST(MeshIoErrors, DamagedFilesNeverCrash) {
+    TempDir dir;
+    const TriangleMesh cube = Cube();
+    WriteMesh(dir.File("b.ply"), cube);
+    WriteBytes(dir.File("a.ply"), PlyMesh("ascii", 4, 2) + kFourVertices + "3 0 1 2\n4 0 1 2 3\n");
+    WriteBytes(dir.File("a.stl"), AsciiStl(cube));
+    WriteBytes(dir.File("b.stl"), BinaryStl(cube, "solid binary"));
+    WriteBytes(dir.File("m.obj"),
+               "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 -1/1/1\n");
+    std::mt19937 rng(19);
+    for (const std::string name : {"b.ply", "a.ply", "a.stl", "b.stl", "m.obj"}) {
+        const std::string sample = dir.File(name);
+        std::ifstream in(sample, std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(in)),
+                                std::istreambuf_iterator<char>());
+        const std::string damaged =
+            dir.File("damaged" + std::filesystem::path(sample).extension().string());
+        const auto try_read = [&](const std::string& content) {
+            WriteBytes(damaged, content);
+            try {
+                ReadMesh(damaged);
+            } catch (const Error&) {
+            } catch (const std::exception& e) {
+                ADD_FAILURE() << name << ": non-pipewall exception " << e.what();
+            }
+        };
+        // Cutting at about 50 places keeps this fast while hitting header, body and tail.
+        const std::size_t step = std::max<std::size_t>(1, bytes.size() / 50);
+        for (std::size_t length = 0; length < bytes.size(); length += step) {
+            try_read(bytes.substr(0, length));
+        }
+        for (int trial = 0; trial < 40; ++trial) {
+            std::string corrupt = bytes;
+            for (int k = 0; k < 3; ++k) corrupt[rng() % corrupt.size()] = static_cast<char>(rng());
+            try_read(corrupt);
+        }
+    }
 }
 
 }  // namespace

@@ -626,5 +626,54 @@ TEST(PointCloudIoErrors, BadTextClouds) {
     }
 }
 
+// Every prefix and many random corruptions of valid files either read or throw a pipewall
+// error: no crash, no other exception (run under ASan to also rule out out-of-bounds reads).
+TEST(PointCloudIoErrors, DamagedFilesNeverCrash) {
+    TempDir dir;
+    std::vector<std::string> samples;
+    const PointCloud cloud = RandomCloud(6, true, 4);
+    for (const std::string name : {"s.ply", "s.pcd"}) {
+        WritePointCloud(dir.File(name), cloud);
+        samples.push_back(dir.File(name));
+    }
+    const auto pcl_cloud = PclCloud(3, 2, 5);
+    SaveWithPcl(dir.File("a.pcd"), pcl_cloud, PclEncoding::kAscii);
+    SaveWithPcl(dir.File("c.pcd"), pcl_cloud, PclEncoding::kBinaryCompressed);
+    samples.push_back(dir.File("a.pcd"));
+    samples.push_back(dir.File("c.pcd"));
+    WriteBytes(dir.File("a.ply"), PlyHeader("ascii", 2) + "1 2 3\n4 5 6\n");
+    WriteBytes(dir.File("be.ply"), BinaryPly(true));
+    WriteBytes(dir.File("t.csv"), "x,y,z\n1,2,3\n4,5,6\n");
+    for (const std::string name : {"a.ply", "be.ply", "t.csv"}) samples.push_back(dir.File(name));
+
+    std::mt19937 rng(17);
+    for (const std::string& sample : samples) {
+        std::ifstream in(sample, std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(in)),
+                                std::istreambuf_iterator<char>());
+        const std::string damaged =
+            dir.File("damaged" + std::filesystem::path(sample).extension().string());
+        const auto try_read = [&](const std::string& content) {
+            WriteBytes(damaged, content);
+            try {
+                ReadPointCloud(damaged);
+            } catch (const Error&) {
+            } catch (const std::exception& e) {
+                ADD_FAILURE() << sample << ": non-pipewall exception " << e.what();
+            }
+        };
+        // Cutting at about 50 places keeps this fast while hitting header, body and tail.
+        const std::size_t step = std::max<std::size_t>(1, bytes.size() / 50);
+        for (std::size_t length = 0; length < bytes.size(); length += step) {
+            try_read(bytes.substr(0, length));
+        }
+        for (int trial = 0; trial < 40; ++trial) {
+            std::string corrupt = bytes;
+            for (int k = 0; k < 3; ++k) corrupt[rng() % corrupt.size()] = static_cast<char>(rng());
+            try_read(corrupt);
+        }
+    }
+}
+
 }  // namespace
 }  // namespace pipewall
