@@ -20,8 +20,10 @@ class TempDir {
     TempDir() {
         static std::atomic<unsigned> counter{0};
         const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-        const std::string name = std::string("pipewall_io_") + (test ? test->name() : "test") +
+        std::string name = std::string("pipewall_io_") + (test ? test->name() : "test") +
                                  "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
+        // Parameterised test names contain '/', which must not nest directories.
+        std::replace(name.begin(), name.end(), '/', '_');
         path_ = std::filesystem::temp_directory_path() / name;
         std::filesystem::remove_all(path_);
         std::filesystem::create_directories(path_);
