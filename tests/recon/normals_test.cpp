@@ -18,7 +18,7 @@ namespace {
 
 test::PipeSpec NoisyPipe() {
     test::PipeSpec spec;
-    spec.length = 60.0;
+    spec.length = 40.0;
     spec.noise = 0.05;
     spec.seed = 11;
     return spec;
