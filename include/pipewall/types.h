@@ -8,6 +8,13 @@
 
 namespace pipewall {
 
+/// Which wall of a pipe a point, mesh or hit belongs to.
+enum class Wall : std::uint8_t {
+    kInner,   ///< bore surface, normals point toward the axis
+    kOuter,   ///< outside surface, normals point away from the axis
+    kUnknown  ///< outlier or unclassifiable point
+};
+
 /// A point cloud in millimetres. `normals` is either empty or has one unit vector per point.
 struct PointCloud {
     std::vector<Eigen::Vector3f> points;

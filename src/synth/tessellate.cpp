@@ -36,31 +36,41 @@ TriangleMesh TessellateWall(const PipeModel& model, Wall wall, double dx, double
     const bool outer = wall == Wall::kOuter;
     const bool has_holes = std::any_of(model.holes().begin(), model.holes().end(),
                                        [wall](const SynthHole& h) { return h.wall == wall; });
+    // A triangle is cut only when all three corners lie in a hole. Holes are discs in (x, arc)
+    // and so convex: every point outside a hole then stays covered by the mesh, and a run on the
+    // exact mesh has no missing pixel outside the true holes (only a rim of less than one mesh
+    // cell inside a hole stays meshed).
+    std::vector<char> in_hole(has_holes ? mesh.vertices.size() : 0, 0);
+    if (has_holes) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, n_x + 1), [&](const tbb::blocked_range<int>& r) {
+            for (int i = r.begin(); i != r.end(); ++i) {
+                for (int j = 0; j < n_theta; ++j) {
+                    in_hole[vertex(i, j)] = model.InHole(i * step_x, j * step_theta, wall);
+                }
+            }
+        });
+    }
     std::vector<bool> used(has_holes ? mesh.vertices.size() : 0, false);
     mesh.triangles.reserve(static_cast<std::size_t>(2) * n_x * n_theta);
-    const auto add = [&](int a, int b, int c, double centroid_x, double centroid_theta) {
+    const auto add = [&](int a, int b, int c) {
         if (has_holes) {
-            if (model.InHole(centroid_x, centroid_theta, wall)) return;
+            if (in_hole[a] && in_hole[b] && in_hole[c]) return;
             used[a] = used[b] = used[c] = true;
         }
         mesh.triangles.emplace_back(a, b, c);
     };
     for (int i = 0; i < n_x; ++i) {
-        const double x = i * step_x;
         for (int j = 0; j < n_theta; ++j) {
-            const double theta = j * step_theta;
             const int a = vertex(i, j), b = vertex(i + 1, j), c = vertex(i + 1, j + 1),
                       d = vertex(i, j + 1);
             // Counter-clockwise (a, b, c) faces the axis (∂x × ∂θ points inward), so the outer
             // wall takes the reverse winding.
-            const double x1 = x + step_x * 2.0 / 3.0, t1 = theta + step_theta / 3.0;
-            const double x2 = x + step_x / 3.0, t2 = theta + step_theta * 2.0 / 3.0;
             if (outer) {
-                add(a, c, b, x1, t1);
-                add(a, d, c, x2, t2);
+                add(a, c, b);
+                add(a, d, c);
             } else {
-                add(a, b, c, x1, t1);
-                add(a, c, d, x2, t2);
+                add(a, b, c);
+                add(a, c, d);
             }
         }
     }

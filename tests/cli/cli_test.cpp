@@ -78,7 +78,7 @@ TEST_F(Cli, TruncatedPlyFailsCleanly) {
 }
 
 TEST_F(Cli, NanCoordinatesFailCleanly) {
-    ExpectCleanFailure(WriteText("nan.xyz", "0 275 0\n1 nan 0\n2 0 275\n"), "NaN");
+    ExpectCleanFailure(WriteText("nan.xyz", "0 275 0\n1 nan 0\n2 0 275\n"), "non-finite");
 }
 
 TEST_F(Cli, EmptyCloudFailsCleanly) {

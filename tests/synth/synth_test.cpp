@@ -597,8 +597,12 @@ TEST(TessellateWall, HolesAreCutFromTheirWallOnly) {
     };
     const double r_i = 263.0;
     const double full = 2 * kPi * r_i * 40.0;
-    // The cut follows the disk to within the cell size.
-    EXPECT_NEAR(full - area(inner), kPi * hole.radius * hole.radius, 0.1 * kPi * 36.0);
+    // Only triangles wholly inside the disk are cut, so the cut area lies between the disk
+    // shrunk by one cell diagonal and the disk itself.
+    const double cell_diagonal = std::hypot(0.5, r_i * 0.5 * kPi / 180.0);
+    const double removed = full - area(inner);
+    EXPECT_LE(removed, kPi * hole.radius * hole.radius * 1.001);
+    EXPECT_GE(removed, kPi * std::pow(hole.radius - cell_diagonal, 2));
     for (const Eigen::Vector3i& t : inner.triangles) {
         for (int c = 0; c < 3; ++c) ASSERT_LT(t[c], static_cast<int>(inner.vertices.size()));
     }

@@ -9,13 +9,6 @@
 
 namespace pipewall {
 
-/// Which pipe wall a scan point belongs to.
-enum class Wall : std::uint8_t {
-    kInner,   ///< bore surface, normals point toward the axis
-    kOuter,   ///< outside surface, normals point away from the axis
-    kUnknown  ///< outlier or unclassifiable point, excluded from reconstruction
-};
-
 /// Parameters of ClassifyWallPoints. Points are binned by axial position x and angle
 /// theta = atan2(z, y) (pipe frame, axis = x); each bin is split where its sorted radii show the
 /// gap between the two walls, checked against the neighbouring bins.

@@ -37,9 +37,6 @@ namespace pipewall {
 // outliers uniform in the padded bounding box. Deterministic for a seed, independent of the number
 // of threads.
 
-/// Which wall of the pipe.
-enum class Wall { kOuter, kInner };
-
 /// Every parameter of a synthetic pipe. Field names equal the `synth.json` keys and the CLI flags
 /// (with '-' for '_').
 struct SynthParams {

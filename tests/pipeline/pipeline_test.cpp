@@ -1,0 +1,196 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include "pipewall/error.h"
+#include "pipewall/io/mesh_io.h"
+#include "pipewall/io/point_cloud_io.h"
+#include "pipewall/map/map_image_io.h"
+#include "pipewall/pipeline/pipeline.h"
+#include "pipewall/synth/synth_pipe.h"
+
+namespace pipewall {
+namespace {
+
+namespace fs = std::filesystem;
+
+class PipelineRun : public ::testing::Test {
+   protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("pipewall_pipeline_test_" +
+                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    // The run's map grid is the truth's, so pixels compare one to one.
+    static PipelineConfig ConfigOnGrid(const SynthParams& p, bool fill_holes) {
+        return LoadPipelineConfig(
+            "", {"map.x_start=0", "map.x_end=" + std::to_string(p.length),
+                 "map.dx=" + std::to_string(p.map_dx),
+                 "map.dtheta_deg=" + std::to_string(p.map_dtheta_deg),
+                 "hole_filling.enabled=" + std::string(fill_holes ? "true" : "false")});
+    }
+
+    fs::path dir_;
+};
+
+struct ErrorFigures {
+    double rmse = 0.0;
+    double p99 = 0.0;
+    double max = 0.0;
+    std::size_t compared = 0;
+    std::size_t missing_outside_holes = 0;
+};
+
+// Errors against the analytic model at the pixel centres, not against a stored map.
+ErrorFigures AgainstModel(const ThicknessMap& map, const PipeModel& model) {
+    ErrorFigures e;
+    std::vector<double> errors;
+    double sum_sq = 0.0;
+    for (int i = 0; i < map.grid.n_x; ++i) {
+        for (int j = 0; j < map.grid.n_theta; ++j) {
+            const double x = map.grid.X(i), theta = map.grid.Theta(j);
+            const bool hole = model.InHole(x, theta, Wall::kInner) || model.InHole(x, theta, Wall::kOuter);
+            const float t = map.at(i, j);
+            if (!std::isfinite(t)) {
+                e.missing_outside_holes += !hole;
+                continue;
+            }
+            const double error = std::abs(t - model.Thickness(x, theta));
+            errors.push_back(error);
+            sum_sq += error * error;
+        }
+    }
+    e.compared = errors.size();
+    if (errors.empty()) return e;
+    e.rmse = std::sqrt(sum_sq / errors.size());
+    std::sort(errors.begin(), errors.end());
+    e.p99 = errors[static_cast<std::size_t>(0.99 * (errors.size() - 1))];
+    e.max = errors.back();
+    return e;
+}
+
+TEST_F(PipelineRun, ExactMeshReproducesAnalyticThicknessWithinTessellationError) {
+    SynthParams p;
+    p.length = 60.0;
+    p.points = 20000;  // the scan is not used here
+    p.outer_pits = 3;
+    p.inner_pits = 2;
+    p.ovality = 0.004;
+    p.holes = 2;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string mesh_path = (dir_ / "walls.ply").string();
+    WriteMesh(mesh_path, pipe.walls);
+
+    RunOptions options;
+    options.inputs = {mesh_path};
+    options.output_dir = (dir_ / "out").string();
+    const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
+    const ThicknessMap map = ReadThicknessExr(report.map_path);
+    ASSERT_EQ(map.grid, pipe.truth.grid);
+
+    const ErrorFigures e = AgainstModel(map, pipe.model);
+    // Chord sag r·Δθ²/8 = 1.2e-4 mm on the plain wall; the steepest pits' facets (0.5 mm axial
+    // step) allow about 0.05 mm (the synth tests bound it per pit).
+    EXPECT_LT(e.rmse, 0.002);
+    EXPECT_LT(e.p99, 0.005);
+    EXPECT_LT(e.max, 0.06);
+    EXPECT_EQ(e.missing_outside_holes, 0u);
+    EXPECT_GT(e.compared, map.grid.size() * 9 / 10);
+    for (const auto& path : {report.png_path, report.summary_path}) EXPECT_TRUE(fs::exists(path));
+}
+
+TEST_F(PipelineRun, HoleFillingFillsOnlySmallHolesAndMarksThem) {
+    SynthParams p;
+    p.length = 60.0;
+    p.points = 20000;
+    p.holes = 2;
+    p.hole_radius_min = 2.0;
+    p.hole_radius_max = 14.0;  // hole 0 under 10 mm across, hole 1 above
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string mesh_path = (dir_ / "walls.ply").string();
+    WriteMesh(mesh_path, pipe.walls);
+    RunOptions options;
+    options.inputs = {mesh_path};
+    options.output_dir = (dir_ / "out").string();
+    const RunReport report = RunPipeline(ConfigOnGrid(p, true), options);
+    const ThicknessMap map = ReadThicknessExr(report.map_path);
+    ASSERT_EQ(map.filled.size(), map.grid.size());
+
+    const SynthHole& small = pipe.model.holes()[0];
+    const SynthHole& large = pipe.model.holes()[1];
+    ASSERT_LT(2 * small.radius, 10.0);
+    ASSERT_GT(2 * large.radius, 10.0);
+    std::size_t small_filled = 0, large_nan = 0, large_pixels = 0;
+    for (int i = 0; i < map.grid.n_x; ++i) {
+        for (int j = 0; j < map.grid.n_theta; ++j) {
+            const double x = map.grid.X(i), theta = map.grid.Theta(j);
+            const std::size_t k = map.grid.Index(i, j);
+            if (pipe.model.InHole(x, theta, small.wall)) {
+                small_filled += map.filled[k];
+                EXPECT_TRUE(std::isfinite(map.thickness[k]));
+                if (map.filled[k]) EXPECT_NEAR(map.thickness[k], pipe.model.Thickness(x, theta), 0.5);
+            }
+            if (pipe.model.InHole(x, theta, large.wall)) {
+                ++large_pixels;
+                large_nan += !std::isfinite(map.thickness[k]);
+            }
+        }
+    }
+    EXPECT_GT(small_filled, 0u);
+    // The exact mesh keeps a rim under one mesh cell inside the hole; the rest stays no data.
+    EXPECT_GT(large_nan, large_pixels * 8 / 10);
+    EXPECT_GT(report.after_filling.coverage, report.before_filling.coverage);
+}
+
+TEST_F(PipelineRun, RawScanReconstructsBothWallsAccurately) {
+    SynthParams p;
+    p.length = 40.0;
+    p.outer_radius = 120.0;
+    p.points = 250000;
+    p.outer_pits = 2;
+    p.inner_pits = 1;
+    p.pit_width_min = 10.0;
+    p.holes = 1;
+    p.hole_radius_min = 6.0;
+    p.hole_radius_max = 7.0;
+    p.end_outlier_clusters = 3;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string scan_path = (dir_ / "scan.ply").string();
+    WritePointCloud(scan_path, pipe.scan.cloud);
+
+    RunOptions options;
+    options.inputs = {scan_path};
+    options.output_dir = (dir_ / "out").string();
+    const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
+    const ThicknessMap map = ReadThicknessExr(report.map_path);
+    const ErrorFigures e = AgainstModel(map, pipe.model);
+    // Noise σ = 0.05 mm averaged by the voxel grid and the RIMLS kernel.
+    EXPECT_LT(e.rmse, 0.03);
+    EXPECT_LT(e.max, 0.5) << "an outlier cluster or the hole rim bent a wall";
+    EXPECT_LT(e.missing_outside_holes, map.grid.size() / 50);
+    EXPECT_GT(e.compared, map.grid.size() * 8 / 10);
+    for (const auto& name : {"inner_wall.ply", "outer_wall.ply"}) {
+        EXPECT_TRUE(fs::exists(dir_ / "out" / name)) << name;
+    }
+}
+
+TEST_F(PipelineRun, FailedRunLeavesNoOutput) {
+    const std::string bad = (dir_ / "flat.obj").string();
+    std::ofstream(bad) << "v 0 300 0\nv 10 300 0\nv 0 300 10\nf 1 2 3\n";
+    RunOptions options;
+    options.inputs = {bad};
+    options.output_dir = (dir_ / "out").string();
+    EXPECT_THROW(RunPipeline(LoadPipelineConfig("", {}), options), InputError);
+    EXPECT_TRUE(!fs::exists(dir_ / "out") || fs::is_empty(dir_ / "out"));
+}
+
+}  // namespace
+}  // namespace pipewall
