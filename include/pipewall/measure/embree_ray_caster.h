@@ -13,19 +13,21 @@ enum class RayTraversal {
     kSingle,    ///< one ray at a time (rtcIntersect1)
     kPacket4,   ///< packets of 4 neighbouring θ columns (rtcIntersect4)
     kPacket8,   ///< packets of 8 (rtcIntersect8)
-    kPacket16,  ///< packets of 16 (rtcIntersect16); the fastest on AVX-512 and AVX2 machines
+    kPacket16,  ///< packets of 16 (rtcIntersect16)
 };
 
-/// Tuning of the Embree caster; the defaults are the fastest measured configuration.
+/// Tuning of the Embree caster; the defaults are the fastest configuration measured by
+/// benchmarks/raycast_bench.cpp (AVX-512 host, Embree 3.13.5).
 struct EmbreeRayCasterParams {
-    /// Ray or packet interface used for traversal.
+    /// Ray or packet interface used for traversal. Packets of 16 neighbouring θ columns from one
+    /// origin are coherent, and with TBB they measured fastest; every variant gives the same hits.
     RayTraversal traversal = RayTraversal::kPacket16;
     /// Spread rays over TBB worker threads. Small grids (under a few thousand rays) always run on
     /// the calling thread, where the task overhead would dominate.
     bool parallel = true;
 };
 
-/// Exact ray casting against triangle meshes with Embree 3 (paper §4.2, the "embree" mode).
+/// Exact ray casting against triangle meshes with Embree 3 (paper §4.2, the default mode).
 ///
 /// Both factories take meshes in the pipe frame (axis = x, mm). Embree works in float32, so the
 /// meshes are shifted along x by the centre of their x extent before the BVH is built and ray
