@@ -12,7 +12,9 @@ add_subdirectory(synth)
 add_subdirectory(measure)
 add_subdirectory(octree)
 add_subdirectory(recon)
+add_subdirectory(plot)
 add_subdirectory(pipeline)
+add_subdirectory(stream)
 
 # Public headers must not leak third-party types (STYLE S1).
 add_test(NAME PublicHeaders.NoThirdPartyIncludes

@@ -1,0 +1,69 @@
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "pipewall/filters/outlier_removal.h"
+#include "pipewall/filters/pass_through.h"
+#include "pipewall/filters/voxel_grid.h"
+#include "pipewall/stream/frame.h"
+
+namespace pipewall {
+
+/// Which implementation runs a frame filter.
+enum class FilterImplementation {
+    kPipewall,  ///< pipewall's: pixel-grid neighbours for SOR/ROR, exact (see below)
+    kPcl        ///< pcl::PassThrough / VoxelGrid / StatisticalOutlierRemoval /
+                ///< RadiusOutlierRemoval on the finite points (k-d tree search)
+};
+
+/// Parameters of one frame filter; the alternative selects the filter. Lengths in mm. SOR and
+/// ROR need explicit parameters (mean_k > 0, radius > 0): the auto rules are for pipe scans.
+using FrameFilterParams = std::variant<PassThroughParams, VoxelGridParams, StatisticalOutlierParams,
+                                       RadiusOutlierParams>;
+
+/// What a frame filter did.
+struct FrameFilterResult {
+    /// The filtered frame: organized with removed pixels set to NaN for pass-through, SOR and
+    /// ROR; unorganized (the voxel centroids) for the voxel grid. Header fields are copied.
+    Frame frame;
+    std::size_t points_in = 0;   ///< finite points of the input frame
+    std::size_t points_out = 0;  ///< finite points of the output frame
+    double seconds = 0.0;        ///< wall time, one thread
+    /// pipewall SOR/ROR only: points whose pixel window could not prove the answer and which
+    /// were settled by a k-d tree query instead (a depth edge wider than the window cap, a point
+    /// closer than the radius to the camera).
+    std::size_t tree_fallbacks = 0;
+};
+
+/// Runs one filter on a frame, single-threaded (the streaming sender runs one camera per core).
+///
+/// The result equals the unorganized filter of pipewall/filters (= PCL's) on ToPointCloud(frame),
+/// for every implementation:
+/// - pass-through tests each pixel; the voxel grid calls VoxelDownsample on the finite points.
+/// - SOR and ROR (pipewall) search a square pixel window around each point instead of a k-d tree.
+///   A point q within 3D distance d of p (d < z_p) projects at most
+///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once the
+///   window's K-th nearest distance (SOR) or the radius (ROR) fits this bound, plus twice
+///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer; SOR
+///   grows the window until it does, ROR stops as soon as it has counted K neighbours. Points the
+///   window cannot settle within 32 pixels fall back to a k-d tree over the finite points. The
+///   float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
+///   RemoveStatisticalOutliers).
+/// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
+/// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
+/// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
+/// error here (a stream frame may legitimately come out empty).
+FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& params,
+                              FilterImplementation implementation = FilterImplementation::kPipewall);
+
+/// Short name of a filter: "passthrough", "voxelgrid", "sor" or "ror".
+std::string FrameFilterName(const FrameFilterParams& params);
+
+/// Parses a filter spec of the CLI: `passthrough:<x|y|z>:<min>:<max>`, `voxelgrid:<leaf>`,
+/// `sor:<K>:<m>`, `ror:<r>:<K>` (mm). Throws ConfigError `stream.filter: ...` on a bad spec.
+FrameFilterParams ParseFrameFilter(const std::string& spec);
+
+}  // namespace pipewall

@@ -1,0 +1,15 @@
+# Debian libzmq3-dev + cppzmq-dev (transport), libzstd-dev (codecs); found through pkg-config.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PIPEWALL_ZMQ REQUIRED IMPORTED_TARGET libzmq)
+pkg_check_modules(PIPEWALL_ZSTD REQUIRED IMPORTED_TARGET libzstd)
+find_package(nanoflann REQUIRED)
+
+pipewall_add_module(stream
+    SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp
+    PUBLIC_DEPS pipewall_filters
+    PRIVATE_DEPS PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD nanoflann::nanoflann
+                 OpenImageIO::OpenImageIO pcl_common pcl_filters pcl_search pcl_kdtree
+                 $<TARGET_LINKER_FILE:pcl_io>)
+target_include_directories(pipewall_stream SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+# The organized SOR/ROR must round their float distances exactly as the k-d tree oracle does.
+set_source_files_properties(organized_filters.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -1,0 +1,174 @@
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+
+#include "pipewall/error.h"
+#include "pipewall/filters/outlier_removal.h"
+#include "pipewall/filters/pass_through.h"
+#include "pipewall/filters/voxel_grid.h"
+#include "pipewall/stream/organized_filters.h"
+#include "pipewall/stream/synthetic_frame.h"
+#include "stream_test_support.h"
+
+namespace pipewall {
+namespace {
+
+// Loaded once: the frames are 640 × 480 and reading a PCD costs ~50 ms.
+const Frame& RealPcdFrame() {
+    static const Frame frame = ReadOrganizedPcd(test::KinectPcd());
+    return frame;
+}
+const Frame& RealDepthFrame() {
+    static const Frame frame = ReadFrame(test::KinectDepth());
+    return frame;
+}
+const Frame& MilkFrame() {
+    static const Frame frame = ReadOrganizedPcd(test::MilkPcd());
+    return frame;
+}
+const Frame& SyntheticFrame() {
+    static const Frame frame = MakeSyntheticFrame(SyntheticFrameParams{});
+    return frame;
+}
+
+struct NamedFrame {
+    const char* name;
+    const Frame& (*get)();
+};
+const NamedFrame kFrames[] = {{"pcd", RealPcdFrame},
+                              {"depth_tiff", RealDepthFrame},
+                              {"milk_pcd", MilkFrame},
+                              {"synthetic", SyntheticFrame}};
+
+class OrganizedFilterTest : public ::testing::TestWithParam<NamedFrame> {};
+
+TEST_P(OrganizedFilterTest, PassThroughEqualsTheUnorganizedFilter) {
+    const Frame& frame = GetParam().get();
+    PassThroughParams params;
+    params.field = PassThroughField::kZ;
+    params.min = 800.0;
+    params.max = 1200.0;
+    const FrameFilterResult result = FilterFrame(frame, params);
+    const FilterResult oracle = PassThrough(ToPointCloud(frame), params);
+    EXPECT_EQ(test::KeptCompactIndices(frame, result.frame), oracle.kept_indices);
+    EXPECT_EQ(result.points_out, oracle.points_out);
+    EXPECT_TRUE(result.frame.organized);
+    const FrameFilterResult pcl = FilterFrame(frame, params, FilterImplementation::kPcl);
+    EXPECT_EQ(test::KeptCompactIndices(frame, pcl.frame), oracle.kept_indices);
+}
+
+TEST_P(OrganizedFilterTest, VoxelGridEqualsTheUnorganizedFilterAndPcl) {
+    const Frame& frame = GetParam().get();
+    const VoxelGridParams params{20.0};
+    const FrameFilterResult result = FilterFrame(frame, params);
+    const FilterResult oracle = VoxelDownsample(ToPointCloud(frame), params);
+    ASSERT_EQ(result.frame.points.size(), oracle.cloud.size());
+    EXPECT_FALSE(result.frame.organized);
+    const FrameFilterResult pcl = FilterFrame(frame, params, FilterImplementation::kPcl);
+    ASSERT_EQ(pcl.frame.points.size(), oracle.cloud.size());
+    for (std::size_t i = 0; i < oracle.cloud.size(); ++i) {
+        ASSERT_EQ(result.frame.points[i], oracle.cloud.points[i]);
+        // PCL sums centroids in float.
+        ASSERT_LT((pcl.frame.points[i] - oracle.cloud.points[i]).norm(), 0.01f) << i;
+    }
+}
+
+TEST_P(OrganizedFilterTest, StatisticalOutlierRemovalEqualsTheUnorganizedFilter) {
+    const Frame& frame = GetParam().get();
+    const PointCloud cloud = ToPointCloud(frame);
+    for (double multiplier : {0.1, 1.0, 3.0}) {
+        StatisticalOutlierParams params;
+        params.mean_k = 10;  // the paper's K
+        params.multiplier = multiplier;
+        const FrameFilterResult result = FilterFrame(frame, params);
+        const FilterResult oracle = RemoveStatisticalOutliers(cloud, params);
+        EXPECT_EQ(test::KeptCompactIndices(frame, result.frame), oracle.kept_indices)
+            << "m = " << multiplier;
+        EXPECT_LT(result.tree_fallbacks, result.points_in / 100);
+    }
+}
+
+TEST_P(OrganizedFilterTest, RadiusOutlierRemovalEqualsTheUnorganizedFilter) {
+    const Frame& frame = GetParam().get();
+    const PointCloud cloud = ToPointCloud(frame);
+    // The paper's K = 25 at r = 50 mm, a small radius that removes a lot, and r = 100 mm, whose
+    // window exceeds the cap near the camera so the k-d tree fallback runs.
+    const std::pair<double, int> cases[] = {{50.0, 25}, {5.0, 10}, {100.0, 25}};
+    for (const auto& [radius, k] : cases) {
+        RadiusOutlierParams params;
+        params.radius = radius;
+        params.min_neighbors = k;
+        const FrameFilterResult result = FilterFrame(frame, params);
+        const FilterResult oracle = RemoveRadiusOutliers(cloud, params);
+        EXPECT_EQ(test::KeptCompactIndices(frame, result.frame), oracle.kept_indices)
+            << "r = " << radius << ", K = " << k;
+    }
+}
+
+TEST_P(OrganizedFilterTest, PclImplementationAgreesOnOutlierFilters) {
+    const Frame& frame = GetParam().get();
+    StatisticalOutlierParams sor;
+    sor.mean_k = 10;
+    sor.multiplier = 1.0;
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame),
+              test::KeptCompactIndices(frame, FilterFrame(frame, sor, FilterImplementation::kPcl).frame));
+    RadiusOutlierParams ror;
+    ror.radius = 20.0;
+    ror.min_neighbors = 25;
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, ror).frame),
+              test::KeptCompactIndices(frame, FilterFrame(frame, ror, FilterImplementation::kPcl).frame));
+}
+
+INSTANTIATE_TEST_SUITE_P(Frames, OrganizedFilterTest, ::testing::ValuesIn(kFrames),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+TEST(OrganizedFilter, ShiftedPointsStayExactThroughTheDeviationMargin) {
+    // Points off their pixel rays by up to ~1.5 px: the window grows by twice the deviation.
+    Frame frame = SyntheticFrame();
+    std::mt19937 random(7);
+    std::uniform_real_distribution<float> shift(-3.0f, 3.0f);
+    for (auto& p : frame.points) {
+        if (p.allFinite()) p.x() += shift(random);
+    }
+    EXPECT_GT(MaxPixelDeviation(frame), 0.5);
+    StatisticalOutlierParams sor;
+    sor.mean_k = 10;
+    sor.multiplier = 0.5;
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame),
+              RemoveStatisticalOutliers(ToPointCloud(frame), sor).kept_indices);
+    RadiusOutlierParams ror;
+    ror.radius = 8.0;
+    ror.min_neighbors = 20;
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, ror).frame),
+              RemoveRadiusOutliers(ToPointCloud(frame), ror).kept_indices);
+}
+
+TEST(OrganizedFilter, UnorganizedInputUsesTheTree) {
+    const Frame voxels = FilterFrame(SyntheticFrame(), VoxelGridParams{10.0}).frame;
+    StatisticalOutlierParams sor;
+    sor.mean_k = 10;
+    const FrameFilterResult result = FilterFrame(voxels, sor);
+    EXPECT_EQ(result.points_out,
+              RemoveStatisticalOutliers(ToPointCloud(voxels), sor).points_out);
+}
+
+TEST(OrganizedFilter, InvalidParamsAndSpecs) {
+    StatisticalOutlierParams sor;  // mean_k 0 = auto is not allowed on frames
+    EXPECT_THROW(FilterFrame(SyntheticFrame(), sor), ConfigError);
+    RadiusOutlierParams ror;
+    EXPECT_THROW(FilterFrame(SyntheticFrame(), ror), ConfigError);
+    Frame empty = SyntheticFrame();
+    for (auto& p : empty.points) p = Eigen::Vector3f::Constant(std::nanf(""));
+    EXPECT_THROW(FilterFrame(empty, PassThroughParams{}), InputError);
+    EXPECT_EQ(FrameFilterName(ParseFrameFilter("sor:10:1.5")), "sor");
+    EXPECT_EQ(std::get<RadiusOutlierParams>(ParseFrameFilter("ror:50:25")).min_neighbors, 25);
+    EXPECT_EQ(std::get<PassThroughParams>(ParseFrameFilter("passthrough:z:0:3000")).max, 3000.0);
+    EXPECT_THROW(ParseFrameFilter("ror:50"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("median:3"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("voxelgrid:abc"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("voxelgrid:-1"), ConfigError);
+}
+
+}  // namespace
+}  // namespace pipewall
