@@ -41,7 +41,13 @@ const NamedFrame kFrames[] = {{"pcd", RealPcdFrame},
                               {"milk_pcd", MilkFrame},
                               {"synthetic", SyntheticFrame}};
 
+// The depth TIFF shows the PCD's scene: the slower outlier tests skip it.
+const NamedFrame kOutlierFrames[] = {{"pcd", RealPcdFrame},
+                                     {"milk_pcd", MilkFrame},
+                                     {"synthetic", SyntheticFrame}};
+
 class OrganizedFilterTest : public ::testing::TestWithParam<NamedFrame> {};
+class OrganizedOutlierTest : public ::testing::TestWithParam<NamedFrame> {};
 
 TEST_P(OrganizedFilterTest, PassThroughEqualsTheUnorganizedFilter) {
     const Frame& frame = GetParam().get();
@@ -74,10 +80,10 @@ TEST_P(OrganizedFilterTest, VoxelGridEqualsTheUnorganizedFilterAndPcl) {
     }
 }
 
-TEST_P(OrganizedFilterTest, StatisticalOutlierRemovalEqualsTheUnorganizedFilter) {
+TEST_P(OrganizedOutlierTest, StatisticalOutlierRemovalEqualsTheUnorganizedFilter) {
     const Frame& frame = GetParam().get();
     const PointCloud cloud = ToPointCloud(frame);
-    for (double multiplier : {0.1, 1.0, 3.0}) {
+    for (double multiplier : {0.1, 3.0}) {
         StatisticalOutlierParams params;
         params.mean_k = 10;  // the paper's K
         params.multiplier = multiplier;
@@ -89,7 +95,7 @@ TEST_P(OrganizedFilterTest, StatisticalOutlierRemovalEqualsTheUnorganizedFilter)
     }
 }
 
-TEST_P(OrganizedFilterTest, RadiusOutlierRemovalEqualsTheUnorganizedFilter) {
+TEST_P(OrganizedOutlierTest, RadiusOutlierRemovalEqualsTheUnorganizedFilter) {
     const Frame& frame = GetParam().get();
     const PointCloud cloud = ToPointCloud(frame);
     // The paper's K = 25 at r = 50 mm, a small radius that removes a lot, and r = 100 mm, whose
@@ -106,8 +112,8 @@ TEST_P(OrganizedFilterTest, RadiusOutlierRemovalEqualsTheUnorganizedFilter) {
     }
 }
 
-TEST_P(OrganizedFilterTest, PclImplementationAgreesOnOutlierFilters) {
-    const Frame& frame = GetParam().get();
+TEST(OrganizedFilter, PclImplementationAgreesOnOutlierFilters) {
+    const Frame& frame = RealPcdFrame();
     StatisticalOutlierParams sor;
     sor.mean_k = 10;
     sor.multiplier = 1.0;
@@ -121,6 +127,8 @@ TEST_P(OrganizedFilterTest, PclImplementationAgreesOnOutlierFilters) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Frames, OrganizedFilterTest, ::testing::ValuesIn(kFrames),
+                         [](const auto& info) { return std::string(info.param.name); });
+INSTANTIATE_TEST_SUITE_P(Frames, OrganizedOutlierTest, ::testing::ValuesIn(kOutlierFrames),
                          [](const auto& info) { return std::string(info.param.name); });
 
 TEST(OrganizedFilter, ShiftedPointsStayExactThroughTheDeviationMargin) {

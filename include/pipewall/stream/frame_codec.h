@@ -1,0 +1,69 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pipewall/stream/frame.h"
+
+namespace pipewall {
+
+/// How a frame is compressed for the network.
+enum class FrameCodec : std::uint8_t {
+    /// Lossless for any frame: a validity bit per pixel (organized frames) and the float xyz of
+    /// the finite points, zstd-compressed. Decodes bit for bit.
+    kPointsZstd = 1,
+    /// Lossless for depth images: the 16-bit depth (round(z) mm, 0 = invalid) with row-wise delta
+    /// prediction, zstd-compressed; the receiver back-projects it with the frame's intrinsics.
+    /// Decodes to exactly BackProject(ToDepthImage(frame)); organized frames only.
+    kDepthZstd = 2,
+    /// Lossy: depth quantised to round(z / quant_step) steps, then as kDepthZstd. The depth error
+    /// is at most quant_step / 2 (plus the mm rounding of off-grid frames); organized frames only.
+    kDepthQuantizedZstd = 3,
+};
+
+/// Codec settings of a sender.
+struct CodecParams {
+    FrameCodec codec = FrameCodec::kDepthZstd;  ///< which codec
+    int zstd_level = 1;       ///< zstd level, 1..19 (1: fastest, enough for 30 fps × 8 cameras)
+    double quant_step = 4.0;  ///< kDepthQuantizedZstd step, mm, in [1, 1000]
+
+    /// Throws ConfigError `stream.codec: ...` naming the offending field.
+    void Validate() const;
+};
+
+/// What a sender tells the merger about itself in every message.
+struct SenderStamp {
+    std::uint64_t frames_attempted = 0;  ///< frames this sender has acquired so far, this one included
+    std::uint32_t filter_us = 0;         ///< filter time of this frame, µs
+    bool last = false;                   ///< the sender stops after this frame
+};
+
+/// A frame as decoded from a message.
+struct DecodedFrame {
+    Frame frame;                ///< the reconstructed frame (header fields included)
+    FrameCodec codec{};         ///< codec it was sent with
+    SenderStamp stamp;          ///< the sender's counters
+    std::uint32_t encode_us = 0;  ///< the sender's encode time, µs
+    std::size_t message_bytes = 0;  ///< size of the message
+};
+
+/// Serialises and compresses a frame into one self-describing message (fixed header with a
+/// CRC-32 of the payload, then the payload). Throws ConfigError on invalid params, InputError
+/// when a depth codec gets an unorganized frame.
+std::vector<std::uint8_t> EncodeFrame(const Frame& frame, const CodecParams& params,
+                                      const SenderStamp& stamp = {});
+
+/// Decodes a message of EncodeFrame. Every malformed, truncated or corrupted message throws
+/// IoError `stream.codec: ...` (bad magic, version, codec, sizes, CRC, zstd failure); it never
+/// reads out of bounds.
+DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size);
+
+/// "points-zstd", "depth-zstd", "depth-quantized-zstd".
+std::string FrameCodecName(FrameCodec codec);
+
+/// Inverse of FrameCodecName; throws ConfigError listing the names.
+FrameCodec ParseFrameCodec(const std::string& name);
+
+}  // namespace pipewall
