@@ -1,3 +1,3 @@
 pipewall_add_tests(stream
-    SOURCES frame_test.cpp organized_filters_test.cpp frame_codec_test.cpp
-    DEPS pipewall_stream pipewall_filters)
+    SOURCES frame_test.cpp organized_filters_test.cpp frame_codec_test.cpp stream_test.cpp
+    DEPS pipewall_stream pipewall_filters PkgConfig::PIPEWALL_ZMQ)

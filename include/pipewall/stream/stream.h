@@ -1,0 +1,171 @@
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "pipewall/stream/frame.h"
+#include "pipewall/stream/frame_codec.h"
+#include "pipewall/stream/organized_filters.h"
+#include "pipewall/types.h"
+
+namespace pipewall {
+
+/// The merge rule.
+struct MergerParams {
+    /// Ids of the cameras whose frames make an instant (non-empty, distinct).
+    std::vector<std::uint32_t> cameras = {0};
+    /// An instant missing some camera's frame is released this long after its first frame
+    /// arrived, ms (> 0); the missing cameras are then treated as absent (not waited for) until
+    /// they send again.
+    double timeout_ms = 200.0;
+
+    /// Throws ConfigError `stream.merge: ...`.
+    void Validate() const;
+};
+
+/// The merged cloud of one capture instant.
+struct MergedInstant {
+    std::uint64_t sequence = 0;                  ///< capture instant
+    PointCloud cloud;                            ///< every frame's finite points in the common frame, mm
+    std::vector<std::uint32_t> cameras_present;  ///< cameras whose frame is in `cloud`, ascending
+    std::vector<std::uint32_t> cameras_missing;  ///< expected cameras without a frame, ascending
+    bool complete = false;                       ///< no camera missing
+    std::int64_t release_ns = 0;                 ///< release time, ns since the Unix epoch
+};
+
+/// Per-camera figures of a merger run.
+struct CameraStats {
+    std::uint32_t camera_id = 0;
+    std::uint64_t received = 0;    ///< frames merged into an instant
+    std::uint64_t late = 0;        ///< frames that arrived after their instant was released
+    std::uint64_t dropped = 0;     ///< frames the sender acquired that were not merged
+    std::uint64_t bytes = 0;       ///< message bytes of the merged frames
+    std::uint64_t points = 0;      ///< finite points of the merged frames
+    double filter_ms = 0.0;        ///< sum of the senders' filter times
+    double encode_ms = 0.0;        ///< sum of the senders' encode times
+    double decode_ms = 0.0;        ///< sum of the merger's decode times
+    std::uint64_t first_attempted = 0;  ///< sender counter of the first frame seen
+    std::uint64_t last_attempted = 0;   ///< sender counter of the last frame seen
+};
+
+/// What a merger saw.
+struct MergerReport {
+    std::vector<CameraStats> cameras;     ///< one per expected camera, in MergerParams order
+    std::uint64_t malformed = 0;          ///< messages that failed to decode
+    std::uint64_t unknown_camera = 0;     ///< well-formed frames of unexpected cameras
+    std::uint64_t instants_complete = 0;  ///< instants released with every camera
+    std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
+    std::vector<double> latency_ms;       ///< capture → release, one value per merged frame
+    double seconds = 0.0;                 ///< wall time of the run (RunMerger)
+    std::vector<std::string> events;      ///< camera lost / back, in order
+
+    /// Latency percentile (p in [0, 100], nearest rank), ms; NaN without frames.
+    double LatencyPercentile(double p) const;
+};
+
+/// The merge logic without sockets: feed messages and the clock, collect released instants.
+class Merger {
+   public:
+    explicit Merger(MergerParams params);
+
+    /// Decodes and files one message received at `now_ns`; returns the instants it releases
+    /// (its own once complete, and any older pending instant, as partial). Malformed messages
+    /// and unknown cameras are counted and dropped.
+    std::vector<MergedInstant> Accept(const std::uint8_t* data, std::size_t size,
+                                      std::int64_t now_ns);
+    /// Releases the instants whose timeout has expired at `now_ns` (and all older ones).
+    std::vector<MergedInstant> Poll(std::int64_t now_ns);
+    /// Releases everything pending (end of a run).
+    std::vector<MergedInstant> Flush(std::int64_t now_ns);
+    /// Earliest pending deadline, ns; INT64_MAX when nothing is pending.
+    std::int64_t NextDeadline() const;
+    /// True once every expected camera has sent a frame marked last.
+    bool AllFinished() const;
+    /// Counters so far.
+    const MergerReport& report() const { return report_; }
+
+   private:
+    struct Pending {
+        std::int64_t first_arrival_ns = 0;
+        std::map<std::uint32_t, Frame> frames;
+    };
+    std::vector<MergedInstant> ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
+                                           bool mark_absent);
+    MergedInstant Release(std::uint64_t sequence, Pending& pending, std::int64_t now_ns,
+                          bool mark_absent);
+    bool IsComplete(const Pending& pending) const;
+    CameraStats& StatsOf(std::uint32_t camera);
+
+    MergerParams params_;
+    MergerReport report_;
+    std::map<std::uint64_t, Pending> pending_;
+    std::set<std::uint32_t> absent_;
+    std::set<std::uint32_t> finished_;
+    bool released_any_ = false;
+    std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
+};
+
+/// A merger on a ZeroMQ PULL socket.
+struct MergerRunParams {
+    std::string bind = "tcp://127.0.0.1:5555";  ///< address to bind (tcp://host:*, ipc:// work too)
+    MergerParams merge;                          ///< the merge rule
+    double duration_s = 0.0;  ///< stop after this long (0 = no limit)
+    /// Stop after this long without any message once something was received (> 0).
+    double idle_s = 2.0;
+    /// Called with the bound endpoint (resolves a `*` port) before the first receive.
+    std::function<void(const std::string&)> on_bound;
+};
+
+/// Receives until every camera has sent its last frame, the duration or idle time has passed
+/// or `stop` is set, calling `on_release` for every instant; never blocks more than 50 ms
+/// without checking. Throws IoError when the address cannot be bound.
+MergerReport RunMerger(const MergerRunParams& params,
+                       const std::function<void(const MergedInstant&)>& on_release,
+                       const std::atomic<bool>* stop = nullptr);
+
+/// A sender process's work: one camera.
+struct SenderParams {
+    std::string connect = "tcp://127.0.0.1:5555";  ///< merger address
+    std::uint32_t camera_id = 0;                    ///< id stamped on its frames
+    double fps = 30.0;          ///< acquisition rate (> 0); instants are system-clock periods
+    std::uint64_t frames = 300;  ///< frames to acquire (> 0)
+    std::vector<FrameFilterParams> filters;  ///< applied in order
+    FilterImplementation implementation = FilterImplementation::kPipewall;  ///< of the filters
+    CodecParams codec;                                            ///< compression
+    Eigen::Isometry3f pose = Eigen::Isometry3f::Identity();       ///< camera → common frame
+    int send_queue = 4;  ///< ZeroMQ send high-water mark, frames; a full queue drops the frame
+    /// Fault injection: after this many frames, stop acquiring for `stall_s` (0 = never).
+    std::uint64_t stall_after = 0;
+    double stall_s = 0.0;  ///< length of the stall, s
+
+    /// Throws ConfigError `stream.send: ...`.
+    void Validate() const;
+};
+
+/// What a sender did.
+struct SenderReport {
+    std::uint64_t acquired = 0;  ///< frames acquired
+    std::uint64_t sent = 0;      ///< frames handed to ZeroMQ
+    std::uint64_t dropped = 0;   ///< frames dropped because the send queue was full
+    std::uint64_t missed_periods = 0;  ///< capture periods skipped because processing overran
+    std::uint64_t bytes = 0;     ///< message bytes sent
+    double filter_s = 0.0;       ///< total filter time
+    double encode_s = 0.0;       ///< total encode time
+};
+
+/// Acquires `frames` frames at `fps` (cycling through `source`, a replayed camera), filters,
+/// encodes and sends each without ever blocking on the network. Throws ConfigError on invalid
+/// params, InputError when `source` is empty.
+SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
+                       const std::atomic<bool>* stop = nullptr);
+
+/// Nanoseconds since the Unix epoch on the system clock (shared by all processes of a host).
+std::int64_t NowNs();
+
+}  // namespace pipewall

@@ -1,0 +1,326 @@
+#include "pipewall/stream/stream.h"
+
+#include <zmq.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <thread>
+
+#include "pipewall/error.h"
+
+namespace pipewall {
+
+namespace {
+
+std::vector<std::uint32_t> Sorted(std::vector<std::uint32_t> ids) {
+    std::sort(ids.begin(), ids.end());
+    return ids;
+}
+
+double MsBetween(std::int64_t from_ns, std::int64_t to_ns) { return (to_ns - from_ns) * 1e-6; }
+
+}  // namespace
+
+std::int64_t NowNs() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(
+               std::chrono::system_clock::now().time_since_epoch())
+        .count();
+}
+
+void MergerParams::Validate() const {
+    if (cameras.empty()) throw ConfigError("stream.merge: cameras must not be empty, got none");
+    std::vector<std::uint32_t> ids = Sorted(cameras);
+    if (std::adjacent_find(ids.begin(), ids.end()) != ids.end()) {
+        throw ConfigError("stream.merge: camera ids must be distinct, got a duplicate");
+    }
+    if (!(timeout_ms > 0.0) || !std::isfinite(timeout_ms)) {
+        std::ostringstream message;
+        message << "stream.merge: timeout_ms must be > 0, got " << timeout_ms;
+        throw ConfigError(message.str());
+    }
+}
+
+double MergerReport::LatencyPercentile(double p) const {
+    if (latency_ms.empty()) return std::numeric_limits<double>::quiet_NaN();
+    std::vector<double> sorted = latency_ms;
+    std::sort(sorted.begin(), sorted.end());
+    const std::size_t rank = static_cast<std::size_t>(std::ceil(p / 100.0 * sorted.size()));
+    return sorted[std::clamp<std::size_t>(rank, 1, sorted.size()) - 1];
+}
+
+Merger::Merger(MergerParams params) : params_(std::move(params)) {
+    params_.Validate();
+    for (std::uint32_t id : params_.cameras) {
+        CameraStats stats;
+        stats.camera_id = id;
+        report_.cameras.push_back(stats);
+    }
+}
+
+CameraStats& Merger::StatsOf(std::uint32_t camera) {
+    for (auto& stats : report_.cameras) {
+        if (stats.camera_id == camera) return stats;
+    }
+    throw InputError("stream.merge: unknown camera, got " + std::to_string(camera));
+}
+
+bool Merger::IsComplete(const Pending& pending) const {
+    for (std::uint32_t id : params_.cameras) {
+        if (!absent_.count(id) && !pending.frames.count(id)) return false;
+    }
+    return true;
+}
+
+std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t size,
+                                          std::int64_t now_ns) {
+    const auto start = std::chrono::steady_clock::now();
+    DecodedFrame decoded;
+    try {
+        decoded = DecodeFrame(data, size);
+    } catch (const IoError&) {
+        ++report_.malformed;
+        return {};
+    }
+    const std::uint32_t camera = decoded.frame.camera_id;
+    if (std::find(params_.cameras.begin(), params_.cameras.end(), camera) ==
+        params_.cameras.end()) {
+        ++report_.unknown_camera;
+        return {};
+    }
+    CameraStats& stats = StatsOf(camera);
+    if (stats.first_attempted == 0) stats.first_attempted = decoded.stamp.frames_attempted;
+    stats.last_attempted = std::max(stats.last_attempted, decoded.stamp.frames_attempted);
+    if (decoded.stamp.last) finished_.insert(camera);
+    const std::uint64_t sequence = decoded.frame.sequence;
+    if (absent_.erase(camera)) {
+        report_.events.push_back("camera " + std::to_string(camera) + " back at instant " +
+                                 std::to_string(sequence));
+    }
+    if (released_any_ && sequence <= released_up_to_) {
+        ++stats.late;
+        return {};
+    }
+    Pending& pending = pending_[sequence];
+    if (pending.frames.empty()) pending.first_arrival_ns = now_ns;
+    if (pending.frames.count(camera)) {
+        ++stats.late;  // a duplicate of an instant already filed
+        return {};
+    }
+    ++stats.received;
+    stats.bytes += decoded.message_bytes;
+    stats.filter_ms += decoded.stamp.filter_us * 1e-3;
+    stats.encode_ms += decoded.encode_us * 1e-3;
+    stats.decode_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    pending.frames.emplace(camera, std::move(decoded.frame));
+    if (!IsComplete(pending)) return {};
+    return ReleaseUpTo(sequence, now_ns, false);
+}
+
+std::vector<MergedInstant> Merger::ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
+                                               bool mark_absent) {
+    std::vector<MergedInstant> released;
+    while (!pending_.empty() && pending_.begin()->first <= sequence) {
+        auto node = pending_.extract(pending_.begin());
+        released.push_back(Release(node.key(), node.mapped(), now_ns, mark_absent));
+    }
+    return released;
+}
+
+MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int64_t now_ns,
+                              bool mark_absent) {
+    MergedInstant instant;
+    instant.sequence = sequence;
+    instant.release_ns = now_ns;
+    std::size_t total = 0;
+    for (const auto& [camera, frame] : pending.frames) total += frame.points.size();
+    instant.cloud.points.reserve(total);
+    for (auto& [camera, frame] : pending.frames) {
+        instant.cameras_present.push_back(camera);
+        CameraStats& stats = StatsOf(camera);
+        std::size_t points = 0;
+        for (const auto& p : frame.points) {
+            if (!p.allFinite()) continue;
+            instant.cloud.points.push_back(frame.pose * p);
+            ++points;
+        }
+        stats.points += points;
+        report_.latency_ms.push_back(MsBetween(frame.capture_ns, now_ns));
+    }
+    for (std::uint32_t id : Sorted(params_.cameras)) {
+        if (pending.frames.count(id)) continue;
+        instant.cameras_missing.push_back(id);
+        if (mark_absent && absent_.insert(id).second) {
+            report_.events.push_back("camera " + std::to_string(id) + " missing from instant " +
+                                     std::to_string(sequence) + ", no longer waited for");
+        }
+    }
+    instant.complete = instant.cameras_missing.empty();
+    ++(instant.complete ? report_.instants_complete : report_.instants_partial);
+    released_any_ = true;
+    released_up_to_ = std::max(released_up_to_, sequence);
+    return instant;
+}
+
+std::vector<MergedInstant> Merger::Poll(std::int64_t now_ns) {
+    const std::int64_t timeout_ns = static_cast<std::int64_t>(params_.timeout_ms * 1e6);
+    std::uint64_t expired = 0;
+    bool any = false;
+    for (const auto& [sequence, pending] : pending_) {
+        if (now_ns - pending.first_arrival_ns >= timeout_ns) {
+            expired = sequence;
+            any = true;
+        }
+    }
+    if (!any) return {};
+    return ReleaseUpTo(expired, now_ns, true);
+}
+
+std::vector<MergedInstant> Merger::Flush(std::int64_t now_ns) {
+    if (pending_.empty()) return {};
+    return ReleaseUpTo(pending_.rbegin()->first, now_ns, false);
+}
+
+std::int64_t Merger::NextDeadline() const {
+    std::int64_t deadline = std::numeric_limits<std::int64_t>::max();
+    const std::int64_t timeout_ns = static_cast<std::int64_t>(params_.timeout_ms * 1e6);
+    for (const auto& [sequence, pending] : pending_) {
+        deadline = std::min(deadline, pending.first_arrival_ns + timeout_ns);
+    }
+    return deadline;
+}
+
+bool Merger::AllFinished() const { return finished_.size() == params_.cameras.size(); }
+
+MergerReport RunMerger(const MergerRunParams& params,
+                       const std::function<void(const MergedInstant&)>& on_release,
+                       const std::atomic<bool>* stop) {
+    if (!(params.idle_s > 0.0)) {
+        throw ConfigError("stream.merge: idle_s must be > 0, got " + std::to_string(params.idle_s));
+    }
+    Merger merger(params.merge);
+    zmq::context_t context(1);
+    zmq::socket_t socket(context, zmq::socket_type::pull);
+    socket.set(zmq::sockopt::linger, 0);
+    socket.set(zmq::sockopt::rcvhwm, 1000);
+    try {
+        socket.bind(params.bind);
+    } catch (const zmq::error_t& e) {
+        throw IoError("stream.merge: cannot bind " + params.bind + ", got " + e.what());
+    }
+    if (params.on_bound) params.on_bound(socket.get(zmq::sockopt::last_endpoint));
+    const auto deliver = [&](const std::vector<MergedInstant>& instants) {
+        for (const auto& instant : instants) {
+            if (on_release) on_release(instant);
+        }
+    };
+    const std::int64_t start_ns = NowNs();
+    std::int64_t last_message_ns = 0;
+    while (!(stop && stop->load())) {
+        const std::int64_t now = NowNs();
+        if (params.duration_s > 0.0 && now - start_ns >= params.duration_s * 1e9) break;
+        if (last_message_ns != 0 && now - last_message_ns >= params.idle_s * 1e9) break;
+        if (merger.AllFinished()) break;
+        const std::int64_t deadline = merger.NextDeadline();
+        const long wait_ms = std::clamp<std::int64_t>((deadline - now) / 1'000'000 + 1, 0, 50);
+        zmq::pollitem_t item{static_cast<void*>(socket), 0, ZMQ_POLLIN, 0};
+        zmq::poll(&item, 1, std::chrono::milliseconds(wait_ms));
+        zmq::message_t message;
+        // Drain what is queued before looking at the clock again.
+        while (socket.recv(message, zmq::recv_flags::dontwait)) {
+            last_message_ns = NowNs();
+            deliver(merger.Accept(static_cast<const std::uint8_t*>(message.data()),
+                                  message.size(), last_message_ns));
+        }
+        deliver(merger.Poll(NowNs()));
+    }
+    deliver(merger.Flush(NowNs()));
+    MergerReport report = merger.report();
+    for (auto& stats : report.cameras) {
+        const std::uint64_t attempted =
+            stats.last_attempted == 0 ? 0 : stats.last_attempted - stats.first_attempted + 1;
+        stats.dropped = attempted > stats.received ? attempted - stats.received : 0;
+    }
+    report.seconds = (NowNs() - start_ns) * 1e-9;
+    return report;
+}
+
+void SenderParams::Validate() const {
+    const auto fail = [](const char* what, double value) {
+        std::ostringstream message;
+        message << "stream.send: " << what << ", got " << value;
+        throw ConfigError(message.str());
+    };
+    if (!(fps > 0.0) || !std::isfinite(fps)) fail("fps must be > 0", fps);
+    if (frames == 0) fail("frames must be > 0", 0);
+    if (send_queue < 1) fail("send_queue must be >= 1", send_queue);
+    if (!(stall_s >= 0.0)) fail("stall_s must be >= 0", stall_s);
+    codec.Validate();
+}
+
+SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
+                       const std::atomic<bool>* stop) {
+    params.Validate();
+    if (source.empty()) throw InputError("stream.send: no source frames, got 0");
+    zmq::context_t context(1);
+    zmq::socket_t socket(context, zmq::socket_type::push);
+    socket.set(zmq::sockopt::sndhwm, params.send_queue);
+    socket.set(zmq::sockopt::linger, 500);  // lets the last frames leave, bounded
+    try {
+        socket.connect(params.connect);
+    } catch (const zmq::error_t& e) {
+        throw IoError("stream.send: cannot connect " + params.connect + ", got " + e.what());
+    }
+    const std::int64_t period_ns = static_cast<std::int64_t>(std::llround(1e9 / params.fps));
+    SenderReport report;
+    // Instants are periods of the shared system clock, so cameras started apart still agree.
+    std::int64_t next_instant = NowNs() / period_ns + 1;
+    for (std::uint64_t i = 0; i < params.frames && !(stop && stop->load()); ++i) {
+        if (params.stall_after > 0 && i == params.stall_after) {
+            std::this_thread::sleep_for(std::chrono::duration<double>(params.stall_s));
+            next_instant = NowNs() / period_ns + 1;
+        }
+        const std::int64_t now_instant = NowNs() / period_ns;
+        if (now_instant >= next_instant) {  // processing overran: skip to the coming period
+            report.missed_periods += now_instant - next_instant + 1;
+            next_instant = now_instant + 1;
+        }
+        std::this_thread::sleep_until(std::chrono::system_clock::time_point(
+            std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                std::chrono::nanoseconds(next_instant * period_ns))));
+        Frame frame = source[i % source.size()];
+        frame.camera_id = params.camera_id;
+        frame.sequence = static_cast<std::uint64_t>(next_instant);
+        frame.capture_ns = NowNs();
+        frame.pose = params.pose;
+        ++next_instant;
+        ++report.acquired;
+        const auto filter_start = std::chrono::steady_clock::now();
+        for (const auto& filter : params.filters) {
+            frame = FilterFrame(frame, filter, params.implementation).frame;
+        }
+        const double filter_s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - filter_start).count();
+        report.filter_s += filter_s;
+        SenderStamp stamp;
+        stamp.frames_attempted = report.acquired;
+        stamp.filter_us = static_cast<std::uint32_t>(std::lround(filter_s * 1e6));
+        stamp.last = i + 1 == params.frames;
+        const auto encode_start = std::chrono::steady_clock::now();
+        const std::vector<std::uint8_t> message = EncodeFrame(frame, params.codec, stamp);
+        report.encode_s +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();
+        if (socket.send(zmq::buffer(message), zmq::send_flags::dontwait)) {
+            ++report.sent;
+            report.bytes += message.size();
+        } else {
+            ++report.dropped;
+        }
+    }
+    return report;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,269 @@
+#include <gtest/gtest.h>
+
+#include <zmq.hpp>
+
+#include <future>
+#include <thread>
+
+#include "pipewall/error.h"
+#include "pipewall/stream/stream.h"
+#include "pipewall/stream/synthetic_frame.h"
+
+namespace pipewall {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+// A small synthetic frame keeps the loopback tests fast.
+Frame SmallFrame(std::uint32_t seed = 1) {
+    SyntheticFrameParams params;
+    params.width = 160;
+    params.height = 120;
+    params.intrinsics = CameraIntrinsics{131.25, 131.25, 80.0, 60.0};
+    params.seed = seed;
+    return MakeSyntheticFrame(params);
+}
+
+std::vector<std::uint8_t> Message(std::uint32_t camera, std::uint64_t sequence,
+                                  std::int64_t capture_ns = 0, bool last = false) {
+    Frame frame = SmallFrame();
+    frame.camera_id = camera;
+    frame.sequence = sequence;
+    frame.capture_ns = capture_ns;
+    frame.pose = Eigen::Translation3f(1000.0f * camera, 0, 0) * Eigen::Isometry3f::Identity();
+    return EncodeFrame(frame, CodecParams{}, SenderStamp{sequence, 0, last});
+}
+
+TEST(Merger, ReleasesAnInstantOnceEveryCameraArrivedWithPosesApplied) {
+    MergerParams params;
+    params.cameras = {0, 1, 2};
+    Merger merger(params);
+    const auto a = Message(0, 10), b = Message(2, 10), c = Message(1, 10);
+    EXPECT_TRUE(merger.Accept(a.data(), a.size(), 1 * kMs).empty());
+    EXPECT_TRUE(merger.Accept(b.data(), b.size(), 2 * kMs).empty());
+    const auto released = merger.Accept(c.data(), c.size(), 3 * kMs);
+    ASSERT_EQ(released.size(), 1u);
+    const MergedInstant& instant = released[0];
+    EXPECT_TRUE(instant.complete);
+    EXPECT_EQ(instant.sequence, 10u);
+    EXPECT_EQ(instant.cameras_present, (std::vector<std::uint32_t>{0, 1, 2}));
+    const Frame frame = SmallFrame();
+    const std::size_t valid = frame.CountValid();
+    ASSERT_EQ(instant.cloud.size(), 3 * valid);
+    // Frames are merged in camera order, each moved by its pose (x + 1000 × camera).
+    std::size_t k = 0;
+    for (std::uint32_t camera = 0; camera < 3; ++camera) {
+        for (const auto& p : frame.points) {
+            if (!p.allFinite()) continue;
+            ASSERT_EQ(instant.cloud.points[k++], p + Eigen::Vector3f(1000.0f * camera, 0, 0));
+        }
+    }
+    EXPECT_EQ(merger.report().instants_complete, 1u);
+}
+
+TEST(Merger, TimeoutReleasesWithTheMissingCamerasNamedThenStopsWaitingUntilItReturns) {
+    MergerParams params;
+    params.cameras = {0, 1};
+    params.timeout_ms = 100;
+    Merger merger(params);
+    auto m = Message(0, 1);
+    EXPECT_TRUE(merger.Accept(m.data(), m.size(), 0).empty());
+    EXPECT_EQ(merger.NextDeadline(), 100 * kMs);
+    EXPECT_TRUE(merger.Poll(99 * kMs).empty());
+    auto released = merger.Poll(100 * kMs);
+    ASSERT_EQ(released.size(), 1u);
+    EXPECT_FALSE(released[0].complete);
+    EXPECT_EQ(released[0].cameras_missing, std::vector<std::uint32_t>{1});
+    // Camera 1 is now absent: instant 2 is released at once with it named missing.
+    m = Message(0, 2);
+    released = merger.Accept(m.data(), m.size(), 133 * kMs);
+    ASSERT_EQ(released.size(), 1u);
+    EXPECT_EQ(released[0].cameras_missing, std::vector<std::uint32_t>{1});
+    // Camera 1 comes back: it is waited for again.
+    m = Message(1, 3);
+    EXPECT_TRUE(merger.Accept(m.data(), m.size(), 166 * kMs).empty());
+    m = Message(0, 3);
+    released = merger.Accept(m.data(), m.size(), 167 * kMs);
+    ASSERT_EQ(released.size(), 1u);
+    EXPECT_TRUE(released[0].complete);
+    // A frame of an instant already released is late and dropped.
+    m = Message(1, 1);
+    EXPECT_TRUE(merger.Accept(m.data(), m.size(), 170 * kMs).empty());
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(report.instants_complete, 1u);
+    EXPECT_EQ(report.instants_partial, 2u);
+    EXPECT_EQ(report.cameras[1].late, 1u);
+    EXPECT_EQ(report.cameras[1].received, 1u);
+    ASSERT_EQ(report.events.size(), 2u);
+    EXPECT_NE(report.events[0].find("camera 1 missing"), std::string::npos);
+    EXPECT_NE(report.events[1].find("camera 1 back"), std::string::npos);
+}
+
+TEST(Merger, ANewerCompleteInstantReleasesOlderOnesAsPartial) {
+    MergerParams params;
+    params.cameras = {0, 1};
+    Merger merger(params);
+    auto a = Message(0, 5), b = Message(0, 6), c = Message(1, 6);
+    merger.Accept(a.data(), a.size(), 0);
+    merger.Accept(b.data(), b.size(), 1);
+    const auto released = merger.Accept(c.data(), c.size(), 2);
+    ASSERT_EQ(released.size(), 2u);
+    EXPECT_EQ(released[0].sequence, 5u);
+    EXPECT_FALSE(released[0].complete);
+    EXPECT_TRUE(released[1].complete);
+}
+
+TEST(Merger, MalformedTruncatedAndForeignMessagesAreCountedAndDropped) {
+    MergerParams params;
+    params.cameras = {0};
+    Merger merger(params);
+    const auto good = Message(0, 1);
+    std::vector<std::uint8_t> garbage(1000, 0xab);
+    EXPECT_TRUE(merger.Accept(garbage.data(), garbage.size(), 0).empty());
+    EXPECT_TRUE(merger.Accept(good.data(), good.size() / 2, 0).empty());
+    EXPECT_TRUE(merger.Accept(nullptr, 0, 0).empty());
+    const auto foreign = Message(9, 1);
+    EXPECT_TRUE(merger.Accept(foreign.data(), foreign.size(), 0).empty());
+    EXPECT_EQ(merger.Accept(good.data(), good.size(), 0).size(), 1u);
+    EXPECT_EQ(merger.report().malformed, 3u);
+    EXPECT_EQ(merger.report().unknown_camera, 1u);
+}
+
+// Runs a merger on an ephemeral loopback port in a thread; returns its endpoint.
+struct MergerThread {
+    std::promise<std::string> bound;
+    std::future<MergerReport> report;
+    std::vector<MergedInstant> released;  // without clouds, to stay small
+
+    explicit MergerThread(MergerParams merge, double duration_s) {
+        MergerRunParams params;
+        params.bind = "tcp://127.0.0.1:*";
+        params.merge = std::move(merge);
+        params.duration_s = duration_s;
+        params.idle_s = 1.0;
+        params.on_bound = [this](const std::string& endpoint) { bound.set_value(endpoint); };
+        report = std::async(std::launch::async, [this, params] {
+            return RunMerger(params, [this](const MergedInstant& instant) {
+                MergedInstant copy = instant;
+                copy.cloud = {};
+                released.push_back(std::move(copy));
+            });
+        });
+    }
+};
+
+SenderParams Sender(const std::string& endpoint, std::uint32_t camera, std::uint64_t frames) {
+    SenderParams params;
+    params.connect = endpoint;
+    params.camera_id = camera;
+    params.frames = frames;
+    params.fps = 30.0;
+    params.filters = {PassThroughParams{PassThroughField::kZ, 0.0, 3500.0, false}};
+    return params;
+}
+
+TEST(StreamLoopback, ThreeCamerasMergeEveryInstantWithoutDrops) {
+    MergerParams merge;
+    merge.cameras = {0, 1, 2};
+    merge.timeout_ms = 300;
+    MergerThread merger(merge, 10.0);
+    const std::string endpoint = merger.bound.get_future().get();
+    const std::vector<Frame> source = {SmallFrame(1), SmallFrame(2)};
+    std::vector<std::future<SenderReport>> senders;
+    for (std::uint32_t camera = 0; camera < 3; ++camera) {
+        senders.push_back(std::async(std::launch::async, [&, camera] {
+            return RunSender(Sender(endpoint, camera, 15), source);
+        }));
+    }
+    for (auto& sender : senders) {
+        const SenderReport report = sender.get();
+        EXPECT_EQ(report.acquired, 15u);
+        EXPECT_EQ(report.sent, 15u);
+    }
+    const MergerReport report = merger.report.get();
+    // Senders started a few ms apart may disagree on the very first instant only.
+    EXPECT_GE(report.instants_complete, 14u);
+    for (const auto& camera : report.cameras) {
+        EXPECT_EQ(camera.received, 15u);
+        EXPECT_EQ(camera.dropped, 0u);
+        EXPECT_GT(camera.bytes, 0u);
+    }
+    EXPECT_EQ(report.malformed, 0u);
+    EXPECT_EQ(report.latency_ms.size(), 45u);
+    EXPECT_GT(report.LatencyPercentile(99), 0.0);
+}
+
+TEST(StreamLoopback, DeadStalledAndGarbageSendersNeverStopTheMerger) {
+    MergerParams merge;
+    merge.cameras = {0, 1, 2};
+    merge.timeout_ms = 100;
+    MergerThread merger(merge, 10.0);
+    const std::string endpoint = merger.bound.get_future().get();
+    const std::vector<Frame> source = {SmallFrame()};
+    // Camera 1 dies after 5 frames; camera 2 stalls 0.5 s after 5 frames then returns.
+    SenderParams stalled = Sender(endpoint, 2, 30);
+    stalled.stall_after = 5;
+    stalled.stall_s = 0.5;
+    auto a = std::async(std::launch::async, [&] { return RunSender(Sender(endpoint, 0, 30), source); });
+    auto b = std::async(std::launch::async, [&] { return RunSender(Sender(endpoint, 1, 5), source); });
+    auto c = std::async(std::launch::async, [&] { return RunSender(stalled, source); });
+    {
+        zmq::context_t context(1);
+        zmq::socket_t garbage(context, zmq::socket_type::push);
+        garbage.set(zmq::sockopt::linger, 500);
+        garbage.connect(endpoint);
+        const std::string junk = "not a frame";
+        garbage.send(zmq::buffer(junk), zmq::send_flags::dontwait);
+        auto truncated = Message(0, 1);
+        truncated.resize(truncated.size() / 3);
+        garbage.send(zmq::buffer(truncated), zmq::send_flags::dontwait);
+    }
+    a.get();
+    b.get();
+    c.get();
+    const MergerReport report = merger.report.get();
+    EXPECT_EQ(report.malformed, 2u);
+    EXPECT_EQ(report.cameras[0].received, 30u);
+    EXPECT_EQ(report.cameras[1].received, 5u);
+    EXPECT_GE(report.cameras[2].received, 29u);  // its first frame after the stall may be late
+    EXPECT_GT(report.instants_partial, 10u);
+    EXPECT_GT(report.instants_complete, 3u);
+    bool lost_1 = false, back_2 = false;
+    for (const auto& event : report.events) {
+        lost_1 |= event.find("camera 1 missing") != std::string::npos;
+        back_2 |= event.find("camera 2 back") != std::string::npos;
+    }
+    EXPECT_TRUE(lost_1);
+    EXPECT_TRUE(back_2);
+    // Every instant names camera 1 missing once it died.
+    bool named = false;
+    for (const auto& instant : merger.released) {
+        named |= std::find(instant.cameras_missing.begin(), instant.cameras_missing.end(), 1u) !=
+                 instant.cameras_missing.end();
+    }
+    EXPECT_TRUE(named);
+}
+
+TEST(StreamLoopback, MergerStopsAfterItsDurationWithoutAnySender) {
+    MergerParams merge;
+    MergerThread merger(merge, 0.3);
+    merger.bound.get_future().get();
+    const MergerReport report = merger.report.get();
+    EXPECT_EQ(report.instants_complete + report.instants_partial, 0u);
+    EXPECT_LT(report.seconds, 2.0);
+}
+
+TEST(StreamLoopback, InvalidParams) {
+    MergerParams merge;
+    merge.cameras = {1, 1};
+    EXPECT_THROW(merge.Validate(), ConfigError);
+    merge.cameras = {};
+    EXPECT_THROW(Merger{merge}, ConfigError);
+    SenderParams sender;
+    sender.fps = 0;
+    EXPECT_THROW(RunSender(sender, {SmallFrame()}), ConfigError);
+    EXPECT_THROW(RunSender(SenderParams{}, {}), InputError);
+}
+
+}  // namespace
+}  // namespace pipewall
