@@ -1,0 +1,358 @@
+#include "pipewall/sweep/sweep.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <utility>
+
+#include "pipewall/error.h"
+#include "pipewall/map/map_image_io.h"
+#include "pipewall/measure/embree_ray_caster.h"
+#include "pipewall/measure/thickness.h"
+#include "pipewall/recon/coverage.h"
+
+namespace pipewall {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+std::string Num(double value) {
+    char buffer[40];
+    std::snprintf(buffer, sizeof buffer, "%.15g", value);
+    return buffer;
+}
+
+constexpr double kDeg = M_PI / 180.0;
+
+// Hands back hits cast earlier, so that one octree cast feeds both ComputeOctreeStats and
+// MeasureThickness (casting twice would double the sweep's dominant cost).
+class CachedHits final : public RayCaster {
+   public:
+    CachedHits(const MapGrid& grid, std::vector<RadialHit> hits, std::string name)
+        : grid_(grid), hits_(std::move(hits)), name_(std::move(name)) {}
+
+    std::vector<RadialHit> CastRadial(const MapGrid& grid) const override {
+        // Internal invariant: the sweep asks for the grid the hits were cast on.
+        if (grid != grid_) throw Error("sweep: cached hits asked for a different grid");
+        return hits_;
+    }
+    std::string name() const override { return name_; }
+
+   private:
+    MapGrid grid_;
+    std::vector<RadialHit> hits_;
+    std::string name_;
+};
+
+void ExtendX(const std::vector<Eigen::Vector3f>& points, double& lo, double& hi) {
+    for (const auto& p : points) {
+        lo = std::min(lo, static_cast<double>(p.x()));
+        hi = std::max(hi, static_cast<double>(p.x()));
+    }
+}
+
+// The axial range both walls cover. Reconstructed meshes overshoot the data by about a support
+// radius, so a scan's range comes from its wall points (the rule `pipewall run` uses).
+void CommonAxialRange(const PreparedWalls& walls, double& lo, double& hi) {
+    const auto range = [](const std::vector<Eigen::Vector3f>& points) {
+        double a = std::numeric_limits<double>::infinity();
+        double b = -std::numeric_limits<double>::infinity();
+        ExtendX(points, a, b);
+        return std::make_pair(a, b);
+    };
+    std::pair<double, double> first;
+    std::pair<double, double> second;
+    const WallReconstruction& r = walls.reconstruction;
+    if (walls.from_points && !r.inner_points.empty() && !r.outer_points.empty()) {
+        first = range(r.inner_points.points);
+        second = range(r.outer_points.points);
+    } else if (!walls.both.vertices.empty()) {
+        first = second = range(walls.both.vertices);
+    } else {
+        first = range(walls.inner.vertices);
+        second = range(walls.outer.vertices);
+    }
+    lo = std::max(first.first, second.first);
+    hi = std::min(first.second, second.second);
+}
+
+double MeshArea(const TriangleMesh& mesh) {
+    double area = 0.0;
+    for (const Eigen::Vector3i& t : mesh.triangles) {
+        const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>();
+        const Eigen::Vector3d b = mesh.vertices[t[1]].cast<double>();
+        const Eigen::Vector3d c = mesh.vertices[t[2]].cast<double>();
+        area += 0.5 * (b - a).cross(c - a).norm();
+    }
+    return area;
+}
+
+// Truth errors are about scanned wall: pixels in the truth's holes are left out.
+ThicknessMap TruthOnGrid(const ThicknessMap& truth, const MapGrid& grid) {
+    ThicknessMap resampled = ResampleMap(truth, grid);
+    if (!resampled.hole_mask.empty()) {
+        for (std::size_t p = 0; p < resampled.thickness.size(); ++p) {
+            if (resampled.hole_mask[p]) resampled.thickness[p] = NAN;
+        }
+    }
+    return resampled;
+}
+
+double Coverage(const ThicknessMap& map) {
+    std::size_t finite = 0;
+    for (const float v : map.thickness) finite += std::isfinite(v) ? 1 : 0;
+    return map.thickness.empty() ? 0.0 : static_cast<double>(finite) / map.thickness.size();
+}
+
+}  // namespace
+
+const char* SweepCloudName(SweepCloud cloud) {
+    return cloud == SweepCloud::kRaw ? "raw" : "upsampled";
+}
+
+void SweepParams::Validate() const {
+    if (voxel_resolutions.empty()) {
+        throw ConfigError("sweep: voxel_resolutions must list at least one value, got none");
+    }
+    for (std::size_t k = 0; k < voxel_resolutions.size(); ++k) {
+        const double v = voxel_resolutions[k];
+        if (!(v > 0.0) || !std::isfinite(v)) {
+            throw ConfigError("sweep: voxel_resolutions must be > 0 and finite, got " + Num(v));
+        }
+        for (std::size_t m = 0; m < k; ++m) {
+            if (voxel_resolutions[m] == v) {
+                throw ConfigError("sweep: voxel_resolutions must be distinct, got " + Num(v) +
+                                  " twice");
+            }
+        }
+    }
+    if (nyquist_grid) {
+        if (!std::isnan(map_dx) || !std::isnan(map_dtheta_deg)) {
+            throw ConfigError("sweep: map_dx / map_dtheta_deg fix the grid, which nyquist_grid "
+                              "derives from v; turn nyquist_grid off to use them, got map_dx " +
+                              Num(map_dx) + ", map_dtheta_deg " + Num(map_dtheta_deg));
+        }
+    } else {
+        if (!(map_dx > 0.0) || !std::isfinite(map_dx)) {
+            throw ConfigError("sweep: map_dx must be > 0 without nyquist_grid, got " + Num(map_dx));
+        }
+        if (!(map_dtheta_deg > 0.0) || !(map_dtheta_deg <= 90.0)) {
+            throw ConfigError("sweep: map_dtheta_deg must be in (0, 90] without nyquist_grid, got " +
+                              Num(map_dtheta_deg));
+        }
+    }
+    for (const double x : {x_start, x_end, crop_x_min, crop_x_max}) {
+        if (!std::isnan(x) && !std::isfinite(x)) {
+            throw ConfigError("sweep: x limits must be finite or NaN, got " + Num(x));
+        }
+    }
+    if (!std::isnan(x_start) && !std::isnan(x_end) && !(x_start < x_end)) {
+        throw ConfigError("sweep: x_start must be below x_end, got [" + Num(x_start) + ", " +
+                          Num(x_end) + "]");
+    }
+    if (!std::isnan(outer_radius) && !(outer_radius > 0.0 && std::isfinite(outer_radius))) {
+        throw ConfigError("sweep: outer_radius must be > 0, got " + Num(outer_radius));
+    }
+    if (!std::isnan(crop_x_min) && !std::isnan(crop_x_max) && !(crop_x_min < crop_x_max)) {
+        throw ConfigError("sweep: crop_x_min must be below crop_x_max, got [" + Num(crop_x_min) +
+                          ", " + Num(crop_x_max) + "]");
+    }
+    if (!(crop_theta_min_deg >= 0.0) || !(crop_theta_max_deg <= 360.0) ||
+        !(crop_theta_min_deg < crop_theta_max_deg)) {
+        throw ConfigError("sweep: crop window needs 0 <= crop_theta_min_deg < crop_theta_max_deg "
+                          "<= 360, got [" + Num(crop_theta_min_deg) + ", " +
+                          Num(crop_theta_max_deg) + "]");
+    }
+}
+
+ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
+    ValidateGrid(grid, "resample");
+    const MapGrid& s = source.grid;
+    ValidateGrid(s, "resample: source");
+    if (source.thickness.size() != s.size()) {
+        throw InputError("resample: source thickness has " + std::to_string(source.thickness.size()) +
+                         " values but its grid " + std::to_string(s.size()) + " pixels");
+    }
+    const bool holes = source.hole_mask.size() == s.size();
+    ThicknessMap out = ThicknessMap::Empty(grid, false);
+    out.metadata = source.metadata;
+    if (holes) out.hole_mask.assign(grid.size(), 0);
+    const double s_dtheta = s.dtheta();
+    // Rows exactly on the first or last source row are inside, despite rounding in (x − x0)/dx.
+    const double tolerance = 1e-9;
+    for (int i = 0; i < grid.n_x; ++i) {
+        const double u = (grid.X(i) - s.x_start) / s.dx;
+        if (u < -tolerance || u > (s.n_x - 1) + tolerance) continue;
+        const int i0 = std::clamp(static_cast<int>(std::floor(u)), 0, std::max(0, s.n_x - 2));
+        const double fu = s.n_x == 1 ? 0.0 : std::clamp(u - i0, 0.0, 1.0);
+        for (int j = 0; j < grid.n_theta; ++j) {
+            const double w = grid.Theta(j) / s_dtheta;
+            const double wf = std::floor(w);
+            const double fw = w - wf;
+            const int j0 = static_cast<int>(static_cast<long long>(wf) % s.n_theta);
+            const int j1 = (j0 + 1) % s.n_theta;
+            // Source pixels with a non-zero weight: (row, column, weight).
+            const struct {
+                int r;
+                int c;
+                double weight;
+            } taps[4] = {{i0, j0, (1 - fu) * (1 - fw)},
+                         {i0, j1, (1 - fu) * fw},
+                         {i0 + 1, j0, fu * (1 - fw)},
+                         {i0 + 1, j1, fu * fw}};
+            double value = 0.0;
+            bool finite = true;
+            bool in_hole = false;
+            for (const auto& tap : taps) {
+                if (tap.weight == 0.0) continue;
+                const std::size_t q = s.Index(tap.r, tap.c);
+                const float v = source.thickness[q];
+                finite = finite && std::isfinite(v);
+                value += tap.weight * v;
+                in_hole = in_hole || (holes && source.hole_mask[q]);
+            }
+            const std::size_t p = grid.Index(i, j);
+            if (finite) out.thickness[p] = static_cast<float>(value);
+            if (holes) out.hole_mask[p] = in_hole ? 1 : 0;
+        }
+    }
+    return out;
+}
+
+SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
+                     const ProgressCallback& progress) {
+    params.Validate();
+    const bool single_mesh = !walls.both.empty();
+    if (!single_mesh && (walls.inner.empty() || walls.outer.empty())) {
+        throw InputError("sweep: " + walls.source +
+                         ": needs the wall meshes (inner and outer, or one mesh), got none");
+    }
+    SweepResult result;
+    result.params = params;
+    result.source = walls.source;
+
+    double lo = 0.0;
+    double hi = 0.0;
+    CommonAxialRange(walls, lo, hi);
+    result.x_start = std::isnan(params.x_start) ? lo : params.x_start;
+    result.x_end = std::isnan(params.x_end) ? hi : params.x_end;
+    if (!(result.x_start < result.x_end)) {
+        throw InputError("sweep: " + walls.source +
+                         ": the walls do not overlap along the pipe axis (x), got x range [" +
+                         Num(result.x_start) + ", " + Num(result.x_end) + "]");
+    }
+    result.outer_radius = std::isnan(params.outer_radius)
+                              ? MedianRadius(single_mesh ? walls.both : walls.outer)
+                              : params.outer_radius;
+    result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_start : params.crop_x_min;
+    result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_end : params.crop_x_max;
+
+    // The upsampled cloud: every vertex of the wall meshes (paper §3).
+    PointCloud upsampled;
+    for (const TriangleMesh* mesh : {&walls.both, &walls.inner, &walls.outer}) {
+        upsampled.points.insert(upsampled.points.end(), mesh->vertices.begin(),
+                                mesh->vertices.end());
+        result.mesh_area += MeshArea(*mesh);
+    }
+    PointCloud raw;
+    raw.points = walls.filtered.points;
+    result.raw_points = raw.size();
+    result.upsampled_points = upsampled.size();
+    std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
+    if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
+    clouds.emplace_back(SweepCloud::kUpsampled, &upsampled);
+
+    ThicknessMap truth;
+    result.has_truth = !params.truth_map.empty();
+    if (result.has_truth) truth = ReadThicknessExr(params.truth_map);
+
+    const bool mask_coverage = params.mask_mesh_coverage && walls.from_points &&
+                               !walls.reconstruction.inner_points.empty() &&
+                               !walls.reconstruction.outer_points.empty();
+    CoverageParams coverage = params.coverage;
+    if (mask_coverage && coverage.point_spacing <= 0.0) {
+        coverage.point_spacing = std::max(walls.reconstruction.inner_report.mean_spacing,
+                                          walls.reconstruction.outer_report.mean_spacing);
+    }
+
+    EmbreeRayCasterParams embree;
+    embree.parallel = params.parallel;
+    const std::unique_ptr<RayCaster> mesh_caster =
+        single_mesh ? MakeEmbreeRayCaster(walls.both, embree)
+                    : MakeEmbreeRayCaster(walls.inner, walls.outer, embree);
+
+    const double theta_min = params.crop_theta_min_deg * kDeg;
+    const double theta_max = params.crop_theta_max_deg * kDeg;
+    const std::size_t total = params.voxel_resolutions.size() * (1 + clouds.size());
+    std::size_t done = 0;
+    const auto report = [&]() {
+        if (progress) progress("sweep", static_cast<double>(done) / total);
+    };
+    report();
+    for (const double v : params.voxel_resolutions) {
+        const MapGrid grid =
+            params.nyquist_grid
+                ? NyquistGridForVoxel(result.x_start, result.x_end, v, result.outer_radius)
+                : GridCovering(result.x_start, result.x_end, params.map_dx, params.map_dtheta_deg);
+        ThicknessMap truth_here;
+        if (result.has_truth) truth_here = TruthOnGrid(truth, grid);
+
+        SweepMeshRow mesh_row;
+        mesh_row.voxel_resolution = v;
+        mesh_row.grid = grid;
+        MeasureReport mesh_report;
+        ThicknessMap mesh_map = MeasureThickness(*mesh_caster, grid, &mesh_report);
+        mesh_row.cast_seconds = mesh_report.seconds;
+        if (mask_coverage) {
+            MaskUncoveredPixels(mesh_map, walls.reconstruction.inner_points,
+                                walls.reconstruction.outer_points, coverage);
+        }
+        mesh_row.coverage = Coverage(mesh_map);
+        if (result.has_truth) mesh_row.vs_truth = CompareMaps(truth_here, mesh_map).stats;
+        mesh_row.crop = CropMap(grid, mesh_map.thickness, result.crop_x_min, result.crop_x_max,
+                                theta_min, theta_max);
+        ++done;
+        report();
+
+        for (const auto& [kind, cloud] : clouds) {
+            SweepRow row;
+            row.voxel_resolution = v;
+            row.cloud = kind;
+            row.cloud_points = cloud->size();
+            row.grid = grid;
+            OctreeParams octree_params;
+            octree_params.voxel_resolution = v;
+            octree_params.parallel = params.parallel;
+            auto t = Clock::now();
+            const OctreeRayCaster caster(*cloud, octree_params);
+            row.build_seconds = SecondsSince(t);
+            t = Clock::now();
+            std::vector<RadialHit> hits = caster.CastRadial(grid);
+            row.cast_seconds = SecondsSince(t);
+            row.rays_per_second =
+                row.cast_seconds > 0.0 ? static_cast<double>(hits.size()) / row.cast_seconds : 0.0;
+            row.octree = ComputeOctreeStats(caster, hits);
+            const CachedHits cached(grid, std::move(hits), caster.name());
+            const ThicknessMap map = MeasureThickness(cached, grid);
+            row.coverage = Coverage(map);
+            row.vs_mesh = CompareMaps(mesh_map, map).stats;
+            if (result.has_truth) row.vs_truth = CompareMaps(truth_here, map).stats;
+            row.crop = CropMap(grid, map.thickness, result.crop_x_min, result.crop_x_max,
+                               theta_min, theta_max);
+            result.rows.push_back(std::move(row));
+            ++done;
+            report();
+        }
+        result.mesh.push_back(std::move(mesh_row));
+    }
+    return result;
+}
+
+}  // namespace pipewall

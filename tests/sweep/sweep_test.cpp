@@ -1,0 +1,392 @@
+#include "pipewall/sweep/sweep.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+#include <tuple>
+
+#include "measure/wall_meshes.h"
+#include "pipewall/error.h"
+#include "pipewall/map/map_image_io.h"
+#include "pipewall/measure/thickness.h"
+#include "plot/plot_test_support.h"
+
+namespace pipewall {
+namespace {
+
+using test::TempDir;
+
+constexpr double kInner = 50.0;
+constexpr double kOuter = 56.0;
+constexpr double kWall = kOuter - kInner;
+// Off the voxel lattice, so no mesh vertex sits on a voxel face and the recount is unambiguous.
+constexpr double kX0 = 0.0123;
+constexpr double kX1 = 40.0123;
+
+PointCloud ScanOfCylinder(double radius, double density, std::mt19937& rng) {
+    const double area = 2.0 * M_PI * radius * (kX1 - kX0);
+    std::uniform_real_distribution<double> x(kX0, kX1);
+    std::uniform_real_distribution<double> theta(0.0, 2.0 * M_PI);
+    PointCloud cloud;
+    for (int k = 0; k < static_cast<int>(area * density); ++k) {
+        const double t = theta(rng);
+        cloud.points.emplace_back(static_cast<float>(x(rng)),
+                                  static_cast<float>(radius * std::cos(t)),
+                                  static_cast<float>(radius * std::sin(t)));
+    }
+    return cloud;
+}
+
+// A cylinder shell "scan": raw points at 3 per mm² on each wall (the filtered cloud, also the
+// walls' labelled points) and meshes of 0.25 mm cells, whose vertices are the upsampled cloud.
+PreparedWalls ShellWalls() {
+    std::mt19937 rng(7);
+    PreparedWalls walls;
+    walls.source = "shell";
+    walls.from_points = true;
+    walls.inner = test::CylinderWall(kInner, kX0, kX1, 160, 1256);
+    walls.outer = test::CylinderWall(kOuter, kX0, kX1, 160, 1408);
+    walls.reconstruction.inner_points = ScanOfCylinder(kInner, 3.0, rng);
+    walls.reconstruction.outer_points = ScanOfCylinder(kOuter, 3.0, rng);
+    walls.reconstruction.inner_report.mean_spacing = 1.0 / std::sqrt(3.0);
+    walls.reconstruction.outer_report.mean_spacing = 1.0 / std::sqrt(3.0);
+    walls.filtered = walls.reconstruction.inner_points;
+    walls.filtered.points.insert(walls.filtered.points.end(),
+                                 walls.reconstruction.outer_points.points.begin(),
+                                 walls.reconstruction.outer_points.points.end());
+    return walls;
+}
+
+// Occupied voxels counted directly: leaf voxels are centred on integer multiples of v.
+std::size_t DistinctVoxels(const std::vector<Eigen::Vector3f>& points, double v) {
+    std::set<std::tuple<long, long, long>> keys;
+    for (const auto& p : points) {
+        keys.emplace(std::lround(p.x() / v), std::lround(p.y() / v), std::lround(p.z() / v));
+    }
+    return keys.size();
+}
+
+const SweepRow& RowOf(const SweepResult& result, double v, SweepCloud cloud) {
+    for (const SweepRow& row : result.rows) {
+        if (row.voxel_resolution == v && row.cloud == cloud) return row;
+    }
+    throw std::runtime_error("no row");
+}
+
+class ShellSweep : public ::testing::Test {
+   protected:
+    static void SetUpTestSuite() {
+        dir_ = new TempDir("sweep");
+        walls_ = new PreparedWalls(ShellWalls());
+        // The truth on a grid of its own (1 mm, 1°): a constant wall.
+        ThicknessMap truth = ThicknessMap::Empty(GridCovering(kX0, kX1, 1.0, 1.0), false);
+        std::fill(truth.thickness.begin(), truth.thickness.end(), static_cast<float>(kWall));
+        truth.metadata["units"] = "mm";
+        WriteThicknessExr(dir_->File("truth.exr"), truth);
+        SweepParams params;
+        params.voxel_resolutions = {2.0, 1.0, 0.5};
+        params.truth_map = dir_->File("truth.exr");
+        params.crop_theta_min_deg = 0.0;
+        params.crop_theta_max_deg = 30.0;
+        result_ = new SweepResult(RunSweep(*walls_, params));
+    }
+    static void TearDownTestSuite() {
+        delete result_;
+        delete walls_;
+        delete dir_;
+    }
+    static TempDir* dir_;
+    static PreparedWalls* walls_;
+    static SweepResult* result_;
+};
+
+TempDir* ShellSweep::dir_ = nullptr;
+PreparedWalls* ShellSweep::walls_ = nullptr;
+SweepResult* ShellSweep::result_ = nullptr;
+
+TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
+    const SweepResult& r = *result_;
+    ASSERT_EQ(r.rows.size(), 6u);
+    ASSERT_EQ(r.mesh.size(), 3u);
+    EXPECT_NEAR(r.outer_radius, kOuter, 1e-3);
+    // The axial range is the wall points' common extent.
+    EXPECT_GE(r.x_start, kX0);
+    EXPECT_LT(r.x_start, kX0 + 0.01);
+    EXPECT_LE(r.x_end, kX1);
+    EXPECT_GT(r.x_end, kX1 - 0.01);
+    EXPECT_EQ(r.raw_points, walls_->filtered.size());
+    EXPECT_EQ(r.upsampled_points, walls_->inner.vertices.size() + walls_->outer.vertices.size());
+    const std::vector<double> v = {2.0, 1.0, 0.5};
+    for (std::size_t k = 0; k < v.size(); ++k) {
+        const MapGrid grid = NyquistGridForVoxel(r.x_start, r.x_end, v[k], r.outer_radius);
+        EXPECT_EQ(r.mesh[k].grid, grid);
+        // Per v: raw, then upsampled, both on the mesh row's grid.
+        EXPECT_EQ(r.rows[2 * k].cloud, SweepCloud::kRaw);
+        EXPECT_EQ(r.rows[2 * k + 1].cloud, SweepCloud::kUpsampled);
+        for (const SweepRow* row : {&r.rows[2 * k], &r.rows[2 * k + 1]}) {
+            EXPECT_EQ(row->voxel_resolution, v[k]);
+            EXPECT_EQ(row->grid, grid);
+            const OctreeStats& o = row->octree;
+            EXPECT_EQ(o.rays, grid.size());
+            EXPECT_EQ(o.voxel2_count + o.zero_count + o.other_count, o.rays);
+            EXPECT_EQ(o.max_possible_intersections, o.leaf_count);
+            EXPECT_GT(o.branch_count, 0u);
+        }
+    }
+}
+
+TEST_F(ShellSweep, LeafCountsEqualADirectRecountOfOccupiedVoxels) {
+    std::vector<Eigen::Vector3f> upsampled = walls_->inner.vertices;
+    upsampled.insert(upsampled.end(), walls_->outer.vertices.begin(), walls_->outer.vertices.end());
+    for (const double v : {2.0, 1.0, 0.5}) {
+        EXPECT_EQ(RowOf(*result_, v, SweepCloud::kRaw).octree.leaf_count,
+                  DistinctVoxels(walls_->filtered.points, v))
+            << v;
+        EXPECT_EQ(RowOf(*result_, v, SweepCloud::kUpsampled).octree.leaf_count,
+                  DistinctVoxels(upsampled, v))
+            << v;
+    }
+}
+
+TEST_F(ShellSweep, MeshErrorDoesNotDependOnVoxelSizeWhileOctreeErrorScalesWithIt) {
+    for (const SweepMeshRow& mesh : result_->mesh) {
+        // Exact hits on facets 0.25 mm wide: the chord error is below a micrometre.
+        EXPECT_LT(mesh.vs_truth.rmse, 0.005) << mesh.voxel_resolution;
+        EXPECT_LT(mesh.vs_truth.max_abs, 0.01) << mesh.voxel_resolution;
+        EXPECT_GT(mesh.coverage, 0.95) << mesh.voxel_resolution;
+    }
+    const SweepRow& coarse = RowOf(*result_, 2.0, SweepCloud::kUpsampled);
+    const SweepRow& fine = RowOf(*result_, 0.5, SweepCloud::kUpsampled);
+    EXPECT_GT(coarse.vs_truth.rmse, 2.0 * fine.vs_truth.rmse);
+    for (const SweepRow& row : result_->rows) {
+        // Voxel centres are within √3·v/2 of the surface on each wall: the error stays below v.
+        EXPECT_LT(row.vs_truth.rmse, row.voxel_resolution) << row.voxel_resolution;
+        EXPECT_GT(row.vs_truth.pixels, 0u);
+        // The mesh reference is the truth here, so both comparisons agree.
+        EXPECT_NEAR(row.vs_mesh.rmse, row.vs_truth.rmse, 0.01);
+    }
+}
+
+TEST_F(ShellSweep, SparseRawCloudLosesRaysAtFineVoxelsLikeThePaper) {
+    // 3 points per mm²: a 2 mm voxel holds 12 of them, a 0.5 mm one 0.75.
+    const SweepRow& raw_coarse = RowOf(*result_, 2.0, SweepCloud::kRaw);
+    const SweepRow& raw_fine = RowOf(*result_, 0.5, SweepCloud::kRaw);
+    const SweepRow& up_fine = RowOf(*result_, 0.5, SweepCloud::kUpsampled);
+    EXPECT_GT(raw_fine.octree.zero_count, raw_coarse.octree.zero_count);
+    EXPECT_GT(raw_fine.octree.zero_count, up_fine.octree.zero_count);
+    EXPECT_LT(raw_fine.coverage, up_fine.coverage);
+}
+
+TEST_F(ShellSweep, CropsCoverTheMosaicWindow) {
+    for (const SweepRow& row : result_->rows) {
+        const MapPatch& crop = row.crop;
+        EXPECT_EQ(crop.dx, row.grid.dx);
+        EXPECT_EQ(crop.rows, row.grid.n_x);  // the whole x range by default
+        EXPECT_NEAR(crop.cols * crop.dtheta, 30.0 * M_PI / 180.0, 2.0 * crop.dtheta);
+    }
+}
+
+TEST_F(ShellSweep, WritesEveryOutputTogether) {
+    TempDir out("sweep_out");
+    const std::string dir = out.File("sweep");
+    const SweepOutputs files = WriteSweepOutputs(*result_, dir);
+    EXPECT_EQ(files.figures.size(), 5u);
+    for (const std::string& figure : files.figures) {
+        const test::Png png = test::ReadPng(figure);
+        EXPECT_GT(png.width, 300) << figure;
+        EXPECT_GT(png.height, 200) << figure;
+    }
+    std::ifstream csv(files.csv);
+    std::string header;
+    std::getline(csv, header);
+    const auto columns = std::count(header.begin(), header.end(), ',') + 1;
+    EXPECT_NE(header.find("voxel2_count"), std::string::npos);
+    int lines = 0;
+    for (std::string line; std::getline(csv, line); ++lines) {
+        EXPECT_EQ(std::count(line.begin(), line.end(), ',') + 1, columns) << line;
+    }
+    EXPECT_EQ(lines, 6);
+    std::ifstream json_file(files.json);
+    const nlohmann::json summary = nlohmann::json::parse(json_file);
+    EXPECT_EQ(summary["rows"].size(), 6u);
+    EXPECT_EQ(summary["rows"][0]["octree"]["leaf_count"], result_->rows[0].octree.leaf_count);
+    EXPECT_TRUE(summary["has_truth"].get<bool>());
+
+    // A file where the directory should be: an IoError naming it, and nothing written.
+    const std::string blocked = out.File("blocked");
+    std::ofstream(blocked) << "x";
+    try {
+        WriteSweepOutputs(*result_, blocked);
+        ADD_FAILURE() << "expected IoError";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find("blocked"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Sweep, MeshInputsSweepOnlyTheUpsampledCloud) {
+    PreparedWalls walls;
+    walls.source = "meshes";
+    walls.inner = test::CylinderWall(kInner, kX0, kX1, 40, 314);
+    walls.outer = test::CylinderWall(kOuter, kX0, kX1, 40, 352);
+    SweepParams params;
+    params.voxel_resolutions = {2.0};
+    const SweepResult result = RunSweep(walls, params);
+    ASSERT_EQ(result.rows.size(), 1u);
+    EXPECT_EQ(result.rows[0].cloud, SweepCloud::kUpsampled);
+    EXPECT_EQ(result.raw_points, 0u);
+    EXPECT_FALSE(result.has_truth);
+    // Mesh extent on x, median outer radius (vertices on the circle).
+    EXPECT_NEAR(result.x_start, kX0, 1e-5);
+    EXPECT_NEAR(result.x_end, kX1, 1e-5);
+    EXPECT_NEAR(result.outer_radius, kOuter, 1e-4);
+    EXPECT_GT(result.rows[0].coverage, 0.9);
+    // Outputs without a truth map leave the truth cells empty.
+    TempDir out("sweep_out");
+    const SweepOutputs files = WriteSweepOutputs(result, out.path());
+    std::ifstream csv(files.csv);
+    std::string header;
+    std::string line;
+    std::getline(csv, header);
+    std::getline(csv, line);
+    EXPECT_NE(line.find(",,,,"), std::string::npos) << line;
+}
+
+TEST(Sweep, FixedGridIsUsedForEveryVoxelSize) {
+    PreparedWalls walls;
+    walls.source = "meshes";
+    walls.inner = test::CylinderWall(kInner, kX0, kX1, 40, 314);
+    walls.outer = test::CylinderWall(kOuter, kX0, kX1, 40, 352);
+    SweepParams params;
+    params.voxel_resolutions = {2.0, 1.5};
+    params.nyquist_grid = false;
+    params.map_dx = 1.0;
+    params.map_dtheta_deg = 2.0;
+    const SweepResult result = RunSweep(walls, params);
+    ASSERT_EQ(result.rows.size(), 2u);
+    EXPECT_EQ(result.rows[0].grid, result.rows[1].grid);
+    EXPECT_EQ(result.rows[0].grid.n_theta, 180);
+}
+
+TEST(Sweep, RejectsInvalidParamsNamingTheKey) {
+    const auto expect_config_error = [](const SweepParams& p, const std::string& key) {
+        try {
+            p.Validate();
+            ADD_FAILURE() << "expected ConfigError for " << key;
+        } catch (const ConfigError& e) {
+            EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+        }
+    };
+    SweepParams p;
+    p.voxel_resolutions = {};
+    expect_config_error(p, "voxel_resolutions");
+    p.voxel_resolutions = {1.0, -2.0};
+    expect_config_error(p, "-2");
+    p.voxel_resolutions = {1.0, 1.0};
+    expect_config_error(p, "distinct");
+    p = SweepParams{};
+    p.map_dx = 0.5;
+    expect_config_error(p, "nyquist_grid");
+    p = SweepParams{};
+    p.nyquist_grid = false;
+    expect_config_error(p, "map_dx");
+    p.map_dx = 0.5;
+    expect_config_error(p, "map_dtheta_deg");
+    p = SweepParams{};
+    p.crop_theta_min_deg = 200.0;
+    p.crop_theta_max_deg = 100.0;
+    expect_config_error(p, "crop_theta_min_deg");
+    p = SweepParams{};
+    p.x_start = 10.0;
+    p.x_end = 5.0;
+    expect_config_error(p, "x_start");
+
+    PreparedWalls nothing;
+    nothing.source = "empty.ply";
+    try {
+        RunSweep(nothing, SweepParams{});
+        ADD_FAILURE() << "expected InputError";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("empty.ply"), std::string::npos) << e.what();
+    }
+    PreparedWalls walls;
+    walls.inner = test::CylinderWall(kInner, kX0, kX1, 4, 64);
+    walls.outer = test::CylinderWall(kOuter, kX0, kX1, 4, 64);
+    SweepParams missing_truth;
+    missing_truth.voxel_resolutions = {2.0};
+    missing_truth.truth_map = "/nonexistent/truth.exr";
+    EXPECT_THROW(RunSweep(walls, missing_truth), IoError);
+}
+
+// f(x, θ) = 3 + 0.5 x + 2 cos θ: linear in x (bilinear is exact), smooth and periodic in θ.
+double Field(double x, double theta) { return 3.0 + 0.5 * x + 2.0 * std::cos(theta); }
+
+TEST(ResampleMap, InterpolatesBilinearlyWithThetaWrapping) {
+    ThicknessMap source = ThicknessMap::Empty(MapGrid{0.0, 1.0, 11, 72}, false);  // 5° columns
+    for (int i = 0; i < source.grid.n_x; ++i) {
+        for (int j = 0; j < source.grid.n_theta; ++j) {
+            source.at(i, j) = static_cast<float>(Field(source.grid.X(i), source.grid.Theta(j)));
+        }
+    }
+    const MapGrid target{-0.5, 0.37, 30, 100};  // rows from -0.5 to 10.23 mm, 3.6° columns
+    const ThicknessMap out = ResampleMap(source, target);
+    ASSERT_EQ(out.grid, target);
+    const double dtheta = source.grid.dtheta();
+    // Linear interpolation of 2 cos θ between nodes dθ apart is off by at most 2·dθ²/8.
+    const double tolerance = 2.0 * dtheta * dtheta / 8.0 + 1e-5;
+    int inside = 0;
+    for (int i = 0; i < target.n_x; ++i) {
+        const double x = target.X(i);
+        for (int j = 0; j < target.n_theta; ++j) {
+            const float v = out.at(i, j);
+            if (x < 0.0 || x > 10.0) {
+                EXPECT_TRUE(std::isnan(v)) << "x " << x;
+                continue;
+            }
+            ++inside;
+            ASSERT_TRUE(std::isfinite(v)) << x << " " << j;
+            EXPECT_NEAR(v, Field(x, target.Theta(j)), tolerance) << x << " " << j;
+        }
+    }
+    EXPECT_EQ(inside, 27 * 100);  // rows 2 (x = 0.24) to 28 (x = 9.86)
+    // A target column between the last source column (355°) and 360° uses column 0 as well.
+    const MapGrid wrap{5.0, 1.0, 1, 144};  // 2.5° columns: column 143 is at 357.5°
+    const ThicknessMap w = ResampleMap(source, wrap);
+    const double expected = 0.5 * (source.at(5, 71) + source.at(5, 0));
+    EXPECT_NEAR(w.at(0, 143), expected, 1e-5);
+}
+
+TEST(ResampleMap, NoDataAndHolesSpreadOnlyToTheirNeighbours) {
+    ThicknessMap source = ThicknessMap::Empty(MapGrid{0.0, 1.0, 5, 8}, false);
+    std::fill(source.thickness.begin(), source.thickness.end(), 4.0f);
+    source.hole_mask.assign(source.grid.size(), 0);
+    source.at(2, 3) = NAN;
+    source.hole_mask[source.grid.Index(1, 6)] = 1;
+    // Target pixels halfway between source rows and columns see four source pixels each.
+    const MapGrid target{0.5, 1.0, 4, 16};
+    const ThicknessMap out = ResampleMap(source, target);
+    ASSERT_EQ(out.hole_mask.size(), target.size());
+    for (int i = 0; i < target.n_x; ++i) {
+        for (int j = 0; j < target.n_theta; ++j) {
+            // Odd target columns lie between source columns (j − 1) / 2 and (j + 1) / 2.
+            const int c0 = j / 2;
+            const int c1 = (j % 2 == 0) ? c0 : (c0 + 1) % 8;
+            const auto touches = [&](int r, int c) {
+                return (i == r || i + 1 == r) && (c0 == c || c1 == c);
+            };
+            EXPECT_EQ(std::isnan(out.at(i, j)), touches(2, 3)) << i << " " << j;
+            EXPECT_EQ(out.hole_mask[target.Index(i, j)] == 1, touches(1, 6)) << i << " " << j;
+            if (!touches(2, 3)) {
+                EXPECT_FLOAT_EQ(out.at(i, j), 4.0f);
+            }
+        }
+    }
+    EXPECT_THROW(ResampleMap(ThicknessMap{}, target), ConfigError);
+}
+
+}  // namespace
+}  // namespace pipewall
