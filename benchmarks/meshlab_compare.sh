@@ -1,18 +1,23 @@
 #!/usr/bin/env bash
 # pipewall vs MeshLab 2020.09 "Marching Cubes (RIMLS)" on the same synthetic pipe, in one run.
 #
-#   benchmarks/meshlab_compare.sh [--quick] [--work DIR] [--results DIR] [--meshlab-sequential]
-#                                 [--report-only]   (only rebuild the table from an earlier --work DIR)
+#   benchmarks/meshlab_compare.sh [--quick] [--resolution N] [--work DIR] [--results DIR]
+#                                 [--meshlab-sequential] [--report-only]
+#   --report-only rebuilds the table and results files from an earlier --work DIR.
 #
 # 1. `pipewall synth` makes the pipe (full: 200 mm, 2M points, density ratio 5, otherwise the synth
-#    defaults; --quick: 60 mm, 600k points, MeshLab resolution 400 instead of 800).
+#    defaults; --quick: 60 mm, 600k points, MeshLab resolution 400 instead of 800). Resolution counts
+#    cells along the longest side of the 1.2x box, the pipe's diameter for both pipes: 400 gives
+#    1.65 mm cells, too coarse for MeshLab to mesh the wall whole, so --quick only checks that
+#    everything runs; `--quick --resolution 800` has the full run's 0.83 mm cells.
 # 2. `pipewall run` on the scan, with the wall points written out: P/inner_points.ply and
 #    P/outer_points.ply are the filtered, wall-classified points with oriented normals that pipewall's
 #    own RIMLS meshes. The reconstruction time is the "reconstruction" stage of P/summary.json.
 # 3. meshlabserver meshes those same two files with benchmarks/meshlab/rimls_mc.mlx (one process per
 #    wall; both at once by default, because MeshLab's filter is single-threaded and the walls are
 #    independent: the kindest wall time for MeshLab on 2 cores).
-# 4. `pipewall run meshlab_inner.ply meshlab_outer.ply` measures MeshLab's meshes with the same rays.
+# 4. `pipewall run meshlab_inner.ply meshlab_outer.ply` measures MeshLab's meshes with the same rays
+#    (NaN vertices, which MeshLab's filter can emit, and their faces are dropped first and counted).
 # 5. Both maps are compared with the analytic truth, hole filling off, on the truth's grid.
 #
 # Prints a table and writes <results>/meshlab_compare{,_quick}.json and .md. It is a benchmark, not a
@@ -27,6 +32,7 @@ work=""
 results="$here/benchmarks/results"
 meshlab_parallel=1
 report_only=0
+resolution_override=""
 while (($#)); do
     case "$1" in
         --quick) quick=1 ;;
@@ -34,7 +40,8 @@ while (($#)); do
         --results) results="$2"; shift ;;
         --meshlab-sequential) meshlab_parallel=0 ;;
         --report-only) report_only=1 ;;
-        -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
+        --resolution) resolution_override="$2"; shift ;;
+        -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
         *) echo "unknown argument: $1" >&2; exit 2 ;;
     esac
     shift
@@ -47,6 +54,7 @@ else
     name=meshlab_compare
     length=200; points=2000000; resolution=800
 fi
+resolution="${resolution_override:-$resolution}"
 density_ratio=5
 work="${work:-${TMPDIR:-/tmp}/pipewall_$name}"
 
@@ -111,8 +119,19 @@ run_benchmark() {
         exit 1
     fi
 
+    local wall measured=()
+    for wall in inner outer; do
+        python3 "$here/benchmarks/meshlab/drop_nonfinite.py" "ML/meshlab_$wall.ply" \
+            "ML/meshlab_${wall}_finite.ply" > "ML/${wall}_finite.json"
+        if [[ -e "ML/meshlab_${wall}_finite.ply" ]]; then
+            log "MeshLab's $wall mesh: $(cat "ML/${wall}_finite.json")"
+            measured+=("ML/meshlab_${wall}_finite.ply")
+        else
+            measured+=("ML/meshlab_$wall.ply")
+        fi
+    done
     log "pipewall run on MeshLab's meshes (inner outer)"
-    "$pipewall" run ML/meshlab_inner.ply ML/meshlab_outer.ply -o M "${grid_sets[@]}" > measure.log
+    "$pipewall" run "${measured[@]}" -o M "${grid_sets[@]}" > measure.log
 
     log "compare with the truth"
     "$pipewall" compare synth/truth.exr P/thickness.exr -o cmp_pipewall > /dev/null
@@ -170,7 +189,12 @@ stages = [{"stage": s["stage"], "seconds": s["seconds"]} for s in summary["stage
 pw_run = gnu_time("pipewall.time")
 pw_recon = next(s["seconds"] for s in stages if s["stage"] == "reconstruction")
 
-ml = {wall: gnu_time(f"ML/{wall}.time") | ply_counts(f"ML/meshlab_{wall}.ply") for wall in ("inner", "outer")}
+def nonfinite(wall):
+    r = json.load(open(f"ML/{wall}_finite.json"))
+    return {k: r[k] for k in ("nonfinite_vertices", "dropped_faces")}
+
+ml = {wall: gnu_time(f"ML/{wall}.time") | ply_counts(f"ML/meshlab_{wall}.ply") | nonfinite(wall)
+      for wall in ("inner", "outer")}
 ml_wall = ml_end - ml_start
 ml_cpu = ml["inner"]["cpu_s"] + ml["outer"]["cpu_s"]
 
@@ -222,6 +246,9 @@ rows = [
     ("max |error| mm", f"{pa['max_abs']:.4f}", f"{ma['max_abs']:.4f}"),
     ("missing outside true holes", str(pa["missing_in_b"]), str(ma["missing_in_b"])),
     ("finite inside true holes", str(pa["b_finite_in_a_holes"]), str(ma["b_finite_in_a_holes"])),
+    ("mesh vertices (inner + outer)", f"{sum(m['vertices'] for m in out['pipewall']['meshes'].values()):,}",
+     f"{ml['inner']['vertices'] + ml['outer']['vertices']:,}"),
+    ("NaN vertices dropped", "-", str(ml["inner"]["nonfinite_vertices"] + ml["outer"]["nonfinite_vertices"])),
 ]
 r = out["ratio"]
 md = [f"# pipewall vs MeshLab RIMLS marching cubes ({name})", "",
