@@ -2,7 +2,13 @@
 # this list and nothing else.
 set(PIPEWALL_BENCH_SOURCES
     raycast_bench.cpp
+    octree_bench.cpp
+    filters_bench.cpp
+    recon_bench.cpp
 )
 
 add_executable(pipewall_bench ${PIPEWALL_BENCH_SOURCES})
-target_link_libraries(pipewall_bench PRIVATE pipewall::pipewall benchmark::benchmark_main pipewall_warnings)
+# PCL's own filters are the reference the filter benchmarks run beside ours.
+target_include_directories(pipewall_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(pipewall_bench PRIVATE pipewall::pipewall pipewall_octree benchmark::benchmark_main
+    pcl_filters pcl_search pcl_kdtree pcl_octree pcl_common pipewall_warnings)

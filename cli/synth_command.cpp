@@ -36,6 +36,9 @@ Action AddSynthCommand(CLI::App& app) {
     cmd->add_option("--min-wall-fraction", p.min_wall_fraction,
                     "Thinnest wall as a fraction of the nominal wall")
         ->capture_default_str();
+    cmd->add_option("--pit-min-curvature-radius", p.pit_min_curvature_radius,
+                    "Smallest radius of curvature of a pit bottom (clamps depth; 0 = off)")
+        ->capture_default_str();
     cmd->add_option("--ovality", p.ovality, "Ovality: radii scale by (1 + ovality cos 2theta)")
         ->capture_default_str();
     cmd->add_option("--noise", p.noise, "Scan noise sigma along the surface normal")

@@ -226,8 +226,10 @@ void Visit(V& v, ReconstructionParams& p) {
 template <typename V>
 void Visit(V& v, CoverageConfig& p) {
     v.Field("enabled", p.enabled);
-    v.Field("max_distance", p.max_distance);
-    v.Field("spacing_multiple", p.spacing_multiple);
+    v.Field("max_distance", p.params.max_distance);
+    v.Field("spacing_multiple", p.params.spacing_multiple);
+    v.Field("local_neighbors", p.params.local_neighbors);
+    v.Field("max_spacing_ratio", p.params.max_spacing_ratio);
 }
 template <typename V>
 void Visit(V& v, MeasurementConfig& p) {
@@ -251,6 +253,7 @@ template <typename V>
 void Visit(V& v, OutputConfig& p) {
     v.Field("png", p.png);
     v.Field("meshes", p.meshes);
+    v.Field("wall_points", p.wall_points);
 }
 
 template <typename Struct>

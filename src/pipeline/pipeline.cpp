@@ -47,16 +47,6 @@ json StatsJson(const MapStats& s) {
             {"hole_count", s.hole_count}};
 }
 
-struct Walls {
-    TriangleMesh inner;  // empty when both walls are in `both`
-    TriangleMesh outer;
-    TriangleMesh both;
-    // Set when the walls were reconstructed from scan points: the map's axial range and its
-    // coverage come from these, not from the meshes, which overshoot the data.
-    const PointCloud* inner_points = nullptr;
-    const PointCloud* outer_points = nullptr;
-};
-
 Aabb CommonAxialBounds(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
     const Aabb inner = BoundsOf(a);
     const Aabb outer = BoundsOf(b);
@@ -66,19 +56,35 @@ Aabb CommonAxialBounds(const std::vector<Eigen::Vector3f>& a, const std::vector<
     return common;
 }
 
-Aabb WallBounds(const Walls& walls) {
-    if (walls.inner_points) return CommonAxialBounds(walls.inner_points->points, walls.outer_points->points);
+// Reconstructed meshes overshoot the data by about a support radius, so a scan's axial range
+// comes from its wall points.
+Aabb WallBounds(const PreparedWalls& walls) {
+    if (walls.from_points) {
+        return CommonAxialBounds(walls.reconstruction.inner_points.points,
+                                 walls.reconstruction.outer_points.points);
+    }
     if (!walls.both.empty()) return BoundsOf(walls.both.vertices);
     return CommonAxialBounds(walls.inner.vertices, walls.outer.vertices);
 }
 
 // Paper §4.2 ties the map step to the voxel resolution: Δx = v / 2.
-double DefaultMapStep(const std::vector<FilterStage>& filters) {
-    for (const auto& stage : filters) {
-        if (const auto* voxel = std::get_if<VoxelGridParams>(&stage.params)) return voxel->leaf_size / 2;
+double DefaultMapStep(const PipelineConfig& config, bool from_points) {
+    if (from_points) {
+        for (const auto& stage : config.filters) {
+            if (const auto* voxel = std::get_if<VoxelGridParams>(&stage.params)) {
+                return voxel->leaf_size / 2;
+            }
+        }
     }
     return 0.5;
 }
+
+// Water mains are tens of mm across and more; a radius of a few mm means metres were given for
+// millimetres, or the pipe axis is not the x axis.
+constexpr double kMinPlausibleRadius = 10.0;
+
+// Below this fraction of rays measuring both walls the input is not a pipe seen from its axis.
+constexpr double kMinMeasuredFraction = 0.01;
 
 // Errors of the stages name the stage; the user also needs to know which file it was.
 template <typename Function>
@@ -88,35 +94,6 @@ auto NamingInput(const std::string& source, Function&& function) {
     } catch (const InputError& e) {
         throw InputError(source + ": " + e.what());
     }
-}
-
-// Paper §4.2: Δx and the outer arc step r_outer·Δθ are equal.
-constexpr double kMinPlausibleRadius = 10.0;
-
-// Below this fraction of rays hitting both walls the input is not a pipe seen from its axis.
-constexpr double kMinTwoWallFraction = 0.01;
-
-MapGrid ResolveGrid(const MapConfig& map, const Walls& walls, double default_dx,
-                    const std::string& source) {
-    const Aabb bounds = WallBounds(walls);
-    if (!bounds.valid()) throw InputError("map: the walls do not overlap along the pipe axis");
-    const double x_start = std::isnan(map.x_start) ? bounds.min.x() : map.x_start;
-    const double x_end = std::isnan(map.x_end) ? bounds.max.x() : map.x_end;
-    const double dx = std::isnan(map.dx) ? default_dx : map.dx;
-    double dtheta_deg = map.dtheta_deg;
-    if (std::isnan(dtheta_deg)) {
-        const double r_outer = MedianRadius(walls.both.empty() ? walls.outer : walls.both);
-        // Water mains are tens of mm across and more; a radius of a few mm means metres were
-        // given for millimetres, or the pipe axis is not the x axis.
-        if (!(r_outer >= kMinPlausibleRadius)) {
-            throw InputError(source + ": not a pipe in the expected frame and units: the walls' "
-                             "median distance from the x axis is " + std::to_string(r_outer) +
-                             " mm (expected >= " + std::to_string(kMinPlausibleRadius) +
-                             " mm); pipewall needs millimetres with the pipe axis on x");
-        }
-        dtheta_deg = dx / r_outer * 180.0 / M_PI;
-    }
-    return GridCovering(x_start, x_end, dx, dtheta_deg);
 }
 
 json WallJson(const WallReconstructionReport& r) {
@@ -143,30 +120,40 @@ json ReconstructionJson(const WallReconstruction& r, double seconds) {
             {"classify", {{"inner", r.labels_summary.inner_count}, {"outer", r.labels_summary.outer_count},
                           {"unknown", r.labels_summary.unknown_count}, {"seconds", r.classify_seconds}}},
             {"inner_wall", WallJson(r.inner_report)},
-            {"outer_wall", WallJson(r.outer_report)},
-            {"upsampling_factor", r.upsampling_factor()}};
+            {"outer_wall", WallJson(r.outer_report)}};
 }
 
-Walls LoadWalls(const std::vector<std::string>& inputs, json& input_summary) {
-    Walls walls;
-    if (inputs.size() == 1) {
-        walls.both = ReadMesh(inputs[0]);
-        input_summary = {{"kind", "mesh"},
-                         {"files", inputs},
-                         {"vertices", walls.both.vertices.size()},
-                         {"triangles", walls.both.triangles.size()}};
-    } else if (inputs.size() == 2) {
-        walls.inner = ReadMesh(inputs[0]);
-        walls.outer = ReadMesh(inputs[1]);
-        input_summary = {{"kind", "inner and outer meshes"},
-                         {"files", inputs},
-                         {"inner_triangles", walls.inner.triangles.size()},
-                         {"outer_triangles", walls.outer.triangles.size()}};
-    } else {
-        throw ConfigError("run: expects one mesh with both walls or two meshes (inner, outer), got " +
-                          std::to_string(inputs.size()) + " inputs");
+json InputJson(const PreparedWalls& walls, const std::vector<std::string>& inputs) {
+    if (walls.from_points) {
+        return {{"kind", "point cloud"}, {"files", inputs}, {"points", walls.input_points},
+                {"has_normals", walls.input_has_normals}};
     }
-    return walls;
+    if (!walls.both.empty()) {
+        return {{"kind", "mesh with both walls"}, {"files", inputs},
+                {"vertices", walls.both.vertices.size()}, {"triangles", walls.both.triangles.size()}};
+    }
+    return {{"kind", "inner and outer meshes"}, {"files", inputs},
+            {"inner_triangles", walls.inner.triangles.size()},
+            {"outer_triangles", walls.outer.triangles.size()}};
+}
+
+json PreparationStagesJson(const PreparedWalls& walls) {
+    json stages = json::array();
+    stages.push_back({{"stage", "read"}, {"seconds", walls.read_seconds}});
+    for (const auto& f : walls.filter_stages) {
+        stages.push_back({{"stage", f.type}, {"seconds", f.seconds}, {"points_in", f.points_in},
+                          {"points_out", f.points_out}, {"detail", f.detail}});
+    }
+    if (walls.from_points) {
+        json recon = ReconstructionJson(walls.reconstruction, walls.reconstruction_seconds);
+        // The meshes were moved out of the reconstruction; the factor is theirs over its points.
+        const double points = static_cast<double>(walls.reconstruction.inner_points.size() +
+                                                  walls.reconstruction.outer_points.size());
+        recon["upsampling_factor"] =
+            points > 0 ? (walls.inner.vertices.size() + walls.outer.vertices.size()) / points : 0.0;
+        stages.push_back(std::move(recon));
+    }
+    return stages;
 }
 
 }  // namespace
@@ -190,15 +177,82 @@ std::vector<FilterStage> PipelineConfig::DefaultFilters() {
 void PipelineConfig::Validate() const {
     for (const auto& stage : filters) stage.Validate();
     reconstruction.Validate();
-    if (!(coverage.max_distance >= 0)) {
-        throw ConfigError("coverage.max_distance: must be >= 0, got " + std::to_string(coverage.max_distance));
-    }
-    if (!(coverage.spacing_multiple > 0)) {
-        throw ConfigError("coverage.spacing_multiple: must be > 0, got " +
-                          std::to_string(coverage.spacing_multiple));
+    CoverageParams coverage_check = coverage.params;
+    coverage_check.point_spacing = 1.0;  // the real spacing is known only after reconstruction
+    try {
+        coverage_check.Validate();
+    } catch (const ConfigError& e) {
+        throw ConfigError(std::string("coverage: ") + e.what());
     }
     map.Validate();
     hole_filling.params.Validate();
+}
+
+PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
+                           const ProgressCallback& progress) {
+    config.Validate();
+    if (inputs.empty() || inputs.size() > 2) {
+        throw ConfigError("run: expects one point cloud, one mesh with both walls or two meshes "
+                          "(inner, outer), got " + std::to_string(inputs.size()) + " inputs");
+    }
+    PreparedWalls walls;
+    walls.source = inputs.front();
+    const auto t = Clock::now();
+    if (progress) progress("read", 0.0);
+    walls.from_points =
+        inputs.size() == 1 && ProbeGeometryKind(inputs[0]) == GeometryKind::kPointCloud;
+    if (!walls.from_points) {
+        if (inputs.size() == 1) {
+            walls.both = ReadMesh(inputs[0]);
+        } else {
+            walls.inner = ReadMesh(inputs[0]);
+            walls.outer = ReadMesh(inputs[1]);
+        }
+        walls.read_seconds = SecondsSince(t);
+        return walls;
+    }
+    FilterChainResult filtered;
+    {
+        const PointCloud scan = ReadPointCloud(walls.source);
+        walls.read_seconds = SecondsSince(t);
+        walls.input_points = scan.size();
+        walls.input_has_normals = scan.has_normals();
+        if (progress) progress("filters", 0.0);
+        filtered = NamingInput(walls.source, [&] { return RunFilterChain(scan, config.filters); });
+        if (progress) progress("filters", 1.0);
+    }
+    walls.filter_stages = std::move(filtered.stages);
+    walls.filtered = std::move(filtered.cloud);
+    const auto t_recon = Clock::now();
+    walls.reconstruction = NamingInput(walls.source, [&] {
+        return ReconstructWalls(walls.filtered, config.reconstruction, progress);
+    });
+    walls.reconstruction_seconds = SecondsSince(t_recon);
+    walls.inner = std::move(walls.reconstruction.inner);
+    walls.outer = std::move(walls.reconstruction.outer);
+    return walls;
+}
+
+MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls) {
+    const MapConfig& map = config.map;
+    const Aabb bounds = WallBounds(walls);
+    if (!bounds.valid()) {
+        throw InputError(walls.source + ": the walls do not overlap along the pipe axis (x)");
+    }
+    const double x_start = std::isnan(map.x_start) ? bounds.min.x() : map.x_start;
+    const double x_end = std::isnan(map.x_end) ? bounds.max.x() : map.x_end;
+    const double dx = std::isnan(map.dx) ? DefaultMapStep(config, walls.from_points) : map.dx;
+    const double r_outer = MedianRadius(walls.both.empty() ? walls.outer : walls.both);
+    if (!(r_outer >= kMinPlausibleRadius)) {
+        throw InputError(walls.source + ": not a pipe in the expected frame and units: the walls' "
+                         "median distance from the x axis is " + std::to_string(r_outer) +
+                         " mm (expected >= " + std::to_string(kMinPlausibleRadius) +
+                         " mm); pipewall needs millimetres with the pipe axis on x");
+    }
+    // Paper §4.2: Δx and the outer arc step r_outer·Δθ are equal.
+    const double dtheta_deg =
+        std::isnan(map.dtheta_deg) ? dx / r_outer * 180.0 / M_PI : map.dtheta_deg;
+    return GridCovering(x_start, x_end, dx, dtheta_deg);
 }
 
 RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
@@ -208,79 +262,19 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     const auto progress = [&](const std::string& stage, double fraction) {
         if (options.progress) options.progress(stage, fraction);
     };
-    json stages = json::array();
+    const PreparedWalls walls = PrepareWalls(config, options.inputs, options.progress);
+    const std::string& source = walls.source;
+    const bool from_points = walls.from_points;
+    json stages = PreparationStagesJson(walls);
+    const MapGrid grid = ResolveMapGrid(config, walls);
 
-    json input_summary;
     auto t = Clock::now();
-    progress("read", 0.0);
-    const std::string source = options.inputs.empty() ? "input" : options.inputs.front();
-    const bool from_points = options.inputs.size() == 1 &&
-                             ProbeGeometryKind(options.inputs[0]) == GeometryKind::kPointCloud;
-    Walls walls;
-    WallReconstruction reconstruction;
-    double default_dx = 0.5;
-    if (from_points) {
-        const PointCloud scan = ReadPointCloud(source);
-        stages.push_back({{"stage", "read"}, {"seconds", SecondsSince(t)}, {"points", scan.size()}});
-        input_summary = {{"kind", "point cloud"}, {"files", options.inputs}, {"points", scan.size()},
-                         {"has_normals", scan.has_normals()}};
-
-        progress("filters", 0.0);
-        const FilterChainResult filtered =
-            NamingInput(source, [&] { return RunFilterChain(scan, config.filters); });
-        for (const auto& f : filtered.stages) {
-            stages.push_back({{"stage", f.type}, {"seconds", f.seconds}, {"points_in", f.points_in},
-                              {"points_out", f.points_out}, {"detail", f.detail}});
-        }
-        progress("filters", 1.0);
-
-        t = Clock::now();
-        reconstruction = NamingInput(source, [&] {
-            return ReconstructWalls(filtered.cloud, config.reconstruction, options.progress);
-        });
-        stages.push_back(ReconstructionJson(reconstruction, SecondsSince(t)));
-        walls.inner = std::move(reconstruction.inner);
-        walls.outer = std::move(reconstruction.outer);
-        walls.inner_points = &reconstruction.inner_points;
-        walls.outer_points = &reconstruction.outer_points;
-        default_dx = DefaultMapStep(config.filters);
-    } else {
-        walls = LoadWalls(options.inputs, input_summary);
-        stages.push_back({{"stage", "read"}, {"seconds", SecondsSince(t)}});
-    }
-
-    const MapGrid grid = ResolveGrid(config.map, walls, default_dx, source);
-
-    t = Clock::now();
     progress("measure", 0.0);
     const auto caster = walls.both.empty() ? MakeEmbreeRayCaster(walls.inner, walls.outer)
                                            : MakeEmbreeRayCaster(walls.both);
     MeasureReport measure_report;
     ThicknessMap map = MeasureThickness(*caster, grid, &measure_report);
     progress("measure", 1.0);
-    if (measure_report.rays_two_hits < kMinTwoWallFraction * measure_report.rays) {
-        throw InputError(source + ": not a pipe seen from the x axis: only " +
-                         std::to_string(measure_report.rays_two_hits) + " of " +
-                         std::to_string(measure_report.rays) +
-                         " radial rays hit both walls; is the pipe axis the x axis?");
-    }
-    json coverage_summary = {{"enabled", from_points && config.coverage.enabled}};
-    if (from_points && config.coverage.enabled) {
-        t = Clock::now();
-        CoverageParams coverage;
-        coverage.max_distance = config.coverage.max_distance;
-        coverage.spacing_multiple = config.coverage.spacing_multiple;
-        coverage.point_spacing = std::max(reconstruction.inner_report.mean_spacing,
-                                          reconstruction.outer_report.mean_spacing);
-        const CoverageMaskReport masked =
-            MaskUncoveredPixels(map, *walls.inner_points, *walls.outer_points, coverage);
-        coverage_summary.update({{"max_distance", masked.max_distance},
-                                 {"checked", masked.checked},
-                                 {"masked", masked.masked},
-                                 {"inner_uncovered", masked.inner_uncovered},
-                                 {"outer_uncovered", masked.outer_uncovered}});
-        stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});
-    }
     stages.push_back({{"stage", "measure"},
                       {"seconds", SecondsSince(t)},
                       {"rays", measure_report.rays},
@@ -289,6 +283,29 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                       {"rays_no_hit", measure_report.rays_no_hit},
                       {"rays_extra_hits", measure_report.rays_extra_hits},
                       {"rays_per_second", measure_report.rays_per_second}});
+    const MapStats measured = ComputeMapStats(map);
+    if (measured.coverage < kMinMeasuredFraction) {
+        throw InputError(source + ": not a pipe seen from the x axis: only " +
+                         std::to_string(measured.finite) + " of " + std::to_string(measured.pixels) +
+                         " radial rays met an inner and then an outer wall; is the pipe axis the "
+                         "x axis?");
+    }
+    json coverage_summary = {{"enabled", from_points && config.coverage.enabled}};
+    if (from_points && config.coverage.enabled) {
+        t = Clock::now();
+        CoverageParams coverage = config.coverage.params;
+        coverage.point_spacing = std::max(walls.reconstruction.inner_report.mean_spacing,
+                                          walls.reconstruction.outer_report.mean_spacing);
+        const CoverageMaskReport masked =
+            MaskUncoveredPixels(map, walls.reconstruction.inner_points,
+                                walls.reconstruction.outer_points, coverage);
+        coverage_summary.update({{"max_distance", masked.max_distance},
+                                 {"checked", masked.checked},
+                                 {"masked", masked.masked},
+                                 {"inner_uncovered", masked.inner_uncovered},
+                                 {"outer_uncovered", masked.outer_uncovered}});
+        stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});
+    }
 
     const MapStats before = ComputeMapStats(map);
     json hole_summary = {{"enabled", config.hole_filling.enabled}};
@@ -344,9 +361,19 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         }
     }
 
+    if (config.output.wall_points && from_points) {
+        const auto stage_points = [&](const std::string& name, const PointCloud& points) {
+            const std::string path = (out / name).string();
+            outputs.Stage(path, [&](const std::string& tmp) { WritePointCloud(tmp, points); });
+            report.point_paths.push_back(path);
+        };
+        stage_points("inner_points.ply", walls.reconstruction.inner_points);
+        stage_points("outer_points.ply", walls.reconstruction.outer_points);
+    }
+
     json summary = {
         {"pipewall_version", kVersion},
-        {"input", input_summary},
+        {"input", InputJson(walls, options.inputs)},
         {"config", json::parse(config_json)},
         {"config_hash", map.metadata["config_hash"]},
         {"grid",
@@ -363,7 +390,8 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"outputs",
          {{"thickness_map", report.map_path},
           {"thickness_png", report.png_path},
-          {"meshes", report.mesh_paths}}},
+          {"meshes", report.mesh_paths},
+          {"wall_points", report.point_paths}}},
         {"seconds_total", SecondsSince(run_start)},
     };
     outputs.StageText(report.summary_path, summary.dump(2) + "\n");

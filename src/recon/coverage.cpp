@@ -3,12 +3,14 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
 
 #include "pipewall/error.h"
+#include "recon/detail/knn.h"
 #include "recon/detail/point_grid.h"
 
 namespace pipewall {
@@ -28,15 +30,37 @@ detail::PointGrid MakeGrid(const PointCloud& cloud, double radius, const char* w
     return detail::PointGrid(cloud.points, radius, origin);
 }
 
-bool Covered(const detail::PointGrid& grid, const PointCloud& cloud, const Eigen::Vector3d& p,
-             double radius) {
-    const double r2 = radius * radius;
+// Squared coverage radius of every point of one wall.
+std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageParams& params) {
+    const std::size_t n = cloud.points.size();
+    if (params.max_distance > 0.0 || params.local_neighbors == 0) {
+        const double r = params.max_distance > 0.0 ? params.max_distance
+                                                    : params.spacing_multiple * params.point_spacing;
+        return std::vector<float>(n, static_cast<float>(r * r));
+    }
+    // The point itself comes first in the neighbour list.
+    const detail::KNearest knn = detail::FindKNearest(cloud.points, params.local_neighbors + 1);
+    const double low = params.point_spacing, high = params.max_spacing_ratio * params.point_spacing;
+    std::vector<float> radii2(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const double spacing =
+            knn.k > 1 ? std::sqrt(double{knn.sq_dists[i * knn.k + knn.k - 1]}) : high;
+        const double r = params.spacing_multiple * std::clamp(spacing, low, high);
+        radii2[i] = static_cast<float>(r * r);
+    }
+    return radii2;
+}
+
+bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
+             const std::vector<float>& radii2, const Eigen::Vector3d& p, double search_radius) {
     bool found = false;
-    grid.ForEachCellInBox(p.array() - radius, p.array() + radius,
+    grid.ForEachCellInBox(p.array() - search_radius, p.array() + search_radius,
                           [&](std::uint32_t begin, std::uint32_t end) {
-                              for (std::uint32_t k = begin; k < end && !found; ++k)
-                                  found = (cloud.points[grid.order()[k]].cast<double>() - p)
-                                              .squaredNorm() <= r2;
+                              for (std::uint32_t k = begin; k < end && !found; ++k) {
+                                  const std::uint32_t index = grid.order()[k];
+                                  found = (cloud.points[index].cast<double>() - p).squaredNorm() <=
+                                          radii2[index];
+                              }
                           });
     return found;
 }
@@ -65,6 +89,9 @@ void CoverageParams::Validate() const {
         fail("spacing_multiple must be > 0", spacing_multiple);
     if (max_distance == 0.0 && point_spacing == 0.0)
         fail("max_distance or point_spacing must be > 0", 0.0);
+    if (local_neighbors < 0) fail("local_neighbors must be >= 0", local_neighbors);
+    if (!(max_spacing_ratio >= 1.0) || !std::isfinite(max_spacing_ratio))
+        fail("max_spacing_ratio must be >= 1", max_spacing_ratio);
 }
 
 CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inner_points,
@@ -84,6 +111,8 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const double radius = params.Radius();
     const detail::PointGrid inner_grid = MakeGrid(inner_points, radius, "inner");
     const detail::PointGrid outer_grid = MakeGrid(outer_points, radius, "outer");
+    const std::vector<float> inner_radii2 = CoverageRadiiSquared(inner_points, params);
+    const std::vector<float> outer_radii2 = CoverageRadiiSquared(outer_points, params);
     const MapGrid& g = map.grid;
     const float nan = std::numeric_limits<float>::quiet_NaN();
 
@@ -102,9 +131,11 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     const double r_in = map.inner_radius[k];
                     const double r_out = map.outer_radius[k];
                     const bool inner_ok = std::isfinite(r_in) &&
-                                          Covered(inner_grid, inner_points, axis + r_in * dir, radius);
+                                          Covered(inner_grid, inner_points, inner_radii2,
+                                                  axis + r_in * dir, radius);
                     const bool outer_ok = std::isfinite(r_out) &&
-                                          Covered(outer_grid, outer_points, axis + r_out * dir, radius);
+                                          Covered(outer_grid, outer_points, outer_radii2,
+                                                  axis + r_out * dir, radius);
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;

@@ -42,6 +42,8 @@ void SynthParams::Validate() const {
     Require(pit_width_max >= pit_width_min && std::isfinite(pit_width_max), "pit_width_max",
             "must be >= pit_width_min", pit_width_max);
     Require(std::abs(ovality) < 0.5, "ovality", "must be in (-0.5, 0.5)", ovality);
+    Require(pit_min_curvature_radius >= 0.0 && std::isfinite(pit_min_curvature_radius),
+            "pit_min_curvature_radius", "must be >= 0", pit_min_curvature_radius);
     Require(min_wall_fraction > 0.0 && min_wall_fraction < 1.0 - std::abs(ovality),
             "min_wall_fraction", "must be in (0, 1 - |ovality|)", min_wall_fraction);
     Require(noise >= 0.0 && std::isfinite(noise), "noise", "must be >= 0", noise);
@@ -181,6 +183,11 @@ PipeModel MakePipeModel(const SynthParams& params) {
             pit.depth = std::min(max_depth,
                                  params.pit_depth_min +
                                      (params.pit_depth_max - params.pit_depth_min) * unit(pit_rng));
+            // The bottom of d·(1 − (s/h)²)³ has curvature radius h² / (6 d).
+            if (params.pit_min_curvature_radius > 0.0) {
+                const double h = 0.5 * pit.width;
+                pit.depth = std::min(pit.depth, h * h / (6.0 * params.pit_min_curvature_radius));
+            }
             placed = std::all_of(pits.begin(), pits.end(), [&](const SynthPit& other) {
                 const double reach = 0.5 * (pit.width + other.width);
                 return SurfaceDistanceSquared(pit.x - other.x, pit.theta - other.theta,

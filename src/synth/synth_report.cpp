@@ -33,6 +33,7 @@ json ParamsJson(const SynthParams& p) {
             {"pit_width_min", p.pit_width_min},
             {"pit_width_max", p.pit_width_max},
             {"min_wall_fraction", p.min_wall_fraction},
+            {"pit_min_curvature_radius", p.pit_min_curvature_radius},
             {"ovality", p.ovality},
             {"noise", p.noise},
             {"points", p.points},

@@ -67,6 +67,7 @@ TEST(MaskUncoveredPixels, MatchesBruteForceAroundHolesAndShortWalls) {
     ThicknessMap expected = map;
     CoverageParams params;
     params.point_spacing = 1.0;
+    params.local_neighbors = 0;  // one radius for all points: the brute force below uses it
     const auto report = MaskUncoveredPixels(map, inner, outer, params);
     EXPECT_DOUBLE_EQ(report.max_distance, 2.0);
     EXPECT_EQ(report.checked, map.grid.size() - 1);
@@ -104,6 +105,61 @@ TEST(MaskUncoveredPixels, MatchesBruteForceAroundHolesAndShortWalls) {
     EXPECT_FALSE(std::isnan(map.at(24, 40)));
     EXPECT_GT(masked, 5u * 72);
     EXPECT_LT(masked, 12u * 72);
+}
+
+// Jittered lattice on the cylinder of radius r over x in [x0, x1] with the given spacing.
+PointCloud Lattice(double r, double x0, double x1, double spacing, std::mt19937& rng,
+                   const std::function<bool(double x, double theta)>& hole) {
+    std::uniform_real_distribution<double> jitter(-0.2 * spacing, 0.2 * spacing);
+    PointCloud cloud;
+    const int n_theta = static_cast<int>(std::round(2.0 * M_PI * r / spacing));
+    for (double x = x0; x <= x1; x += spacing)
+        for (int j = 0; j < n_theta; ++j) {
+            const double t = 2.0 * M_PI * j / n_theta + jitter(rng) / r;
+            const double xx = x + jitter(rng);
+            if (hole(xx, t)) continue;
+            cloud.points.emplace_back(float(xx), float(r * std::cos(t)), float(r * std::sin(t)));
+        }
+    return cloud;
+}
+
+TEST(MaskUncoveredPixels, LocalSpacingKeepsSparseWallAndStillMasksHoles) {
+    std::mt19937 rng(11);
+    const double deg = M_PI / 180.0;
+    // Dense (1 mm) for x < 10 with a hole of radius 3 mm at x = 5, θ = 180°; sparse (2.5 mm)
+    // beyond: a scanner that sped up.
+    const auto hole = [&](double x, double t) {
+        return std::hypot(x - 5.0, kRin * (t - 180 * deg)) < 3.0;
+    };
+    PointCloud inner = Lattice(kRin, 0.0, 10.0, 1.0, rng, hole);
+    const PointCloud sparse = Lattice(kRin, 10.5, 20.5, 2.5, rng, [](double, double) { return false; });
+    inner.points.insert(inner.points.end(), sparse.points.begin(), sparse.points.end());
+    PointCloud outer = Lattice(kRout, 0.0, 20.5, 1.0, rng, [](double, double) { return false; });
+
+    CoverageParams params;
+    params.point_spacing = 1.0;
+    params.spacing_multiple = 1.5;
+
+    ThicknessMap uniform_map = MeasuredMap();
+    CoverageParams uniform = params;
+    uniform.local_neighbors = 0;
+    MaskUncoveredPixels(uniform_map, inner, outer, uniform);
+    ThicknessMap local_map = MeasuredMap();
+    MaskUncoveredPixels(local_map, inner, outer, params);
+
+    std::size_t sparse_masked_uniform = 0, sparse_masked_local = 0;
+    for (int i = 0; i < local_map.grid.n_x; ++i) {
+        if (local_map.grid.X(i) < 11.0) continue;
+        for (int j = 0; j < local_map.grid.n_theta; ++j) {
+            sparse_masked_uniform += std::isnan(uniform_map.at(i, j));
+            sparse_masked_local += std::isnan(local_map.at(i, j));
+        }
+    }
+    EXPECT_GT(sparse_masked_uniform, 100u) << "the sparse wall should defeat one fixed radius";
+    EXPECT_EQ(sparse_masked_local, 0u);
+    // The hole's middle (x = 4.75, θ = 180°) stays no data with local scaling too.
+    EXPECT_TRUE(std::isnan(local_map.at(9, 36)));
+    EXPECT_FALSE(std::isnan(local_map.at(9, 0)));
 }
 
 TEST(MaskUncoveredPixels, LeavesHoleFilledPixelsAndHonoursExplicitRadius) {

@@ -123,11 +123,35 @@ TEST(SynthScan, TooManyOutliersIsAConfigError) {
     EXPECT_THROW(ScanOf(p, model), ConfigError);
 }
 
+TEST(MakePipeModel, PitBottomsAreNoSharperThanTheCurvatureLimit) {
+    SynthParams p;
+    p.pit_depth_min = 3.0;
+    p.pit_depth_max = 4.0;
+    p.pit_width_min = 5.0;
+    p.pit_width_max = 30.0;
+    const PipeModel model = MakePipeModel(p);
+    int narrow_and_shallow = 0;
+    for (const SynthPit& pit : model.pits()) {
+        // Curvature radius at the bottom, from a central second difference of the model.
+        const double step = 1e-3;
+        const double nominal = pit.wall == Wall::kOuter ? p.outer_radius : p.outer_radius - p.wall;
+        const double r0 = model.Radius(pit.wall, pit.x, pit.theta);
+        const double r_plus = model.Radius(pit.wall, pit.x + step, pit.theta);
+        const double r_minus = model.Radius(pit.wall, pit.x - step, pit.theta);
+        const double curvature = std::abs(r_plus - 2 * r0 + r_minus) / (step * step);
+        EXPECT_LE(curvature, 1.0 / p.pit_min_curvature_radius * (1 + 1e-3)) << pit.width;
+        EXPECT_NEAR(std::abs(r0 - nominal), pit.depth, 1e-9);
+        narrow_and_shallow += pit.depth < p.pit_depth_min;
+    }
+    EXPECT_GT(narrow_and_shallow, 0) << "no pit was narrow enough to be clamped";
+}
+
 TEST(MakePipeModel, PitsAreInRangeApartAndClamped) {
     SynthParams p;
     p.pit_depth_min = 5.0;
     p.pit_depth_max = 20.0;  // deeper than the wall: must be clamped
     p.ovality = 0.1;
+    p.pit_min_curvature_radius = 0.0;  // tested on its own below
     const PipeModel model = MakePipeModel(p);
     ASSERT_EQ(model.pits().size(), 10u);
     const double clamp = p.wall - p.min_wall_fraction * p.wall / (1.0 - p.ovality);

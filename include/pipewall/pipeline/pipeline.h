@@ -8,6 +8,7 @@
 #include "pipewall/filters/filter_chain.h"
 #include "pipewall/map/hole_filling.h"
 #include "pipewall/map/thickness_map.h"
+#include "pipewall/recon/coverage.h"
 #include "pipewall/recon/wall_reconstruction.h"
 
 namespace pipewall {
@@ -37,9 +38,8 @@ struct MeasurementConfig {
 /// the same wall lies near it, because the reconstructed surface overshoots the data.
 struct CoverageConfig {
     bool enabled = true;
-    /// Coverage radius, mm; 0 = `spacing_multiple` × the wall's mean point spacing.
-    double max_distance = 0.0;
-    double spacing_multiple = 2.0;
+    /// `point_spacing` is set from the reconstruction at run time (each wall's mean spacing).
+    CoverageParams params;
 };
 
 struct HoleFillConfig {
@@ -50,6 +50,9 @@ struct HoleFillConfig {
 struct OutputConfig {
     bool png = true;     ///< write thickness.png
     bool meshes = true;  ///< write the wall meshes used
+    /// Scan inputs: also write each wall's filtered, oriented points (inner_points.ply,
+    /// outer_points.ply with normals), e.g. to feed another reconstruction tool the same input.
+    bool wall_points = false;
 };
 
 /// The whole run, every field with its default; the JSON keys equal the field names.
@@ -88,11 +91,42 @@ struct RunOptions {
     ProgressCallback progress;  ///< may be empty
 };
 
+/// The walls of a run before any ray is cast: read from meshes, or reconstructed from a scan.
+struct PreparedWalls {
+    /// The first input file, named in errors.
+    std::string source;
+    bool from_points = false;
+    /// Inner and outer wall (two meshes given, or reconstructed from a scan).
+    TriangleMesh inner;
+    TriangleMesh outer;
+    /// One mesh holding both walls (a single mesh given); then `inner` and `outer` are empty.
+    TriangleMesh both;
+    /// Scan inputs only: points read, the filtered cloud, what each filter did, and the
+    /// reconstruction (its meshes moved into `inner` / `outer`; its wall points and reports kept).
+    std::size_t input_points = 0;
+    bool input_has_normals = false;
+    PointCloud filtered;
+    std::vector<FilterStageReport> filter_stages;
+    WallReconstruction reconstruction;
+    double read_seconds = 0.0;
+    double reconstruction_seconds = 0.0;
+};
+
+/// Reads `inputs` (one point cloud, one mesh with both walls, or inner and outer meshes) and, for
+/// a point cloud, runs the filters and the wall reconstruction. Errors name the input file.
+PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
+                           const ProgressCallback& progress = {});
+
+/// The map grid `config.map` gives for these walls, deriving what it leaves open (see MapConfig).
+/// Throws InputError naming the input when the walls are not a pipe around the x axis in mm.
+MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls);
+
 struct RunReport {
     std::string map_path;
     std::string png_path;  ///< empty when not written
     std::string summary_path;
     std::vector<std::string> mesh_paths;
+    std::vector<std::string> point_paths;  ///< output.wall_points
     MapStats before_filling;
     MapStats after_filling;
 };

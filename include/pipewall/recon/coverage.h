@@ -9,21 +9,37 @@ namespace pipewall {
 
 /// Settings of MaskUncoveredPixels. The RIMLS surface runs about one support radius past the data
 /// and bridges holes up to ≈ 2.5 point spacings (RIMLS.md §3.6), so a ray can hit wall that was
-/// never scanned; a hit counts as covered only when a scan point of the same wall lies within
-/// `max_distance` of it.
+/// never scanned; a hit counts as covered only when a scan point of the same wall lies near it.
+///
+/// "Near" scales with the local density when derived: scans are denser in some places than in
+/// others (a hand-held scanner moving at uneven speed), and one radius for the whole scan either
+/// punches false holes into the sparse parts or lets the dense parts invent wall into real holes.
+/// Each scan point p covers the ball of radius `spacing_multiple` × s(p), where s(p) is the
+/// distance from p to its `local_neighbors`-th nearest point of the same wall, clamped to
+/// [1, `max_spacing_ratio`] × `point_spacing`.
 struct CoverageParams {
-    /// Coverage radius, mm, >= 0; 0 = `spacing_multiple` × `point_spacing`.
+    /// Fixed coverage radius for every point, mm, >= 0; 0 = derived from the spacing (above).
     double max_distance = 0.0;
     /// Mean point spacing of the scan, mm, >= 0 (the point resolution the filters measured, or the
     /// RIMLS field's mean spacing); needed only when `max_distance` is 0.
     double point_spacing = 0.0;
-    /// Coverage radius in point spacings when derived, > 0. 2 keeps every hit on a sampled wall
-    /// (the farthest a surface point gets from its nearest sample is ≈ 0.7 spacings on a regular
-    /// sampling, a little more with noise) and masks holes and overshoot beyond 2 spacings.
+    /// Coverage radius in (local) point spacings when derived, > 0.
     double spacing_multiple = 2.0;
+    /// Which neighbour's distance measures the local spacing, >= 1; 0 = no local scaling (every
+    /// point covers `spacing_multiple` × `point_spacing`). A small count matters: at a hole's rim
+    /// half of a point's neighbourhood is missing, so a far neighbour (the 6th, say) would grow
+    /// the rim points' radii and let them cover the hole; the 3rd nearest lies along the rim.
+    int local_neighbors = 3;
+    /// Upper clamp of the local spacing in units of `point_spacing`, >= 1, so that isolated points
+    /// cannot cover a large hole.
+    double max_spacing_ratio = 3.0;
 
-    /// The radius used: `max_distance`, or `spacing_multiple` × `point_spacing`.
-    double Radius() const { return max_distance > 0.0 ? max_distance : spacing_multiple * point_spacing; }
+    /// The largest radius any point covers: `max_distance`, or `spacing_multiple` ×
+    /// `point_spacing` × (`max_spacing_ratio` with local scaling, else 1).
+    double Radius() const {
+        if (max_distance > 0.0) return max_distance;
+        return spacing_multiple * point_spacing * (local_neighbors > 0 ? max_spacing_ratio : 1.0);
+    }
 
     /// Throws ConfigError (`recon.coverage: <what>, got <value>`) when out of range or when
     /// neither `max_distance` nor `point_spacing` is positive.
@@ -32,7 +48,7 @@ struct CoverageParams {
 
 /// What MaskUncoveredPixels did.
 struct CoverageMaskReport {
-    /// Coverage radius used, mm.
+    /// Largest coverage radius of any point, mm.
     double max_distance = 0.0;
     /// Measured pixels examined (finite thickness, not hole-filled).
     std::size_t checked = 0;

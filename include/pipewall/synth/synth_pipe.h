@@ -57,6 +57,11 @@ struct SynthParams {
     double pit_width_max = 30.0;
     /// The wall is never thinner than this fraction of `wall` (pit depths are clamped), in (0, 1).
     double min_wall_fraction = 0.2;
+    /// Corrosion pits are smooth: a pit's depth is also clamped so that its bottom's radius of
+    /// curvature, (width/2)² / (6·depth), is at least this, mm (>= 0; 0 = no clamp). Narrow pits
+    /// are therefore shallow; 8 mm keeps every pit resolvable at the ~1.7 mm support radius of a
+    /// 1 mm voxel-filtered scan.
+    double pit_min_curvature_radius = 8.0;
     /// Ovality ε: both radii scale by (1 + ε cos 2θ); |ε| < 0.5.
     double ovality = 0.0;
     /// Standard deviation of the scan noise along the surface normal, mm, >= 0.
