@@ -11,5 +11,6 @@ using Action = std::function<int()>;
 Action AddRunCommand(CLI::App& app);
 Action AddSynthCommand(CLI::App& app);
 Action AddCompareCommand(CLI::App& app);
+Action AddSweepCommand(CLI::App& app);
 
 }  // namespace pipewall::cli

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddRunCommand);
     add(pipewall::cli::AddSynthCommand);
     add(pipewall::cli::AddCompareCommand);
+    add(pipewall::cli::AddSweepCommand);
 
     CLI11_PARSE(app, argc, argv);
     try {

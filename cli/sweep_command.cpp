@@ -28,9 +28,10 @@ Action AddSweepCommand(CLI::App& app) {
         "sweep",
         "Octree voxel-resolution sweep of the paper (Figs. 6-8, 10): raw and upsampled clouds "
         "against the exact mesh map (sweep.csv/.json, figures)");
-    sweep->add_option("inputs", options->inputs,
-                      "One point cloud (raw and upsampled sweeps), one mesh holding both walls, "
-                      "or two meshes (inner outer; upsampled sweep only)")
+    sweep
+        ->add_option("inputs", options->inputs,
+                     "One point cloud (raw and upsampled sweeps), one mesh holding both walls, "
+                     "or two meshes (inner outer; upsampled sweep only)")
         ->required()
         ->expected(1, 2)
         ->check(CLI::ExistingFile);
@@ -40,17 +41,19 @@ Action AddSweepCommand(CLI::App& app) {
     sweep->add_option("--set", options->overrides, "Override a config key: key=value (repeatable)");
     sweep->add_option("--voxels", options->voxels, "Voxel resolutions, mm (default 3,2.5,...,0.6)")
         ->delimiter(',');
-    sweep->add_option("--truth", options->truth, "Truth thickness map (truth.exr of pipewall synth)")
+    sweep
+        ->add_option("--truth", options->truth, "Truth thickness map (truth.exr of pipewall synth)")
         ->check(CLI::ExistingFile);
     sweep->add_option("--crop-x", options->crop_x, "Fig. 10 window along x: min,max in mm")
         ->delimiter(',')
         ->expected(2);
-    sweep->add_option("--crop-theta-deg", options->crop_theta_deg,
-                      "Fig. 10 window in theta: min,max in degrees (default 126,234)")
+    sweep
+        ->add_option("--crop-theta-deg", options->crop_theta_deg,
+                     "Fig. 10 window in theta: min,max in degrees (default 126,234)")
         ->delimiter(',')
         ->expected(2);
-    CLI::Option* dx = sweep->add_option(
-        "--map-dx", options->map_dx, "Fixed axial map step, mm (instead of v/2 for each v)");
+    CLI::Option* dx = sweep->add_option("--map-dx", options->map_dx,
+                                        "Fixed axial map step, mm (instead of v/2 for each v)");
     CLI::Option* dtheta = sweep->add_option("--map-dtheta-deg", options->map_dtheta_deg,
                                             "Fixed angular map step, degrees");
     dx->needs(dtheta);

@@ -14,6 +14,7 @@ add_subdirectory(octree)
 add_subdirectory(recon)
 add_subdirectory(plot)
 add_subdirectory(pipeline)
+add_subdirectory(sweep)
 add_subdirectory(stream)
 
 # Public headers must not leak third-party types (STYLE S1).

@@ -226,8 +226,8 @@ double PlotFrame::PixelY(double y) const {
 }
 
 PlotColour SeriesColour(std::size_t k) {
-    static constexpr PlotColour kPalette[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44},
-                                              {214, 39, 40},  {148, 103, 189}, {140, 86, 75},
+    static constexpr PlotColour kPalette[] = {{31, 119, 180},  {255, 127, 14},  {44, 160, 44},
+                                              {214, 39, 40},   {148, 103, 189}, {140, 86, 75},
                                               {227, 119, 194}, {127, 127, 127}};
     return kPalette[k % (sizeof kPalette / sizeof kPalette[0])];
 }
@@ -239,9 +239,9 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
     bool any_finite = false;
     for (const PlotSeries& s : series) {
         if (s.x.size() != s.y.size()) {
-            throw InputError("line_plot: series '" + s.name + "' needs as many x as y values, got " +
-                             std::to_string(s.x.size()) + " x and " + std::to_string(s.y.size()) +
-                             " y");
+            throw InputError("line_plot: series '" + s.name +
+                             "' needs as many x as y values, got " + std::to_string(s.x.size()) +
+                             " x and " + std::to_string(s.y.size()) + " y");
         }
         for (std::size_t k = 0; k < s.x.size(); ++k) {
             any_finite = any_finite || (std::isfinite(s.x[k]) && std::isfinite(s.y[k]));
@@ -258,8 +258,8 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
     ResolveYRange(series, options, frame);
     const bool log_y = options.y_scale == AxisScale::kLog10;
     const Ticks x_ticks = LinearAxisTicks(frame.x_min, frame.x_max);
-    const Ticks y_ticks = log_y ? LogAxisTicks(frame.y_min, frame.y_max)
-                                : LinearAxisTicks(frame.y_min, frame.y_max);
+    const Ticks y_ticks =
+        log_y ? LogAxisTicks(frame.y_min, frame.y_max) : LinearAxisTicks(frame.y_min, frame.y_max);
 
     bool any_pinned = false;
     for (const PlotSeries& s : series) {
@@ -286,8 +286,7 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
                 (options.y_label.empty() ? 0 : text_h + 8) + text_h / 2;
     frame.right = options.width_px - 1 - kMargin - legend_w - 20;
     frame.bottom = options.height_px - 1 - kMargin - (text_h + kTickLength + 6) -
-                   (options.x_label.empty() ? 0 : text_h + 10) -
-                   (any_pinned ? text_h + 8 : 0);
+                   (options.x_label.empty() ? 0 : text_h + 10) - (any_pinned ? text_h + 8 : 0);
     if (frame.right - frame.left < 60 || frame.bottom - frame.top < 60) {
         throw ConfigError("line_plot: picture too small for its labels and legend, got " +
                           std::to_string(options.width_px) + " x " +
@@ -349,8 +348,8 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
         }
         for (std::size_t k = 1; k < points.size(); ++k) {
             if (!points[k - 1].valid || !points[k].valid) continue;
-            const bool dashed = ser.style == LineStyle::kDashed || points[k - 1].pinned ||
-                                points[k].pinned;
+            const bool dashed =
+                ser.style == LineStyle::kDashed || points[k - 1].pinned || points[k].pinned;
             Line(canvas, points[k - 1], points[k], dashed, clip, colour);
         }
         if (ser.markers) {

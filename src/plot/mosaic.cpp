@@ -92,8 +92,8 @@ void DrawPanel(Canvas& canvas, int x0, int y0, const MapPatch& patch, const Mosa
 
 }  // namespace
 
-MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x_min,
-                 double x_max, double theta_min, double theta_max) {
+MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x_min, double x_max,
+                 double theta_min, double theta_max) {
     ValidateGrid(grid, "crop");
     if (values.size() != grid.size()) {
         throw InputError("crop: layer has " + std::to_string(values.size()) +
@@ -104,15 +104,16 @@ MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x
                           ", " + Num(x_max) + "] mm");
     }
     const double kTurn = 2.0 * M_PI;
-    if (!(theta_min >= 0.0) || !(theta_max <= kTurn * (1.0 + 1e-12)) ||
-        !(theta_min < theta_max)) {
-        throw ConfigError("crop: theta window must satisfy 0 <= theta_min < theta_max <= 360 deg, "
-                          "got [" + Num(theta_min * 180.0 / M_PI) + ", " +
-                          Num(theta_max * 180.0 / M_PI) + "] deg");
+    if (!(theta_min >= 0.0) || !(theta_max <= kTurn * (1.0 + 1e-12)) || !(theta_min < theta_max)) {
+        throw ConfigError(
+            "crop: theta window must satisfy 0 <= theta_min < theta_max <= 360 deg, "
+            "got [" +
+            Num(theta_min * 180.0 / M_PI) + ", " + Num(theta_max * 180.0 / M_PI) + "] deg");
     }
-    const int i0 = std::max(0, static_cast<int>(std::ceil((x_min - grid.x_start) / grid.dx - 1e-9)));
-    const int i1 =
-        std::min(grid.n_x - 1, static_cast<int>(std::floor((x_max - grid.x_start) / grid.dx + 1e-9)));
+    const int i0 =
+        std::max(0, static_cast<int>(std::ceil((x_min - grid.x_start) / grid.dx - 1e-9)));
+    const int i1 = std::min(grid.n_x - 1,
+                            static_cast<int>(std::floor((x_max - grid.x_start) / grid.dx + 1e-9)));
     const double dtheta = grid.dtheta();
     const int j0 = std::max(0, static_cast<int>(std::ceil(theta_min / dtheta - 1e-9)));
     const int j1 =
@@ -205,14 +206,13 @@ MosaicFrame WriteMosaicPng(const std::string& path,
     const int bar_x = grid_x + grid_w + 24;
     const int bar_y = grid_y + text_h + 8;
     const int bar_h = std::max(120, grid_h - 2 * (text_h + 8));
-    const int panel_w = std::max({kBarWidth + kTickGap + tick_w,
-                                  detail::TextWidth(options.label, kTextScale),
-                                  text_h + 6 + detail::TextWidth(no_data, kTextScale)});
+    const int panel_w =
+        std::max({kBarWidth + kTickGap + tick_w, detail::TextWidth(options.label, kTextScale),
+                  text_h + 6 + detail::TextWidth(no_data, kTextScale)});
     const int width = std::max(bar_x + panel_w + kMargin,
                                kMargin + detail::TextWidth(options.footnote, kTextScale) + kMargin);
     const int content_bottom = std::max(grid_y + grid_h, bar_y + bar_h + 2 * text_h + 8);
-    const int height =
-        content_bottom + (options.footnote.empty() ? 0 : 10 + text_h) + kMargin;
+    const int height = content_bottom + (options.footnote.empty() ? 0 : 10 + text_h) + kMargin;
 
     Canvas canvas(width, height, kWhite);
     if (!options.title.empty()) {

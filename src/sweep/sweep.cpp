@@ -135,17 +135,19 @@ void SweepParams::Validate() const {
     }
     if (nyquist_grid) {
         if (!std::isnan(map_dx) || !std::isnan(map_dtheta_deg)) {
-            throw ConfigError("sweep: map_dx / map_dtheta_deg fix the grid, which nyquist_grid "
-                              "derives from v; turn nyquist_grid off to use them, got map_dx " +
-                              Num(map_dx) + ", map_dtheta_deg " + Num(map_dtheta_deg));
+            throw ConfigError(
+                "sweep: map_dx / map_dtheta_deg fix the grid, which nyquist_grid "
+                "derives from v; turn nyquist_grid off to use them, got map_dx " +
+                Num(map_dx) + ", map_dtheta_deg " + Num(map_dtheta_deg));
         }
     } else {
         if (!(map_dx > 0.0) || !std::isfinite(map_dx)) {
             throw ConfigError("sweep: map_dx must be > 0 without nyquist_grid, got " + Num(map_dx));
         }
         if (!(map_dtheta_deg > 0.0) || !(map_dtheta_deg <= 90.0)) {
-            throw ConfigError("sweep: map_dtheta_deg must be in (0, 90] without nyquist_grid, got " +
-                              Num(map_dtheta_deg));
+            throw ConfigError(
+                "sweep: map_dtheta_deg must be in (0, 90] without nyquist_grid, got " +
+                Num(map_dtheta_deg));
         }
     }
     for (const double x : {x_start, x_end, crop_x_min, crop_x_max}) {
@@ -166,9 +168,10 @@ void SweepParams::Validate() const {
     }
     if (!(crop_theta_min_deg >= 0.0) || !(crop_theta_max_deg <= 360.0) ||
         !(crop_theta_min_deg < crop_theta_max_deg)) {
-        throw ConfigError("sweep: crop window needs 0 <= crop_theta_min_deg < crop_theta_max_deg "
-                          "<= 360, got [" + Num(crop_theta_min_deg) + ", " +
-                          Num(crop_theta_max_deg) + "]");
+        throw ConfigError(
+            "sweep: crop window needs 0 <= crop_theta_min_deg < crop_theta_max_deg "
+            "<= 360, got [" +
+            Num(crop_theta_min_deg) + ", " + Num(crop_theta_max_deg) + "]");
     }
 }
 
@@ -177,8 +180,9 @@ ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
     const MapGrid& s = source.grid;
     ValidateGrid(s, "resample: source");
     if (source.thickness.size() != s.size()) {
-        throw InputError("resample: source thickness has " + std::to_string(source.thickness.size()) +
-                         " values but its grid " + std::to_string(s.size()) + " pixels");
+        throw InputError("resample: source thickness has " +
+                         std::to_string(source.thickness.size()) + " values but its grid " +
+                         std::to_string(s.size()) + " pixels");
     }
     const bool holes = source.hole_mask.size() == s.size();
     ThicknessMap out = ThicknessMap::Empty(grid, false);
@@ -344,8 +348,8 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
             row.coverage = Coverage(map);
             row.vs_mesh = CompareMaps(mesh_map, map).stats;
             if (result.has_truth) row.vs_truth = CompareMaps(truth_here, map).stats;
-            row.crop = CropMap(grid, map.thickness, result.crop_x_min, result.crop_x_max,
-                               theta_min, theta_max);
+            row.crop = CropMap(grid, map.thickness, result.crop_x_min, result.crop_x_max, theta_min,
+                               theta_max);
             result.rows.push_back(std::move(row));
             ++done;
             report();

@@ -92,11 +92,16 @@ std::string SweepCsv(const SweepResult& result) {
 
 // NaN statistics (no overlap) become JSON null, which nlohmann writes for non-finite numbers.
 json StatsJson(const CompareStats& s) {
-    return {{"pixels", s.pixels},       {"coverage_a", s.coverage_a},
-            {"coverage_b", s.coverage_b}, {"coverage_both", s.coverage_both},
-            {"rmse", s.rmse},           {"bias", s.bias},
-            {"mean_abs", s.mean_abs},   {"p95_abs", s.p95_abs},
-            {"p99_abs", s.p99_abs},     {"max_abs", s.max_abs}};
+    return {{"pixels", s.pixels},
+            {"coverage_a", s.coverage_a},
+            {"coverage_b", s.coverage_b},
+            {"coverage_both", s.coverage_both},
+            {"rmse", s.rmse},
+            {"bias", s.bias},
+            {"mean_abs", s.mean_abs},
+            {"p95_abs", s.p95_abs},
+            {"p99_abs", s.p99_abs},
+            {"max_abs", s.max_abs}};
 }
 
 json GridJson(const MapGrid& grid) {
@@ -229,8 +234,7 @@ std::vector<PlotSeries> Fig6Series(const SweepResult& result) {
                               return static_cast<double>(r.octree.leaf_count);
                           })});
     }
-    PlotSeries surface{"full walls: (4/pi) A / v^2", Voxels(result), {},
-                       LineStyle::kDashed, false};
+    PlotSeries surface{"full walls (4/pi) A/v/v", Voxels(result), {}, LineStyle::kDashed, false};
     for (const double v : result.params.voxel_resolutions) {
         surface.y.push_back(4.0 / M_PI * result.mesh_area / (v * v));
     }
@@ -245,13 +249,13 @@ std::vector<PlotSeries> Fig6Series(const SweepResult& result) {
     return series;
 }
 
-std::vector<PlotSeries> CountSeries(const SweepResult& result,
-                                    std::size_t OctreeStats::*count) {
+std::vector<PlotSeries> CountSeries(const SweepResult& result, std::size_t OctreeStats::*count) {
     std::vector<PlotSeries> series;
     for (const SweepCloud c : Clouds(result)) {
-        series.push_back({CloudLabel(c), Voxels(result), PerVoxel(result, c, [&](const SweepRow& r) {
-                              return static_cast<double>(r.octree.*count);
-                          })});
+        series.push_back(
+            {CloudLabel(c), Voxels(result), PerVoxel(result, c, [&](const SweepRow& r) {
+                 return static_cast<double>(r.octree.*count);
+             })});
     }
     series.push_back({"rays cast", Voxels(result), RaysCast(result), LineStyle::kDashed, false});
     return series;
@@ -274,23 +278,27 @@ std::vector<PlotSeries> ErrorSeries(const SweepResult& result) {
     return series;
 }
 
-// Robust colour range of the mesh row (0.5 % and 99.5 % of its finite values), so that a few
-// stray pixels do not wash out the scale; NaN when the mesh row has no finite value.
-void MeshColourRange(const SweepResult& result, double& lo, double& hi) {
+// Shared colour range of the mosaic: the 1st and 99th percentiles of every panel's finite values,
+// so the octree's quantisation (thickness steps of the order of v) shows against the mesh row
+// while a few stray voxels do not wash out the scale. NaN when no panel has a finite value.
+void PanelColourRange(const std::vector<std::vector<MapPatch>>& panels, double& lo, double& hi) {
     std::vector<float> values;
-    for (const SweepMeshRow& m : result.mesh) {
-        for (const float v : m.crop.values) {
-            if (std::isfinite(v)) values.push_back(v);
+    for (const auto& row : panels) {
+        for (const MapPatch& patch : row) {
+            for (const float v : patch.values) {
+                if (std::isfinite(v)) values.push_back(v);
+            }
         }
     }
     lo = hi = NAN;
     if (values.empty()) return;
-    std::sort(values.begin(), values.end());
     const auto at = [&](double q) {
-        return values[static_cast<std::size_t>(q * (values.size() - 1))];
+        auto k = values.begin() + static_cast<std::ptrdiff_t>(q * (values.size() - 1));
+        std::nth_element(values.begin(), k, values.end());
+        return static_cast<double>(*k);
     };
-    lo = at(0.005);
-    hi = at(0.995);
+    lo = at(0.01);
+    hi = at(0.99);
 }
 
 void WriteMosaic(const std::string& path, const SweepResult& result) {
@@ -321,17 +329,19 @@ void WriteMosaic(const std::string& path, const SweepResult& result) {
     const int long_side = 220;
     if (arc >= length) {
         options.panel_width_px = long_side;
-        options.panel_height_px = std::max(40, static_cast<int>(std::lround(long_side * length / arc)));
+        options.panel_height_px =
+            std::max(40, static_cast<int>(std::lround(long_side * length / arc)));
     } else {
         options.panel_height_px = long_side;
-        options.panel_width_px = std::max(40, static_cast<int>(std::lround(long_side * arc / length)));
+        options.panel_width_px =
+            std::max(40, static_cast<int>(std::lround(long_side * arc / length)));
     }
-    MeshColourRange(result, options.value_min, options.value_max);
+    PanelColourRange(panels, options.value_min, options.value_max);
     options.title = "Fig. 10: octree thickness maps against voxel resolution (paper: A-F)";
     char footnote[256];
     std::snprintf(footnote, sizeof footnote,
-                  "x %.6g - %.6g mm down, theta %.6g - %.6g deg across; scale clipped to the mesh "
-                  "row's 0.5-99.5 %%",
+                  "x %.1f - %.1f mm down, theta %.1f - %.1f deg across, colours clipped to the "
+                  "1-99 %% range of all panels",
                   result.crop_x_min, result.crop_x_max, result.params.crop_theta_min_deg,
                   result.params.crop_theta_max_deg);
     options.footnote = footnote;

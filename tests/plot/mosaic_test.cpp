@@ -116,8 +116,8 @@ TEST(Mosaic, ExplicitRangeClampsValuesAndEmptyPatchesStayBlank) {
     options.value_min = 0.0;
     options.value_max = 10.0;
     const std::string path = dir.File("m.png");
-    const MosaicFrame frame = WriteMosaicPng(
-        path, {{Constant(-5.0f, 2, 2), Constant(50.0f, 2, 2), MapPatch{}}}, options);
+    const MosaicFrame frame =
+        WriteMosaicPng(path, {{Constant(-5.0f, 2, 2), Constant(50.0f, 2, 2), MapPatch{}}}, options);
     const Png png = ReadPng(path);
     const auto at = [&](int c, int dx, int dy) {
         return png.At(frame.PanelX(c) + dx, frame.PanelY(0) + dy);

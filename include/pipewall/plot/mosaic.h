@@ -28,8 +28,8 @@ struct MapPatch {
 /// [theta_min, theta_max] (mm, radians; 0 <= theta_min < theta_max <= 2π, the window does not
 /// wrap through θ = 0). Throws InputError when `values` does not match the grid or no pixel centre
 /// lies in the window, ConfigError for an empty or out-of-range window.
-MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x_min,
-                 double x_max, double theta_min, double theta_max);
+MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x_min, double x_max,
+                 double theta_min, double theta_max);
 
 /// Captions, panel size and colour scale of a mosaic.
 struct MosaicOptions {
@@ -77,7 +77,8 @@ struct MosaicFrame {
 /// maps as WriteMapPng). Throws InputError when the panel rows do not match the captions or a
 /// patch's values do not match its size, ConfigError from Validate(), IoError naming the file.
 /// Returns the panel layout.
-MosaicFrame WriteMosaicPng(const std::string& path, const std::vector<std::vector<MapPatch>>& panels,
-                    const MosaicOptions& options);
+MosaicFrame WriteMosaicPng(const std::string& path,
+                           const std::vector<std::vector<MapPatch>>& panels,
+                           const MosaicOptions& options);
 
 }  // namespace pipewall

@@ -164,7 +164,8 @@ struct SweepOutputs {
 /// - fig7_voxel2.png: Voxel[2] rays vs v, with the number of rays cast;
 /// - fig8_zero_intersections.png: zero-intersection rays vs v (log y), with the rays cast;
 /// - fig10_mosaic.png: the thickness maps inside the crop window, raw row (scan inputs), then
-///   upsampled, then the Embree mesh reference, one column per v, on the mesh row's colour scale;
+///   upsampled, then the Embree mesh reference, one column per v, on one colour scale (the 1st to
+///   99th percentile of all panels' values);
 /// - error_vs_v.png: RMSE vs v of the octree maps and of the mesh map against the truth (without
 ///   a truth map: of the octree maps against the mesh map);
 /// - sweep.json: parameters, sizes and every row.

@@ -41,15 +41,15 @@ std::string FormatLinearTick(double value, double step) {
         scale = 1e3;
     }
     const double scaled_step = step / scale;
-    const int decimals =
-        std::max(0, static_cast<int>(std::ceil(-std::log10(scaled_step) - 1e-9)));
+    const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(scaled_step) - 1e-9)));
     char buffer[64];
     std::snprintf(buffer, sizeof buffer, "%.*f%s", decimals, value / scale, suffix);
     return buffer;
 }
 
 std::string FormatDecade(int exponent) {
-    static const char* kLarge[] = {"1", "10", "100", "1k", "10k", "100k", "1M", "10M", "100M", "1G"};
+    static const char* kLarge[] = {"1",    "10", "100", "1k",   "10k",
+                                   "100k", "1M", "10M", "100M", "1G"};
     if (exponent >= 0 && exponent <= 9) return kLarge[exponent];
     if (exponent == -1) return "0.1";
     if (exponent == -2) return "0.01";

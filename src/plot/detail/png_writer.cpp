@@ -35,9 +35,8 @@ void WritePngFile(const std::string& file, const std::string& path, const Canvas
 }  // namespace
 
 void WriteCanvasPng(const std::string& path, const Canvas& canvas) {
-    WriteFileAtomically(path, [&](const std::string& temporary) {
-        WritePngFile(temporary, path, canvas);
-    });
+    WriteFileAtomically(
+        path, [&](const std::string& temporary) { WritePngFile(temporary, path, canvas); });
 }
 
 }  // namespace pipewall::detail
