@@ -1,0 +1,185 @@
+// `pipewall filter-sweep`: the evaluation of Dziubich et al. (paper 2, Figs. 4-9) — cloud size
+// and processing frequency of each frame filter over its parameter, pipewall and PCL side by side.
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "commands.h"
+#include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
+#include "pipewall/plot/line_plot.h"
+#include "pipewall/stream/organized_filters.h"
+#include "pipewall/stream/synthetic_frame.h"
+
+namespace pipewall::cli {
+
+namespace {
+
+constexpr double kCameraHz = 30.0;
+
+struct SweepOptions {
+    std::string output;
+    std::vector<std::string> frames;
+    int synthetic = 1;
+    int repeats = 3;
+    bool no_pcl = false;
+};
+
+struct Sweep {
+    std::string name;       // file stem
+    std::string parameter;  // swept parameter, with unit
+    std::vector<double> values;
+    FrameFilterParams (*make)(double);
+};
+
+const std::vector<Sweep>& Sweeps() {
+    static const std::vector<Sweep> sweeps = {
+        {"voxelgrid_leaf", "leaf size [mm]", {5, 10, 20, 50, 100, 200, 500},
+         [](double v) -> FrameFilterParams { return VoxelGridParams{v}; }},
+        {"passthrough_range", "z_max of range [0, z_max] [mm]",
+         {500, 750, 1000, 1250, 1500, 2000, 2500, 3000, 4000},
+         [](double v) -> FrameFilterParams {
+             return PassThroughParams{PassThroughField::kZ, 0.0, v, false};
+         }},
+        {"sor_m_k10", "multiplier m (K = 10)", {0.05, 0.1, 0.25, 0.5, 1, 1.5, 2, 3},
+         [](double v) -> FrameFilterParams {
+             StatisticalOutlierParams p;
+             p.mean_k = 10;
+             p.multiplier = v;
+             return p;
+         }},
+        {"ror_r_k25", "radius r [mm] (K = 25)", {5, 10, 20, 30, 50, 70, 100},
+         [](double v) -> FrameFilterParams {
+             RadiusOutlierParams p;
+             p.radius = v;
+             p.min_neighbors = 25;
+             return p;
+         }},
+        {"ror_k_r50", "neighbours K (r = 50 mm)", {5, 10, 25, 50, 100, 200},
+         [](double v) -> FrameFilterParams {
+             RadiusOutlierParams p;
+             p.radius = 50;
+             p.min_neighbors = static_cast<int>(v);
+             return p;
+         }},
+        {"ror_k_r100", "neighbours K (r = 100 mm)", {5, 10, 25, 50, 100, 200},
+         [](double v) -> FrameFilterParams {
+             RadiusOutlierParams p;
+             p.radius = 100;
+             p.min_neighbors = static_cast<int>(v);
+             return p;
+         }},
+    };
+    return sweeps;
+}
+
+int RunSweep(const SweepOptions& options) {
+    if (options.repeats < 1) {
+        throw ConfigError("filter-sweep: --repeats must be >= 1, got " +
+                          std::to_string(options.repeats));
+    }
+    std::vector<std::pair<std::string, Frame>> frames;
+    for (const auto& path : options.frames) {
+        frames.emplace_back(std::filesystem::path(path).stem().string(), ReadFrame(path));
+    }
+    for (int i = 0; i < options.synthetic; ++i) {
+        SyntheticFrameParams params;
+        params.seed = static_cast<std::uint32_t>(i + 1);
+        frames.emplace_back("synthetic_" + std::to_string(i), MakeSyntheticFrame(params));
+    }
+    if (frames.empty()) throw ConfigError("filter-sweep: no frames, got 0 (use --frame or --synthetic)");
+    std::filesystem::create_directories(options.output);
+    std::ostringstream csv;
+    csv << "sweep,parameter,value,implementation,frame,points_in,points_out,size_pct,seconds,hz,"
+           "frequency_pct,tree_fallbacks\n";
+    std::vector<std::pair<FilterImplementation, std::string>> implementations = {
+        {FilterImplementation::kPipewall, "pipewall"}};
+    if (!options.no_pcl) implementations.emplace_back(FilterImplementation::kPcl, "pcl");
+    for (const Sweep& sweep : Sweeps()) {
+        // series name -> y values per swept value
+        std::map<std::string, std::vector<double>> size, frequency;
+        for (const auto& [impl, impl_name] : implementations) {
+            for (const auto& [frame_name, frame] : frames) {
+                const std::string series = impl_name + " " + frame_name;
+                for (double value : sweep.values) {
+                    const FrameFilterParams params = sweep.make(value);
+                    double seconds = 0.0, size_pct = std::numeric_limits<double>::quiet_NaN();
+                    FrameFilterResult result;
+                    bool ok = true;
+                    // PCL is slow on the outlier filters: one run is enough to rank it.
+                    const int repeats = impl == FilterImplementation::kPcl ? 1 : options.repeats;
+                    try {
+                        for (int r = 0; r < repeats; ++r) {
+                            result = FilterFrame(frame, params, impl);
+                            seconds += result.seconds;
+                        }
+                        seconds /= repeats;
+                        size_pct = 100.0 * result.points_out / result.points_in;
+                    } catch (const InputError& e) {
+                        std::cerr << sweep.name << " " << value << " " << impl_name << ": "
+                                  << e.what() << "\n";
+                        ok = false;
+                    }
+                    const double hz = ok ? 1.0 / seconds : std::numeric_limits<double>::quiet_NaN();
+                    const double frequency_pct = std::min(100.0, 100.0 * hz / kCameraHz);
+                    size[series].push_back(size_pct);
+                    frequency[series].push_back(ok ? frequency_pct : hz);
+                    csv << sweep.name << "," << sweep.parameter << "," << value << "," << impl_name
+                        << "," << frame_name << "," << result.points_in << ","
+                        << result.points_out << "," << size_pct << "," << seconds << "," << hz
+                        << "," << frequency_pct << "," << result.tree_fallbacks << "\n";
+                    std::cout << sweep.name << " " << value << " " << series << ": size "
+                              << size_pct << " %, " << hz << " Hz\n";
+                }
+            }
+        }
+        for (int chart = 0; chart < 2; ++chart) {
+            std::vector<PlotSeries> series;
+            for (const auto& [name, y] : chart == 0 ? size : frequency) {
+                PlotSeries s;
+                s.name = name;
+                s.x = sweep.values;
+                s.y = y;
+                if (name.rfind("pcl", 0) == 0) s.style = LineStyle::kDashed;
+                series.push_back(std::move(s));
+            }
+            LinePlotOptions plot;
+            plot.title = sweep.name + (chart == 0 ? ": cloud size" : ": processing frequency");
+            plot.x_label = sweep.parameter;
+            plot.y_label = chart == 0 ? "size [% of unfiltered]" : "frequency [% of 30 Hz]";
+            plot.width_px = 1100;
+            plot.y_min = 0.0;
+            plot.y_max = 105.0;
+            WriteLinePlotPng((std::filesystem::path(options.output) /
+                              (sweep.name + (chart == 0 ? "_size.png" : "_frequency.png")))
+                                 .string(),
+                             series, plot);
+        }
+    }
+    WriteTextFileAtomically((std::filesystem::path(options.output) / "filter_sweep.csv").string(),
+                            csv.str());
+    std::cout << "wrote " << options.output << "/filter_sweep.csv and 12 PNG charts\n";
+    return 0;
+}
+
+}  // namespace
+
+Action AddFilterSweepCommand(CLI::App& app) {
+    CLI::App* cmd = app.add_subcommand(
+        "filter-sweep", "Paper 2's filter evaluation: size and frequency over each parameter");
+    auto options = std::make_shared<SweepOptions>();
+    cmd->add_option("-o,--output", options->output, "Output directory")->required();
+    cmd->add_option("--frame", options->frames,
+                    "Frame file (organized .pcd or 16-bit depth image), repeatable");
+    cmd->add_option("--synthetic", options->synthetic, "Synthetic frames")->capture_default_str();
+    cmd->add_option("--repeats", options->repeats, "Timed runs per point (pipewall)")
+        ->capture_default_str();
+    cmd->add_flag("--no-pcl", options->no_pcl, "Skip PCL's implementations");
+    return [options] { return RunSweep(*options); };
+}
+
+}  // namespace pipewall::cli

@@ -1,0 +1,168 @@
+// `pipewall stream send|merge`: one sender process per camera and a merger, over ZeroMQ.
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
+#include "pipewall/stream/stream.h"
+#include "pipewall/stream/synthetic_frame.h"
+
+namespace pipewall::cli {
+
+namespace {
+
+struct SendOptions {
+    SenderParams sender;
+    std::vector<std::string> filters;
+    std::string codec = "depth-zstd";
+    std::vector<std::string> frames;  // files; empty = synthetic
+    int synthetic_frames = 4;
+    double yaw_deg = 0.0;  // camera pose: rotation about the vertical axis, then translation
+    std::vector<double> translation = {0.0, 0.0, 0.0};
+    bool pcl = false;
+};
+
+struct MergeOptions {
+    MergerRunParams run;
+    int cameras = 1;
+    std::string report;
+};
+
+int RunSend(const SendOptions& options) {
+    SenderParams params = options.sender;
+    for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
+    params.codec.codec = ParseFrameCodec(options.codec);
+    params.implementation = options.pcl ? FilterImplementation::kPcl : FilterImplementation::kPipewall;
+    if (options.translation.size() != 3) {
+        throw ConfigError("stream.send: --translation needs 3 values, got " +
+                          std::to_string(options.translation.size()));
+    }
+    params.pose = Eigen::Translation3f(Eigen::Vector3d(options.translation.data()).cast<float>()) *
+                  Eigen::AngleAxisf(static_cast<float>(options.yaw_deg * M_PI / 180.0),
+                                    Eigen::Vector3f::UnitY());
+    std::vector<Frame> source;
+    for (const auto& path : options.frames) source.push_back(ReadFrame(path));
+    for (int i = 0; source.empty() || (options.frames.empty() && i < options.synthetic_frames); ++i) {
+        // Recorded before streaming: acquisition replays them at the camera rate.
+        SyntheticFrameParams synthetic;
+        synthetic.seed = 1000 * params.camera_id + static_cast<std::uint32_t>(i) + 1;
+        source.push_back(MakeSyntheticFrame(synthetic));
+    }
+    const SenderReport report = RunSender(params, source);
+    std::cout << "camera " << params.camera_id << ": acquired " << report.acquired << ", sent "
+              << report.sent << ", dropped " << report.dropped << ", missed periods "
+              << report.missed_periods << ", bytes/frame "
+              << (report.sent ? report.bytes / report.sent : 0) << ", filter ms/frame "
+              << 1e3 * report.filter_s / std::max<std::uint64_t>(1, report.acquired)
+              << ", encode ms/frame "
+              << 1e3 * report.encode_s / std::max<std::uint64_t>(1, report.acquired) << "\n";
+    return 0;
+}
+
+int RunMerge(MergeOptions options) {
+    options.run.merge.cameras.clear();
+    for (int i = 0; i < options.cameras; ++i) options.run.merge.cameras.push_back(i);
+    std::uint64_t merged_points = 0;
+    const MergerReport report = RunMerger(options.run, [&](const MergedInstant& instant) {
+        merged_points += instant.cloud.size();
+        if (!instant.complete) {
+            std::cerr << "instant " << instant.sequence << " released after timeout, missing:";
+            for (auto id : instant.cameras_missing) std::cerr << " " << id;
+            std::cerr << "\n";
+        }
+    });
+    nlohmann::json json;
+    json["seconds"] = report.seconds;
+    json["instants_complete"] = report.instants_complete;
+    json["instants_partial"] = report.instants_partial;
+    json["malformed"] = report.malformed;
+    json["unknown_camera"] = report.unknown_camera;
+    json["latency_p50_ms"] = report.LatencyPercentile(50);
+    json["latency_p99_ms"] = report.LatencyPercentile(99);
+    json["events"] = report.events;
+    std::cout << std::fixed << std::setprecision(2);
+    std::cout << "camera  received  dropped  late  fps    bytes/frame  ratio  filter_ms  "
+                 "encode_ms  decode_ms\n";
+    for (const auto& c : report.cameras) {
+        const double n = std::max<std::uint64_t>(1, c.received);
+        const double fps = report.seconds > 0 ? c.received / report.seconds : 0.0;
+        // Ratio against 12 bytes (float xyz) per transmitted point.
+        const double ratio = c.bytes ? 12.0 * c.points / c.bytes : 0.0;
+        std::cout << std::setw(6) << c.camera_id << std::setw(10) << c.received << std::setw(9)
+                  << c.dropped << std::setw(6) << c.late << std::setw(7) << fps << std::setw(13)
+                  << c.bytes / n << std::setw(7) << ratio << std::setw(11) << c.filter_ms / n
+                  << std::setw(11) << c.encode_ms / n << std::setw(11) << c.decode_ms / n << "\n";
+        json["cameras"].push_back({{"camera", c.camera_id}, {"received", c.received},
+                                   {"dropped", c.dropped}, {"late", c.late}, {"fps", fps},
+                                   {"bytes_per_frame", c.bytes / n}, {"ratio", ratio},
+                                   {"filter_ms", c.filter_ms / n}, {"encode_ms", c.encode_ms / n},
+                                   {"decode_ms", c.decode_ms / n}});
+    }
+    std::cout << "instants complete " << report.instants_complete << ", partial "
+              << report.instants_partial << ", malformed " << report.malformed
+              << ", latency p50 " << report.LatencyPercentile(50) << " ms, p99 "
+              << report.LatencyPercentile(99) << " ms, merged points/instant "
+              << (report.instants_complete + report.instants_partial
+                      ? merged_points / (report.instants_complete + report.instants_partial)
+                      : 0)
+              << "\n";
+    for (const auto& event : report.events) std::cout << "event: " << event << "\n";
+    if (!options.report.empty()) WriteTextFileAtomically(options.report, json.dump(2) + "\n");
+    return 0;
+}
+
+}  // namespace
+
+Action AddStreamCommand(CLI::App& app) {
+    CLI::App* cmd = app.add_subcommand(
+        "stream", "Stream organized depth frames: `stream send` (one camera) and `stream merge`");
+    cmd->require_subcommand(1);
+    auto send = std::make_shared<SendOptions>();
+    CLI::App* s = cmd->add_subcommand("send", "Acquire, filter, compress and send one camera");
+    s->add_option("--connect", send->sender.connect, "Merger address")->capture_default_str();
+    s->add_option("--camera", send->sender.camera_id, "Camera id")->capture_default_str();
+    s->add_option("--fps", send->sender.fps, "Acquisition rate")->capture_default_str();
+    s->add_option("--frames", send->sender.frames, "Frames to send")->capture_default_str();
+    s->add_option("--filter", send->filters,
+                  "Filter spec, repeatable: passthrough:z:<min>:<max>, voxelgrid:<leaf>, "
+                  "sor:<K>:<m>, ror:<r>:<K> (mm)");
+    s->add_flag("--pcl", send->pcl, "Use PCL's filter implementations");
+    s->add_option("--codec", send->codec, "points-zstd, depth-zstd, depth-quantized-zstd")
+        ->capture_default_str();
+    s->add_option("--quant-step", send->sender.codec.quant_step, "Lossy depth step, mm")
+        ->capture_default_str();
+    s->add_option("--zstd-level", send->sender.codec.zstd_level, "zstd level")
+        ->capture_default_str();
+    s->add_option("--frame", send->frames, "Frame file (organized .pcd or 16-bit depth image), "
+                                           "repeatable; default: synthetic frames");
+    s->add_option("--synthetic-frames", send->synthetic_frames, "Synthetic frames to replay")
+        ->capture_default_str();
+    s->add_option("--yaw-deg", send->yaw_deg, "Camera pose: yaw about the vertical axis")
+        ->capture_default_str();
+    s->add_option("--translation", send->translation, "Camera pose: translation x y z, mm")
+        ->expected(3);
+    s->add_option("--send-queue", send->sender.send_queue, "Send queue, frames")
+        ->capture_default_str();
+    s->add_option("--stall-after", send->sender.stall_after, "Fault injection: stall after N frames");
+    s->add_option("--stall-s", send->sender.stall_s, "Fault injection: stall length, s");
+
+    auto merge = std::make_shared<MergeOptions>();
+    CLI::App* m = cmd->add_subcommand("merge", "Receive, decompress, transform and merge");
+    m->add_option("--bind", merge->run.bind, "Address to bind")->capture_default_str();
+    m->add_option("--cameras", merge->cameras, "Cameras 0..N-1")->capture_default_str();
+    m->add_option("--timeout-ms", merge->run.merge.timeout_ms, "Merge timeout")
+        ->capture_default_str();
+    m->add_option("--duration-s", merge->run.duration_s, "Stop after (0 = when senders finish)")
+        ->capture_default_str();
+    m->add_option("--idle-s", merge->run.idle_s, "Stop after this long without messages")
+        ->capture_default_str();
+    m->add_option("--report", merge->report, "Write the figures as JSON here");
+    return [s, send, merge] { return s->parsed() ? RunSend(*send) : RunMerge(*merge); };
+}
+
+}  // namespace pipewall::cli
