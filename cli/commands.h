@@ -11,6 +11,8 @@ using Action = std::function<int()>;
 Action AddRunCommand(CLI::App& app);
 Action AddSynthCommand(CLI::App& app);
 Action AddCompareCommand(CLI::App& app);
+Action AddFilterSweepCommand(CLI::App& app);
+Action AddStreamCommand(CLI::App& app);
 Action AddSweepCommand(CLI::App& app);
 
 }  // namespace pipewall::cli

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddRunCommand);
     add(pipewall::cli::AddSynthCommand);
     add(pipewall::cli::AddCompareCommand);
+    add(pipewall::cli::AddFilterSweepCommand);
+    add(pipewall::cli::AddStreamCommand);
     add(pipewall::cli::AddSweepCommand);
 
     CLI11_PARSE(app, argc, argv);
