@@ -170,7 +170,12 @@ void MapConfig::Validate() const {
 }
 
 std::vector<FilterStage> PipelineConfig::DefaultFilters() {
-    return {MakeFilterStage(VoxelGridParams{}), MakeFilterStage(RadiusOutlierParams{}),
+    // 1.2 mm, the top of the paper's 0.8–1.2 mm: each centroid then averages more raw points, and
+    // on the 2M-point synth pipe the thickness RMSE falls from 0.026 mm (1.0 mm leaf) to
+    // 0.020 mm while reconstruction gets faster (benchmarks/results/tuning.md).
+    VoxelGridParams voxel;
+    voxel.leaf_size = 1.2;
+    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{}),
             MakeFilterStage(StatisticalOutlierParams{})};
 }
 

@@ -66,7 +66,7 @@ struct PipelineConfig {
     HoleFillConfig hole_filling;
     OutputConfig output;
 
-    /// Voxel grid (1 mm, the middle of the paper's 0.8–1.2 mm), radius outliers, statistical
+    /// Voxel grid (1.2 mm, the top of the paper's 0.8–1.2 mm), radius outliers, statistical
     /// outliers, with the outlier parameters derived from the point resolution.
     static std::vector<FilterStage> DefaultFilters();
 

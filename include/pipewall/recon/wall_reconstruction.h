@@ -22,8 +22,11 @@ struct ReconstructionParams {
     /// Marching-cubes cell edge, mm. NaN = `cell_size_spacing` × the wall's mean point spacing.
     /// A positive `grid_resolution` takes precedence over both.
     double cell_size = std::numeric_limits<double>::quiet_NaN();
-    /// Derived cell size in units of the mean point spacing, > 0.
-    double cell_size_spacing = 1.0;
+    /// Derived cell size in units of the mean point spacing, > 0. The extractor's vertices are
+    /// projected onto the RIMLS surface and its corner rule keeps coarse cells closed, so the cell
+    /// only has to resolve the surface's shape: 2 spacings cost a quarter of the vertices of 1 and
+    /// measured no less accurate on synth pipes (benchmarks/results/tuning.md).
+    double cell_size_spacing = 2.0;
     /// Cells along the largest side of each wall's bounding box (paper: 1800–2400); 0 = use the
     /// cell size instead.
     int grid_resolution = 0;
