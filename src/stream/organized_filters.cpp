@@ -14,7 +14,6 @@
 #include <optional>
 #include <sstream>
 
-#include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -22,9 +21,13 @@ namespace pipewall {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-// Largest half-width of a pixel window; beyond it a k-d tree answers (a 65 × 65 window costs
-// as much as a tree query on a Kinect frame).
-constexpr int kMaxWindow = 32;
+// Largest half-width of a pixel window searched ring by ring; the few points it cannot settle
+// (isolated points, points near the camera) go to the tile boxes.
+constexpr int kMaxWindow = 16;
+// Relative and absolute slack of the distance bounds: far above the float rounding of the
+// distances (~1e-7) and of the projection.
+constexpr double kRelativeSlack = 1e-6;
+constexpr double kAbsoluteSlack = 1e-6;
 
 bool IsFinite(const Eigen::Vector3f& p) { return p.allFinite(); }
 
@@ -41,21 +44,130 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Pixel half-width a window around p needs to contain every point within 3D distance d of p
-// (see FilterFrame); infinite when d >= z_p.
-double WindowBound(const Eigen::Vector3f& p, double d, const CameraIntrinsics& k,
-                   double deviation) {
-    const double z = p.z();
-    d = d * (1.0 + 1e-6) + 1e-6;  // float rounding of the distances and of the projection
-    if (!(d < z)) return std::numeric_limits<double>::infinity();
-    const double scale = d / ((z - d) * z);
-    const double bound_u = k.fx * scale * std::hypot(double(p.x()), z);
-    const double bound_v = k.fy * scale * std::hypot(double(p.y()), z);
-    return std::max(bound_u, bound_v) + 2.0 * deviation;
+// Calls visit(x, y) for the cells of a width × height grid at Chebyshev distance `ring` from
+// (u, v).
+template <class Visit>
+void VisitRing(int width, int height, int u, int v, int ring, Visit visit) {
+    if (ring == 0) {
+        visit(u, v);
+        return;
+    }
+    const int top = v - ring, bottom = v + ring, left = u - ring, right = u + ring;
+    const int x0 = std::max(0, left), x1 = std::min(width - 1, right);
+    if (top >= 0) {
+        for (int x = x0; x <= x1; ++x) visit(x, top);
+    }
+    if (bottom < height) {
+        for (int x = x0; x <= x1; ++x) visit(x, bottom);
+    }
+    const int y0 = std::max(0, top + 1), y1 = std::min(height - 1, bottom - 1);
+    if (left >= 0) {
+        for (int y = y0; y <= y1; ++y) visit(left, y);
+    }
+    if (right < width) {
+        for (int y = y0; y <= y1; ++y) visit(right, y);
+    }
 }
 
-// The finite points of an organized frame with their pixel → compact index map, and a k-d tree
-// built the first time a point needs one.
+// The projection bound of FilterFrame around one point p: a point within 3D distance d of p
+// lies at most slope·d'/(z - d') + 2·deviation pixels from p's pixel, d' = d with slack.
+class PixelBound {
+   public:
+    PixelBound(const Eigen::Vector3f& p, const CameraIntrinsics& k, double deviation)
+        : z_(p.z()), margin_(2.0 * deviation) {
+        const double x = p.x(), y = p.y();
+        slope_ = std::max(k.fx * std::sqrt(x * x + z_ * z_), k.fy * std::sqrt(y * y + z_ * z_)) / z_;
+    }
+
+    /// Pixel half-width of a window holding every point within distance d; infinite when
+    /// d >= z (or z <= 0).
+    double Window(double d) const {
+        d = d * (1.0 + kRelativeSlack) + kAbsoluteSlack;
+        if (!(d < z_)) return std::numeric_limits<double>::infinity();
+        return slope_ * d / (z_ - d) + margin_;
+    }
+
+    /// The largest squared distance d² with Window(d) <= ring (points outside the ring-window
+    /// are farther than d), or -1 when there is none: the inverse of Window.
+    double MaxSquaredInside(int ring) const {
+        const double r = ring - margin_;
+        if (!(r > 0.0) || !(z_ > 0.0)) return -1.0;
+        const double d = (r * z_ / (slope_ + r) - kAbsoluteSlack) / (1.0 + kRelativeSlack);
+        return d > 0.0 ? d * d * (1.0 - 1e-9) : -1.0;
+    }
+
+   private:
+    double z_, margin_, slope_ = 0.0;
+};
+
+// Axis-aligned boxes of the finite points of kTile × kTile pixel tiles, built in one pass: they
+// settle the points the pixel window cannot (the box distance bounds every point inside a tile)
+// at a fraction of a k-d tree's build cost.
+class TileBoxes {
+   public:
+    static constexpr int kTile = 8;
+
+    explicit TileBoxes(const Frame& frame)
+        : frame_(frame),
+          tiles_u_((frame.width + kTile - 1) / kTile),
+          tiles_v_((frame.height + kTile - 1) / kTile),
+          boxes_(std::size_t(tiles_u_) * tiles_v_) {
+        for (int v = 0; v < frame.height; ++v) {
+            for (int u = 0; u < frame.width; ++u) {
+                const Eigen::Vector3f& p = frame.points[std::size_t(v) * frame.width + u];
+                if (IsFinite(p)) boxes_[Tile(u / kTile, v / kTile)].extend(p);
+            }
+        }
+    }
+
+    /// Calls visit(pixel) for every finite pixel outside the square window of half-width
+    /// `skip` around (u, v) whose tile may hold a point at squared distance <= bound() from p,
+    /// tiles in rings of growing distance; stops early once done(ring) says that every pixel at
+    /// least `ring` pixels from (u, v) is irrelevant.
+    template <class Bound, class Done, class Visit>
+    void Search(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound, Done done,
+                Visit visit) const {
+        const int tu = u / kTile, tv = v / kTile;
+        const int last = std::max({tu, tiles_u_ - 1 - tu, tv, tiles_v_ - 1 - tv});
+        for (int ring = 0; ring <= last; ++ring) {
+            if (ring >= 2 && done((ring - 1) * kTile + 1)) return;
+            VisitRing(tiles_u_, tiles_v_, tu, tv, ring, [&](int x, int y) {
+                const Eigen::AlignedBox3f& box = boxes_[Tile(x, y)];
+                if (box.isEmpty()) return;
+                const double limit = bound();
+                if (BoxSquaredDistance(box, p) > limit * (1.0 + 1e-5) + 1e-9) return;
+                const int y1 = std::min(frame_.height, (y + 1) * kTile);
+                const int x1 = std::min(frame_.width, (x + 1) * kTile);
+                for (int py = y * kTile; py < y1; ++py) {
+                    const bool skip_row = std::abs(py - v) <= skip;
+                    for (int px = x * kTile; px < x1; ++px) {
+                        if (skip_row && std::abs(px - u) <= skip) continue;
+                        visit(std::size_t(py) * frame_.width + px);
+                    }
+                }
+            });
+        }
+    }
+
+   private:
+    std::size_t Tile(int x, int y) const { return std::size_t(y) * tiles_u_ + x; }
+
+    static double BoxSquaredDistance(const Eigen::AlignedBox3f& box, const Eigen::Vector3f& p) {
+        double sum = 0.0;
+        for (int axis = 0; axis < 3; ++axis) {
+            const double gap = std::max({0.0, double(box.min()[axis]) - p[axis],
+                                         double(p[axis]) - box.max()[axis]});
+            sum += gap * gap;
+        }
+        return sum;
+    }
+
+    const Frame& frame_;
+    int tiles_u_, tiles_v_;
+    std::vector<Eigen::AlignedBox3f> boxes_;
+};
+
+// The finite points of a frame with their pixel → compact index map.
 class FrameIndex {
    public:
     explicit FrameIndex(const Frame& frame) : compact_(frame.points.size(), -1) {
@@ -67,15 +179,10 @@ class FrameIndex {
     }
     const PointCloud& cloud() const { return cloud_; }
     std::int32_t compact(std::size_t pixel) const { return compact_[pixel]; }
-    const detail::PointTree& tree() {
-        if (!tree_) tree_ = std::make_unique<detail::PointTree>(cloud_);
-        return *tree_;
-    }
 
    private:
     std::vector<std::int32_t> compact_;
     PointCloud cloud_;
-    std::unique_ptr<detail::PointTree> tree_;
 };
 
 FrameFilterResult StartResult(const Frame& frame) {
@@ -151,8 +258,7 @@ void SelectThroughCloud(const Frame& frame, FrameFilterResult& result, Run run) 
 
 void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams& params,
                              FrameFilterResult& result) {
-    FrameIndex index(frame);
-    const std::size_t n = index.cloud().size();
+    const std::size_t n = result.points_in;
     const std::size_t k = static_cast<std::size_t>(params.mean_k) + 1;
     if (n < k) {
         throw InputError("stream.filter.sor: need more than mean_k = " +
@@ -160,58 +266,62 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     }
     const double deviation = MaxPixelDeviation(frame);
     const int width = frame.width, height = frame.height;
-    std::vector<float> mean_distance(n);
-    std::vector<float> candidates;
-    std::vector<std::uint32_t> tree_index(k);
-    std::vector<float> tree_squared(k);
-    int w = std::max(1, static_cast<int>(std::ceil((std::sqrt(double(k)) - 1.0) / 2.0)) + 1);
+    const Eigen::Vector3f* points = frame.points.data();
+    std::optional<TileBoxes> tiles;
+    std::vector<float> mean_distance(frame.points.size(), 0.0f);
+    // The k smallest squared distances seen so far, ascending; +inf = not yet filled. Invalid
+    // pixels never enter: their distance is NaN and NaN < x is false.
+    std::vector<float> nearest(k);
+    constexpr float kInf = std::numeric_limits<float>::infinity();
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
-            const std::int32_t c = index.compact(pixel);
-            if (c < 0) continue;
-            const Eigen::Vector3f& p = frame.points[pixel];
-            // Start from the window the previous point needed: neighbours need similar ones.
-            w = std::clamp(w - 1, 1, kMaxWindow);
+            const Eigen::Vector3f p = points[pixel];
+            if (!IsFinite(p)) continue;
+            const PixelBound bound(p, frame.intrinsics, deviation);
+            std::fill(nearest.begin(), nearest.end(), kInf);
+            const auto visit = [&](std::size_t q) {
+                const float squared = SquaredDistance(p, points[q]);
+                if (!(squared < nearest[k - 1])) return;
+                std::size_t i = k - 1;
+                for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
+                nearest[i] = squared;
+            };
+            // Settled once every point at least `ring` pixels away is provably farther than
+            // the k-th nearest so far.
+            const auto settled_beyond = [&](int ring) {
+                return nearest[k - 1] != kInf &&
+                       double(nearest[k - 1]) <= bound.MaxSquaredInside(ring - 1);
+            };
+            const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
             bool settled = false;
-            while (true) {
-                candidates.clear();
-                for (int y = std::max(0, v - w); y <= std::min(height - 1, v + w); ++y) {
-                    const Eigen::Vector3f* row = frame.points.data() + std::size_t(y) * width;
-                    for (int x = std::max(0, u - w); x <= std::min(width - 1, u + w); ++x) {
-                        if (IsFinite(row[x])) candidates.push_back(SquaredDistance(p, row[x]));
-                    }
+            int ring = 0;
+            for (; ring <= std::min(kMaxWindow, whole_image); ++ring) {
+                VisitRing(width, height, u, v, ring,
+                          [&](int x, int y) { visit(std::size_t(y) * width + x); });
+                if (settled_beyond(ring + 1)) {
+                    settled = true;
+                    break;
                 }
-                const bool whole_image = u - w <= 0 && v - w <= 0 && u + w >= width - 1 &&
-                                         v + w >= height - 1;
-                double needed = kMaxWindow + 1;
-                if (candidates.size() >= k) {
-                    std::nth_element(candidates.begin(), candidates.begin() + (k - 1),
-                                     candidates.end());
-                    std::sort(candidates.begin(), candidates.begin() + (k - 1));
-                    needed = WindowBound(p, std::sqrt(double(candidates[k - 1])), frame.intrinsics,
-                                         deviation);
-                    if (needed <= w || whole_image) {
-                        settled = true;
-                        break;
-                    }
-                }
-                if (whole_image || w >= kMaxWindow) break;
-                w = std::min(kMaxWindow, std::max(w + 1, static_cast<int>(std::ceil(needed))));
             }
-            if (!settled) {
+            if (!settled && ring <= whole_image) {
                 ++result.tree_fallbacks;
-                index.tree().Nearest(p, k, tree_index.data(), tree_squared.data());
-                candidates.assign(tree_squared.begin(), tree_squared.end());
+                if (!tiles) tiles.emplace(frame);
+                tiles->Search(
+                    p, u, v, kMaxWindow, [&] { return double(nearest[k - 1]); }, settled_beyond,
+                    visit);
             }
             double sum = 0.0;
-            for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(candidates[j]));
-            mean_distance[c] = static_cast<float>(sum / params.mean_k);
+            for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
+            mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
         }
     }
-    // Threshold exactly as RemoveStatisticalOutliers (and PCL) computes it.
+    // Threshold exactly as RemoveStatisticalOutliers (and PCL) computes it, over the points in
+    // pixel order.
     double sum = 0.0, squared_sum = 0.0;
-    for (float d : mean_distance) {
+    for (std::size_t pixel = 0; pixel < frame.points.size(); ++pixel) {
+        if (!IsFinite(points[pixel])) continue;
+        const float d = mean_distance[pixel];
         const float square = d * d;
         sum += d;
         squared_sum += square;
@@ -219,58 +329,48 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     const double count = static_cast<double>(n);
     const double variance = (squared_sum - sum * sum / count) / (count - 1.0);
     const double threshold = sum / count + params.multiplier * std::sqrt(variance);
-    MaskFrame(frame, result, [&](std::size_t pixel) {
-        return !(mean_distance[index.compact(pixel)] > threshold);
-    });
+    MaskFrame(frame, result,
+              [&](std::size_t pixel) { return !(mean_distance[pixel] > threshold); });
 }
 
 void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                         FrameFilterResult& result) {
-    FrameIndex index(frame);
     const double deviation = MaxPixelDeviation(frame);
     const int width = frame.width, height = frame.height;
+    const Eigen::Vector3f* points = frame.points.data();
     const std::size_t k = static_cast<std::size_t>(params.min_neighbors) + 1;
     const double squared_radius = params.radius * params.radius;
+    std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
-    std::vector<std::uint32_t> tree_index(k);
-    std::vector<float> tree_squared(k);
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
-            if (index.compact(pixel) < 0) continue;
-            const Eigen::Vector3f& p = frame.points[pixel];
-            const double needed = WindowBound(p, params.radius, frame.intrinsics, deviation);
-            const bool bounded = needed <= kMaxWindow;
-            const int last_ring = bounded ? static_cast<int>(std::ceil(needed)) : kMaxWindow;
+            const Eigen::Vector3f p = points[pixel];
+            if (!IsFinite(p)) continue;
+            const double needed = PixelBound(p, frame.intrinsics, deviation).Window(params.radius);
+            const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
+            const bool bounded = needed <= kMaxWindow || whole_image <= kMaxWindow;
+            const int last_ring = std::min(
+                whole_image, needed <= kMaxWindow ? static_cast<int>(std::ceil(needed)) : kMaxWindow);
             std::size_t count = 0;
-            const auto visit = [&](int x, int y) {
-                const Eigen::Vector3f& q = frame.points[std::size_t(y) * width + x];
-                if (IsFinite(q) && !(squared_radius < double(SquaredDistance(p, q)))) ++count;
+            const auto visit = [&](std::size_t q) {
+                // NaN (invalid pixel) distances do not count: NaN < x is false.
+                const float squared = SquaredDistance(p, points[q]);
+                if (double(squared) <= squared_radius) ++count;
             };
             // Rings of growing Chebyshev radius: inliers stop after a few.
             for (int ring = 0; ring <= last_ring && count < k; ++ring) {
-                const int top = v - ring, bottom = v + ring, left = u - ring, right = u + ring;
-                if (ring == 0) {
-                    visit(u, v);
-                    continue;
-                }
-                for (int x = std::max(0, left); x <= std::min(width - 1, right); ++x) {
-                    if (top >= 0) visit(x, top);
-                    if (bottom < height) visit(x, bottom);
-                }
-                for (int y = std::max(0, top + 1); y <= std::min(height - 1, bottom - 1); ++y) {
-                    if (left >= 0) visit(left, y);
-                    if (right < width) visit(right, y);
-                }
+                VisitRing(width, height, u, v, ring,
+                          [&](int x, int y) { visit(std::size_t(y) * width + x); });
             }
-            if (count >= k) {
-                keep[pixel] = 1;
-            } else if (!bounded) {
+            if (count < k && !bounded) {
                 ++result.tree_fallbacks;
-                const std::size_t found =
-                    index.tree().Nearest(p, k, tree_index.data(), tree_squared.data());
-                keep[pixel] = found == k && !(squared_radius < double(tree_squared[k - 1]));
+                if (!tiles) tiles.emplace(frame);
+                tiles->Search(
+                    p, u, v, kMaxWindow, [&] { return count < k ? squared_radius : -1.0; },
+                    [&](int ring) { return count >= k || ring > needed; }, visit);
             }
+            keep[pixel] = count >= k;
         }
     }
     MaskFrame(frame, result, [&](std::size_t pixel) { return keep[pixel] != 0; });

@@ -33,8 +33,8 @@ struct FrameFilterResult {
     std::size_t points_out = 0;  ///< finite points of the output frame
     double seconds = 0.0;        ///< wall time, one thread
     /// pipewall SOR/ROR only: points whose pixel window could not prove the answer and which
-    /// were settled by a k-d tree query instead (a depth edge wider than the window cap, a point
-    /// closer than the radius to the camera).
+    /// were settled by the tile-box search instead (an isolated point whose neighbours lie
+    /// beyond the window cap, a point near the camera).
     std::size_t tree_fallbacks = 0;
 };
 
@@ -47,11 +47,13 @@ struct FrameFilterResult {
 ///   A point q within 3D distance d of p (d < z_p) projects at most
 ///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once the
 ///   window's K-th nearest distance (SOR) or the radius (ROR) fits this bound, plus twice
-///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer; SOR
-///   grows the window until it does, ROR stops as soon as it has counted K neighbours. Points the
-///   window cannot settle within 32 pixels fall back to a k-d tree over the finite points. The
-///   float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
-///   RemoveStatisticalOutliers).
+///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer. Both
+///   search the window ring by ring (SOR keeping the K + 1 smallest distances, stopping once the
+///   K-th fits the bound; ROR stopping as soon as it has counted K neighbours). Points the
+///   window cannot settle within 16 pixels search the rest of the frame through the bounding
+///   boxes of 8 × 8-pixel tiles, skipping every tile whose box is farther than the current K-th
+///   distance (SOR) or the radius (ROR). The float arithmetic is the oracle's, so kept points
+///   are identical (SOR ties aside, see RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
 /// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
 /// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
