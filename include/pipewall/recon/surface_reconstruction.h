@@ -30,9 +30,16 @@ struct SurfaceReconstructionParams {
     /// Block size, corner validity rule and projection of the extractor; its `grid_resolution` and
     /// `cell_size` are replaced by `cell_size_spacing` × s.
     MarchingCubesParams marching_cubes;
-    /// Component removal. Unlike CleanMesh's own absolute mm² threshold, `min_component_area` is
-    /// read here in units of s² (the default 25 = a patch of 5 × 5 spacings) and multiplied by s²
-    /// before CleanMesh runs.
+    /// Trimming, in units of the local spacing a_j of sample j (its nearest-neighbour distance
+    /// averaged over its normals.k nearest samples: the local version of s): a marching-cubes
+    /// vertex farther than this from its nearest sample j is dropped with its triangles. RIMLS
+    /// extrapolates the tangent plane up to its support radius, so without it the surface grows a
+    /// skirt of up to ~6 s past every boundary of the data and across depth discontinuities.
+    /// >= 0; 0 keeps every vertex.
+    double trim_distance_spacing = 2.0;
+    /// Component removal (after trimming). Unlike CleanMesh's own absolute mm² threshold,
+    /// `min_component_area` is read here in units of s² (the default 25 = a patch of 5 × 5
+    /// spacings) and multiplied by s² before CleanMesh runs.
     MeshCleanupParams cleanup;
 
     /// Throws ConfigError (`recon.surface: <what>, got <value>`, or the nested struct's message)
@@ -47,6 +54,8 @@ struct SurfaceReconstruction {
     /// The orientation: `flipped` counts normals reversed to face the viewpoint or a neighbour.
     NormalsReport normals;
     MarchingCubesReport mc;
+    /// Triangles dropped by the trimming (before CleanMesh).
+    std::size_t trimmed_triangles = 0;
     MeshCleanupReport cleanup;
     /// s: mean distance from a point to its nearest other point, in the cloud's unit.
     double mean_spacing = 0.0;
@@ -54,10 +63,10 @@ struct SurfaceReconstruction {
 
 /// Reconstructs a surface from an unoriented point cloud without any pipe model: PCA normals of
 /// the k nearest neighbours oriented toward `params.viewpoint`, a RIMLS field, the sparse marching
-/// cubes at `cell_size_spacing` × s, and removal of small detached components. Normals already in
-/// `cloud` are ignored. Deterministic whatever the thread count. Throws ConfigError on bad params,
-/// InputError when the cloud has too few points for the field (fewer than max(3,
-/// rimls.min_neighbors)) or a non-finite coordinate.
+/// cubes at `cell_size_spacing` × s, trimming of vertices far from the data and removal of small
+/// detached components. Normals already in `cloud` are ignored. Deterministic whatever the thread
+/// count. Throws ConfigError on bad params, InputError when the cloud has too few points for the
+/// field (fewer than max(3, rimls.min_neighbors)) or a non-finite coordinate.
 SurfaceReconstruction ReconstructSurface(const PointCloud& cloud,
                                          const SurfaceReconstructionParams& params = {});
 

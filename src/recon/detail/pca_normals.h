@@ -28,31 +28,28 @@ std::vector<Eigen::Vector3f> FitPcaNormals(const std::vector<Eigen::Vector3f>& p
                                            const KNearest& knn, Fallback&& fallback) {
     const std::size_t n = points.size();
     std::vector<Eigen::Vector3f> normals(n, Eigen::Vector3f::Zero());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 512),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                          for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                              const std::uint32_t* row = knn.Row(i);
-                              // Centre on the point itself in double: pipe-frame coordinates are
-                              // hundreds of mm.
-                              const Eigen::Vector3d base = points[i].cast<double>();
-                              Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-                              for (int j = 0; j < knn.k; ++j)
-                                  mean += points[row[j]].cast<double>() - base;
-                              mean /= knn.k;
-                              Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-                              for (int j = 0; j < knn.k; ++j) {
-                                  const Eigen::Vector3d d =
-                                      points[row[j]].cast<double>() - base - mean;
-                                  cov += d * d.transpose();
-                              }
-                              Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-                              Eigen::Vector3d normal = eig.eigenvectors().col(0);
-                              if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite())
-                                  normal = fallback(i);
-                              if (normal.squaredNorm() == 0.0) normal = Eigen::Vector3d::UnitY();
-                              normals[i] = normal.normalized().cast<float>();
-                          }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, n, 512), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                const std::uint32_t* row = knn.Row(i);
+                // Centre on the point itself in double: pipe-frame coordinates are
+                // hundreds of mm.
+                const Eigen::Vector3d base = points[i].cast<double>();
+                Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+                for (int j = 0; j < knn.k; ++j) mean += points[row[j]].cast<double>() - base;
+                mean /= knn.k;
+                Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+                for (int j = 0; j < knn.k; ++j) {
+                    const Eigen::Vector3d d = points[row[j]].cast<double>() - base - mean;
+                    cov += d * d.transpose();
+                }
+                Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+                Eigen::Vector3d normal = eig.eigenvectors().col(0);
+                if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite()) normal = fallback(i);
+                if (normal.squaredNorm() == 0.0) normal = Eigen::Vector3d::UnitY();
+                normals[i] = normal.normalized().cast<float>();
+            }
+        });
     return normals;
 }
 
@@ -75,8 +72,7 @@ NormalsReport OrientByPrior(PointCloud& cloud, double unsure_threshold, const KN
     for (std::size_t i = 0; i < n; ++i) {
         Eigen::Vector3f& ni = cloud.normals[i];
         const float len = ni.norm();
-        if (!(len > 1e-6f) || !std::isfinite(len))
-        {
+        if (!(len > 1e-6f) || !std::isfinite(len)) {
             std::ostringstream message;
             message << "recon.normals: normal " << i << " is zero or non-finite, got length "
                     << len;
