@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 
 #include "pipewall/recon/marching_cubes.h"
 #include "pipewall/recon/mesh_cleanup.h"
@@ -53,9 +54,11 @@ struct SurfaceReconstruction {
     TriangleMesh mesh;
     /// The orientation: `flipped` counts normals reversed to face the viewpoint or a neighbour.
     NormalsReport normals;
+    /// The extraction, before trimming and cleanup.
     MarchingCubesReport mc;
     /// Triangles dropped by the trimming (before CleanMesh).
     std::size_t trimmed_triangles = 0;
+    /// The component removal after trimming (its area threshold already in the cloud's unit²).
     MeshCleanupReport cleanup;
     /// s: mean distance from a point to its nearest other point, in the cloud's unit.
     double mean_spacing = 0.0;
