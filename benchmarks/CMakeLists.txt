@@ -5,6 +5,7 @@ set(PIPEWALL_BENCH_SOURCES
     octree_bench.cpp
     filters_bench.cpp
     recon_bench.cpp
+    stream_filter_bench.cpp
 )
 
 add_executable(pipewall_bench ${PIPEWALL_BENCH_SOURCES})

@@ -2,6 +2,7 @@
 // and processing frequency of each frame filter over its parameter, pipewall and PCL side by side.
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -10,7 +11,6 @@
 
 #include "commands.h"
 #include "pipewall/error.h"
-#include "pipewall/io/atomic_file.h"
 #include "pipewall/plot/line_plot.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
@@ -27,6 +27,7 @@ struct SweepOptions {
     int synthetic = 1;
     int repeats = 3;
     bool no_pcl = false;
+    int pcl_frames = -1;  // PCL runs on the first pcl_frames frames only; < 0 = all
 };
 
 struct Sweep {
@@ -93,7 +94,13 @@ int RunSweep(const SweepOptions& options) {
     }
     if (frames.empty()) throw ConfigError("filter-sweep: no frames, got 0 (use --frame or --synthetic)");
     std::filesystem::create_directories(options.output);
-    std::ostringstream csv;
+    // Rows are flushed as they come so that a long run can be followed (and is not lost);
+    // the complete file is renamed into place at the end.
+    const std::filesystem::path csv_path =
+        std::filesystem::path(options.output) / "filter_sweep.csv";
+    const std::filesystem::path partial_path = csv_path.string() + ".partial";
+    std::ofstream csv(partial_path);
+    if (!csv) throw IoError("filter-sweep: cannot write " + partial_path.string() + ", got no file");
     csv << "sweep,parameter,value,implementation,frame,points_in,points_out,size_pct,seconds,hz,"
            "frequency_pct,tree_fallbacks\n";
     std::vector<std::pair<FilterImplementation, std::string>> implementations = {
@@ -103,7 +110,12 @@ int RunSweep(const SweepOptions& options) {
         // series name -> y values per swept value
         std::map<std::string, std::vector<double>> size, frequency;
         for (const auto& [impl, impl_name] : implementations) {
-            for (const auto& [frame_name, frame] : frames) {
+            for (std::size_t f = 0; f < frames.size(); ++f) {
+                if (impl == FilterImplementation::kPcl && options.pcl_frames >= 0 &&
+                    f >= static_cast<std::size_t>(options.pcl_frames)) {
+                    break;
+                }
+                const auto& [frame_name, frame] = frames[f];
                 const std::string series = impl_name + " " + frame_name;
                 for (double value : sweep.values) {
                     const FrameFilterParams params = sweep.make(value);
@@ -131,7 +143,7 @@ int RunSweep(const SweepOptions& options) {
                     csv << sweep.name << "," << sweep.parameter << "," << value << "," << impl_name
                         << "," << frame_name << "," << result.points_in << ","
                         << result.points_out << "," << size_pct << "," << seconds << "," << hz
-                        << "," << frequency_pct << "," << result.tree_fallbacks << "\n";
+                        << "," << frequency_pct << "," << result.tree_fallbacks << std::endl;
                     std::cout << sweep.name << " " << value << " " << series << ": size "
                               << size_pct << " %, " << hz << " Hz\n";
                 }
@@ -160,8 +172,9 @@ int RunSweep(const SweepOptions& options) {
                              series, plot);
         }
     }
-    WriteTextFileAtomically((std::filesystem::path(options.output) / "filter_sweep.csv").string(),
-                            csv.str());
+    csv.close();
+    if (!csv) throw IoError("filter-sweep: writing " + partial_path.string() + " failed, got a short file");
+    std::filesystem::rename(partial_path, csv_path);
     std::cout << "wrote " << options.output << "/filter_sweep.csv and 12 PNG charts\n";
     return 0;
 }
@@ -179,6 +192,9 @@ Action AddFilterSweepCommand(CLI::App& app) {
     cmd->add_option("--repeats", options->repeats, "Timed runs per point (pipewall)")
         ->capture_default_str();
     cmd->add_flag("--no-pcl", options->no_pcl, "Skip PCL's implementations");
+    cmd->add_option("--pcl-frames", options->pcl_frames,
+                    "Run PCL on the first N frames only (its outlier filters take seconds per "
+                    "frame); default all");
     return [options] { return RunSweep(*options); };
 }
 

@@ -1,0 +1,70 @@
+// Frame filters of the streaming sender (paper 2, "Depth-frame filtering in distributed
+// streaming") on one 640 × 480 frame, one thread: pipewall's organized filters against PCL's
+// on the finite points. Each benchmark reports `fps` = frames filtered per second; the issue's
+// target is >= 30 fps for every filter. Frame 0 is the real Kinect PCD (when the real data is
+// present), frame 1 the synthetic scene.
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <string>
+
+#include "pipewall/stream/organized_filters.h"
+#include "pipewall/stream/synthetic_frame.h"
+
+namespace {
+
+using pipewall::FilterImplementation;
+using pipewall::Frame;
+using pipewall::FrameFilterParams;
+
+const Frame& BenchFrame(int which) {
+    static const Frame real = [] {
+        // The real scans live beside the repository (../shared/data/real), as for the tests.
+        const std::string path = (std::filesystem::path(__FILE__).parent_path() /
+                                  "../../shared/data/real/pcl-kinect-frames/"
+                                  "frame_20121214T142255.814212.pcd")
+                                     .string();
+        return std::filesystem::exists(path) ? pipewall::ReadOrganizedPcd(path) : Frame{};
+    }();
+    static const Frame synthetic = pipewall::MakeSyntheticFrame(pipewall::SyntheticFrameParams{});
+    return which == 0 ? real : synthetic;
+}
+
+// The paper's settings: K = 10 for SOR, r = 50 mm and K = 25 for ROR.
+FrameFilterParams BenchFilter(const std::string& name) {
+    return pipewall::ParseFrameFilter(name == "passthrough" ? "passthrough:z:0:3000"
+                                      : name == "voxelgrid" ? "voxelgrid:20"
+                                      : name == "sor"       ? "sor:10:1"
+                                                            : "ror:50:25");
+}
+
+void RunFrameFilter(benchmark::State& state, const std::string& filter,
+                    FilterImplementation implementation) {
+    const Frame& frame = BenchFrame(static_cast<int>(state.range(0)));
+    if (frame.points.empty()) {
+        state.SkipWithError("real Kinect frame not found");
+        return;
+    }
+    const FrameFilterParams params = BenchFilter(filter);
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(pipewall::FilterFrame(frame, params, implementation));
+    }
+    state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+#define PIPEWALL_FRAME_FILTER_BENCH(filter)                                                  \
+    void BM_FrameFilter_##filter##_Pipewall(benchmark::State& state) {                       \
+        RunFrameFilter(state, #filter, FilterImplementation::kPipewall);                     \
+    }                                                                                        \
+    void BM_FrameFilter_##filter##_Pcl(benchmark::State& state) {                            \
+        RunFrameFilter(state, #filter, FilterImplementation::kPcl);                          \
+    }                                                                                        \
+    BENCHMARK(BM_FrameFilter_##filter##_Pipewall)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond); \
+    BENCHMARK(BM_FrameFilter_##filter##_Pcl)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)
+
+PIPEWALL_FRAME_FILTER_BENCH(passthrough);
+PIPEWALL_FRAME_FILTER_BENCH(voxelgrid);
+PIPEWALL_FRAME_FILTER_BENCH(sor);
+PIPEWALL_FRAME_FILTER_BENCH(ror);
+
+}  // namespace
