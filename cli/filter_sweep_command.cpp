@@ -140,7 +140,8 @@ int RunSweep(const SweepOptions& options) {
                     const double frequency_pct = std::min(100.0, 100.0 * hz / kCameraHz);
                     size[series].push_back(size_pct);
                     frequency[series].push_back(ok ? frequency_pct : hz);
-                    csv << sweep.name << "," << sweep.parameter << "," << value << "," << impl_name
+                    // The parameter label holds commas: quoted.
+                    csv << sweep.name << ",\"" << sweep.parameter << "\"," << value << "," << impl_name
                         << "," << frame_name << "," << result.points_in << ","
                         << result.points_out << "," << size_pct << "," << seconds << "," << hz
                         << "," << frequency_pct << "," << result.tree_fallbacks << std::endl;
