@@ -16,13 +16,22 @@ ThicknessMap MeasureThickness(const RayCaster& caster, const MapGrid& grid, Meas
     const auto start = std::chrono::steady_clock::now();
     const std::vector<RadialHit> hits = caster.CastRadial(grid);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ThicknessMap map = ThicknessFromHits(grid, hits, caster.name(), report);
+    if (report) {
+        report->seconds = seconds;
+        report->rays_per_second = seconds > 0.0 ? static_cast<double>(report->rays) / seconds : 0.0;
+    }
+    return map;
+}
+
+ThicknessMap ThicknessFromHits(const MapGrid& grid, const std::vector<RadialHit>& hits,
+                               const std::string& mode, MeasureReport* report) {
     if (hits.size() != grid.size()) {
-        throw Error("measure: caster " + caster.name() + " returned the wrong number of rays, got " +
+        throw Error("measure: caster " + mode + " returned the wrong number of rays, got " +
                     std::to_string(hits.size()) + " for a grid of " + std::to_string(grid.size()));
     }
-
     ThicknessMap map = ThicknessMap::Empty(grid, /*with_radii=*/true);
-    map.metadata["mode"] = caster.name();
+    map.metadata["mode"] = mode;
     MeasureReport counts;
     counts.rays = hits.size();
     for (std::size_t k = 0; k < hits.size(); ++k) {
@@ -40,8 +49,6 @@ ThicknessMap MeasureThickness(const RayCaster& caster, const MapGrid& grid, Meas
             default: ++counts.rays_extra_hits; break;
         }
     }
-    counts.seconds = seconds;
-    counts.rays_per_second = seconds > 0.0 ? static_cast<double>(counts.rays) / seconds : 0.0;
     if (report) *report = counts;
     return map;
 }

@@ -24,7 +24,11 @@ const EnumNames<PassThroughField> kPassThroughFields = {{"x", PassThroughField::
                                                         {"z", PassThroughField::kZ},
                                                         {"radius", PassThroughField::kRadius}};
 
-const EnumNames<MeasureMode> kMeasureModes = {{"embree", MeasureMode::kEmbree}};
+const EnumNames<MeasureMode> kMeasureModes = {{"embree", MeasureMode::kEmbree},
+                                               {"octree", MeasureMode::kOctree},
+                                               {"both", MeasureMode::kBoth}};
+const EnumNames<OctreeCloud> kOctreeClouds = {{"upsampled", OctreeCloud::kUpsampled},
+                                              {"filtered", OctreeCloud::kFiltered}};
 
 // Writes fields into a JSON object.
 class Writer {
@@ -234,6 +238,8 @@ void Visit(V& v, CoverageConfig& p) {
 template <typename V>
 void Visit(V& v, MeasurementConfig& p) {
     v.Enum("mode", p.mode, kMeasureModes);
+    v.Field("voxel_resolution", p.voxel_resolution);
+    v.Enum("octree_cloud", p.octree_cloud, kOctreeClouds);
 }
 template <typename V>
 void Visit(V& v, MapConfig& p) {

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/detail/json_config.h"
@@ -14,6 +15,8 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
+#include "pipewall/map/compare.h"
+#include "pipewall/octree/octree_ray_caster.h"
 #include "pipewall/version.h"
 
 namespace pipewall {
@@ -156,6 +159,73 @@ json PreparationStagesJson(const PreparedWalls& walls) {
     return stages;
 }
 
+struct Measured {
+    ThicknessMap map;
+    json stage;
+};
+
+json MeasureStageJson(const std::string& name, double seconds, const MeasureReport& r) {
+    return {{"stage", name},
+            {"seconds", seconds},
+            {"rays", r.rays},
+            {"rays_two_hits", r.rays_two_hits},
+            {"rays_one_hit", r.rays_one_hit},
+            {"rays_no_hit", r.rays_no_hit},
+            {"rays_extra_hits", r.rays_extra_hits},
+            {"rays_per_second", r.rays_per_second}};
+}
+
+Measured MeasureWithEmbree(const PreparedWalls& walls, const MapGrid& grid) {
+    const auto start = Clock::now();
+    const auto caster = walls.both.empty() ? MakeEmbreeRayCaster(walls.inner, walls.outer)
+                                           : MakeEmbreeRayCaster(walls.both);
+    MeasureReport report;
+    Measured m;
+    m.map = MeasureThickness(*caster, grid, &report);
+    m.stage = MeasureStageJson("measure.embree", SecondsSince(start), report);
+    return m;
+}
+
+// Paper §4: PCL octree voxels over the filtered scan or the upsampled cloud (the mesh vertices).
+Measured MeasureWithOctree(const MeasurementConfig& config, const PreparedWalls& walls,
+                           const MapGrid& grid) {
+    const auto start = Clock::now();
+    PointCloud cloud;
+    if (config.octree_cloud == OctreeCloud::kFiltered) {
+        if (!walls.from_points) {
+            throw ConfigError("measurement.octree_cloud: \"filtered\" needs a point-cloud input, got "
+                              "meshes (" + walls.source + ")");
+        }
+        cloud.points = walls.filtered.points;
+    } else {
+        for (const TriangleMesh* mesh : {&walls.inner, &walls.outer, &walls.both}) {
+            cloud.points.insert(cloud.points.end(), mesh->vertices.begin(), mesh->vertices.end());
+        }
+    }
+    OctreeParams params;
+    params.voxel_resolution = config.voxel_resolution;
+    const OctreeRayCaster caster(cloud, params);
+    const std::vector<RadialHit> hits = caster.CastRadial(grid);
+    const OctreeStats stats = ComputeOctreeStats(caster, hits);
+    MeasureReport report;
+    Measured m;
+    m.map = ThicknessFromHits(grid, hits, caster.name(), &report);
+    const double seconds = SecondsSince(start);
+    report.seconds = seconds;
+    report.rays_per_second = seconds > 0 ? report.rays / seconds : 0.0;
+    m.stage = MeasureStageJson("measure.octree", seconds, report);
+    m.stage["voxel_resolution"] = config.voxel_resolution;
+    m.stage["cloud"] = config.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
+    m.stage["cloud_points"] = cloud.size();
+    m.stage["leaf_count"] = stats.leaf_count;
+    m.stage["branch_count"] = stats.branch_count;
+    m.stage["max_possible_intersections"] = stats.max_possible_intersections;
+    m.stage["voxel2_count"] = stats.voxel2_count;
+    m.stage["zero_count"] = stats.zero_count;
+    m.stage["other_count"] = stats.other_count;
+    return m;
+}
+
 }  // namespace
 
 void MapConfig::Validate() const {
@@ -188,6 +258,10 @@ void PipelineConfig::Validate() const {
         coverage_check.Validate();
     } catch (const ConfigError& e) {
         throw ConfigError(std::string("coverage: ") + e.what());
+    }
+    if (!(measurement.voxel_resolution > 0) || !std::isfinite(measurement.voxel_resolution)) {
+        throw ConfigError("measurement.voxel_resolution: must be > 0, got " +
+                          std::to_string(measurement.voxel_resolution));
     }
     map.Validate();
     hole_filling.params.Validate();
@@ -275,19 +349,15 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
 
     auto t = Clock::now();
     progress("measure", 0.0);
-    const auto caster = walls.both.empty() ? MakeEmbreeRayCaster(walls.inner, walls.outer)
-                                           : MakeEmbreeRayCaster(walls.both);
-    MeasureReport measure_report;
-    ThicknessMap map = MeasureThickness(*caster, grid, &measure_report);
+    const MeasureMode mode = config.measurement.mode;
+    std::optional<Measured> embree, octree;
+    if (mode != MeasureMode::kOctree) embree = MeasureWithEmbree(walls, grid);
+    if (mode != MeasureMode::kEmbree) octree = MeasureWithOctree(config.measurement, walls, grid);
     progress("measure", 1.0);
-    stages.push_back({{"stage", "measure"},
-                      {"seconds", SecondsSince(t)},
-                      {"rays", measure_report.rays},
-                      {"rays_two_hits", measure_report.rays_two_hits},
-                      {"rays_one_hit", measure_report.rays_one_hit},
-                      {"rays_no_hit", measure_report.rays_no_hit},
-                      {"rays_extra_hits", measure_report.rays_extra_hits},
-                      {"rays_per_second", measure_report.rays_per_second}});
+    Measured& primary = embree ? *embree : *octree;
+    ThicknessMap& map = primary.map;
+    stages.push_back(primary.stage);
+    if (embree && octree) stages.push_back(octree->stage);
     const MapStats measured = ComputeMapStats(map);
     if (measured.coverage < kMinMeasuredFraction) {
         throw InputError(source + ": not a pipe seen from the x axis: only " +
@@ -301,9 +371,12 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         CoverageParams coverage = config.coverage.params;
         coverage.point_spacing = std::max(walls.reconstruction.inner_report.mean_spacing,
                                           walls.reconstruction.outer_report.mean_spacing);
-        const CoverageMaskReport masked =
-            MaskUncoveredPixels(map, walls.reconstruction.inner_points,
-                                walls.reconstruction.outer_points, coverage);
+        const auto mask = [&](ThicknessMap& target) {
+            return MaskUncoveredPixels(target, walls.reconstruction.inner_points,
+                                       walls.reconstruction.outer_points, coverage);
+        };
+        const CoverageMaskReport masked = mask(map);
+        if (embree && octree) mask(octree->map);
         coverage_summary.update({{"max_distance", masked.max_distance},
                                  {"checked", masked.checked},
                                  {"masked", masked.masked},
@@ -311,6 +384,9 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                                  {"outer_uncovered", masked.outer_uncovered}});
         stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});
     }
+    // Octree against exact mesh intersection, on measured pixels only (before hole filling).
+    std::optional<MapComparison> octree_vs_embree;
+    if (embree && octree) octree_vs_embree = CompareMaps(embree->map, octree->map);
 
     const MapStats before = ComputeMapStats(map);
     json hole_summary = {{"enabled", config.hole_filling.enabled}};
@@ -327,7 +403,13 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
 
     const std::string config_json = PipelineConfigJson(config);
     map.metadata["units"] = "mm";
-    map.metadata["mode"] = caster->name();
+    map.metadata["mode"] = primary.map.metadata.count("mode") ? primary.map.metadata["mode"] : "";
+    if (embree && octree) {
+        octree->map.metadata = map.metadata;
+        octree->map.metadata["mode"] = "octree";
+        octree_vs_embree->difference.metadata = map.metadata;
+        octree_vs_embree->difference.metadata["mode"] = "octree - embree";
+    }
     map.metadata["frame"] = "input frame taken as the pipe frame (axis = x); transform identity";
     map.metadata["config_hash"] = ConfigHash(config_json);
     map.metadata["version"] = kVersion;
@@ -351,6 +433,39 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         outputs.Stage(report.png_path, [&](const std::string& tmp) {
             WriteMapPng(tmp, map.grid, map.thickness, map.filled, MapImageOptions{});
         });
+    }
+    json octree_summary = nullptr;
+    if (embree && octree) {
+        const std::string octree_path = (out / "thickness_octree.exr").string();
+        const std::string difference_path = (out / "octree_minus_embree.exr").string();
+        outputs.Stage(octree_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, octree->map); });
+        outputs.Stage(difference_path, [&](const std::string& tmp) {
+            WriteThicknessExr(tmp, octree_vs_embree->difference);
+        });
+        if (config.output.png) {
+            outputs.Stage((out / "octree_minus_embree.png").string(), [&](const std::string& tmp) {
+                MapImageOptions options;
+                options.diverging = true;
+                options.label = "octree - embree [mm]";
+                const double range = std::max(octree_vs_embree->stats.p99_abs, 1e-6);
+                options.value_min = -range;
+                options.value_max = range;
+                WriteMapPng(tmp, grid, octree_vs_embree->difference.thickness, {}, options);
+            });
+        }
+        const CompareStats& c = octree_vs_embree->stats;
+        const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+        octree_summary = {{"thickness_octree", octree_path},
+                          {"difference", difference_path},
+                          {"rmse", number(c.rmse)},
+                          {"bias", number(c.bias)},
+                          {"mean_abs", number(c.mean_abs)},
+                          {"p95_abs", number(c.p95_abs)},
+                          {"p99_abs", number(c.p99_abs)},
+                          {"max_abs", number(c.max_abs)},
+                          {"coverage_embree", c.coverage_a},
+                          {"coverage_octree", c.coverage_b},
+                          {"coverage_both", c.coverage_both}};
     }
     if (config.output.meshes) {
         const auto stage_mesh = [&](const std::string& name, const TriangleMesh& mesh) {
@@ -389,6 +504,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
           {"dtheta_deg", grid.dtheta() * 180.0 / M_PI}}},
         {"stages", stages},
         {"coverage", coverage_summary},
+        {"octree_vs_embree", octree_summary},
         {"hole_filling", hole_summary},
         {"map_before_filling", StatsJson(before)},
         {"map_after_filling", StatsJson(after)},

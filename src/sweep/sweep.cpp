@@ -31,26 +31,6 @@ std::string Num(double value) {
 
 constexpr double kDeg = M_PI / 180.0;
 
-// Hands back hits cast earlier, so that one octree cast feeds both ComputeOctreeStats and
-// MeasureThickness (casting twice would double the sweep's dominant cost).
-class CachedHits final : public RayCaster {
-   public:
-    CachedHits(const MapGrid& grid, std::vector<RadialHit> hits, std::string name)
-        : grid_(grid), hits_(std::move(hits)), name_(std::move(name)) {}
-
-    std::vector<RadialHit> CastRadial(const MapGrid& grid) const override {
-        // Internal invariant: the sweep asks for the grid the hits were cast on.
-        if (grid != grid_) throw Error("sweep: cached hits asked for a different grid");
-        return hits_;
-    }
-    std::string name() const override { return name_; }
-
-   private:
-    MapGrid grid_;
-    std::vector<RadialHit> hits_;
-    std::string name_;
-};
-
 void ExtendX(const std::vector<Eigen::Vector3f>& points, double& lo, double& hi) {
     for (const auto& p : points) {
         lo = std::min(lo, static_cast<double>(p.x()));
@@ -343,8 +323,8 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
             row.rays_per_second =
                 row.cast_seconds > 0.0 ? static_cast<double>(hits.size()) / row.cast_seconds : 0.0;
             row.octree = ComputeOctreeStats(caster, hits);
-            const CachedHits cached(grid, std::move(hits), caster.name());
-            const ThicknessMap map = MeasureThickness(cached, grid);
+            // One cast feeds both the octree statistics and the map.
+            const ThicknessMap map = ThicknessFromHits(grid, hits, caster.name());
             row.coverage = Coverage(map);
             row.vs_mesh = CompareMaps(mesh_map, map).stats;
             if (result.has_truth) row.vs_truth = CompareMaps(truth_here, map).stats;

@@ -182,6 +182,48 @@ TEST_F(PipelineRun, RawScanReconstructsBothWallsAccurately) {
     }
 }
 
+TEST_F(PipelineRun, BothModesWriteOctreeMapAndItsErrorAgainstTheMesh) {
+    SynthParams p;
+    p.length = 30.0;
+    p.points = 20000;
+    p.holes = 0;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string mesh_path = (dir_ / "walls.ply").string();
+    WriteMesh(mesh_path, pipe.walls);
+    RunOptions options;
+    options.inputs = {mesh_path};
+    options.output_dir = (dir_ / "out").string();
+    PipelineConfig config = ConfigOnGrid(p, false);
+    config.measurement.mode = MeasureMode::kBoth;
+    config.measurement.voxel_resolution = 1.0;
+    const RunReport report = RunPipeline(config, options);
+
+    const ThicknessMap embree = ReadThicknessExr(report.map_path);
+    const ThicknessMap octree = ReadThicknessExr((dir_ / "out" / "thickness_octree.exr").string());
+    const ThicknessMap difference =
+        ReadThicknessExr((dir_ / "out" / "octree_minus_embree.exr").string());
+    EXPECT_EQ(embree.metadata.at("mode"), "embree");
+    EXPECT_EQ(octree.metadata.at("mode"), "octree");
+    const ErrorFigures mesh_error = AgainstModel(embree, pipe.model);
+    const ErrorFigures octree_error = AgainstModel(octree, pipe.model);
+    EXPECT_LT(mesh_error.rmse, 0.002);
+    // Voxel centres quantise each wall to v: the octree is off by a fraction of v, far more than
+    // the mesh.
+    EXPECT_GT(octree_error.rmse, 10 * mesh_error.rmse);
+    EXPECT_LT(octree_error.rmse, config.measurement.voxel_resolution);
+    std::size_t checked = 0;
+    for (std::size_t k = 0; k < difference.thickness.size(); ++k) {
+        if (!std::isfinite(difference.thickness[k])) continue;
+        EXPECT_NEAR(difference.thickness[k], octree.thickness[k] - embree.thickness[k], 1e-5);
+        ++checked;
+    }
+    EXPECT_GT(checked, difference.thickness.size() / 2);
+
+    config.measurement.octree_cloud = OctreeCloud::kFiltered;  // needs a scan, not a mesh
+    options.output_dir = (dir_ / "out2").string();
+    EXPECT_THROW(RunPipeline(config, options), ConfigError);
+}
+
 TEST_F(PipelineRun, FailedRunLeavesNoOutput) {
     const std::string bad = (dir_ / "flat.obj").string();
     std::ofstream(bad) << "v 0 300 0\nv 10 300 0\nv 0 300 10\nf 1 2 3\n";

@@ -31,6 +31,12 @@ struct MeasureReport {
 ThicknessMap MeasureThickness(const RayCaster& caster, const MapGrid& grid,
                               MeasureReport* report = nullptr);
 
+/// The map MeasureThickness makes from hits already cast on `grid` (e.g. hits that also feed the
+/// octree statistics), with `mode` as the map's "mode" metadata. `report` gets the ray counts;
+/// its timing fields stay 0. Throws Error when there is not one hit per grid cell.
+ThicknessMap ThicknessFromHits(const MapGrid& grid, const std::vector<RadialHit>& hits,
+                               const std::string& mode, MeasureReport* report = nullptr);
+
 /// Median distance of the mesh vertices from the pipe axis, sqrt(y² + z²), mm: a robust wall
 /// radius for choosing map defaults (e.g. the angular step from the outer arc length). Throws
 /// InputError when the mesh has no vertices.

@@ -28,10 +28,22 @@ struct MapConfig {
 /// How the thickness is measured along the rays.
 enum class MeasureMode {
     kEmbree,  ///< exact intersections with the wall meshes (Embree BVH)
+    kOctree,  ///< the paper's PCL octree voxel casting (first/last voxel of the wall clusters)
+    kBoth,    ///< both on the same rays; thickness.exr is Embree's, plus the octree map and the
+              ///< octree − Embree difference map with its statistics
+};
+
+/// Which cloud the octree voxelises.
+enum class OctreeCloud {
+    kUpsampled,  ///< the wall meshes' vertices (the paper's upsampled cloud)
+    kFiltered,   ///< the filtered scan points (scan inputs only)
 };
 
 struct MeasurementConfig {
     MeasureMode mode = MeasureMode::kEmbree;
+    /// Octree voxel resolution v, mm, > 0 (paper: 3.0 → 0.6).
+    double voxel_resolution = 1.0;
+    OctreeCloud octree_cloud = OctreeCloud::kUpsampled;
 };
 
 /// The coverage mask of a map made from scan points: a ray hit counts only where a scan point of
