@@ -234,6 +234,7 @@ void Visit(V& v, CoverageConfig& p) {
     v.Field("spacing_multiple", p.params.spacing_multiple);
     v.Field("local_neighbors", p.params.local_neighbors);
     v.Field("max_spacing_ratio", p.params.max_spacing_ratio);
+    v.Optional("min_masked_area", p.params.min_masked_area);
 }
 template <typename V>
 void Visit(V& v, MeasurementConfig& p) {

@@ -380,6 +380,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         coverage_summary.update({{"max_distance", masked.max_distance},
                                  {"checked", masked.checked},
                                  {"masked", masked.masked},
+                                 {"kept_small_gaps", masked.kept_small_gaps},
                                  {"inner_uncovered", masked.inner_uncovered},
                                  {"outer_uncovered", masked.outer_uncovered}});
         stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});

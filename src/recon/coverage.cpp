@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "pipewall/error.h"
+#include "map/detail/nan_regions.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/point_grid.h"
 
@@ -90,6 +91,8 @@ void CoverageParams::Validate() const {
     if (max_distance == 0.0 && point_spacing == 0.0)
         fail("max_distance or point_spacing must be > 0", 0.0);
     if (local_neighbors < 0) fail("local_neighbors must be >= 0", local_neighbors);
+    if (!std::isnan(min_masked_area) && !(min_masked_area >= 0.0 && std::isfinite(min_masked_area)))
+        fail("min_masked_area must be >= 0 or NaN (derived)", min_masked_area);
     if (!(max_spacing_ratio >= 1.0) || !std::isfinite(max_spacing_ratio))
         fail("max_spacing_ratio must be >= 1", max_spacing_ratio);
 }
@@ -116,6 +119,7 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const MapGrid& g = map.grid;
     const float nan = std::numeric_limits<float>::quiet_NaN();
 
+    std::vector<std::uint8_t> uncovered(n, 0);
     const Counts counts = tbb::parallel_reduce(
         tbb::blocked_range<int>(0, g.n_x), Counts{},
         [&](const tbb::blocked_range<int>& rows, Counts c) {
@@ -139,8 +143,7 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;
-                    ++c.masked;
-                    map.thickness[k] = map.inner_radius[k] = map.outer_radius[k] = nan;
+                    uncovered[k] = 1;
                 }
             }
             return c;
@@ -150,10 +153,44 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
             return a;
         });
 
+    // An uncovered pixel is masked only as part of a no-data region (its uncovered neighbours and
+    // any unmeasured ones) of at least min_masked_area: true holes are contiguous, while in a
+    // sparse stretch of scan a lone gap between random samples leaves a pixel or two that are wall.
+    const double min_area = params.MinMaskedArea();
+    std::vector<float> candidate = map.thickness;
+    for (std::size_t k = 0; k < n; ++k) {
+        if (uncovered[k]) candidate[k] = nan;
+    }
+    double radius_sum = 0.0;
+    std::size_t radius_count = 0;
+    for (const float r : map.outer_radius) {
+        if (std::isfinite(r)) {
+            radius_sum += r;
+            ++radius_count;
+        }
+    }
+    const double pixel_area =
+        g.dx * g.dtheta() * (radius_count ? radius_sum / radius_count : 0.0);
+    const detail::NanRegions regions = detail::LabelNanRegions(g, candidate);
+    std::size_t masked = 0, kept = 0;
+    for (const auto& region : regions.pixels) {
+        const bool is_hole = region.size() * pixel_area >= min_area;
+        for (const std::size_t k : region) {
+            if (!uncovered[k]) continue;
+            if (!is_hole) {
+                ++kept;
+                continue;
+            }
+            map.thickness[k] = map.inner_radius[k] = map.outer_radius[k] = nan;
+            ++masked;
+        }
+    }
+
     CoverageMaskReport report;
     report.max_distance = radius;
     report.checked = counts.checked;
-    report.masked = counts.masked;
+    report.masked = masked;
+    report.kept_small_gaps = kept;
     report.inner_uncovered = counts.inner;
     report.outer_uncovered = counts.outer;
     return report;

@@ -68,6 +68,7 @@ TEST(MaskUncoveredPixels, MatchesBruteForceAroundHolesAndShortWalls) {
     CoverageParams params;
     params.point_spacing = 1.0;
     params.local_neighbors = 0;  // one radius for all points: the brute force below uses it
+    params.min_masked_area = 0.0;  // and every uncovered pixel is masked
     const auto report = MaskUncoveredPixels(map, inner, outer, params);
     EXPECT_DOUBLE_EQ(report.max_distance, 2.0);
     EXPECT_EQ(report.checked, map.grid.size() - 1);
@@ -162,6 +163,26 @@ TEST(MaskUncoveredPixels, LocalSpacingKeepsSparseWallAndStillMasksHoles) {
     EXPECT_FALSE(std::isnan(local_map.at(9, 0)));
 }
 
+TEST(MaskUncoveredPixels, KeepsLoneGapsButMasksHoles) {
+    std::mt19937 rng(5);
+    const double deg = M_PI / 180.0;
+    // A 5 mm hole in the inner wall; elsewhere one uncovered pixel made by hand below.
+    const PointCloud inner = Cylinder(kRin, 0.0, 20.0, rng, [&](double x, double t) {
+        return std::hypot(x - 10.0, kRin * (t - 180 * deg)) < 5.0;
+    });
+    const PointCloud outer = Cylinder(kRout, 0.0, 20.0, rng, [](double, double) { return false; });
+    ThicknessMap map = MeasuredMap();
+    map.outer_radius[map.grid.Index(30, 10)] = 80.0f;  // a lone pixel no point covers
+    CoverageParams params;
+    params.point_spacing = 1.0;
+    params.min_masked_area = 10.0;  // mm²; one pixel is 0.5 mm × 4.9 mm
+    const auto report = MaskUncoveredPixels(map, inner, outer, params);
+    EXPECT_FALSE(std::isnan(map.at(30, 10))) << "a lone gap keeps its value";
+    EXPECT_TRUE(std::isnan(map.at(19, 36))) << "the hole's middle (x 9.75, 180°) is masked";
+    EXPECT_GE(report.kept_small_gaps, 1u);
+    EXPECT_GT(report.masked, 0u);
+}
+
 TEST(MaskUncoveredPixels, LeavesHoleFilledPixelsAndHonoursExplicitRadius) {
     std::mt19937 rng(3);
     const PointCloud inner = Cylinder(kRin, 0.0, 20.0, rng, [](double, double) { return false; });
@@ -174,6 +195,7 @@ TEST(MaskUncoveredPixels, LeavesHoleFilledPixelsAndHonoursExplicitRadius) {
     CoverageParams params;
     params.max_distance = 1.5;
     params.point_spacing = 100.0;  // ignored: max_distance wins
+    params.min_masked_area = 0.0;
     const auto report = MaskUncoveredPixels(map, inner, outer, params);
     EXPECT_DOUBLE_EQ(report.max_distance, 1.5);
     EXPECT_EQ(report.checked, map.grid.size() - 1);

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <limits>
 
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/types.h"
@@ -34,6 +35,18 @@ struct CoverageParams {
     /// cannot cover a large hole.
     double max_spacing_ratio = 3.0;
 
+    /// Uncovered pixels are masked only where they (with the map's other no-data pixels around
+    /// them) form a region of at least this area, mm²; smaller gaps keep their measured value.
+    /// NaN = derived: (`spacing_multiple` × `point_spacing`)², or `max_distance`², i.e. a region
+    /// about the size of one point's coverage disc. 0 = mask every uncovered pixel.
+    double min_masked_area = std::numeric_limits<double>::quiet_NaN();
+
+    double MinMaskedArea() const {
+        if (!std::isnan(min_masked_area)) return min_masked_area;
+        const double r = max_distance > 0.0 ? max_distance : spacing_multiple * point_spacing;
+        return r * r;
+    }
+
     /// The largest radius any point covers: `max_distance`, or `spacing_multiple` ×
     /// `point_spacing` × (`max_spacing_ratio` with local scaling, else 1).
     double Radius() const {
@@ -52,11 +65,13 @@ struct CoverageMaskReport {
     double max_distance = 0.0;
     /// Measured pixels examined (finite thickness, not hole-filled).
     std::size_t checked = 0;
-    /// Pixels set to no data, and how many of them failed the inner / outer test (a pixel can fail
-    /// both; a non-finite radius fails its test).
+    /// Pixels set to no data; and how many checked pixels failed the inner / outer test (a pixel
+    /// can fail both; a non-finite radius fails its test), masked or kept.
     std::size_t masked = 0;
     std::size_t inner_uncovered = 0;
     std::size_t outer_uncovered = 0;
+    /// Uncovered pixels kept because their no-data region was under `min_masked_area`.
+    std::size_t kept_small_gaps = 0;
 };
 
 /// Sets thickness, inner_radius and outer_radius to NaN at every measured pixel whose inner hit

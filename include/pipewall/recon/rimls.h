@@ -30,9 +30,14 @@ struct RimlsParams {
     /// Neighbours (self included) of the density estimate h_i = 2 sqrt(d_k^2 / k), >= 2.
     int density_k = 16;
     /// h_i is clamped to these percentiles of all h_i so that one sparse point cannot force a
-    /// huge support, 0 <= low < high <= 100.
+    /// huge support, 0 <= low < high <= 100. The high clamp sits at 99, not lower: outliers are
+    /// filtered before RIMLS, and a lower clamp starves the sparsest stretches of a scan (a
+    /// density ratio of 5 is common) of supports, which leaves holes in the mesh there (on the
+    /// issue's synth pipe, seed 1, 95 left 310 pixels unmeasured outside the true holes, 99.9
+    /// left 102), nor higher: then outlier clusters that survive the filters near a pipe end
+    /// get supports large enough to bend the wall (0.8 mm at 99.9 on seed 2, 0.3 mm at 99).
     double h_clamp_low_percentile = 5.0;
-    double h_clamp_high_percentile = 95.0;
+    double h_clamp_high_percentile = 99.0;
     /// Domain test: a point is inside the field's domain with at least this many samples whose
     /// support contains it (and, for F > 2, one within 2 h_i, as MeshLab), >= 1.
     int min_neighbors = 4;
