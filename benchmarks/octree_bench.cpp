@@ -8,7 +8,9 @@
 #include <cmath>
 #include <random>
 
+#include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/octree/octree_ray_caster.h"
+#include "pipewall/synth/synth_pipe.h"
 
 namespace {
 
@@ -71,5 +73,27 @@ void BM_Raycast_Octree(benchmark::State& state) {
 }
 // Real time: the rays run on TBB workers whose CPU time the main thread does not see.
 BENCHMARK(BM_Raycast_Octree)->Arg(10)->Arg(20)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// The exact caster on the same two walls (tessellated at 0.25 mm × 0.05°) and the same ray pattern
+// as BM_Raycast_Octree for that Arg, so the two rays/s figures of one run compare directly.
+void BM_Raycast_EmbreeSamePattern(benchmark::State& state) {
+    pipewall::SynthParams p;
+    p.length = kLength;
+    p.outer_radius = 275.0;
+    p.wall = 12.0;
+    p.outer_pits = p.inner_pits = p.holes = 0;
+    const pipewall::PipeModel model = pipewall::MakePipeModel(p);
+    const auto caster = pipewall::MakeEmbreeRayCaster(
+        pipewall::TessellateWall(model, pipewall::Wall::kInner, 0.25, 0.05),
+        pipewall::TessellateWall(model, pipewall::Wall::kOuter, 0.25, 0.05));
+    const pipewall::MapGrid grid =
+        pipewall::NyquistGridForVoxel(5.0, kLength - 5.0, double(state.range(0)) / 10.0, 275.0);
+    benchmark::DoNotOptimize(caster->CastRadial(grid).data());  // warm-up
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(caster->CastRadial(grid).data());
+    }
+    state.SetItemsProcessed(state.iterations() * int64_t(grid.size()));
+}
+BENCHMARK(BM_Raycast_EmbreeSamePattern)->Arg(10)->Arg(20)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
