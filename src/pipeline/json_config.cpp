@@ -185,6 +185,7 @@ void Visit(V& v, WallClassifyParams& p) {
     v.Field("min_points", p.min_points);
     v.Field("neighborhood_bins", p.neighborhood_bins);
     v.Field("outlier_distance", p.outlier_distance);
+    v.Field("cluster_gap", p.cluster_gap);
 }
 template <typename V>
 void Visit(V& v, NormalParams& p) {

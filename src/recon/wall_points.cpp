@@ -18,6 +18,7 @@ namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
 // More bins than this means the cloud was not cropped to the pipe (a far outlier along x).
 constexpr std::size_t kMaxBins = 50'000'000;
 
@@ -113,6 +114,8 @@ void WallClassifyParams::Validate() const {
     if (!(min_gap > 0.0) || !std::isfinite(min_gap)) fail("min_gap must be > 0", min_gap);
     if (min_points < 1) fail("min_points must be >= 1", min_points);
     if (neighborhood_bins < 1) fail("neighborhood_bins must be >= 1", neighborhood_bins);
+    if (!(cluster_gap > 0.0) || !std::isfinite(cluster_gap))
+        fail("cluster_gap must be > 0", cluster_gap);
     if (!(outlier_distance > 0.0) || !std::isfinite(outlier_distance))
         fail("outlier_distance must be > 0", outlier_distance);
 }
@@ -205,6 +208,10 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
     // Pass 3: final split = middle of the bin's gap that holds the reference, else the reference.
     std::vector<double> split(bins, kNaN);
     std::vector<double> inner_median(bins, kNaN), outer_median(bins, kNaN);
+    // Outlier clusters hovering in the bore or just outside the pipe sit apart from their wall by
+    // an empty radial gap, while pit points fill the radii between a wall and its pit bottoms
+    // without one: the minority beyond such a gap is cut off (RIMLS would mesh it into the wall).
+    std::vector<double> bore_cut(bins, -kInf), outside_cut(bins, kInf);
     std::vector<char> borrowed(bins, 0);
     tbb::parallel_for(std::size_t{0}, bins, [&](std::size_t b) {
         const std::size_t lo = begin[b], hi = begin[b + 1];
@@ -217,6 +224,24 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             s = 0.5 * (radius(k) + radius(k - 1));
         split[b] = s;
         borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - s) < 1e-9);
+        const auto minority_gap = [&](std::size_t first, std::size_t last, bool below) {
+            std::size_t best = first;
+            double widest = 0.0;
+            for (std::size_t j = first + 1; j < last; ++j) {
+                const double gap = radius(j) - radius(j - 1);
+                if (gap > widest) {
+                    widest = gap;
+                    best = j;
+                }
+            }
+            if (widest < params.cluster_gap) return false;
+            const std::size_t beyond = below ? best - first : last - best;
+            if (2 * beyond >= last - first) return false;
+            (below ? bore_cut : outside_cut)[b] = 0.5 * (radius(best) + radius(best - 1));
+            return true;
+        };
+        if (k > lo) minority_gap(lo, k, /*below=*/true);
+        if (hi > k) minority_gap(k, hi, /*below=*/false);
         std::vector<double> wall;
         for (std::size_t j = lo; j < k; ++j) wall.push_back(radius(j));
         if (static_cast<int>(wall.size()) >= params.min_points) inner_median[b] = MedianOf(wall);
@@ -236,7 +261,8 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             const bool inner = r < split[b];
             const double m = inner ? inner_median[b] : outer_median[b];
             Wall label = inner ? Wall::kInner : Wall::kOuter;
-            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance)
+            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance ||
+                r < bore_cut[b] || r > outside_cut[b])
                 label = Wall::kUnknown;
             result.labels[entries[k].index] = label;
         }

@@ -4,6 +4,7 @@
 #include <tbb/global_control.h>
 
 #include <cstdio>
+#include <random>
 #include <string>
 
 #include "pipewall/error.h"
@@ -66,6 +67,27 @@ TEST(ClassifyWallPoints, OvalPittedPipeWithHoleAndOutliers) {
     EXPECT_EQ(s.outliers_unknown, s.outliers);
     EXPECT_EQ(labels.inner_count + labels.outer_count + labels.unknown_count, pipe.cloud.size());
     EXPECT_GT(labels.borrowed_split_bins, 0u);  // the hole's bins have one wall only
+}
+
+// A dense blob hovering 3.5 mm into the bore (debris) touches no wall point but is closer than
+// outlier_distance; the pits of HardPipe around it must keep every point.
+TEST(ClassifyWallPoints, ClusterJustInsideTheBoreIsAnOutlierAndPitsAreNot) {
+    test::SampledPipe pipe = test::SamplePipe(HardPipe());
+    std::mt19937 rng(4);
+    std::normal_distribution<double> spread(0.0, 0.3);
+    const auto add_cluster = [&](double x, double theta, double r) {
+        for (int k = 0; k < 40; ++k) {
+            const double t = theta + spread(rng) / r, rr = r + spread(rng);
+            pipe.cloud.points.emplace_back(float(x + spread(rng)), float(rr * std::cos(t)),
+                                           float(rr * std::sin(t)));
+            pipe.truth.push_back(Wall::kUnknown);
+        }
+    };
+    add_cluster(45.0, 2.9, 263.0 - 3.5);
+    const WallLabels labels = ClassifyWallPoints(pipe.cloud);
+    const Score s = ScoreLabels(pipe, labels);
+    EXPECT_EQ(s.outliers_unknown, s.outliers);
+    EXPECT_GT(double(s.wall_correct) / double(s.wall_points), 0.999);
 }
 
 TEST(ClassifyWallPoints, OvalityOfThreePercentAndShortPipe) {

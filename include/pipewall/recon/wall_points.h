@@ -29,6 +29,11 @@ struct WallClassifyParams {
     /// A point farther than this from its wall's local median radius is an outlier (kUnknown), mm,
     /// > 0. Must exceed the deepest pit.
     double outlier_distance = 6.0;
+    /// Within one wall's side of a bin, a minority of points beyond an empty radial gap at least
+    /// this wide, on the bore side of the inner wall or outside the outer wall, is an outlier
+    /// cluster (kUnknown), mm, > 0. Pits do not trigger it: a sampled pit flank fills the radii
+    /// between the wall and the pit bottom.
+    double cluster_gap = 0.6;
 
     /// Throws ConfigError naming the first field out of range.
     void Validate() const;
