@@ -224,21 +224,17 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             s = 0.5 * (radius(k) + radius(k - 1));
         split[b] = s;
         borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - s) < 1e-9);
+        // Scan away from the wall (downward on the bore side, upward outside) and stop at the
+        // first wide enough gap: a far outlier beyond a cluster must not hide the cluster's gap.
         const auto minority_gap = [&](std::size_t first, std::size_t last, bool below) {
-            std::size_t best = first;
-            double widest = 0.0;
-            for (std::size_t j = first + 1; j < last; ++j) {
-                const double gap = radius(j) - radius(j - 1);
-                if (gap > widest) {
-                    widest = gap;
-                    best = j;
-                }
+            for (std::size_t step = 1; step < last - first; ++step) {
+                const std::size_t j = below ? last - step : first + step;
+                if (radius(j) - radius(j - 1) < params.cluster_gap) continue;
+                const std::size_t beyond = below ? j - first : last - j;
+                if (2 * beyond >= last - first) return;
+                (below ? bore_cut : outside_cut)[b] = 0.5 * (radius(j) + radius(j - 1));
+                return;
             }
-            if (widest < params.cluster_gap) return false;
-            const std::size_t beyond = below ? best - first : last - best;
-            if (2 * beyond >= last - first) return false;
-            (below ? bore_cut : outside_cut)[b] = 0.5 * (radius(best) + radius(best - 1));
-            return true;
         };
         if (k > lo) minority_gap(lo, k, /*below=*/true);
         if (hi > k) minority_gap(k, hi, /*below=*/false);

@@ -69,9 +69,10 @@ TEST(ClassifyWallPoints, OvalPittedPipeWithHoleAndOutliers) {
     EXPECT_GT(labels.borrowed_split_bins, 0u);  // the hole's bins have one wall only
 }
 
-// A dense blob hovering 3.5 mm into the bore (debris) touches no wall point but is closer than
-// outlier_distance; the pits of HardPipe around it must keep every point.
-TEST(ClassifyWallPoints, ClusterJustInsideTheBoreIsAnOutlierAndPitsAreNot) {
+// Dense blobs hovering 3.5 mm off a wall (debris, a fixture), with HardPipe's far outliers
+// around, touch no wall point but are closer than outlier_distance; the pits of HardPipe around
+// them must keep every point.
+TEST(ClassifyWallPoints, ClustersJustOffAWallAreOutliersAndPitsAreNot) {
     test::SampledPipe pipe = test::SamplePipe(HardPipe());
     std::mt19937 rng(4);
     std::normal_distribution<double> spread(0.0, 0.3);
@@ -83,7 +84,8 @@ TEST(ClassifyWallPoints, ClusterJustInsideTheBoreIsAnOutlierAndPitsAreNot) {
             pipe.truth.push_back(Wall::kUnknown);
         }
     };
-    add_cluster(45.0, 2.9, 263.0 - 3.5);
+    add_cluster(45.0, 2.9, 263.0 - 3.5);  // in the bore
+    add_cluster(75.0, 4.4, 275.0 + 3.5);  // just outside the pipe
     const WallLabels labels = ClassifyWallPoints(pipe.cloud);
     const Score s = ScoreLabels(pipe, labels);
     EXPECT_EQ(s.outliers_unknown, s.outliers);
