@@ -59,17 +59,6 @@ Aabb CommonAxialBounds(const std::vector<Eigen::Vector3f>& a, const std::vector<
     return common;
 }
 
-// Reconstructed meshes overshoot the data by about a support radius, so a scan's axial range
-// comes from its wall points.
-Aabb WallBounds(const PreparedWalls& walls) {
-    if (walls.from_points) {
-        return CommonAxialBounds(walls.reconstruction.inner_points.points,
-                                 walls.reconstruction.outer_points.points);
-    }
-    if (!walls.both.empty()) return BoundsOf(walls.both.vertices);
-    return CommonAxialBounds(walls.inner.vertices, walls.outer.vertices);
-}
-
 // Paper §4.2 ties the map step to the voxel resolution: Δx = v / 2.
 double DefaultMapStep(const PipelineConfig& config, bool from_points) {
     if (from_points) {
@@ -312,9 +301,18 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     return walls;
 }
 
+Aabb WallAxialBounds(const PreparedWalls& walls) {
+    const WallReconstruction& r = walls.reconstruction;
+    if (walls.from_points && !r.inner_points.empty() && !r.outer_points.empty()) {
+        return CommonAxialBounds(r.inner_points.points, r.outer_points.points);
+    }
+    if (!walls.both.empty()) return BoundsOf(walls.both.vertices);
+    return CommonAxialBounds(walls.inner.vertices, walls.outer.vertices);
+}
+
 MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls) {
     const MapConfig& map = config.map;
-    const Aabb bounds = WallBounds(walls);
+    const Aabb bounds = WallAxialBounds(walls);
     if (!bounds.valid()) {
         throw InputError(walls.source + ": the walls do not overlap along the pipe axis (x)");
     }

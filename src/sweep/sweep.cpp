@@ -31,38 +31,6 @@ std::string Num(double value) {
 
 constexpr double kDeg = M_PI / 180.0;
 
-void ExtendX(const std::vector<Eigen::Vector3f>& points, double& lo, double& hi) {
-    for (const auto& p : points) {
-        lo = std::min(lo, static_cast<double>(p.x()));
-        hi = std::max(hi, static_cast<double>(p.x()));
-    }
-}
-
-// The axial range both walls cover. Reconstructed meshes overshoot the data by about a support
-// radius, so a scan's range comes from its wall points (the rule `pipewall run` uses).
-void CommonAxialRange(const PreparedWalls& walls, double& lo, double& hi) {
-    const auto range = [](const std::vector<Eigen::Vector3f>& points) {
-        double a = std::numeric_limits<double>::infinity();
-        double b = -std::numeric_limits<double>::infinity();
-        ExtendX(points, a, b);
-        return std::make_pair(a, b);
-    };
-    std::pair<double, double> first;
-    std::pair<double, double> second;
-    const WallReconstruction& r = walls.reconstruction;
-    if (walls.from_points && !r.inner_points.empty() && !r.outer_points.empty()) {
-        first = range(r.inner_points.points);
-        second = range(r.outer_points.points);
-    } else if (!walls.both.vertices.empty()) {
-        first = second = range(walls.both.vertices);
-    } else {
-        first = range(walls.inner.vertices);
-        second = range(walls.outer.vertices);
-    }
-    lo = std::max(first.first, second.first);
-    hi = std::min(first.second, second.second);
-}
-
 double MeshArea(const TriangleMesh& mesh) {
     double area = 0.0;
     for (const Eigen::Vector3i& t : mesh.triangles) {
@@ -222,11 +190,9 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     result.params = params;
     result.source = walls.source;
 
-    double lo = 0.0;
-    double hi = 0.0;
-    CommonAxialRange(walls, lo, hi);
-    result.x_start = std::isnan(params.x_start) ? lo : params.x_start;
-    result.x_end = std::isnan(params.x_end) ? hi : params.x_end;
+    const Aabb bounds = WallAxialBounds(walls);
+    result.x_start = std::isnan(params.x_start) ? double(bounds.min.x()) : params.x_start;
+    result.x_end = std::isnan(params.x_end) ? double(bounds.max.x()) : params.x_end;
     if (!(result.x_start < result.x_end)) {
         throw InputError("sweep: " + walls.source +
                          ": the walls do not overlap along the pipe axis (x), got x range [" +

@@ -129,6 +129,11 @@ struct PreparedWalls {
 PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
                            const ProgressCallback& progress = {});
 
+/// The box both walls share; its x range is the axial range a map of them covers by default.
+/// Reconstructed meshes overshoot the data by about a support radius, so a scan's range comes
+/// from its wall points. Invalid (min > max) when the walls do not overlap.
+Aabb WallAxialBounds(const PreparedWalls& walls);
+
 /// The map grid `config.map` gives for these walls, deriving what it leaves open (see MapConfig).
 /// Throws InputError naming the input when the walls are not a pipe around the x axis in mm.
 MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls);
