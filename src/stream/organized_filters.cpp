@@ -14,6 +14,10 @@
 #include <optional>
 #include <sstream>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -24,6 +28,9 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 // Largest half-width of a pixel window searched ring by ring; the few points it cannot settle
 // (isolated points, points near the camera) go to the tile boxes.
 constexpr int kMaxWindow = 16;
+// ROR's cap: its window follows from the radius alone, and a wider one settles the removed
+// points of the paper's r = 50 mm in the window instead of the tile boxes.
+constexpr int kMaxRadiusWindow = 24;
 // Relative and absolute slack of the distance bounds: far above the float rounding of the
 // distances (~1e-7) and of the projection.
 constexpr double kRelativeSlack = 1e-6;
@@ -38,6 +45,33 @@ float SquaredDistance(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
     sum += dy * dy;
     sum += dz * dz;
     return sum;
+}
+
+// Lanes 0..3 of the four-point run at x, y, z (structure of arrays): their squared distances to
+// p, in the oracle's float order, stored to `out`; bit i of the result set when out[i] < limit
+// (NaN = invalid pixel never is).
+inline unsigned SquaredDistances4(const float* x, const float* y, const float* z, const float* p,
+                                  float limit, float* out) {
+#if defined(__SSE2__)
+    const __m128 dx = _mm_sub_ps(_mm_set1_ps(p[0]), _mm_loadu_ps(x));
+    const __m128 dy = _mm_sub_ps(_mm_set1_ps(p[1]), _mm_loadu_ps(y));
+    const __m128 dz = _mm_sub_ps(_mm_set1_ps(p[2]), _mm_loadu_ps(z));
+    const __m128 sum =
+        _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
+    _mm_storeu_ps(out, sum);
+    return static_cast<unsigned>(_mm_movemask_ps(_mm_cmplt_ps(sum, _mm_set1_ps(limit))));
+#else
+    unsigned mask = 0;
+    for (int i = 0; i < 4; ++i) {
+        const float dx = p[0] - x[i], dy = p[1] - y[i], dz = p[2] - z[i];
+        float sum = dx * dx;
+        sum += dy * dy;
+        sum += dz * dz;
+        out[i] = sum;
+        if (sum < limit) mask |= 1u << i;
+    }
+    return mask;
+#endif
 }
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
@@ -256,6 +290,97 @@ void SelectThroughCloud(const Frame& frame, FrameFilterResult& result, Run run) 
     MaskFrame(frame, result, [&](std::size_t pixel) { return keep[index.compact(pixel)] != 0; });
 }
 
+// The frame as structure of arrays with a NaN border of kPad pixels: pixel windows up to the
+// caps (and SIMD runs of four reaching three pixels past them) read without bounds checks, and
+// the border, like invalid pixels, never passes a distance comparison. Kept per thread so a
+// stream of frames allocates it once.
+class PaddedFrame {
+   public:
+    static constexpr int kPad = std::max(kMaxWindow, kMaxRadiusWindow) + 4;
+
+    void Fill(const Frame& frame) {
+        width_ = frame.width;
+        height_ = frame.height;
+        stride_ = width_ + 2 * kPad;
+        const std::size_t size = std::size_t(stride_) * (height_ + 2 * kPad);
+        for (auto* axis : {&x_, &y_, &z_}) axis->assign(size, kNaN);
+        for (int v = 0; v < height_; ++v) {
+            const Eigen::Vector3f* row = frame.points.data() + std::size_t(v) * width_;
+            const std::size_t base = Index(0, v);
+            for (int u = 0; u < width_; ++u) {
+                if (!IsFinite(row[u])) continue;
+                x_[base + u] = row[u].x();
+                y_[base + u] = row[u].y();
+                z_[base + u] = row[u].z();
+            }
+        }
+    }
+
+    std::size_t Index(int u, int v) const {
+        return std::size_t(v + kPad) * stride_ + std::size_t(u + kPad);
+    }
+    int stride() const { return stride_; }
+
+    /// Squared distances from p to the four pixels starting at `index` along the row (see
+    /// SquaredDistances4).
+    unsigned Distances4(std::size_t index, const float* p, float limit, float* out) const {
+        return SquaredDistances4(x_.data() + index, y_.data() + index, z_.data() + index, p, limit,
+                                 out);
+    }
+
+    float Distance(std::size_t index, const float* p) const {
+        const float dx = p[0] - x_[index], dy = p[1] - y_[index], dz = p[2] - z_[index];
+        float sum = dx * dx;
+        sum += dy * dy;
+        sum += dz * dz;
+        return sum;
+    }
+
+   private:
+    int width_ = 0, height_ = 0, stride_ = 0;
+    std::vector<float> x_, y_, z_;
+};
+
+PaddedFrame& ThreadPaddedFrame(const Frame& frame) {
+    thread_local PaddedFrame padded;
+    padded.Fill(frame);
+    return padded;
+}
+
+// Calls visit(d²) for the pixels of row `row` from column `first` to `last` whose squared
+// distance to p is below limit() (re-read after every call), four at a time.
+template <class Limit, class Visit>
+void VisitRowRun(const PaddedFrame& padded, int first, int last, int row, const float* p,
+                 Limit limit, Visit visit) {
+    float d[4];
+    std::size_t index = padded.Index(first, row);
+    for (int x = first; x <= last; x += 4, index += 4) {
+        unsigned mask = padded.Distances4(index, p, limit(), d);
+        if (last - x < 3) mask &= (1u << (last - x + 1)) - 1u;
+        for (; mask != 0; mask &= mask - 1) {
+            const int lane = __builtin_ctz(mask);
+            if (d[lane] < limit()) visit(d[lane]);
+        }
+    }
+}
+
+// Calls visit(d²) for the pixels at Chebyshev distance `ring` >= 1 from (u, v) closer than
+// limit() (pixels outside the image are NaN in `padded`).
+template <class Limit, class Visit>
+void VisitPaddedRing(const PaddedFrame& padded, int u, int v, int ring, const float* p,
+                     Limit limit, Visit visit) {
+    VisitRowRun(padded, u - ring, u + ring, v - ring, p, limit, visit);
+    VisitRowRun(padded, u - ring, u + ring, v + ring, p, limit, visit);
+    const std::size_t left = padded.Index(u - ring, v - ring + 1), stride = padded.stride();
+    for (int y = 1 - ring; y < ring; ++y) {
+        const std::size_t at = left + std::size_t(y + ring - 1) * stride;
+        const float a = padded.Distance(at, p);
+        if (a < limit()) visit(a);
+        const float b = padded.Distance(at + 2 * ring, p);
+        if (b < limit()) visit(b);
+    }
+}
+
 void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams& params,
                              FrameFilterResult& result) {
     const std::size_t n = result.points_in;
@@ -267,26 +392,36 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     const double deviation = MaxPixelDeviation(frame);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
+    const PaddedFrame& padded = ThreadPaddedFrame(frame);
     std::optional<TileBoxes> tiles;
     std::vector<float> mean_distance(frame.points.size(), 0.0f);
     // The k smallest squared distances seen so far, ascending; +inf = not yet filled. Invalid
     // pixels never enter: their distance is NaN and NaN < x is false.
     std::vector<float> nearest(k);
     constexpr float kInf = std::numeric_limits<float>::infinity();
+    const auto limit = [&] { return nearest[k - 1]; };
+    const auto insert = [&](float squared) {
+        std::size_t i = k - 1;
+        for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
+        nearest[i] = squared;
+    };
+    // The first block: the rows of the window of half-width kBlock, centre row first so that
+    // the k-th distance falls early and most later pixels fail it in their SIMD comparison.
+    // Every point needs at least this window (the bound's slack and margin exceed two pixels).
+    constexpr int kBlock = 3;
+    static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
             const Eigen::Vector3f p = points[pixel];
             if (!IsFinite(p)) continue;
+            const float q[3] = {p.x(), p.y(), p.z()};
             const PixelBound bound(p, frame.intrinsics, deviation);
             std::fill(nearest.begin(), nearest.end(), kInf);
-            const auto visit = [&](std::size_t q) {
-                const float squared = SquaredDistance(p, points[q]);
-                if (!(squared < nearest[k - 1])) return;
-                std::size_t i = k - 1;
-                for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
-                nearest[i] = squared;
-            };
+            for (int row = 0; row <= 2 * kBlock; ++row) {
+                const int dy = (row & 1) ? -(row + 1) / 2 : row / 2;
+                VisitRowRun(padded, u - kBlock, u + kBlock, v + dy, q, limit, insert);
+            }
             // Settled once every point at least `ring` pixels away is provably farther than
             // the k-th nearest so far.
             const auto settled_beyond = [&](int ring) {
@@ -294,22 +429,19 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                        double(nearest[k - 1]) <= bound.MaxSquaredInside(ring - 1);
             };
             const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
-            bool settled = false;
-            int ring = 0;
-            for (; ring <= std::min(kMaxWindow, whole_image); ++ring) {
-                VisitRing(width, height, u, v, ring,
-                          [&](int x, int y) { visit(std::size_t(y) * width + x); });
-                if (settled_beyond(ring + 1)) {
-                    settled = true;
-                    break;
-                }
+            int ring = kBlock;
+            while (!settled_beyond(ring + 1) && ring < std::min(kMaxWindow, whole_image)) {
+                VisitPaddedRing(padded, u, v, ++ring, q, limit, insert);
             }
-            if (!settled && ring <= whole_image) {
+            if (!settled_beyond(ring + 1) && ring < whole_image) {
                 ++result.tree_fallbacks;
                 if (!tiles) tiles.emplace(frame);
                 tiles->Search(
                     p, u, v, kMaxWindow, [&] { return double(nearest[k - 1]); }, settled_beyond,
-                    visit);
+                    [&](std::size_t other) {
+                        const float squared = SquaredDistance(p, points[other]);
+                        if (squared < nearest[k - 1]) insert(squared);
+                    });
             }
             double sum = 0.0;
             for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
@@ -338,37 +470,60 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
     const double deviation = MaxPixelDeviation(frame);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
+    const PaddedFrame& padded = ThreadPaddedFrame(frame);
     const std::size_t k = static_cast<std::size_t>(params.min_neighbors) + 1;
     const double squared_radius = params.radius * params.radius;
+    // double(d²) <= r² for a float d² exactly when d² < `below` (the float after r² rounded
+    // down), so the SIMD comparison in float decides as the oracle does in double.
+    float at_most = static_cast<float>(squared_radius);
+    if (double(at_most) > squared_radius) {
+        at_most = std::nextafter(at_most, -std::numeric_limits<float>::infinity());
+    }
+    const float below = std::nextafter(at_most, std::numeric_limits<float>::infinity());
+    const auto limit = [below] { return below; };
     std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
+    // A first block of 5 rows × 7 columns settles most inliers at a cost of ten SIMD runs;
+    // the rest count the proven window row by row from scratch.
+    constexpr int kBlockRows = 2, kBlockColumns = 3;
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
             const Eigen::Vector3f p = points[pixel];
             if (!IsFinite(p)) continue;
+            const float q[3] = {p.x(), p.y(), p.z()};
+            std::size_t count = 0;
+            const auto visit = [&](float) { ++count; };
+            for (int dy = -kBlockRows; dy <= kBlockRows; ++dy) {
+                VisitRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q, limit, visit);
+            }
+            if (count >= k) {
+                keep[pixel] = 1;
+                continue;
+            }
             const double needed = PixelBound(p, frame.intrinsics, deviation).Window(params.radius);
             const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
-            const bool bounded = needed <= kMaxWindow || whole_image <= kMaxWindow;
-            const int last_ring = std::min(
-                whole_image, needed <= kMaxWindow ? static_cast<int>(std::ceil(needed)) : kMaxWindow);
-            std::size_t count = 0;
-            const auto visit = [&](std::size_t q) {
-                // NaN (invalid pixel) distances do not count: NaN < x is false.
-                const float squared = SquaredDistance(p, points[q]);
-                if (double(squared) <= squared_radius) ++count;
-            };
-            // Rings of growing Chebyshev radius: inliers stop after a few.
-            for (int ring = 0; ring <= last_ring && count < k; ++ring) {
-                VisitRing(width, height, u, v, ring,
-                          [&](int x, int y) { visit(std::size_t(y) * width + x); });
+            const bool bounded = needed <= kMaxRadiusWindow || whole_image <= kMaxRadiusWindow;
+            const int half = std::min(whole_image, needed <= kMaxRadiusWindow
+                                                       ? static_cast<int>(std::ceil(needed))
+                                                       : kMaxRadiusWindow);
+            count = 0;
+            // Rows outward from the centre, stopping as soon as K neighbours are counted.
+            for (int row = 0; row <= 2 * half && count < k; ++row) {
+                const int y = v + ((row & 1) ? -(row + 1) / 2 : row / 2);
+                if (y < 0 || y >= height) continue;
+                VisitRowRun(padded, u - half, u + half, y, q, limit, visit);
             }
             if (count < k && !bounded) {
                 ++result.tree_fallbacks;
                 if (!tiles) tiles.emplace(frame);
                 tiles->Search(
-                    p, u, v, kMaxWindow, [&] { return count < k ? squared_radius : -1.0; },
-                    [&](int ring) { return count >= k || ring > needed; }, visit);
+                    p, u, v, kMaxRadiusWindow, [&] { return count < k ? squared_radius : -1.0; },
+                    [&](int ring) { return count >= k || ring > needed; },
+                    [&](std::size_t other) {
+                        // NaN (invalid pixel) distances do not count: NaN <= x is false.
+                        if (double(SquaredDistance(p, points[other])) <= squared_radius) ++count;
+                    });
             }
             keep[pixel] = count >= k;
         }
