@@ -74,6 +74,44 @@ inline unsigned SquaredDistances4(const float* x, const float* y, const float* z
 #endif
 }
 
+// Set bits of a four-bit mask: baseline x86-64 has no POPCNT instruction.
+constexpr int kBits4[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+
+// How many of the `count` (a multiple of four) values at `values` are <= limit; NaN never is.
+inline int CountAtMost(const float* values, int count, float limit) {
+    int total = 0;
+#if defined(__SSE2__)
+    const __m128 bound = _mm_set1_ps(limit);
+    for (int i = 0; i < count; i += 4) {
+        total += kBits4[_mm_movemask_ps(_mm_cmple_ps(_mm_loadu_ps(values + i), bound))];
+    }
+#else
+    for (int i = 0; i < count; ++i) total += values[i] <= limit;
+#endif
+    return total;
+}
+
+// The position of values[i] in the stable ascending order of the `count` (a multiple of four,
+// NaN-padded) values: the values below it plus the equal ones before it. All ranks take count²
+// independent comparisons, cheaper than a sort's dependent chain for a dozen values.
+inline int RankOf(const float* values, int count, int i) {
+    int rank = 0;
+#if defined(__SSE2__)
+    const __m128 value = _mm_set1_ps(values[i]);
+    for (int j = 0; j < count; j += 4) {
+        const __m128 chunk = _mm_loadu_ps(values + j);
+        const int before = i - j <= 0 ? 0 : i - j >= 4 ? 15 : (1 << (i - j)) - 1;
+        rank += kBits4[_mm_movemask_ps(_mm_cmplt_ps(chunk, value))] +
+                kBits4[_mm_movemask_ps(_mm_cmpeq_ps(chunk, value)) & before];
+    }
+#else
+    for (int j = 0; j < count; ++j) {
+        rank += values[j] < values[i] || (values[j] == values[i] && j < i);
+    }
+#endif
+    return rank;
+}
+
 double SecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -405,11 +443,15 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
         nearest[i] = squared;
     };
-    // The first block: the rows of the window of half-width kBlock, centre row first so that
-    // the k-th distance falls early and most later pixels fail it in their SIMD comparison.
-    // Every point needs at least this window (the bound's slack and margin exceed two pixels).
-    constexpr int kBlock = 3;
-    static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
+    // The window of half-width kBlock first, as one block of distances (rows of eight, the
+    // eighth NaN): every point needs at least this window (the bound's slack and margin exceed
+    // two pixels). Its k smallest come from the block's values at most a threshold t, t grown
+    // or shrunk from the previous point's k-th distance until it holds k to k + 4 of them: a
+    // few SIMD counts and a small sort instead of inserting each pixel in turn.
+    constexpr int kBlock = 3, kBlockRow = 8, kBlockSize = (2 * kBlock + 1) * kBlockRow;
+    static_assert(kBlock <= kMaxWindow && 2 * kBlock + 1 < kBlockRow, "the block must fit");
+    float block[kBlockSize], candidates[kBlockSize + 4];
+    float guess = 0.0f;
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
@@ -417,10 +459,38 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
             if (!IsFinite(p)) continue;
             const float q[3] = {p.x(), p.y(), p.z()};
             const PixelBound bound(p, frame.intrinsics, deviation);
-            std::fill(nearest.begin(), nearest.end(), kInf);
             for (int row = 0; row <= 2 * kBlock; ++row) {
-                const int dy = (row & 1) ? -(row + 1) / 2 : row / 2;
-                VisitRowRun(padded, u - kBlock, u + kBlock, v + dy, q, limit, insert);
+                float* out = block + row * kBlockRow;
+                const std::size_t index = padded.Index(u - kBlock, v - kBlock + row);
+                padded.Distances4(index, q, 0.0f, out);
+                padded.Distances4(index + 4, q, 0.0f, out + 4);
+                out[kBlockRow - 1] = kNaN;
+            }
+            const int wanted = static_cast<int>(k);
+            float t = guess > 1e-3f ? guess : 1e-3f;
+            int count = CountAtMost(block, kBlockSize, t);
+            while (count < wanted && t < kInf) {
+                t = t < 1e30f ? 2.0f * t : kInf;
+                count = CountAtMost(block, kBlockSize, t);
+            }
+            for (int shrink = 0; shrink < 4 && count > wanted + 4; ++shrink) {
+                const float smaller = 0.75f * t;
+                const int fewer = CountAtMost(block, kBlockSize, smaller);
+                if (fewer < wanted) break;
+                t = smaller;
+                count = fewer;
+            }
+            int m = 0;
+            for (int i = 0; i < kBlockSize; ++i) {
+                candidates[m] = block[i];
+                m += block[i] <= t;
+            }
+            const int padded_m = (m + 3) & ~3;
+            for (int i = m; i < padded_m; ++i) candidates[i] = kNaN;
+            std::fill(nearest.begin(), nearest.end(), kInf);
+            for (int i = 0; i < m; ++i) {
+                const int rank = RankOf(candidates, padded_m, i);
+                if (rank < wanted) nearest[std::size_t(rank)] = candidates[i];
             }
             // Settled once every point at least `ring` pixels away is provably farther than
             // the k-th nearest so far.
@@ -443,6 +513,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                         if (squared < nearest[k - 1]) insert(squared);
                     });
             }
+            if (nearest[k - 1] != kInf) guess = nearest[k - 1];
             double sum = 0.0;
             for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
             mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
