@@ -1,6 +1,8 @@
 // `pipewall stream send|merge`: one sender process per camera and a merger, over ZeroMQ.
 #include <nlohmann/json.hpp>
 
+#include <malloc.h>
+
 #include <cmath>
 #include <iomanip>
 #include <iostream>
@@ -33,7 +35,15 @@ struct MergeOptions {
     std::string report;
 };
 
+// A stream allocates and frees buffers of hundreds of KB (ZeroMQ messages) to tens of MB per
+// frame; glibc would hand them back to the kernel and page-fault them in again every time.
+void KeepFreedMemory() {
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's maximum
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
+}
+
 int RunSend(const SendOptions& options) {
+    KeepFreedMemory();
     SenderParams params = options.sender;
     for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
     params.codec.codec = ParseFrameCodec(options.codec);
@@ -65,6 +75,7 @@ int RunSend(const SendOptions& options) {
 }
 
 int RunMerge(MergeOptions options) {
+    KeepFreedMemory();
     options.run.merge.cameras.clear();
     for (int i = 0; i < options.cameras; ++i) options.run.merge.cameras.push_back(i);
     std::uint64_t merged_points = 0;
@@ -128,6 +139,10 @@ Action AddStreamCommand(CLI::App& app) {
     s->add_option("--camera", send->sender.camera_id, "Camera id")->capture_default_str();
     s->add_option("--fps", send->sender.fps, "Acquisition rate")->capture_default_str();
     s->add_option("--frames", send->sender.frames, "Frames to send")->capture_default_str();
+    s->add_option("--start-ns", send->sender.start_ns,
+                  "First capture no earlier than this system-clock time, ns since the epoch "
+                  "(0 = now; give every camera of a run the same)")
+        ->capture_default_str();
     s->add_option("--filter", send->filters,
                   "Filter spec, repeatable: passthrough:z:<min>:<max>, voxelgrid:<leaf>, "
                   "sor:<K>:<m>, ror:<r>:<K> (mm)");

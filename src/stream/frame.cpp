@@ -67,7 +67,7 @@ std::size_t Frame::CountValid() const {
     return count;
 }
 
-Frame BackProject(const DepthImage& depth, const CameraIntrinsics& intrinsics) {
+Frame BackProject(const DepthImage& depth, const CameraIntrinsics& intrinsics, float depth_scale) {
     intrinsics.Validate();
     Frame frame;
     frame.width = depth.width;
@@ -86,7 +86,7 @@ Frame BackProject(const DepthImage& depth, const CameraIntrinsics& intrinsics) {
                 frame.points[i] = Eigen::Vector3f::Constant(kNaN);
                 continue;
             }
-            const float z = static_cast<float>(d);
+            const float z = static_cast<float>(d) * depth_scale;
             const float ray_x =
                 (static_cast<float>(u) - static_cast<float>(intrinsics.cx)) * inverse_fx;
             frame.points[i] = Eigen::Vector3f(ray_x * z, ray_y * z, z);

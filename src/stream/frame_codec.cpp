@@ -3,6 +3,7 @@
 #include <zlib.h>
 #include <zstd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -16,7 +17,7 @@ namespace pipewall {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x31465750;  // "PWF1"
-constexpr std::uint8_t kVersion = 1;
+constexpr std::uint8_t kVersion = 2;  // 2: depth payload as zigzag byte planes
 constexpr std::uint8_t kFlagOrganized = 1;
 constexpr std::uint8_t kFlagLast = 2;
 // A frame larger than this is malformed (4096 × 4096 pixels).
@@ -102,32 +103,126 @@ std::uint32_t Crc(const std::uint8_t* data, std::size_t size) {
     return static_cast<std::uint32_t>(crc32(0L, data, static_cast<uInt>(size)));
 }
 
-std::vector<std::uint8_t> DepthPayload(const Frame& frame, double step) {
-    const DepthImage depth = ToDepthImage(frame);
-    std::vector<std::uint8_t> raw(depth.depth_mm.size() * 2);
-    std::uint16_t* out = reinterpret_cast<std::uint16_t*>(raw.data());
-    for (int v = 0; v < depth.height; ++v) {
+// Per-thread zstd contexts and scratch buffers: a stream codes frame after frame, and fresh
+// megabyte buffers would cost a page fault per 4 KiB every time.
+struct Scratch {
+    ZSTD_CCtx* compress = ZSTD_createCCtx();
+    ZSTD_DCtx* decompress = ZSTD_createDCtx();
+    std::vector<std::uint8_t> raw;        // payload before compression / after decompression
+    std::vector<std::uint16_t> quantise;  // code of every 16-bit depth for quantise_step
+    double quantise_step = 0.0;
+    Scratch() = default;
+    Scratch(const Scratch&) = delete;
+    Scratch& operator=(const Scratch&) = delete;
+    ~Scratch() {
+        ZSTD_freeCCtx(compress);
+        ZSTD_freeDCtx(decompress);
+    }
+};
+
+Scratch& ThreadScratch() {
+    thread_local Scratch scratch;
+    return scratch;
+}
+
+// 0 stays "invalid": a tiny depth quantises to code 1.
+std::uint16_t QuantiseDepth(double z, double step) {
+    return static_cast<std::uint16_t>(std::max(1L, std::lround(z / step)));
+}
+
+// The depth payload of the codes code(i) of a depth image: each code minus its left neighbour
+// (0 before a row), as a 16-bit difference, zigzag-coded (0, -1, 1, -2 ... -> 0, 1, 2, 3 ...),
+// low bytes of all pixels then high bytes. Sensor noise makes the low bytes nearly random, but
+// the high bytes of small differences are almost all 0, so zstd shrinks the planes more and
+// faster than the interleaved 16-bit values (235 vs 296 KB, 1.0 vs 2.8 ms on a synthetic VGA
+// frame).
+template <class Code>
+void FillDepthPayload(int width, int height, std::vector<std::uint8_t>& out, Code code) {
+    const std::size_t pixels = std::size_t(width) * height;
+    out.resize(2 * pixels);
+    std::uint8_t* low = out.data();
+    std::uint8_t* high = out.data() + pixels;
+    for (int v = 0; v < height; ++v) {
         std::uint16_t previous = 0;
-        for (int u = 0; u < depth.width; ++u) {
-            const std::size_t i = std::size_t(v) * depth.width + u;
-            std::uint16_t value = depth.depth_mm[i];
-            if (step != 1.0 && value != 0) {
-                // 0 stays "invalid": a tiny depth quantises to step 1.
-                value = static_cast<std::uint16_t>(
-                    std::max(1L, std::lround(frame.points[i].z() / step)));
-            }
-            out[i] = static_cast<std::uint16_t>(value - previous);  // wraps, undone on decode
+        const std::size_t row = std::size_t(v) * width;
+        for (int u = 0; u < width; ++u) {
+            const std::uint16_t value = code(row + u);
+            const auto difference = static_cast<std::uint16_t>(value - previous);
+            const unsigned sign = (difference & 0x8000u) ? 0xFFFFu : 0u;
+            const auto zigzag = static_cast<std::uint16_t>((unsigned(difference) << 1) ^ sign);
+            low[row + u] = static_cast<std::uint8_t>(zigzag);
+            high[row + u] = static_cast<std::uint8_t>(zigzag >> 8);
             previous = value;
         }
     }
-    return raw;
 }
 
-std::vector<std::uint8_t> PointsPayload(const Frame& frame) {
-    std::vector<std::uint8_t> raw;
-    std::size_t valid = frame.CountValid();
+void CheckSize(int width, int height, std::size_t pixels) {
+    if (width < 0 || height < 0 ||
+        std::uint64_t(width) * std::uint64_t(height) > kMaxPixels ||
+        pixels != std::size_t(width) * std::size_t(height)) {
+        throw InputError(std::string(kWhere) + "frame size does not match its points, got " +
+                         std::to_string(width) + " x " + std::to_string(height) + " for " +
+                         std::to_string(pixels) + " points");
+    }
+}
+
+void CheckOrganized(const CodecParams& params, const Frame& frame) {
+    if (params.codec != FrameCodec::kPointsZstd && !frame.organized) {
+        throw InputError(std::string(kWhere) + FrameCodecName(params.codec) +
+                         " needs an organized frame, got " + std::to_string(frame.points.size()) +
+                         " unorganized points");
+    }
+}
+
+// Compresses `raw` behind the header made of `frame`'s fields into `message`.
+void Compress(const void* raw, std::size_t raw_size, const Frame& frame, bool organized,
+              int width, int height, const CodecParams& params, const SenderStamp& stamp,
+              std::chrono::steady_clock::time_point start, std::vector<std::uint8_t>& message) {
+    Scratch& scratch = ThreadScratch();
+    message.resize(kHeaderSize + ZSTD_compressBound(raw_size));
+    const std::size_t compressed =
+        ZSTD_compressCCtx(scratch.compress, message.data() + kHeaderSize,
+                          message.size() - kHeaderSize, raw, raw_size, params.zstd_level);
+    if (ZSTD_isError(compressed)) {
+        throw IoError(std::string(kWhere) + "zstd compression failed, got " +
+                      ZSTD_getErrorName(compressed));
+    }
+    message.resize(kHeaderSize + compressed);
+
+    Header h;
+    h.codec = static_cast<std::uint8_t>(params.codec);
+    h.flags = (organized ? kFlagOrganized : 0) | (stamp.last ? kFlagLast : 0);
+    h.camera_id = frame.camera_id;
+    h.width = static_cast<std::uint32_t>(width);
+    h.height = static_cast<std::uint32_t>(height);
+    h.sequence = frame.sequence;
+    h.capture_ns = frame.capture_ns;
+    h.frames_attempted = stamp.frames_attempted;
+    h.filter_us = stamp.filter_us;
+    const CameraIntrinsics& k = frame.intrinsics;
+    h.intrinsics[0] = k.fx, h.intrinsics[1] = k.fy, h.intrinsics[2] = k.cx, h.intrinsics[3] = k.cy;
+    const Eigen::Matrix<float, 3, 4> pose = frame.pose.matrix().topRows<3>();
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 4; ++c) h.pose[r * 4 + c] = pose(r, c);
+    }
+    h.quant_step = static_cast<float>(
+        params.codec == FrameCodec::kDepthQuantizedZstd ? params.quant_step : 1.0);
+    h.raw_size = static_cast<std::uint32_t>(raw_size);
+    h.payload_size = static_cast<std::uint32_t>(compressed);
+    h.crc = Crc(message.data() + kHeaderSize, compressed);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    h.encode_us = static_cast<std::uint32_t>(std::lround(seconds * 1e6));
+    Writer writer(message.data());
+    PutAdapter put{writer};
+    VisitHeader(put, h);
+}
+
+void PointsPayload(const Frame& frame, std::vector<std::uint8_t>& raw) {
+    const std::size_t valid = frame.CountValid();
     const std::size_t mask_bytes = frame.organized ? (frame.points.size() + 7) / 8 : 0;
-    raw.resize(mask_bytes + valid * 12);
+    raw.assign(mask_bytes + valid * 12, 0);
     std::uint8_t* xyz = raw.data() + mask_bytes;
     for (std::size_t i = 0; i < frame.points.size(); ++i) {
         const Eigen::Vector3f& p = frame.points[i];
@@ -136,7 +231,6 @@ std::vector<std::uint8_t> PointsPayload(const Frame& frame) {
         std::memcpy(xyz, p.data(), 12);
         xyz += 12;
     }
-    return raw;
 }
 
 }  // namespace
@@ -157,65 +251,83 @@ void CodecParams::Validate() const {
     }
 }
 
-std::vector<std::uint8_t> EncodeFrame(const Frame& frame, const CodecParams& params,
-                                      const SenderStamp& stamp) {
+void EncodeFrame(const Frame& frame, const CodecParams& params, const SenderStamp& stamp,
+                 std::vector<std::uint8_t>& message) {
     const auto start = std::chrono::steady_clock::now();
     params.Validate();
-    if (params.codec != FrameCodec::kPointsZstd && !frame.organized) {
-        throw InputError(std::string(kWhere) + FrameCodecName(params.codec) +
-                         " needs an organized frame, got " + std::to_string(frame.points.size()) +
-                         " unorganized points");
+    CheckOrganized(params, frame);
+    CheckSize(frame.width, frame.height, frame.points.size());
+    Scratch& scratch = ThreadScratch();
+    if (params.codec == FrameCodec::kPointsZstd) {
+        PointsPayload(frame, scratch.raw);
+        Compress(scratch.raw.data(), scratch.raw.size(), frame, frame.organized, frame.width,
+                 frame.height, params, stamp, start, message);
+        return;
     }
-    if (std::uint64_t(frame.width) * std::uint64_t(std::max(frame.height, 0)) > kMaxPixels ||
-        frame.points.size() != std::size_t(frame.width) * std::size_t(frame.height)) {
-        throw InputError(std::string(kWhere) + "frame size does not match its points, got " +
-                         std::to_string(frame.width) + " x " + std::to_string(frame.height) +
-                         " for " + std::to_string(frame.points.size()) + " points");
-    }
-    const double step = params.codec == FrameCodec::kDepthQuantizedZstd ? params.quant_step : 1.0;
-    const std::vector<std::uint8_t> raw =
-        params.codec == FrameCodec::kPointsZstd ? PointsPayload(frame) : DepthPayload(frame, step);
+    const bool quantised = params.codec == FrameCodec::kDepthQuantizedZstd;
+    const std::vector<Eigen::Vector3f>& points = frame.points;
+    // The codes of ToDepthImage; the quantised codec rounds the float depth once, to its step.
+    FillDepthPayload(frame.width, frame.height, scratch.raw, [&](std::size_t i) -> std::uint16_t {
+        const float z = points[i].z();
+        if (!points[i].allFinite() || !(z >= 0.5f && z < 65535.5f)) return 0;
+        return quantised ? QuantiseDepth(z, params.quant_step)
+                         : static_cast<std::uint16_t>(std::lround(z));
+    });
+    Compress(scratch.raw.data(), scratch.raw.size(), frame, true, frame.width,
+             frame.height, params, stamp, start, message);
+}
 
-    std::vector<std::uint8_t> message(kHeaderSize + ZSTD_compressBound(raw.size()));
-    const std::size_t compressed = ZSTD_compress(message.data() + kHeaderSize,
-                                                 message.size() - kHeaderSize, raw.data(),
-                                                 raw.size(), params.zstd_level);
-    if (ZSTD_isError(compressed)) {
-        throw IoError(std::string(kWhere) + "zstd compression failed, got " +
-                      ZSTD_getErrorName(compressed));
-    }
-    message.resize(kHeaderSize + compressed);
-
-    Header h;
-    h.codec = static_cast<std::uint8_t>(params.codec);
-    h.flags = (frame.organized ? kFlagOrganized : 0) | (stamp.last ? kFlagLast : 0);
-    h.camera_id = frame.camera_id;
-    h.width = static_cast<std::uint32_t>(frame.width);
-    h.height = static_cast<std::uint32_t>(frame.height);
-    h.sequence = frame.sequence;
-    h.capture_ns = frame.capture_ns;
-    h.frames_attempted = stamp.frames_attempted;
-    h.filter_us = stamp.filter_us;
-    const CameraIntrinsics& k = frame.intrinsics;
-    h.intrinsics[0] = k.fx, h.intrinsics[1] = k.fy, h.intrinsics[2] = k.cx, h.intrinsics[3] = k.cy;
-    const Eigen::Matrix<float, 3, 4> pose = frame.pose.matrix().topRows<3>();
-    for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 4; ++c) h.pose[r * 4 + c] = pose(r, c);
-    }
-    h.quant_step = static_cast<float>(step);
-    h.raw_size = static_cast<std::uint32_t>(raw.size());
-    h.payload_size = static_cast<std::uint32_t>(compressed);
-    h.crc = Crc(message.data() + kHeaderSize, compressed);
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    h.encode_us = static_cast<std::uint32_t>(std::lround(seconds * 1e6));
-    Writer writer(message.data());
-    PutAdapter put{writer};
-    VisitHeader(put, h);
+std::vector<std::uint8_t> EncodeFrame(const Frame& frame, const CodecParams& params,
+                                      const SenderStamp& stamp) {
+    std::vector<std::uint8_t> message;
+    EncodeFrame(frame, params, stamp, message);
     return message;
 }
 
+void EncodeDepthFrame(const DepthImage& depth, const Frame& header, const CodecParams& params,
+                      const SenderStamp& stamp, std::vector<std::uint8_t>& message) {
+    const auto start = std::chrono::steady_clock::now();
+    params.Validate();
+    CheckSize(depth.width, depth.height, depth.depth_mm.size());
+    if (params.codec == FrameCodec::kPointsZstd) {
+        Frame frame = BackProject(depth, header.intrinsics);
+        frame.camera_id = header.camera_id;
+        frame.sequence = header.sequence;
+        frame.capture_ns = header.capture_ns;
+        frame.pose = header.pose;
+        EncodeFrame(frame, params, stamp, message);
+        return;
+    }
+    Scratch& scratch = ThreadScratch();
+    const std::uint16_t* mm = depth.depth_mm.data();
+    if (params.codec == FrameCodec::kDepthZstd) {
+        FillDepthPayload(depth.width, depth.height, scratch.raw, [&](std::size_t i) { return mm[i]; });
+    } else {
+        // 65536 divisions once per step instead of one per pixel.
+        if (scratch.quantise_step != params.quant_step) {
+            scratch.quantise.resize(65536);
+            scratch.quantise[0] = 0;
+            for (std::size_t d = 1; d < 65536; ++d) {
+                scratch.quantise[d] = QuantiseDepth(double(d), params.quant_step);
+            }
+            scratch.quantise_step = params.quant_step;
+        }
+        const std::uint16_t* code = scratch.quantise.data();
+        FillDepthPayload(depth.width, depth.height, scratch.raw,
+                   [&](std::size_t i) { return code[mm[i]]; });
+    }
+    Compress(scratch.raw.data(), scratch.raw.size(), header, true, depth.width,
+             depth.height, params, stamp, start, message);
+}
+
 DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
+    DecodedFrame decoded;
+    DecodeFrame(data, size, decoded, true);
+    return decoded;
+}
+
+void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decoded,
+                 bool back_project) {
     if (data == nullptr || size < kHeaderSize) {
         Malformed("message shorter than the header, got " + std::to_string(size) + " bytes");
     }
@@ -252,14 +364,7 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
         Malformed("raw size " + std::to_string(h.raw_size) + " impossible for the frame, got " +
                   std::to_string(h.width) + " x " + std::to_string(h.height));
     }
-    std::vector<std::uint8_t> raw(h.raw_size);
-    const std::size_t got = ZSTD_decompress(raw.data(), raw.size(), payload, h.payload_size);
-    if (ZSTD_isError(got) || got != raw.size()) {
-        Malformed(std::string("zstd payload does not decode to ") + std::to_string(raw.size()) +
-                  " bytes, got " + (ZSTD_isError(got) ? ZSTD_getErrorName(got) : std::to_string(got)));
-    }
 
-    DecodedFrame decoded;
     decoded.codec = codec;
     decoded.message_bytes = size;
     decoded.encode_us = h.encode_us;
@@ -281,8 +386,23 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
     }
     if (!pose.allFinite()) Malformed("pose is not finite, got NaN or infinity");
     frame.pose = Eigen::Isometry3f(pose);
+    Scratch& scratch = ThreadScratch();
 
+    const auto decompress = [&](void* out, std::size_t out_size) {
+        const std::size_t got = ZSTD_decompressDCtx(scratch.decompress, out, out_size, payload,
+                                                    h.payload_size);
+        if (ZSTD_isError(got) || got != out_size) {
+            Malformed(std::string("zstd payload does not decode to ") + std::to_string(out_size) +
+                      " bytes, got " +
+                      (ZSTD_isError(got) ? ZSTD_getErrorName(got) : std::to_string(got)));
+        }
+    };
     if (codec == FrameCodec::kPointsZstd) {
+        decoded.depth = DepthImage{};
+        decoded.depth_step = 1.0f;
+        std::vector<std::uint8_t>& raw = scratch.raw;
+        raw.resize(h.raw_size);
+        decompress(raw.data(), raw.size());
         constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
         const std::size_t mask_bytes = organized ? (pixels + 7) / 8 : 0;
         std::size_t valid = pixels;
@@ -294,58 +414,52 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
             Malformed("point payload holds " + std::to_string(raw.size()) + " bytes for " +
                       std::to_string(valid) + " points, got a mismatch");
         }
+        decoded.valid_points = valid;
         frame.points.assign(pixels, Eigen::Vector3f::Constant(kNaN));
         const std::uint8_t* xyz = raw.data() + mask_bytes;
         for (std::size_t i = 0; i < pixels; ++i) {
             if (organized && !((raw[i / 8] >> (i % 8)) & 1u)) continue;
             std::memcpy(frame.points[i].data(), xyz, 12);
             xyz += 12;
+            // The encoder sends finite points only; valid_points must count what a merger writes.
+            if (!frame.points[i].allFinite()) Malformed("point payload holds a NaN or infinity");
         }
-        return decoded;
+        return;
     }
-    frame.intrinsics.Validate();
+    try {
+        frame.intrinsics.Validate();
+    } catch (const ConfigError& e) {
+        Malformed(std::string("invalid intrinsics, got ") + e.what());
+    }
     if (!(h.quant_step >= 1.0f && h.quant_step <= 1000.0f)) {
         Malformed("quant_step outside [1, 1000], got " + std::to_string(h.quant_step));
     }
-    DepthImage depth;
+    DepthImage& depth = decoded.depth;
     depth.width = frame.width;
     depth.height = frame.height;
     depth.depth_mm.resize(pixels);
-    const std::uint16_t* in = reinterpret_cast<const std::uint16_t*>(raw.data());
-    // Quantised depths are restored in float: code × step can exceed 16 bits of mm.
-    std::vector<float> z(pixels);
+    scratch.raw.resize(2 * pixels);
+    decompress(scratch.raw.data(), scratch.raw.size());
+    const std::uint8_t* low = scratch.raw.data();
+    const std::uint8_t* high = low + pixels;
+    std::size_t valid = 0;
     for (std::size_t v = 0; v < h.height; ++v) {
+        const std::size_t row = v * h.width;
         std::uint16_t value = 0;
         for (std::size_t u = 0; u < h.width; ++u) {
-            const std::size_t i = v * h.width + u;
-            value = static_cast<std::uint16_t>(value + in[i]);
-            depth.depth_mm[i] = value;
-            z[i] = value * h.quant_step;
+            const unsigned zigzag = low[row + u] | unsigned(high[row + u]) << 8;
+            value = static_cast<std::uint16_t>(value + ((zigzag >> 1) ^ (0u - (zigzag & 1u))));
+            depth.depth_mm[row + u] = value;
+            valid += value != 0;
         }
     }
-    if (codec == FrameCodec::kDepthZstd) {
-        Frame projected = BackProject(depth, frame.intrinsics);
-        frame.points = std::move(projected.points);
-        return decoded;
+    decoded.depth_step = h.quant_step;
+    decoded.valid_points = valid;
+    if (back_project) {
+        frame.points = BackProject(depth, frame.intrinsics, h.quant_step).points;
+    } else {
+        frame.points.clear();
     }
-    // Same arithmetic as BackProject, on the restored float depth.
-    constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-    const float inverse_fx = static_cast<float>(1.0 / frame.intrinsics.fx);
-    const float inverse_fy = static_cast<float>(1.0 / frame.intrinsics.fy);
-    frame.points.resize(pixels);
-    for (int v = 0; v < frame.height; ++v) {
-        const float ray_y = (float(v) - float(frame.intrinsics.cy)) * inverse_fy;
-        for (int u = 0; u < frame.width; ++u) {
-            const std::size_t i = std::size_t(v) * frame.width + u;
-            if (depth.depth_mm[i] == 0) {
-                frame.points[i] = Eigen::Vector3f::Constant(kNaN);
-                continue;
-            }
-            const float ray_x = (float(u) - float(frame.intrinsics.cx)) * inverse_fx;
-            frame.points[i] = Eigen::Vector3f(ray_x * z[i], ray_y * z[i], z[i]);
-        }
-    }
-    return decoded;
 }
 
 std::string FrameCodecName(FrameCodec codec) {

@@ -1,5 +1,6 @@
 #include "pipewall/stream/stream.h"
 
+#include <tbb/parallel_for.h>
 #include <zmq.hpp>
 
 #include <algorithm>
@@ -21,6 +22,41 @@ std::vector<std::uint32_t> Sorted(std::vector<std::uint32_t> ids) {
 }
 
 double MsBetween(std::int64_t from_ns, std::int64_t to_ns) { return (to_ns - from_ns) * 1e-6; }
+
+// Writes pose · p of the frame's finite points to `out`, in pixel order. Depth-coded frames are
+// back-projected and moved in one pass: p = z·ray with ray = ((u - cx)/fx, (v - cy)/fy, 1) as in
+// BackProject, and pose · p = z·(R·ray) + t where R·ray is a row term plus a column term.
+void WriteTransformed(const DecodedFrame& decoded, Eigen::Vector3f* out) {
+    const Frame& frame = decoded.frame;
+    if (decoded.depth.depth_mm.empty()) {
+        for (const auto& p : frame.points) {
+            if (p.allFinite()) *out++ = frame.pose * p;
+        }
+        return;
+    }
+    const CameraIntrinsics& k = frame.intrinsics;
+    const Eigen::Matrix3f rotation = frame.pose.linear();
+    const Eigen::Vector3f translation = frame.pose.translation();
+    const float inverse_fx = static_cast<float>(1.0 / k.fx);
+    const float inverse_fy = static_cast<float>(1.0 / k.fy);
+    const int width = decoded.depth.width;
+    std::vector<Eigen::Vector3f> column_term(width);
+    for (int u = 0; u < width; ++u) {
+        column_term[u] = rotation.col(0) * ((float(u) - float(k.cx)) * inverse_fx);
+    }
+    const std::uint16_t* codes = decoded.depth.depth_mm.data();
+    const float step = decoded.depth_step;
+    for (int v = 0; v < decoded.depth.height; ++v) {
+        const float ray_y = (float(v) - float(k.cy)) * inverse_fy;
+        const Eigen::Vector3f row_term = rotation.col(1) * ray_y + rotation.col(2);
+        const std::uint16_t* row = codes + std::size_t(v) * width;
+        for (int u = 0; u < width; ++u) {
+            if (row[u] == 0) continue;
+            const float z = float(row[u]) * step;
+            *out++ = (column_term[u] + row_term) * z + translation;
+        }
+    }
+}
 
 }  // namespace
 
@@ -77,17 +113,19 @@ bool Merger::IsComplete(const Pending& pending) const {
 std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t size,
                                           std::int64_t now_ns) {
     const auto start = std::chrono::steady_clock::now();
-    DecodedFrame decoded;
+    DecodedFrame decoded = TakeSpare();
     try {
-        decoded = DecodeFrame(data, size);
+        DecodeFrame(data, size, decoded, false);
     } catch (const IoError&) {
         ++report_.malformed;
+        GiveBack(std::move(decoded));
         return {};
     }
     const std::uint32_t camera = decoded.frame.camera_id;
     if (std::find(params_.cameras.begin(), params_.cameras.end(), camera) ==
         params_.cameras.end()) {
         ++report_.unknown_camera;
+        GiveBack(std::move(decoded));
         return {};
     }
     CameraStats& stats = StatsOf(camera);
@@ -101,12 +139,14 @@ std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t 
     }
     if (released_any_ && sequence <= released_up_to_) {
         ++stats.late;
+        GiveBack(std::move(decoded));
         return {};
     }
     Pending& pending = pending_[sequence];
     if (pending.frames.empty()) pending.first_arrival_ns = now_ns;
     if (pending.frames.count(camera)) {
         ++stats.late;  // a duplicate of an instant already filed
+        GiveBack(std::move(decoded));
         return {};
     }
     ++stats.received;
@@ -115,7 +155,7 @@ std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t 
     stats.encode_ms += decoded.encode_us * 1e-3;
     stats.decode_ms +=
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    pending.frames.emplace(camera, std::move(decoded.frame));
+    pending.frames.emplace(camera, std::move(decoded));
     if (!IsComplete(pending)) return {};
     return ReleaseUpTo(sequence, now_ns, false);
 }
@@ -132,23 +172,41 @@ std::vector<MergedInstant> Merger::ReleaseUpTo(std::uint64_t sequence, std::int6
 
 MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int64_t now_ns,
                               bool mark_absent) {
+    const auto start = std::chrono::steady_clock::now();
     MergedInstant instant;
     instant.sequence = sequence;
-    instant.release_ns = now_ns;
-    std::size_t total = 0;
-    for (const auto& [camera, frame] : pending.frames) total += frame.points.size();
-    instant.cloud.points.reserve(total);
-    for (auto& [camera, frame] : pending.frames) {
+    std::vector<const DecodedFrame*> frames;
+    std::vector<std::size_t> offsets = {0};
+    std::size_t pixels = 0;
+    for (const auto& [camera, decoded] : pending.frames) {
         instant.cameras_present.push_back(camera);
-        CameraStats& stats = StatsOf(camera);
-        std::size_t points = 0;
-        for (const auto& p : frame.points) {
-            if (!p.allFinite()) continue;
-            instant.cloud.points.push_back(frame.pose * p);
-            ++points;
-        }
-        stats.points += points;
-        report_.latency_ms.push_back(MsBetween(frame.capture_ns, now_ns));
+        frames.push_back(&decoded);
+        offsets.push_back(offsets.back() + decoded.valid_points);
+        pixels += decoded.frame.organized ? decoded.frame.points.size() +
+                                                decoded.depth.depth_mm.size()
+                                          : decoded.valid_points;
+        StatsOf(camera).points += decoded.valid_points;
+    }
+    if (!spare_clouds_.empty()) {
+        instant.cloud.points = std::move(spare_clouds_.back());
+        spare_clouds_.pop_back();
+        instant.cloud.points.clear();
+    }
+    // Room for every pixel, so that a recycled cloud fits the next instant whatever its count.
+    instant.cloud.points.reserve(pixels);
+    instant.cloud.points.resize(offsets.back());
+    Eigen::Vector3f* cloud = instant.cloud.points.data();
+    // One task per camera: the frames write disjoint slices.
+    tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
+        WriteTransformed(*frames[i], cloud + offsets[i]);
+    });
+    instant.release_ns =
+        now_ns + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                     std::chrono::steady_clock::now() - start)
+                     .count();
+    for (auto& [camera, decoded] : pending.frames) {
+        report_.latency_ms.push_back(MsBetween(decoded.frame.capture_ns, instant.release_ns));
+        GiveBack(std::move(decoded));
     }
     for (std::uint32_t id : Sorted(params_.cameras)) {
         if (pending.frames.count(id)) continue;
@@ -193,6 +251,23 @@ std::int64_t Merger::NextDeadline() const {
     return deadline;
 }
 
+DecodedFrame Merger::TakeSpare() {
+    if (spare_frames_.empty()) return {};
+    DecodedFrame spare = std::move(spare_frames_.back());
+    spare_frames_.pop_back();
+    return spare;
+}
+
+void Merger::GiveBack(DecodedFrame&& frame) {
+    // Enough for the instants in flight; beyond that memory goes back to the allocator.
+    if (spare_frames_.size() < 4 * params_.cameras.size()) spare_frames_.push_back(std::move(frame));
+}
+
+void Merger::Recycle(MergedInstant&& instant) {
+    // Two: an instant released by timeout often comes with the next one.
+    if (spare_clouds_.size() < 2) spare_clouds_.push_back(std::move(instant.cloud.points));
+}
+
 bool Merger::AllFinished() const { return finished_.size() == params_.cameras.size(); }
 
 MergerReport RunMerger(const MergerRunParams& params,
@@ -212,9 +287,10 @@ MergerReport RunMerger(const MergerRunParams& params,
         throw IoError("stream.merge: cannot bind " + params.bind + ", got " + e.what());
     }
     if (params.on_bound) params.on_bound(socket.get(zmq::sockopt::last_endpoint));
-    const auto deliver = [&](const std::vector<MergedInstant>& instants) {
-        for (const auto& instant : instants) {
+    const auto deliver = [&](std::vector<MergedInstant> instants) {
+        for (auto& instant : instants) {
             if (on_release) on_release(instant);
+            merger.Recycle(std::move(instant));
         }
     };
     const std::int64_t start_ns = NowNs();
@@ -261,10 +337,67 @@ void SenderParams::Validate() const {
     codec.Validate();
 }
 
+namespace {
+
+// True when the frame is exactly BackProject of its own depth image, i.e. a depth camera's frame.
+bool OnDepthGrid(const Frame& frame) {
+    if (!frame.organized || frame.points.empty()) return false;
+    const Frame projected = BackProject(ToDepthImage(frame), frame.intrinsics);
+    for (std::size_t i = 0; i < frame.points.size(); ++i) {
+        const bool finite = frame.points[i].allFinite();
+        if (finite != projected.points[i].allFinite()) return false;
+        if (finite && frame.points[i] != projected.points[i]) return false;
+    }
+    return true;
+}
+
+// The source as depth images when every frame is on the depth grid and every filter is a z
+// pass-through (a pixel's z is its depth exactly), so that the depth path gives FilterFrame's
+// result; empty otherwise.
+std::vector<DepthImage> DepthSource(const SenderParams& params, const std::vector<Frame>& source) {
+    if (params.codec.codec == FrameCodec::kPointsZstd) return {};
+    for (const auto& filter : params.filters) {
+        const auto* pass = std::get_if<PassThroughParams>(&filter);
+        if (!pass || pass->field != PassThroughField::kZ) return {};
+    }
+    std::vector<DepthImage> depths;
+    for (const auto& frame : source) {
+        if (!OnDepthGrid(frame)) return {};
+        depths.push_back(ToDepthImage(frame));
+    }
+    return depths;
+}
+
+// The z pass-throughs of FilterFrame on a depth image, from `in` into `out`.
+void PassDepth(const DepthImage& in, const Frame& header,
+               const std::vector<FrameFilterParams>& filters, DepthImage& out) {
+    out.width = in.width;
+    out.height = in.height;
+    out.depth_mm = in.depth_mm;
+    for (const auto& filter : filters) {
+        const auto& pass = std::get<PassThroughParams>(filter);
+        std::size_t valid = 0;
+        for (std::uint16_t& d : out.depth_mm) {
+            if (d == 0) continue;
+            ++valid;
+            const double z = d;
+            if ((z >= pass.min && z <= pass.max) == pass.negative) d = 0;
+        }
+        if (valid == 0) {
+            // FilterFrame's error for a frame without points.
+            Frame empty = BackProject(out, header.intrinsics);
+            FilterFrame(empty, filter);
+        }
+    }
+}
+
+}  // namespace
+
 SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
                        const std::atomic<bool>* stop) {
     params.Validate();
     if (source.empty()) throw InputError("stream.send: no source frames, got 0");
+    const std::vector<DepthImage> depth_source = DepthSource(params, source);
     zmq::context_t context(1);
     zmq::socket_t socket(context, zmq::socket_type::push);
     socket.set(zmq::sockopt::sndhwm, params.send_queue);
@@ -276,8 +409,12 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     }
     const std::int64_t period_ns = static_cast<std::int64_t>(std::llround(1e9 / params.fps));
     SenderReport report;
+    // Reused every frame: fresh megabyte buffers would page-fault on every frame.
+    Frame frame;
+    DepthImage depth;
+    std::vector<std::uint8_t> message;
     // Instants are periods of the shared system clock, so cameras started apart still agree.
-    std::int64_t next_instant = NowNs() / period_ns + 1;
+    std::int64_t next_instant = std::max(NowNs(), params.start_ns) / period_ns + 1;
     for (std::uint64_t i = 0; i < params.frames && !(stop && stop->load()); ++i) {
         if (params.stall_after > 0 && i == params.stall_after) {
             std::this_thread::sleep_for(std::chrono::duration<double>(params.stall_s));
@@ -291,16 +428,24 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
         std::this_thread::sleep_until(std::chrono::system_clock::time_point(
             std::chrono::duration_cast<std::chrono::system_clock::duration>(
                 std::chrono::nanoseconds(next_instant * period_ns))));
-        Frame frame = source[i % source.size()];
+        const Frame& recorded = source[i % source.size()];
+        const auto filter_start = std::chrono::steady_clock::now();
+        if (depth_source.empty()) {
+            frame = recorded;
+        } else {
+            frame.intrinsics = recorded.intrinsics;
+            PassDepth(depth_source[i % source.size()], recorded, params.filters, depth);
+        }
         frame.camera_id = params.camera_id;
         frame.sequence = static_cast<std::uint64_t>(next_instant);
         frame.capture_ns = NowNs();
         frame.pose = params.pose;
         ++next_instant;
         ++report.acquired;
-        const auto filter_start = std::chrono::steady_clock::now();
-        for (const auto& filter : params.filters) {
-            frame = FilterFrame(frame, filter, params.implementation).frame;
+        if (depth_source.empty()) {
+            for (const auto& filter : params.filters) {
+                frame = FilterFrame(frame, filter, params.implementation).frame;
+            }
         }
         const double filter_s =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - filter_start).count();
@@ -310,7 +455,11 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
         stamp.filter_us = static_cast<std::uint32_t>(std::lround(filter_s * 1e6));
         stamp.last = i + 1 == params.frames;
         const auto encode_start = std::chrono::steady_clock::now();
-        const std::vector<std::uint8_t> message = EncodeFrame(frame, params.codec, stamp);
+        if (depth_source.empty()) {
+            EncodeFrame(frame, params.codec, stamp, message);
+        } else {
+            EncodeDepthFrame(depth, frame, params.codec, stamp, message);
+        }
         report.encode_s +=
             std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();
         if (socket.send(zmq::buffer(message), zmq::send_flags::dontwait)) {

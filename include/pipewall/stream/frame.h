@@ -52,8 +52,10 @@ struct Frame {
     std::size_t CountValid() const;
 };
 
-/// Back-projects a depth image (0 = invalid → NaN point) into an organized frame, mm.
-Frame BackProject(const DepthImage& depth, const CameraIntrinsics& intrinsics);
+/// Back-projects a depth image (0 = invalid → NaN point) into an organized frame; a pixel's depth
+/// is its value × `depth_scale` mm (1: the values are mm; a quantised depth codec's step otherwise).
+Frame BackProject(const DepthImage& depth, const CameraIntrinsics& intrinsics,
+                  float depth_scale = 1.0f);
 
 /// The depth image of an organized frame: round(z) in mm, 0 for invalid points and for z
 /// outside [0.5, 65535.5) mm. Throws InputError on an unorganized frame.

@@ -15,7 +15,8 @@ enum class FrameCodec : std::uint8_t {
     /// the finite points, zstd-compressed. Decodes bit for bit.
     kPointsZstd = 1,
     /// Lossless for depth images: the 16-bit depth (round(z) mm, 0 = invalid) with row-wise delta
-    /// prediction, zstd-compressed; the receiver back-projects it with the frame's intrinsics.
+    /// prediction, zigzag-coded and split into a low-byte and a high-byte plane, zstd-compressed;
+    /// the receiver back-projects it with the frame's intrinsics.
     /// Decodes to exactly BackProject(ToDepthImage(frame)); organized frames only.
     kDepthZstd = 2,
     /// Lossy: depth quantised to round(z / quant_step) steps, then as kDepthZstd. The depth error
@@ -42,11 +43,19 @@ struct SenderStamp {
 
 /// A frame as decoded from a message.
 struct DecodedFrame {
-    Frame frame;                ///< the reconstructed frame (header fields included)
+    /// The reconstructed frame (header fields included). Its points stay empty when a depth
+    /// codec's message was decoded without back-projection (DecodeFrame's `back_project`).
+    Frame frame;
     FrameCodec codec{};         ///< codec it was sent with
     SenderStamp stamp;          ///< the sender's counters
     std::uint32_t encode_us = 0;  ///< the sender's encode time, µs
     std::size_t message_bytes = 0;  ///< size of the message
+    /// Depth codecs: the transmitted depth codes (0 = invalid); a pixel's depth is its code ×
+    /// `depth_step` mm, and frame.points, when built, is BackProject(depth, intrinsics, step).
+    /// Empty for kPointsZstd.
+    DepthImage depth;
+    float depth_step = 1.0f;       ///< mm per depth code (1 for kDepthZstd)
+    std::size_t valid_points = 0;  ///< finite points of the frame (non-zero codes, for depth codecs)
 };
 
 /// Serialises and compresses a frame into one self-describing message (fixed header with a
@@ -55,10 +64,28 @@ struct DecodedFrame {
 std::vector<std::uint8_t> EncodeFrame(const Frame& frame, const CodecParams& params,
                                       const SenderStamp& stamp = {});
 
+/// EncodeFrame into `message`, reusing its capacity (a sender's loop allocates nothing per frame;
+/// the zstd context and scratch buffers are kept per thread).
+void EncodeFrame(const Frame& frame, const CodecParams& params, const SenderStamp& stamp,
+                 std::vector<std::uint8_t>& message);
+
+/// The message EncodeFrame makes of BackProject(depth, header.intrinsics) carrying header's
+/// camera, sequence, capture time and pose (header.points is not read), without building the
+/// float points: a depth camera's fast path. Same errors as EncodeFrame.
+void EncodeDepthFrame(const DepthImage& depth, const Frame& header, const CodecParams& params,
+                      const SenderStamp& stamp, std::vector<std::uint8_t>& message);
+
 /// Decodes a message of EncodeFrame. Every malformed, truncated or corrupted message throws
-/// IoError `stream.codec: ...` (bad magic, version, codec, sizes, CRC, zstd failure); it never
-/// reads out of bounds.
+/// IoError `stream.codec: ...` (bad magic, version, codec, sizes, intrinsics, CRC, zstd
+/// failure); it never reads out of bounds.
 DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size);
+
+/// DecodeFrame into `out`, reusing its buffers' capacity. With `back_project` false, a depth
+/// codec's frame gets no points (only `depth`, `depth_step` and `valid_points`): a merger
+/// back-projects and transforms them in one pass. Same errors as DecodeFrame; `out` is
+/// unspecified after one.
+void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& out,
+                 bool back_project = true);
 
 /// "points-zstd", "depth-zstd", "depth-quantized-zstd".
 std::string FrameCodecName(FrameCodec codec);

@@ -32,11 +32,16 @@ struct MergerParams {
 /// The merged cloud of one capture instant.
 struct MergedInstant {
     std::uint64_t sequence = 0;                  ///< capture instant
-    PointCloud cloud;                            ///< every frame's finite points in the common frame, mm
+    /// Every frame's finite points in the common frame, mm, camera by camera in pixel order:
+    /// pose · p, computed for depth-coded frames as z·(R·ray) + t in one pass over the depth
+    /// codes (equal to pose · BackProject within float rounding, exactly for a pure translation).
+    PointCloud cloud;
     std::vector<std::uint32_t> cameras_present;  ///< cameras whose frame is in `cloud`, ascending
     std::vector<std::uint32_t> cameras_missing;  ///< expected cameras without a frame, ascending
     bool complete = false;                       ///< no camera missing
-    std::int64_t release_ns = 0;                 ///< release time, ns since the Unix epoch
+    /// Release time, ns since the Unix epoch: the `now_ns` of the call that released it plus the
+    /// time spent assembling its cloud.
+    std::int64_t release_ns = 0;
 };
 
 /// Per-camera figures of a merger run.
@@ -61,7 +66,7 @@ struct MergerReport {
     std::uint64_t unknown_camera = 0;     ///< well-formed frames of unexpected cameras
     std::uint64_t instants_complete = 0;  ///< instants released with every camera
     std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
-    std::vector<double> latency_ms;       ///< capture → release, one value per merged frame
+    std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
     double seconds = 0.0;                 ///< wall time of the run (RunMerger)
     std::vector<std::string> events;      ///< camera lost / back, in order
 
@@ -83,6 +88,9 @@ class Merger {
     std::vector<MergedInstant> Poll(std::int64_t now_ns);
     /// Releases everything pending (end of a run).
     std::vector<MergedInstant> Flush(std::int64_t now_ns);
+    /// Hands a released instant back so that its cloud's memory serves the next one (optional:
+    /// saves re-faulting tens of MB per instant).
+    void Recycle(MergedInstant&& instant);
     /// Earliest pending deadline, ns; INT64_MAX when nothing is pending.
     std::int64_t NextDeadline() const;
     /// True once every expected camera has sent a frame marked last.
@@ -93,8 +101,10 @@ class Merger {
    private:
     struct Pending {
         std::int64_t first_arrival_ns = 0;
-        std::map<std::uint32_t, Frame> frames;
+        std::map<std::uint32_t, DecodedFrame> frames;  ///< depth-coded frames not back-projected
     };
+    DecodedFrame TakeSpare();
+    void GiveBack(DecodedFrame&& frame);
     std::vector<MergedInstant> ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
                                            bool mark_absent);
     MergedInstant Release(std::uint64_t sequence, Pending& pending, std::int64_t now_ns,
@@ -109,6 +119,8 @@ class Merger {
     std::set<std::uint32_t> finished_;
     bool released_any_ = false;
     std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
+    std::vector<DecodedFrame> spare_frames_;  ///< decode buffers of released frames
+    std::vector<std::vector<Eigen::Vector3f>> spare_clouds_;  ///< recycled instants' clouds
 };
 
 /// A merger on a ZeroMQ PULL socket.
@@ -135,6 +147,9 @@ struct SenderParams {
     std::uint32_t camera_id = 0;                    ///< id stamped on its frames
     double fps = 30.0;          ///< acquisition rate (> 0); instants are system-clock periods
     std::uint64_t frames = 300;  ///< frames to acquire (> 0)
+    /// No capture before this time, ns since the Unix epoch (0: start now). Cameras of a rig
+    /// given the same start agree on their first instant even when they were launched apart.
+    std::int64_t start_ns = 0;
     std::vector<FrameFilterParams> filters;  ///< applied in order
     FilterImplementation implementation = FilterImplementation::kPipewall;  ///< of the filters
     CodecParams codec;                                            ///< compression
@@ -160,7 +175,11 @@ struct SenderReport {
 };
 
 /// Acquires `frames` frames at `fps` (cycling through `source`, a replayed camera), filters,
-/// encodes and sends each without ever blocking on the network. Throws ConfigError on invalid
+/// encodes and sends each without ever blocking on the network. Capture instants are the
+/// system-clock periods; a frame that overruns its period skips to the next period start (no
+/// burst to catch up; counted in missed_periods). Source frames on the mm depth grid
+/// (BackProject of a depth image) are replayed as depth images: z pass-through filters and the
+/// depth codecs then run on the 16-bit depth directly, with the same result as on the points. Throws ConfigError on invalid
 /// params, InputError when `source` is empty.
 SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
                        const std::atomic<bool>* stop = nullptr);
