@@ -142,17 +142,18 @@ void FillDepthPayload(int width, int height, std::vector<std::uint8_t>& out, Cod
     out.resize(2 * pixels);
     std::uint8_t* low = out.data();
     std::uint8_t* high = out.data() + pixels;
+    // The codes of a row first, so that the difference loop has no carried dependency and
+    // vectorises.
+    std::vector<std::uint16_t> codes(std::size_t(width) + 1, 0);
     for (int v = 0; v < height; ++v) {
-        std::uint16_t previous = 0;
         const std::size_t row = std::size_t(v) * width;
+        for (int u = 0; u < width; ++u) codes[u + 1] = code(row + u);
         for (int u = 0; u < width; ++u) {
-            const std::uint16_t value = code(row + u);
-            const auto difference = static_cast<std::uint16_t>(value - previous);
+            const auto difference = static_cast<std::uint16_t>(codes[u + 1] - codes[u]);
             const unsigned sign = (difference & 0x8000u) ? 0xFFFFu : 0u;
             const auto zigzag = static_cast<std::uint16_t>((unsigned(difference) << 1) ^ sign);
             low[row + u] = static_cast<std::uint8_t>(zigzag);
             high[row + u] = static_cast<std::uint8_t>(zigzag >> 8);
-            previous = value;
         }
     }
 }

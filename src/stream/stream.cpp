@@ -373,22 +373,24 @@ void PassDepth(const DepthImage& in, const Frame& header,
                const std::vector<FrameFilterParams>& filters, DepthImage& out) {
     out.width = in.width;
     out.height = in.height;
-    out.depth_mm = in.depth_mm;
+    out.depth_mm.resize(in.depth_mm.size());
+    const std::uint16_t* from = in.depth_mm.data();
     for (const auto& filter : filters) {
         const auto& pass = std::get<PassThroughParams>(filter);
         std::size_t valid = 0;
-        for (std::uint16_t& d : out.depth_mm) {
-            if (d == 0) continue;
-            ++valid;
+        for (std::size_t i = 0; i < out.depth_mm.size(); ++i) {
+            const std::uint16_t d = from[i];
             const double z = d;
-            if ((z >= pass.min && z <= pass.max) == pass.negative) d = 0;
+            valid += d != 0;
+            out.depth_mm[i] = d != 0 && (z >= pass.min && z <= pass.max) != pass.negative ? d : 0;
         }
         if (valid == 0) {
             // FilterFrame's error for a frame without points.
-            Frame empty = BackProject(out, header.intrinsics);
-            FilterFrame(empty, filter);
+            FilterFrame(BackProject(out, header.intrinsics), filter);
         }
+        from = out.depth_mm.data();
     }
+    if (filters.empty()) out.depth_mm = in.depth_mm;
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include "pipewall/error.h"
@@ -124,6 +125,113 @@ TEST(FrameCodec, MalformedMessagesAreIoErrorsNeverCrashes) {
     std::vector<std::uint8_t> garbage(5000);
     for (auto& byte : garbage) byte = static_cast<std::uint8_t>(random());
     EXPECT_THROW(DecodeFrame(garbage.data(), garbage.size()), IoError);
+}
+
+Frame SyntheticHeaderFrame() {
+    Frame frame = MakeSyntheticFrame(SyntheticFrameParams{});
+    frame.camera_id = 5;
+    frame.sequence = 77;
+    frame.capture_ns = 1'700'000'000'123'456'789;
+    frame.pose = Eigen::Translation3f(-5, 7, 900) * Eigen::AngleAxisf(1.1f, Eigen::Vector3f::UnitY());
+    return frame;
+}
+
+TEST(FrameCodec, DepthImageEncodingEqualsEncodingItsBackProjection) {
+    const Frame frame = SyntheticHeaderFrame();
+    const DepthImage depth = ToDepthImage(frame);
+    Frame header = frame;
+    header.points.clear();  // not read
+    for (FrameCodec codec :
+         {FrameCodec::kDepthZstd, FrameCodec::kDepthQuantizedZstd, FrameCodec::kPointsZstd}) {
+        CodecParams params;
+        params.codec = codec;
+        params.quant_step = 6.0;
+        std::vector<std::uint8_t> from_depth, from_points;
+        EncodeDepthFrame(depth, header, params, SenderStamp{3, 9, false}, from_depth);
+        EncodeFrame(frame, params, SenderStamp{3, 9, false}, from_points);
+        // Same payload (the header differs only in the measured encode time).
+        ASSERT_EQ(from_depth.size(), from_points.size()) << FrameCodecName(codec);
+        constexpr std::size_t kHeaderBytes = 148;
+        EXPECT_TRUE(std::equal(from_depth.begin() + kHeaderBytes, from_depth.end(),
+                               from_points.begin() + kHeaderBytes));
+        const DecodedFrame a = DecodeFrame(from_depth.data(), from_depth.size());
+        const DecodedFrame b = DecodeFrame(from_points.data(), from_points.size());
+        ExpectSameHeader(frame, a.frame);
+        EXPECT_TRUE(SamePoints(a.frame.points, b.frame.points)) << FrameCodecName(codec);
+        EXPECT_EQ(a.valid_points, frame.CountValid());
+        if (codec == FrameCodec::kDepthZstd) EXPECT_TRUE(SamePoints(a.frame.points, frame.points));
+    }
+}
+
+TEST(FrameCodec, LossyReconstructionErrorOfTheSyntheticSceneIsAtMostHalfAStep) {
+    // The synthetic frame is on the mm grid, so the quantised codec's error is the rounding to
+    // its step alone: at most step / 2, and reaching it on so many pixels.
+    const Frame frame = SyntheticHeaderFrame();
+    for (double step : {2.0, 5.0, 16.0}) {
+        CodecParams params;
+        params.codec = FrameCodec::kDepthQuantizedZstd;
+        params.quant_step = step;
+        const auto message = EncodeFrame(frame, params);
+        const DecodedFrame decoded = DecodeFrame(message.data(), message.size());
+        double max_error = 0.0, sum_squared = 0.0;
+        for (std::size_t i = 0; i < frame.points.size(); ++i) {
+            ASSERT_EQ(frame.points[i].allFinite(), decoded.frame.points[i].allFinite());
+            if (!frame.points[i].allFinite()) continue;
+            const double error = std::abs(frame.points[i].z() - decoded.frame.points[i].z());
+            max_error = std::max(max_error, error);
+            sum_squared += error * error;
+        }
+        const double rms = std::sqrt(sum_squared / frame.CountValid());
+        EXPECT_LE(max_error, step / 2 + 1e-3) << step;
+        EXPECT_GE(max_error, step / 2 - 0.5) << step;
+        // Uniform rounding error: rms = step / sqrt(12), within the mm grid's granularity.
+        EXPECT_NEAR(rms, step / std::sqrt(12.0), 0.15 * step) << step;
+        // Coarser steps compress better than the lossless codec.
+        EXPECT_LT(message.size(), EncodeFrame(frame, CodecParams{}).size()) << step;
+    }
+}
+
+TEST(FrameCodec, DecodingWithoutBackProjectionKeepsTheDepthCodesAndReusesBuffers) {
+    const Frame frame = SyntheticHeaderFrame();
+    CodecParams quantised;
+    quantised.codec = FrameCodec::kDepthQuantizedZstd;
+    quantised.quant_step = 4.0;
+    CodecParams points;
+    points.codec = FrameCodec::kPointsZstd;
+    const auto lossless_message = EncodeFrame(frame, CodecParams{});
+    const auto quantised_message = EncodeFrame(frame, quantised);
+    const auto points_message = EncodeFrame(frame, points);
+    DecodedFrame out;
+    // One DecodedFrame through codecs in turn decodes as fresh ones do.
+    for (int round = 0; round < 2; ++round) {
+        DecodeFrame(lossless_message.data(), lossless_message.size(), out, false);
+        EXPECT_TRUE(out.frame.points.empty());
+        EXPECT_EQ(out.depth.depth_mm, ToDepthImage(frame).depth_mm);
+        EXPECT_EQ(out.depth_step, 1.0f);
+        EXPECT_EQ(out.valid_points, frame.CountValid());
+        ExpectSameHeader(frame, out.frame);
+
+        DecodeFrame(points_message.data(), points_message.size(), out, false);
+        EXPECT_TRUE(out.depth.depth_mm.empty());
+        EXPECT_TRUE(SamePoints(out.frame.points, frame.points));
+        EXPECT_EQ(out.valid_points, frame.CountValid());
+
+        DecodeFrame(quantised_message.data(), quantised_message.size(), out, true);
+        const DecodedFrame fresh = DecodeFrame(quantised_message.data(), quantised_message.size());
+        EXPECT_TRUE(SamePoints(out.frame.points, fresh.frame.points));
+        EXPECT_EQ(out.depth_step, 4.0f);
+        EXPECT_TRUE(SamePoints(
+            out.frame.points, BackProject(out.depth, out.frame.intrinsics, 4.0f).points));
+    }
+}
+
+TEST(FrameCodec, InvalidIntrinsicsInAHeaderAreIoErrors) {
+    auto message = EncodeFrame(SyntheticHeaderFrame(), CodecParams{});
+    // fx sits after magic, version/codec/flags/reserved, three u32 and three 64-bit fields and
+    // two u32; the CRC covers the payload only, so this reaches the intrinsics check.
+    const double negative = -525.0;
+    std::memcpy(message.data() + 4 + 4 + 12 + 24 + 8, &negative, sizeof negative);
+    EXPECT_THROW(DecodeFrame(message.data(), message.size()), IoError);
 }
 
 TEST(FrameCodec, ParamsAndNames) {

@@ -3,6 +3,7 @@
 #include <zmq.hpp>
 
 #include <future>
+#include <variant>
 #include <thread>
 
 #include "pipewall/error.h"
@@ -129,6 +130,47 @@ TEST(Merger, MalformedTruncatedAndForeignMessagesAreCountedAndDropped) {
     EXPECT_EQ(merger.report().unknown_camera, 1u);
 }
 
+TEST(Merger, RotatedPosesAndMixedCodecsMergeAsPoseTimesPointAndRecycledCloudsStayExact) {
+    MergerParams params;
+    params.cameras = {0, 1};
+    Merger merger(params);
+    Frame frame = SmallFrame(4);
+    const Eigen::Isometry3f poses[2] = {
+        Eigen::Translation3f(100, -20, 3000) * Eigen::AngleAxisf(2.0f, Eigen::Vector3f::UnitY()),
+        Eigen::Translation3f(-50, 0, 10) *
+            Eigen::AngleAxisf(0.4f, Eigen::Vector3f(1, 2, 3).normalized())};
+    std::vector<Eigen::Vector3f> expected;
+    for (std::uint32_t camera = 0; camera < 2; ++camera) {
+        for (const auto& p : frame.points) {
+            if (p.allFinite()) expected.push_back(poses[camera] * p);
+        }
+    }
+    std::vector<std::vector<Eigen::Vector3f>> clouds;
+    for (std::uint64_t sequence = 1; sequence <= 3; ++sequence) {
+        std::vector<MergedInstant> released;
+        for (std::uint32_t camera = 0; camera < 2; ++camera) {
+            frame.camera_id = camera;
+            frame.sequence = sequence;
+            frame.pose = poses[camera];
+            CodecParams codec;  // camera 1 sends float points, camera 0 depth
+            if (camera == 1) codec.codec = FrameCodec::kPointsZstd;
+            const auto message = EncodeFrame(frame, codec);
+            released = merger.Accept(message.data(), message.size(), std::int64_t(sequence) * kMs);
+        }
+        ASSERT_EQ(released.size(), 1u);
+        EXPECT_GE(released[0].release_ns, std::int64_t(sequence) * kMs);
+        clouds.push_back(released[0].cloud.points);
+        merger.Recycle(std::move(released[0]));
+    }
+    ASSERT_EQ(clouds[0].size(), expected.size());
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+        // One pass z·(R·ray) + t rounds differently from R·(z·ray) + t: ulps of 3 m.
+        ASSERT_LT((clouds[0][i] - expected[i]).norm(), 2e-3f) << i;
+    }
+    EXPECT_EQ(clouds[1], clouds[0]);
+    EXPECT_EQ(clouds[2], clouds[0]);
+}
+
 // Runs a merger on an ephemeral loopback port in a thread; returns its endpoint.
 struct MergerThread {
     std::promise<std::string> bound;
@@ -242,6 +284,42 @@ TEST(StreamLoopback, DeadStalledAndGarbageSendersNeverStopTheMerger) {
                  instant.cameras_missing.end();
     }
     EXPECT_TRUE(named);
+}
+
+TEST(StreamLoopback, DepthFastPathSendsWhatFilteringThePointsWouldFromTheStartInstant) {
+    zmq::context_t context(1);
+    zmq::socket_t pull(context, zmq::socket_type::pull);
+    pull.bind("tcp://127.0.0.1:*");
+    const std::string endpoint = pull.get(zmq::sockopt::last_endpoint);
+    const std::vector<Frame> source = {SmallFrame(5), SmallFrame(6)};
+    for (bool negative : {false, true}) {
+        SenderParams params = Sender(endpoint, 4, 3);
+        params.fps = 20.0;  // long periods: no overrun skips an instant on a loaded machine
+        params.filters = {PassThroughParams{PassThroughField::kZ, 1000.0, 2900.0, negative},
+                          PassThroughParams{PassThroughField::kZ, 0.0, 2000.0, false}};
+        params.start_ns = NowNs() + 200 * kMs;
+        const std::uint64_t first_instant = params.start_ns / 50'000'000 + 1;
+        const SenderReport report = RunSender(params, source);
+        EXPECT_EQ(report.sent, 3u);
+        for (std::uint64_t i = 0; i < 3; ++i) {
+            zmq::message_t message;
+            ASSERT_TRUE(pull.recv(message));
+            const DecodedFrame decoded =
+                DecodeFrame(static_cast<const std::uint8_t*>(message.data()), message.size());
+            Frame expected = source[i % 2];
+            for (const auto& filter : params.filters) expected = FilterFrame(expected, filter).frame;
+            ASSERT_EQ(decoded.frame.points.size(), expected.points.size());
+            for (std::size_t k = 0; k < expected.points.size(); ++k) {
+                ASSERT_EQ(decoded.frame.points[k].allFinite(), expected.points[k].allFinite()) << k;
+                if (expected.points[k].allFinite()) {
+                    ASSERT_EQ(decoded.frame.points[k], expected.points[k]) << k;
+                }
+            }
+            EXPECT_EQ(decoded.frame.camera_id, 4u);
+            EXPECT_EQ(decoded.frame.sequence, first_instant + i);
+            EXPECT_GE(decoded.frame.capture_ns, params.start_ns);
+        }
+    }
 }
 
 TEST(StreamLoopback, MergerStopsAfterItsDurationWithoutAnySender) {
