@@ -7,12 +7,14 @@
 #include <pcl/point_types.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -74,44 +76,6 @@ inline unsigned SquaredDistances4(const float* x, const float* y, const float* z
 #endif
 }
 
-// Set bits of a four-bit mask: baseline x86-64 has no POPCNT instruction.
-constexpr int kBits4[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-
-// How many of the `count` (a multiple of four) values at `values` are <= limit; NaN never is.
-inline int CountAtMost(const float* values, int count, float limit) {
-    int total = 0;
-#if defined(__SSE2__)
-    const __m128 bound = _mm_set1_ps(limit);
-    for (int i = 0; i < count; i += 4) {
-        total += kBits4[_mm_movemask_ps(_mm_cmple_ps(_mm_loadu_ps(values + i), bound))];
-    }
-#else
-    for (int i = 0; i < count; ++i) total += values[i] <= limit;
-#endif
-    return total;
-}
-
-// The position of values[i] in the stable ascending order of the `count` (a multiple of four,
-// NaN-padded) values: the values below it plus the equal ones before it. All ranks take count²
-// independent comparisons, cheaper than a sort's dependent chain for a dozen values.
-inline int RankOf(const float* values, int count, int i) {
-    int rank = 0;
-#if defined(__SSE2__)
-    const __m128 value = _mm_set1_ps(values[i]);
-    for (int j = 0; j < count; j += 4) {
-        const __m128 chunk = _mm_loadu_ps(values + j);
-        const int before = i - j <= 0 ? 0 : i - j >= 4 ? 15 : (1 << (i - j)) - 1;
-        rank += kBits4[_mm_movemask_ps(_mm_cmplt_ps(chunk, value))] +
-                kBits4[_mm_movemask_ps(_mm_cmpeq_ps(chunk, value)) & before];
-    }
-#else
-    for (int j = 0; j < count; ++j) {
-        rank += values[j] < values[i] || (values[j] == values[i] && j < i);
-    }
-#endif
-    return rank;
-}
-
 double SecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -159,13 +123,14 @@ class PixelBound {
         return slope_ * d / (z_ - d) + margin_;
     }
 
-    /// The largest squared distance d² with Window(d) <= ring (points outside the ring-window
-    /// are farther than d), or -1 when there is none: the inverse of Window.
-    double MaxSquaredInside(int ring) const {
+    /// True when every point outside the ring-window (at least ring + 1 pixels from p) is
+    /// provably farther than sqrt(squared): Window(sqrt(squared)) <= ring, cross-multiplied so
+    /// that no division is needed.
+    bool Excludes(double squared, int ring) const {
         const double r = ring - margin_;
-        if (!(r > 0.0) || !(z_ > 0.0)) return -1.0;
-        const double d = (r * z_ / (slope_ + r) - kAbsoluteSlack) / (1.0 + kRelativeSlack);
-        return d > 0.0 ? d * d * (1.0 - 1e-9) : -1.0;
+        if (!(r > 0.0) || !(z_ > 0.0)) return false;
+        const double d = std::sqrt(squared) * (1.0 + kRelativeSlack) + kAbsoluteSlack;
+        return d * (slope_ + r) <= r * z_;
     }
 
    private:
@@ -358,6 +323,9 @@ class PaddedFrame {
         return std::size_t(v + kPad) * stride_ + std::size_t(u + kPad);
     }
     int stride() const { return stride_; }
+    const float* x() const { return x_.data(); }
+    const float* y() const { return y_.data(); }
+    const float* z() const { return z_.data(); }
 
     /// Squared distances from p to the four pixels starting at `index` along the row (see
     /// SquaredDistances4).
@@ -419,6 +387,51 @@ void VisitPaddedRing(const PaddedFrame& padded, int u, int v, int ring, const fl
     }
 }
 
+#if defined(__SSE2__)
+// The kSlots smallest squared distances (ascending, +inf when fewer) of each of the four pixels
+// starting at `index` to the pixels of its window of half-width `offsets` covers, one SIMD lane
+// per pixel: a branch-free sorted insertion (each slot becomes max(previous slot, min(d, slot)))
+// of every window pixel, so no comparison outcome is ever predicted. slots[s][lane] on return.
+template <int kSlots>
+void NearestOfFour(const PaddedFrame& padded, std::size_t index,
+                   const std::vector<std::ptrdiff_t>& offsets, float (*slots)[4]);
+
+using NearestOfFourFunction = void (*)(const PaddedFrame&, std::size_t,
+                                       const std::vector<std::ptrdiff_t>&, float (*)[4]);
+constexpr int kMaxSlots = 16;
+
+// NearestOfFour<k> for k = 1 .. kMaxSlots: the slot count must be a constant for the slots to
+// stay in registers.
+template <std::size_t... I>
+constexpr std::array<NearestOfFourFunction, sizeof...(I)> NearestOfFourTable(
+    std::index_sequence<I...>) {
+    return {&NearestOfFour<int(I) + 1>...};
+}
+
+template <int kSlots>
+void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::vector<std::ptrdiff_t>& offsets,
+                   float (*slots)[4]) {
+    const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
+    const __m128 px = _mm_loadu_ps(x), py = _mm_loadu_ps(y), pz = _mm_loadu_ps(z);
+    __m128 best[kSlots];
+    best[0] = _mm_setzero_ps();  // the pixel itself
+    for (int s = 1; s < kSlots; ++s) best[s] = _mm_set1_ps(std::numeric_limits<float>::infinity());
+    for (const std::ptrdiff_t offset : offsets) {
+        const __m128 dx = _mm_sub_ps(px, _mm_loadu_ps(x + offset));
+        const __m128 dy = _mm_sub_ps(py, _mm_loadu_ps(y + offset));
+        const __m128 dz = _mm_sub_ps(pz, _mm_loadu_ps(z + offset));
+        const __m128 d =
+            _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
+        // minps returns its second operand on NaN: invalid pixels leave the slots unchanged.
+        for (int s = kSlots - 1; s > 0; --s) {
+            best[s] = _mm_max_ps(best[s - 1], _mm_min_ps(d, best[s]));
+        }
+        best[0] = _mm_min_ps(d, best[0]);
+    }
+    for (int s = 0; s < kSlots; ++s) _mm_storeu_ps(slots[s], best[s]);
+}
+#endif
+
 void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams& params,
                              FrameFilterResult& result) {
     const std::size_t n = result.points_in;
@@ -443,80 +456,71 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
         nearest[i] = squared;
     };
-    // The window of half-width kBlock first, as one block of distances (rows of eight, the
-    // eighth NaN): every point needs at least this window (the bound's slack and margin exceed
-    // two pixels). Its k smallest come from the block's values at most a threshold t, t grown
-    // or shrunk from the previous point's k-th distance until it holds k to k + 4 of them: a
-    // few SIMD counts and a small sort instead of inserting each pixel in turn.
-    constexpr int kBlock = 3, kBlockRow = 8, kBlockSize = (2 * kBlock + 1) * kBlockRow;
-    static_assert(kBlock <= kMaxWindow && 2 * kBlock + 1 < kBlockRow, "the block must fit");
-    float block[kBlockSize], candidates[kBlockSize + 4];
-    float guess = 0.0f;
+    // Every point needs at least the window of half-width kBlock (the bound's slack and margin
+    // exceed two pixels): for K < kMaxSlots it is searched four pixels at a time (NearestOfFour),
+    // the rings beyond and larger K one pixel at a time.
+    constexpr int kBlock = 3;
+    static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
+    std::vector<std::ptrdiff_t> offsets;
+    for (int ring = 1; ring <= kBlock; ++ring) {
+        VisitRing(2 * kBlock + 1, 2 * kBlock + 1, kBlock, kBlock, ring, [&](int x, int y) {
+            offsets.push_back(std::ptrdiff_t(y - kBlock) * padded.stride() + (x - kBlock));
+        });
+    }
+    float slots[kMaxSlots][4];
+    const auto search = [&](int u, int v, int first_ring) {
+        const std::size_t pixel = std::size_t(v) * width + u;
+        const Eigen::Vector3f p = points[pixel];
+        const float q[3] = {p.x(), p.y(), p.z()};
+        const PixelBound bound(p, frame.intrinsics, deviation);
+        // Settled once every point at least `ring` pixels away is provably farther than the
+        // k-th nearest so far.
+        const auto settled_beyond = [&](int ring) {
+            return nearest[k - 1] != kInf && bound.Excludes(nearest[k - 1], ring - 1);
+        };
+        const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
+        int ring = first_ring;
+        bool settled = settled_beyond(ring + 1);
+        while (!settled && ring < std::min(kMaxWindow, whole_image)) {
+            VisitPaddedRing(padded, u, v, ++ring, q, limit, insert);
+            settled = settled_beyond(ring + 1);
+        }
+        if (!settled && ring < whole_image) {
+            ++result.tree_fallbacks;
+            if (!tiles) tiles.emplace(frame);
+            tiles->Search(
+                p, u, v, kMaxWindow, [&] { return double(nearest[k - 1]); }, settled_beyond,
+                [&](std::size_t other) {
+                    const float squared = SquaredDistance(p, points[other]);
+                    if (squared < nearest[k - 1]) insert(squared);
+                });
+        }
+        double sum = 0.0;
+        for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
+        mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
+    };
     for (int v = 0; v < height; ++v) {
-        for (int u = 0; u < width; ++u) {
-            const std::size_t pixel = std::size_t(v) * width + u;
-            const Eigen::Vector3f p = points[pixel];
-            if (!IsFinite(p)) continue;
-            const float q[3] = {p.x(), p.y(), p.z()};
-            const PixelBound bound(p, frame.intrinsics, deviation);
-            for (int row = 0; row <= 2 * kBlock; ++row) {
-                float* out = block + row * kBlockRow;
-                const std::size_t index = padded.Index(u - kBlock, v - kBlock + row);
-                padded.Distances4(index, q, 0.0f, out);
-                padded.Distances4(index + 4, q, 0.0f, out + 4);
-                out[kBlockRow - 1] = kNaN;
+        for (int u = 0; u < width; u += 4) {
+            const int lanes = std::min(4, width - u);
+#if defined(__SSE2__)
+            if (k <= std::size_t(kMaxSlots)) {
+                static constexpr auto kNearestOfFour =
+                    NearestOfFourTable(std::make_index_sequence<kMaxSlots>());
+                kNearestOfFour[k - 1](padded, padded.Index(u, v), offsets, slots);
+                for (int lane = 0; lane < lanes; ++lane) {
+                    if (!IsFinite(points[std::size_t(v) * width + u + lane])) continue;
+                    for (std::size_t j = 0; j < k; ++j) nearest[j] = slots[j][lane];
+                    search(u + lane, v, kBlock);
+                }
+                continue;
             }
-            const int wanted = static_cast<int>(k);
-            float t = guess > 1e-3f ? guess : 1e-3f;
-            int count = CountAtMost(block, kBlockSize, t);
-            while (count < wanted && t < kInf) {
-                t = t < 1e30f ? 2.0f * t : kInf;
-                count = CountAtMost(block, kBlockSize, t);
+#endif
+            for (int lane = 0; lane < lanes; ++lane) {
+                if (!IsFinite(points[std::size_t(v) * width + u + lane])) continue;
+                std::fill(nearest.begin(), nearest.end(), kInf);
+                nearest[0] = 0.0f;  // the pixel itself
+                search(u + lane, v, 0);
             }
-            for (int shrink = 0; shrink < 4 && count > wanted + 4; ++shrink) {
-                const float smaller = 0.75f * t;
-                const int fewer = CountAtMost(block, kBlockSize, smaller);
-                if (fewer < wanted) break;
-                t = smaller;
-                count = fewer;
-            }
-            int m = 0;
-            for (int i = 0; i < kBlockSize; ++i) {
-                candidates[m] = block[i];
-                m += block[i] <= t;
-            }
-            const int padded_m = (m + 3) & ~3;
-            for (int i = m; i < padded_m; ++i) candidates[i] = kNaN;
-            std::fill(nearest.begin(), nearest.end(), kInf);
-            for (int i = 0; i < m; ++i) {
-                const int rank = RankOf(candidates, padded_m, i);
-                if (rank < wanted) nearest[std::size_t(rank)] = candidates[i];
-            }
-            // Settled once every point at least `ring` pixels away is provably farther than
-            // the k-th nearest so far.
-            const auto settled_beyond = [&](int ring) {
-                return nearest[k - 1] != kInf &&
-                       double(nearest[k - 1]) <= bound.MaxSquaredInside(ring - 1);
-            };
-            const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
-            int ring = kBlock;
-            while (!settled_beyond(ring + 1) && ring < std::min(kMaxWindow, whole_image)) {
-                VisitPaddedRing(padded, u, v, ++ring, q, limit, insert);
-            }
-            if (!settled_beyond(ring + 1) && ring < whole_image) {
-                ++result.tree_fallbacks;
-                if (!tiles) tiles.emplace(frame);
-                tiles->Search(
-                    p, u, v, kMaxWindow, [&] { return double(nearest[k - 1]); }, settled_beyond,
-                    [&](std::size_t other) {
-                        const float squared = SquaredDistance(p, points[other]);
-                        if (squared < nearest[k - 1]) insert(squared);
-                    });
-            }
-            if (nearest[k - 1] != kInf) guess = nearest[k - 1];
-            double sum = 0.0;
-            for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
-            mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
         }
     }
     // Threshold exactly as RemoveStatisticalOutliers (and PCL) computes it, over the points in
