@@ -191,6 +191,7 @@ template <typename V>
 void Visit(V& v, NormalParams& p) {
     v.Field("k", p.k);
     v.Field("unsure_threshold", p.unsure_threshold);
+    v.Field("max_plane_distance", p.max_plane_distance);
 }
 template <typename V>
 void Visit(V& v, RimlsParams& p) {

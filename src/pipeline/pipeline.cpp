@@ -93,6 +93,7 @@ json WallJson(const WallReconstructionReport& r) {
     return {{"points", r.points},
             {"normals", {{"flipped", r.normals.flipped}, {"unsure", r.normals.unsure},
                          {"propagated", r.normals.propagated}, {"unresolved", r.normals.unresolved},
+                         {"off_surface_removed", r.normals.off_surface},
                          {"seconds", r.normals_seconds}}},
             {"mean_spacing", r.mean_spacing},
             {"mean_h", r.mean_h},
@@ -234,8 +235,13 @@ std::vector<FilterStage> PipelineConfig::DefaultFilters() {
     // 0.020 mm while reconstruction gets faster (benchmarks/results/tuning.md).
     VoxelGridParams voxel;
     voxel.leaf_size = 1.2;
-    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{}),
-            MakeFilterStage(StatisticalOutlierParams{})};
+    // SOR's threshold is global, so at m = 2 it removes the sparsest stretches of a scan as a
+    // whole (14k wall points of a density-ratio-5 synth pipe, leaving 160-240 unmeasured pixels);
+    // at m = 5 it still takes the gross outliers (83 points there), while the clusters and lone
+    // points near a wall are left to the wall classification and the normals' off-surface test.
+    StatisticalOutlierParams sor;
+    sor.multiplier = 5.0;
+    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{}), MakeFilterStage(sor)};
 }
 
 void PipelineConfig::Validate() const {

@@ -46,6 +46,9 @@ void NormalParams::Validate() const {
     if (!(unsure_threshold >= 0.0 && unsure_threshold < 1.0))
         throw ConfigError("recon.normals: unsure_threshold must be in [0, 1), got " +
                           Str(unsure_threshold));
+    if (!(max_plane_distance > 0.0))
+        throw ConfigError("recon.normals: max_plane_distance must be > 0, got " +
+                          Str(max_plane_distance));
 }
 
 NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params) {
@@ -55,9 +58,22 @@ NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const Norm
     if (n < 3) throw InputError("recon.normals: at least 3 points are needed, got " + Str(n));
     const detail::KNearest knn = detail::FindKNearest(wall_points.points, params.k);
     // Coincident neighbours give no plane: fall back on the radial direction.
+    std::vector<float> plane_distances;
     wall_points.normals = detail::FitPcaNormals(
-        wall_points.points, knn, [&](std::size_t i) { return RadialOf(wall_points.points[i]); });
-    return Orient(wall_points, wall, params, knn);
+        wall_points.points, knn, [&](std::size_t i) { return RadialOf(wall_points.points[i]); },
+        &plane_distances);
+    NormalsReport report = Orient(wall_points, wall, params, knn);
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!(plane_distances[i] <= params.max_plane_distance)) continue;
+        wall_points.points[kept] = wall_points.points[i];
+        wall_points.normals[kept] = wall_points.normals[i];
+        ++kept;
+    }
+    report.off_surface = n - kept;
+    wall_points.points.resize(kept);
+    wall_points.normals.resize(kept);
+    return report;
 }
 
 NormalsReport OrientWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params) {

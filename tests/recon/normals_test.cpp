@@ -146,6 +146,40 @@ TEST(OrientWallNormals, UnsureFlankNormalsFollowConfidentNeighbours) {
     }
 }
 
+TEST(EstimateWallNormals, RemovesLoneOffSurfacePointsButKeepsPits) {
+    // Pits as steep as a pipe shows (bottom curvature radius ~8 mm: cos^2 profile, radius 10 mm,
+    // depth 2 mm) on a noisy, unevenly sampled wall, plus lone points 1 mm off the surface on
+    // both sides (the bore or outside, and inside the wall material where no radial gap shows
+    // them): every outlier goes, every wall point stays.
+    test::PipeSpec spec = NoisyPipe();
+    spec.density_variation = 0.6;
+    for (Wall wall : {Wall::kInner, Wall::kOuter})
+        for (double theta : {0.5, 2.5, 4.5}) spec.pits.push_back({wall, 20.0, theta, 10.0, 2.0});
+    const test::SampledPipe pipe = test::SamplePipe(spec);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> ux(3.0, spec.length - 3.0), ut(0.0, 2.0 * test::kPi);
+    for (Wall wall : {Wall::kInner, Wall::kOuter}) {
+        PointCloud cloud = test::TrueWall(pipe, wall);
+        const std::size_t wall_points = cloud.size();
+        for (int k = 0; k < 40; ++k) {
+            const double x = ux(rng), t = ut(rng);
+            const double off = k % 2 == 0 ? 1.0 : -1.0;  // along the normal out of the material
+            const double r = test::SurfaceRadius(spec, wall, x, t);
+            const Eigen::Vector3d on(x, r * std::cos(t), r * std::sin(t));
+            const Eigen::Vector3d q = on + off * test::SurfaceNormal(spec, wall, x, t);
+            cloud.points.push_back(q.cast<float>());
+        }
+        cloud.normals.clear();
+        const NormalsReport report = EstimateWallNormals(cloud, wall);
+        EXPECT_EQ(report.off_surface, 40u);
+        ASSERT_EQ(cloud.size(), wall_points);
+        ASSERT_EQ(cloud.normals.size(), wall_points);
+        const PointCloud truth = test::TrueWall(pipe, wall);
+        for (std::size_t i = 0; i < wall_points; ++i)
+            ASSERT_EQ(cloud.points[i], truth.points[i]) << "wall point " << i << " removed";
+    }
+}
+
 TEST(EstimateWallNormals, IdenticalAcrossThreadCounts) {
     const PointCloud truth = test::TrueWall(test::SamplePipe(NoisyPipe()), Wall::kInner);
     auto run = [&](int threads) {
@@ -170,6 +204,9 @@ TEST(EstimateWallNormals, RejectsBadInput) {
     }
     NormalParams bad;
     bad.k = 2;
+    EXPECT_THROW(EstimateWallNormals(cloud, Wall::kOuter, bad), ConfigError);
+    bad = NormalParams{};
+    bad.max_plane_distance = 0.0;
     EXPECT_THROW(EstimateWallNormals(cloud, Wall::kOuter, bad), ConfigError);
     PointCloud tiny;
     tiny.points.resize(2, Eigen::Vector3f(0, 1, 0));

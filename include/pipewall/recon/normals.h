@@ -15,6 +15,13 @@ struct NormalParams {
     /// A normal whose |n · e_r| is below this (e_r = radial unit vector) is "unsure" (pit flanks,
     /// pipe ends) and takes its sign from confident neighbours instead, in [0, 1).
     double unsure_threshold = 0.3;
+    /// A point farther than this from the plane fitted to its k nearest neighbours is an
+    /// off-surface outlier and is removed, mm, > 0 (infinity keeps every point). Lone outliers
+    /// that survive the filters within a millimetre or two of a wall (the bore, or inside the wall
+    /// material, where no radial gap betrays them) otherwise raise a spike of the wall's RIMLS
+    /// surface (1.3 mm on a synth pipe); a pit with the steepest bottom curvature a pipe shows
+    /// (radius 8 mm) stays within ~0.2 mm of its neighbourhood planes.
+    double max_plane_distance = 0.5;
 
     /// Throws ConfigError naming the first field out of range.
     void Validate() const;
@@ -29,10 +36,14 @@ struct NormalsReport {
     /// Unsure normals with no confident point in their k-NN component: oriented by the sign of
     /// n · e_r alone.
     std::size_t unresolved = 0;
+    /// Points removed as off-surface outliers (EstimateWallNormals only).
+    std::size_t off_surface = 0;
 };
 
-/// Fits a unit normal to every point of one wall (PCA of its k nearest neighbours) and orients it
-/// with OrientWallNormals. Overwrites `wall_points.normals`. Pipe frame (axis = x), mm.
+/// Fits a unit normal to every point of one wall (PCA of its k nearest neighbours), orients it
+/// with OrientWallNormals and removes the points farther than `max_plane_distance` from their
+/// neighbourhood's plane (the others keep their order). Overwrites `wall_points.normals`. Pipe
+/// frame (axis = x), mm.
 /// Deterministic whatever the thread count. Throws ConfigError on bad params or wall == kUnknown,
 /// InputError when the cloud has fewer than 3 points.
 NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall,

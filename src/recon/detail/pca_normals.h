@@ -22,12 +22,16 @@ namespace pipewall::detail {
 /// Fits an unoriented unit normal to every point: the least-variance direction of its k nearest
 /// neighbours (unweighted PCA, the point itself included). Where the neighbours give no plane
 /// (coincident points), `fallback(i)` is used; a zero fallback becomes +y. Deterministic whatever
-/// the thread count. `fallback` must be callable from several threads at once.
+/// the thread count. `fallback` must be callable from several threads at once. When
+/// `plane_distances` is given it receives each point's distance to its neighbourhood's plane
+/// (through the neighbours' centroid, along the fitted normal; 0 where the fallback was used).
 template <class Fallback>
 std::vector<Eigen::Vector3f> FitPcaNormals(const std::vector<Eigen::Vector3f>& points,
-                                           const KNearest& knn, Fallback&& fallback) {
+                                           const KNearest& knn, Fallback&& fallback,
+                                           std::vector<float>* plane_distances = nullptr) {
     const std::size_t n = points.size();
     std::vector<Eigen::Vector3f> normals(n, Eigen::Vector3f::Zero());
+    if (plane_distances) plane_distances->assign(n, 0.0f);
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, n, 512), [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t i = r.begin(); i != r.end(); ++i) {
@@ -45,7 +49,11 @@ std::vector<Eigen::Vector3f> FitPcaNormals(const std::vector<Eigen::Vector3f>& p
                 }
                 Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
                 Eigen::Vector3d normal = eig.eigenvectors().col(0);
-                if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite()) normal = fallback(i);
+                if (!(eig.eigenvalues()(1) > 0.0) || !normal.allFinite()) {
+                    normal = fallback(i);
+                } else if (plane_distances) {
+                    (*plane_distances)[i] = static_cast<float>(std::abs(normal.dot(mean)));
+                }
                 if (normal.squaredNorm() == 0.0) normal = Eigen::Vector3d::UnitY();
                 normals[i] = normal.normalized().cast<float>();
             }
