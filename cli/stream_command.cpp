@@ -101,7 +101,7 @@ int RunMerge(MergeOptions options) {
                  "encode_ms  decode_ms\n";
     for (const auto& c : report.cameras) {
         const double n = std::max<std::uint64_t>(1, c.received);
-        const double fps = report.seconds > 0 ? c.received / report.seconds : 0.0;
+        const double fps = c.Fps();
         // Ratio against 12 bytes (float xyz) per transmitted point.
         const double ratio = c.bytes ? 12.0 * c.points / c.bytes : 0.0;
         std::cout << std::setw(6) << c.camera_id << std::setw(10) << c.received << std::setw(9)

@@ -87,6 +87,11 @@ double MergerReport::LatencyPercentile(double p) const {
     return sorted[std::clamp<std::size_t>(rank, 1, sorted.size()) - 1];
 }
 
+double CameraStats::Fps() const {
+    if (received < 2 || last_capture_ns <= first_capture_ns) return 0.0;
+    return (received - 1) * 1e9 / double(last_capture_ns - first_capture_ns);
+}
+
 Merger::Merger(MergerParams params) : params_(std::move(params)) {
     params_.Validate();
     for (std::uint32_t id : params_.cameras) {
@@ -112,15 +117,49 @@ bool Merger::IsComplete(const Pending& pending) const {
 
 std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t size,
                                           std::int64_t now_ns) {
-    const auto start = std::chrono::steady_clock::now();
-    DecodedFrame decoded = TakeSpare();
-    try {
-        DecodeFrame(data, size, decoded, false);
-    } catch (const IoError&) {
-        ++report_.malformed;
-        GiveBack(std::move(decoded));
-        return {};
+    return AcceptAll({{data, size}}, now_ns);
+}
+
+std::vector<MergedInstant> Merger::AcceptAll(
+    const std::vector<std::pair<const std::uint8_t*, std::size_t>>& messages,
+    std::int64_t now_ns) {
+    const std::size_t n = messages.size();
+    std::vector<DecodedFrame> decoded(n);
+    for (auto& frame : decoded) frame = TakeSpare();
+    std::vector<char> ok(n, 0);
+    std::vector<double> decode_ms(n, 0.0);
+    const auto decode = [&](std::size_t i) {
+        const auto start = std::chrono::steady_clock::now();
+        try {
+            DecodeFrame(messages[i].first, messages[i].second, decoded[i], false);
+            ok[i] = 1;
+        } catch (const IoError&) {
+        }
+        decode_ms[i] = std::chrono::duration<double, std::milli>(
+                           std::chrono::steady_clock::now() - start)
+                           .count();
+    };
+    if (n == 1) {
+        decode(0);
+    } else {
+        tbb::parallel_for(std::size_t(0), n, decode);
     }
+    std::vector<MergedInstant> released;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!ok[i]) {
+            ++report_.malformed;
+            GiveBack(std::move(decoded[i]));
+            continue;
+        }
+        for (auto& instant : File(std::move(decoded[i]), decode_ms[i], now_ns)) {
+            released.push_back(std::move(instant));
+        }
+    }
+    return released;
+}
+
+std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms,
+                                        std::int64_t now_ns) {
     const std::uint32_t camera = decoded.frame.camera_id;
     if (std::find(params_.cameras.begin(), params_.cameras.end(), camera) ==
         params_.cameras.end()) {
@@ -150,11 +189,13 @@ std::vector<MergedInstant> Merger::Accept(const std::uint8_t* data, std::size_t 
         return {};
     }
     ++stats.received;
+    const std::int64_t capture = decoded.frame.capture_ns;
+    if (stats.received == 1 || capture < stats.first_capture_ns) stats.first_capture_ns = capture;
+    stats.last_capture_ns = std::max(stats.last_capture_ns, capture);
     stats.bytes += decoded.message_bytes;
     stats.filter_ms += decoded.stamp.filter_us * 1e-3;
     stats.encode_ms += decoded.encode_us * 1e-3;
-    stats.decode_ms +=
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    stats.decode_ms += decode_ms;
     pending.frames.emplace(camera, std::move(decoded));
     if (!IsComplete(pending)) return {};
     return ReleaseUpTo(sequence, now_ns, false);
@@ -304,12 +345,21 @@ MergerReport RunMerger(const MergerRunParams& params,
         const long wait_ms = std::clamp<std::int64_t>((deadline - now) / 1'000'000 + 1, 0, 50);
         zmq::pollitem_t item{static_cast<void*>(socket), 0, ZMQ_POLLIN, 0};
         zmq::poll(&item, 1, std::chrono::milliseconds(wait_ms));
-        zmq::message_t message;
-        // Drain what is queued before looking at the clock again.
-        while (socket.recv(message, zmq::recv_flags::dontwait)) {
+        // Drain what is queued (up to a round of frames per camera) and decode it concurrently.
+        const std::size_t batch = 2 * params.merge.cameras.size();
+        std::vector<zmq::message_t> messages(batch);
+        std::size_t received = 0;
+        while (received < batch && socket.recv(messages[received], zmq::recv_flags::dontwait)) {
+            ++received;
+        }
+        if (received > 0) {
             last_message_ns = NowNs();
-            deliver(merger.Accept(static_cast<const std::uint8_t*>(message.data()),
-                                  message.size(), last_message_ns));
+            std::vector<std::pair<const std::uint8_t*, std::size_t>> views;
+            for (std::size_t i = 0; i < received; ++i) {
+                views.emplace_back(static_cast<const std::uint8_t*>(messages[i].data()),
+                                   messages[i].size());
+            }
+            deliver(merger.AcceptAll(views, last_message_ns));
         }
         deliver(merger.Poll(NowNs()));
     }

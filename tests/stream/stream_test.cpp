@@ -171,6 +171,49 @@ TEST(Merger, RotatedPosesAndMixedCodecsMergeAsPoseTimesPointAndRecycledCloudsSta
     EXPECT_EQ(clouds[2], clouds[0]);
 }
 
+TEST(Merger, AcceptAllDecodesABatchWithTheResultOfAcceptingInTurn) {
+    MergerParams params;
+    params.cameras = {0, 1, 2};
+    params.timeout_ms = 50;
+    std::vector<std::vector<std::uint8_t>> messages;
+    for (std::uint64_t sequence : {3, 1, 2, 4}) {
+        for (std::uint32_t camera : {2u, 0u, 1u, 7u}) {
+            if (sequence == 2 && camera == 1) continue;  // instant 2 stays partial
+            messages.push_back(Message(camera, sequence));
+        }
+    }
+    messages.push_back(std::vector<std::uint8_t>(300, 0x42));  // malformed
+    messages.push_back(Message(0, 1));                          // late
+    Merger one_by_one(params), batched(params);
+    std::vector<MergedInstant> expected;
+    for (const auto& m : messages) {
+        for (auto& instant : one_by_one.Accept(m.data(), m.size(), 5 * kMs)) {
+            expected.push_back(std::move(instant));
+        }
+    }
+    std::vector<std::pair<const std::uint8_t*, std::size_t>> views;
+    for (const auto& m : messages) views.emplace_back(m.data(), m.size());
+    const std::vector<MergedInstant> released = batched.AcceptAll(views, 5 * kMs);
+    ASSERT_EQ(released.size(), expected.size());
+    for (std::size_t i = 0; i < released.size(); ++i) {
+        EXPECT_EQ(released[i].sequence, expected[i].sequence);
+        EXPECT_EQ(released[i].cameras_present, expected[i].cameras_present);
+        EXPECT_EQ(released[i].cameras_missing, expected[i].cameras_missing);
+        EXPECT_EQ(released[i].cloud.points, expected[i].cloud.points);
+    }
+    const MergerReport &a = one_by_one.report(), &b = batched.report();
+    EXPECT_EQ(b.malformed, 1u);
+    EXPECT_EQ(b.malformed, a.malformed);
+    EXPECT_EQ(b.unknown_camera, a.unknown_camera);
+    EXPECT_EQ(b.instants_complete, a.instants_complete);
+    EXPECT_EQ(b.instants_partial, a.instants_partial);
+    for (std::size_t c = 0; c < 3; ++c) {
+        EXPECT_EQ(b.cameras[c].received, a.cameras[c].received);
+        EXPECT_EQ(b.cameras[c].late, a.cameras[c].late);
+        EXPECT_EQ(b.cameras[c].points, a.cameras[c].points);
+    }
+}
+
 // Runs a merger on an ephemeral loopback port in a thread; returns its endpoint.
 struct MergerThread {
     std::promise<std::string> bound;

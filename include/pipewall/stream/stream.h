@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pipewall/stream/frame.h"
@@ -57,6 +58,11 @@ struct CameraStats {
     double decode_ms = 0.0;        ///< sum of the merger's decode times
     std::uint64_t first_attempted = 0;  ///< sender counter of the first frame seen
     std::uint64_t last_attempted = 0;   ///< sender counter of the last frame seen
+    std::int64_t first_capture_ns = 0;  ///< capture time of the first merged frame
+    std::int64_t last_capture_ns = 0;   ///< capture time of the last merged frame
+
+    /// Achieved rate: merged frames over their capture span, frames/s (0 below 2 frames).
+    double Fps() const;
 };
 
 /// What a merger saw.
@@ -84,6 +90,11 @@ class Merger {
     /// and unknown cameras are counted and dropped.
     std::vector<MergedInstant> Accept(const std::uint8_t* data, std::size_t size,
                                       std::int64_t now_ns);
+    /// Accept for messages (data, size) received together at `now_ns`: decoded concurrently
+    /// (TBB), then filed in order, with the result of Accept on each in turn.
+    std::vector<MergedInstant> AcceptAll(
+        const std::vector<std::pair<const std::uint8_t*, std::size_t>>& messages,
+        std::int64_t now_ns);
     /// Releases the instants whose timeout has expired at `now_ns` (and all older ones).
     std::vector<MergedInstant> Poll(std::int64_t now_ns);
     /// Releases everything pending (end of a run).
@@ -103,6 +114,7 @@ class Merger {
         std::int64_t first_arrival_ns = 0;
         std::map<std::uint32_t, DecodedFrame> frames;  ///< depth-coded frames not back-projected
     };
+    std::vector<MergedInstant> File(DecodedFrame&& decoded, double decode_ms, std::int64_t now_ns);
     DecodedFrame TakeSpare();
     void GiveBack(DecodedFrame&& frame);
     std::vector<MergedInstant> ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
