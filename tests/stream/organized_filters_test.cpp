@@ -80,6 +80,21 @@ TEST_P(OrganizedFilterTest, VoxelGridEqualsTheUnorganizedFilterAndPcl) {
     }
 }
 
+TEST_P(OrganizedFilterTest, VoxelGridEqualsTheUnorganizedFilterOverTheSweepsLeaves) {
+    // The frame filter's own radix sort against VoxelDownsample, leaves from a fine grid (many
+    // key digits) to one that holds the frame in a few voxels.
+    const Frame& frame = GetParam().get();
+    for (double leaf : {1.0, 5.0, 50.0, 500.0, 5000.0}) {
+        const FrameFilterResult result = FilterFrame(frame, VoxelGridParams{leaf});
+        const FilterResult oracle = VoxelDownsample(ToPointCloud(frame), VoxelGridParams{leaf});
+        ASSERT_EQ(result.frame.points.size(), oracle.cloud.size()) << "leaf " << leaf;
+        EXPECT_EQ(result.points_out, oracle.cloud.size());
+        for (std::size_t i = 0; i < oracle.cloud.size(); ++i) {
+            ASSERT_EQ(result.frame.points[i], oracle.cloud.points[i]) << "leaf " << leaf << ", " << i;
+        }
+    }
+}
+
 TEST_P(OrganizedOutlierTest, StatisticalOutlierRemovalEqualsTheUnorganizedFilter) {
     const Frame& frame = GetParam().get();
     const PointCloud cloud = ToPointCloud(frame);
