@@ -3,7 +3,9 @@
 # filtered and compressed) stream over loopback to one merger process, which prints per-camera
 # fps, drops, bytes/frame, compression ratio, filter/codec ms and the p50/p99 latency.
 # Each sender renders 4 synthetic frames (independent noise) at start-up and replays them at the
-# camera rate ("acquisition"); all senders start capturing at the same instant, 3 s after launch.
+# camera rate ("acquisition"); all senders start capturing at the same instant, START_MS after
+# launch (default 1 + 0.6 per camera: loading the binary and rendering take ~0.5 CPU-s each; a
+# sender ready later counts the periods it missed).
 # Usage: benchmarks/stream_bench.sh [pipewall-binary] [cameras] [fps] [frames] [port] [extra sender args...]
 # Writes the merger's report, with the senders' counters and a `holds` verdict (no frame dropped,
 # late or skipped, every instant complete), to $STREAM_BENCH_JSON
@@ -18,7 +20,8 @@ shift $(( $# < 5 ? $# : 5 ))
 EXTRA=${*:-"--filter passthrough:z:0:3500 --codec depth-zstd"}
 JSON=${STREAM_BENCH_JSON:-$(dirname "$0")/results/stream_bench.json}
 OUT=$(mktemp -d)
-START_NS=$(( $(date +%s%N) + 3000000000 ))
+START_MS=${START_MS:-$(( 1000 + 600 * CAMERAS ))}
+START_NS=$(( $(date +%s%N) + START_MS * 1000000 ))
 "$BIN" stream merge --bind "tcp://127.0.0.1:$PORT" --cameras "$CAMERAS" --timeout-ms 200 \
     --idle-s 5 --report "$OUT/report.json" > "$OUT/merge.log" 2>"$OUT/merge.err" &
 MERGER=$!

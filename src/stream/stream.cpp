@@ -467,6 +467,10 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     std::vector<std::uint8_t> message;
     // Instants are periods of the shared system clock, so cameras started apart still agree.
     std::int64_t next_instant = std::max(NowNs(), params.start_ns) / period_ns + 1;
+    // A sender ready after its rig's start has missed the periods since.
+    if (params.start_ns > 0) {
+        report.missed_periods += std::uint64_t(next_instant - 1 - params.start_ns / period_ns);
+    }
     for (std::uint64_t i = 0; i < params.frames && !(stop && stop->load()); ++i) {
         if (params.stall_after > 0 && i == params.stall_after) {
             std::this_thread::sleep_for(std::chrono::duration<double>(params.stall_s));

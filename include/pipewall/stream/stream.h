@@ -180,7 +180,9 @@ struct SenderReport {
     std::uint64_t acquired = 0;  ///< frames acquired
     std::uint64_t sent = 0;      ///< frames handed to ZeroMQ
     std::uint64_t dropped = 0;   ///< frames dropped because the send queue was full
-    std::uint64_t missed_periods = 0;  ///< capture periods skipped because processing overran
+    /// Capture periods skipped because processing overran, or because the sender was ready only
+    /// after SenderParams::start_ns.
+    std::uint64_t missed_periods = 0;
     std::uint64_t bytes = 0;     ///< message bytes sent
     double filter_s = 0.0;       ///< total filter time
     double encode_s = 0.0;       ///< total encode time
