@@ -389,15 +389,17 @@ void VisitPaddedRing(const PaddedFrame& padded, int u, int v, int ring, const fl
 
 #if defined(__SSE2__)
 // The kSlots smallest squared distances (ascending, +inf when fewer) of each of the four pixels
-// starting at `index` to the pixels of its window of half-width `offsets` covers, one SIMD lane
-// per pixel: a branch-free sorted insertion (each slot becomes max(previous slot, min(d, slot)))
-// of every window pixel, so no comparison outcome is ever predicted. slots[s][lane] on return.
+// starting at `index` to the pixels at `offsets` from it, one SIMD lane per pixel, merged into
+// slots[s][lane] (which hold the smallest so far): a branch-free sorted insertion (each slot
+// becomes max(previous slot, min(d, slot))), so no comparison outcome is ever predicted, except
+// that from offset skip_from on, where they rarely improve any lane, the insertion is skipped
+// when none does.
 template <int kSlots>
-void NearestOfFour(const PaddedFrame& padded, std::size_t index,
-                   const std::vector<std::ptrdiff_t>& offsets, float (*slots)[4]);
+void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
+                   std::size_t count, std::size_t skip_from, float (*slots)[4]);
 
-using NearestOfFourFunction = void (*)(const PaddedFrame&, std::size_t,
-                                       const std::vector<std::ptrdiff_t>&, float (*)[4]);
+using NearestOfFourFunction = void (*)(const PaddedFrame&, std::size_t, const std::ptrdiff_t*,
+                                       std::size_t, std::size_t, float (*)[4]);
 constexpr int kMaxSlots = 16;
 
 // NearestOfFour<k> for k = 1 .. kMaxSlots: the slot count must be a constant for the slots to
@@ -409,14 +411,12 @@ constexpr std::array<NearestOfFourFunction, sizeof...(I)> NearestOfFourTable(
 }
 
 template <int kSlots>
-void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::vector<std::ptrdiff_t>& offsets,
-                   float (*slots)[4]) {
+void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
+                   std::size_t count, std::size_t skip_from, float (*slots)[4]) {
     const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
     const __m128 px = _mm_loadu_ps(x), py = _mm_loadu_ps(y), pz = _mm_loadu_ps(z);
     __m128 best[kSlots];
-    best[0] = _mm_setzero_ps();  // the pixel itself
-    for (int s = 1; s < kSlots; ++s) best[s] = _mm_set1_ps(std::numeric_limits<float>::infinity());
-    const std::size_t count = offsets.size();
+    for (int s = 0; s < kSlots; ++s) best[s] = _mm_loadu_ps(slots[s]);
     for (std::size_t i = 0; i < count; ++i) {
         const std::ptrdiff_t offset = offsets[i];
         const __m128 dx = _mm_sub_ps(px, _mm_loadu_ps(x + offset));
@@ -424,8 +424,7 @@ void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::vect
         const __m128 dz = _mm_sub_ps(pz, _mm_loadu_ps(z + offset));
         const __m128 d =
             _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
-        // The outer half of the window rarely improves any lane: skip the insertion then.
-        if (2 * i >= count && _mm_movemask_ps(_mm_cmplt_ps(d, best[kSlots - 1])) == 0) continue;
+        if (i >= skip_from && _mm_movemask_ps(_mm_cmplt_ps(d, best[kSlots - 1])) == 0) continue;
         // minps returns its second operand on NaN: invalid pixels leave the slots unchanged.
         for (int s = kSlots - 1; s > 0; --s) {
             best[s] = _mm_max_ps(best[s - 1], _mm_min_ps(d, best[s]));
@@ -433,6 +432,20 @@ void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::vect
         best[0] = _mm_min_ps(d, best[0]);
     }
     for (int s = 0; s < kSlots; ++s) _mm_storeu_ps(slots[s], best[s]);
+}
+
+// RemoveStatisticalOutliers' mean distance of each lane's slots 1 .. k - 1 (double square roots
+// summed in ascending order, divided by mean_k, rounded to float), two lanes per SIMD double.
+void MeanOfFour(const float (*slots)[4], std::size_t k, int mean_k, float* mean) {
+    __m128d low = _mm_setzero_pd(), high = _mm_setzero_pd();
+    for (std::size_t j = 1; j < k; ++j) {
+        const __m128 squared = _mm_loadu_ps(slots[j]);
+        low = _mm_add_pd(low, _mm_sqrt_pd(_mm_cvtps_pd(squared)));
+        high = _mm_add_pd(high, _mm_sqrt_pd(_mm_cvtps_pd(_mm_movehl_ps(squared, squared))));
+    }
+    const __m128d divisor = _mm_set1_pd(double(mean_k));
+    _mm_storeu_ps(mean, _mm_movelh_ps(_mm_cvtpd_ps(_mm_div_pd(low, divisor)),
+                                      _mm_cvtpd_ps(_mm_div_pd(high, divisor))));
 }
 #endif
 
@@ -465,10 +478,15 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     // the rings beyond and larger K one pixel at a time.
     constexpr int kBlock = 3;
     static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
+    // Rings 1 .. kBlock, then ring kBlock + 1 (searched four at a time when at least two of the
+    // four pixels need it).
     std::vector<std::ptrdiff_t> offsets;
-    for (int ring = 1; ring <= kBlock; ++ring) {
-        VisitRing(2 * kBlock + 1, 2 * kBlock + 1, kBlock, kBlock, ring, [&](int x, int y) {
-            offsets.push_back(std::ptrdiff_t(y - kBlock) * padded.stride() + (x - kBlock));
+    std::size_t block_offsets = 0;
+    for (int ring = 1; ring <= kBlock + 1; ++ring) {
+        block_offsets = ring == kBlock + 1 ? offsets.size() : block_offsets;
+        constexpr int kSide = 2 * kBlock + 3;
+        VisitRing(kSide, kSide, kBlock + 1, kBlock + 1, ring, [&](int x, int y) {
+            offsets.push_back(std::ptrdiff_t(y - kBlock - 1) * padded.stride() + (x - kBlock - 1));
         });
     }
     float slots[kMaxSlots][4];
@@ -510,11 +528,44 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
             if (k <= std::size_t(kMaxSlots)) {
                 static constexpr auto kNearestOfFour =
                     NearestOfFourTable(std::make_index_sequence<kMaxSlots>());
-                kNearestOfFour[k - 1](padded, padded.Index(u, v), offsets, slots);
+                const NearestOfFourFunction nearest_of_four = kNearestOfFour[k - 1];
+                const std::size_t index = padded.Index(u, v);
+                for (int lane = 0; lane < 4; ++lane) {
+                    slots[0][lane] = 0.0f;  // the pixel itself
+                    for (std::size_t j = 1; j < k; ++j) slots[j][lane] = kInf;
+                }
+                nearest_of_four(padded, index, offsets.data(), block_offsets, block_offsets / 2,
+                                slots);
+                int ring = kBlock;
+                bool settled[4] = {false, false, false, false};
+                const auto settle = [&] {
+                    int open = 0;
+                    for (int lane = 0; lane < lanes; ++lane) {
+                        const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
+                        if (!IsFinite(p)) continue;
+                        const float kth = slots[k - 1][lane];
+                        settled[lane] = kth != kInf &&
+                                        PixelBound(p, frame.intrinsics, deviation).Excludes(kth, ring);
+                        open += !settled[lane];
+                    }
+                    return open;
+                };
+                if (settle() >= 2) {
+                    nearest_of_four(padded, index, offsets.data() + block_offsets,
+                                    offsets.size() - block_offsets, 0, slots);
+                    ++ring;
+                    settle();
+                }
+                float mean[4];
+                MeanOfFour(slots, k, params.mean_k, mean);
                 for (int lane = 0; lane < lanes; ++lane) {
                     if (!IsFinite(points[std::size_t(v) * width + u + lane])) continue;
+                    if (settled[lane]) {
+                        mean_distance[std::size_t(v) * width + u + lane] = mean[lane];
+                        continue;
+                    }
                     for (std::size_t j = 0; j < k; ++j) nearest[j] = slots[j][lane];
-                    search(u + lane, v, kBlock);
+                    search(u + lane, v, ring);
                 }
                 continue;
             }

@@ -34,7 +34,7 @@ struct FrameFilterResult {
     double seconds = 0.0;        ///< wall time, one thread
     /// pipewall SOR/ROR only: points whose pixel window could not prove the answer and which
     /// were settled by the tile-box search instead (an isolated point whose neighbours lie
-    /// beyond the window cap, a point near the camera).
+    /// beyond the window cap, a point near the camera, a point ROR removes at a large radius).
     std::size_t tree_fallbacks = 0;
 };
 
@@ -42,18 +42,21 @@ struct FrameFilterResult {
 ///
 /// The result equals the unorganized filter of pipewall/filters (= PCL's) on ToPointCloud(frame),
 /// for every implementation:
-/// - pass-through tests each pixel; the voxel grid calls VoxelDownsample on the finite points.
+/// - pass-through tests each pixel; the voxel grid is VoxelDownsample on the finite points (the
+///   same voxels, order and double centroids), run on this thread.
 /// - SOR and ROR (pipewall) search a square pixel window around each point instead of a k-d tree.
 ///   A point q within 3D distance d of p (d < z_p) projects at most
 ///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once the
 ///   window's K-th nearest distance (SOR) or the radius (ROR) fits this bound, plus twice
-///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer. Both
-///   search the window ring by ring (SOR keeping the K + 1 smallest distances, stopping once the
-///   K-th fits the bound; ROR stopping as soon as it has counted K neighbours). Points the
-///   window cannot settle within 16 pixels search the rest of the frame through the bounding
-///   boxes of 8 × 8-pixel tiles, skipping every tile whose box is farther than the current K-th
-///   distance (SOR) or the radius (ROR). The float arithmetic is the oracle's, so kept points
-///   are identical (SOR ties aside, see RemoveStatisticalOutliers).
+///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer. SOR
+///   (K < 16) takes the K + 1 smallest distances of the 7 × 7 window (and of the 9 × 9 one when
+///   needed) for four pixels at once, one SIMD lane each, then grows the window ring by ring
+///   until the K-th fits the bound; ROR counts a 5 × 7 block first and, for the points it leaves
+///   short of K, the bound's window row by row, stopping at K neighbours. Points the window
+///   cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the frame
+///   through the bounding boxes of 8 × 8-pixel tiles, skipping every tile whose box is farther
+///   than the current K-th distance (SOR) or the radius (ROR). The float arithmetic is the
+///   oracle's, so kept points are identical (SOR ties aside, see RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
 /// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
 /// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
