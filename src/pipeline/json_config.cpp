@@ -212,6 +212,7 @@ void Visit(V& v, MarchingCubesParams& p) {
     v.Field("min_valid_corners", p.min_valid_corners);
     v.Field("project_vertices", p.project_vertices);
     v.Field("max_projection_shift_cells", p.max_projection_shift_cells);
+    v.Field("band_fraction", p.band_fraction);
 }
 template <typename V>
 void Visit(V& v, MeshCleanupParams& p) {

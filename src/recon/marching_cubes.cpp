@@ -447,6 +447,9 @@ void MarchingCubesParams::Validate() const {
         throw ConfigError(Message(kWhere, ": max_projection_shift_cells must be > 0, got ",
                                   max_projection_shift_cells));
     }
+    if (!(band_fraction > 0.0 && band_fraction <= 1.0)) {
+        throw ConfigError(Message(kWhere, ": band_fraction must be in (0, 1], got ", band_fraction));
+    }
 }
 
 MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
@@ -465,6 +468,11 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
         throw InputError(Message(kWhere, ": too many support balls, got ", balls.centres.size()));
     }
     const Grid grid = MakeGrid(balls, params);
+    if (params.band_fraction < 1.0) {
+        const float diagonal = static_cast<float>(std::sqrt(3.0) * grid.cell);
+        for (float& r : balls.radii)
+            r = std::min(r, std::max(static_cast<float>(params.band_fraction) * r, diagonal));
+    }
     const ActiveBlocks active = SplatBalls(grid, balls);
 
     MarchingCubesResult result;

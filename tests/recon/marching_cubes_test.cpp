@@ -482,6 +482,38 @@ TEST(ExtractIsoSurface, CoarseCellsDoNotCrackASampledPlane) {
     EXPECT_LT(AreaInside(shredded.mesh, inside) / data_area, 0.9);
 }
 
+TEST(ExtractIsoSurface, NarrowBandKeepsAFineGridClosedWithFewerEvaluations) {
+    PlanePatch patch;
+    const auto sdf = std::make_shared<PlaneSdf>(patch.origin, patch.n);
+    BallField field(sdf, patch.samples, static_cast<float>(2.2 * patch.s));
+    const auto inside = [&](const Eigen::Vector3d& p) {
+        const Eigen::Vector2d uv = patch.Uv(p);
+        return uv.minCoeff() >= 0.0 && uv.maxCoeff() <= patch.side;
+    };
+    MarchingCubesParams params;
+    params.cell_size = 0.3 * patch.s;
+    params.block_size = 16;
+    const auto full = ExtractIsoSurface(field, params);
+    params.band_fraction = 0.5;
+    const auto narrow = ExtractIsoSurface(field, params);
+    EXPECT_LT(double(narrow.report.evaluated_corners), 0.6 * double(full.report.evaluated_corners));
+    const double data_area = patch.side * patch.side;
+    EXPECT_GE(AreaInside(narrow.mesh, inside) / data_area, 0.99);
+    EXPECT_LT(MaxSurfaceDistance(narrow.mesh, *sdf), 1e-4);
+    std::size_t inner_boundary = 0;
+    for (const auto& [edge, use] : EdgeUses(narrow.mesh)) {
+        ASSERT_LE(use.forward, 1);
+        ASSERT_LE(use.backward, 1);
+        if (use.forward + use.backward == 2) continue;
+        const Eigen::Vector3d mid =
+            0.5 * (narrow.mesh.vertices[edge.first] + narrow.mesh.vertices[edge.second])
+                      .cast<double>();
+        const Eigen::Vector2d uv = patch.Uv(mid);
+        inner_boundary += uv.minCoeff() > patch.s && uv.maxCoeff() < patch.side - patch.s;
+    }
+    EXPECT_EQ(inner_boundary, 0u);
+}
+
 TEST(ExtractIsoSurface, CoarseCellsDoNotCrackASampledCylinder) {
     const double radius = 25.0, length = 40.0, s = 1.0;
     std::vector<Eigen::Vector3f> samples;
@@ -642,6 +674,11 @@ TEST(MarchingCubesParams, RejectsOutOfRangeValues) {
     p = {};
     p.max_projection_shift_cells = 0.0;
     expect_error(p, "max_projection_shift_cells");
+    p = {};
+    p.band_fraction = 0.0;
+    expect_error(p, "band_fraction");
+    p.band_fraction = 1.5;
+    expect_error(p, "band_fraction");
     EXPECT_NO_THROW(MarchingCubesParams{}.Validate());
 }
 

@@ -39,6 +39,11 @@ struct MarchingCubesParams {
     /// A projection that moves a vertex farther than this many cells is rejected (the vertex keeps
     /// its marching-cubes position and counts as a failed projection), > 0.
     double max_projection_shift_cells = 2.0;
+    /// Width of the evaluated band: corners are evaluated inside balls of this fraction of each
+    /// support radius (never less than one cell diagonal, never more than the support), in (0, 1].
+    /// The zero set lies within noise of the samples, so the outer part of a support ball only
+    /// costs evaluations; 1 evaluates the whole domain.
+    double band_fraction = 1.0;
 
     /// Throws ConfigError (`recon.marching_cubes: <what>, got <value>`) when out of range.
     void Validate() const;
