@@ -107,8 +107,16 @@ class PointGrid {
                (static_cast<std::uint64_t>(c.y() + kHalfRange) << 21) |
                static_cast<std::uint64_t>(c.z() + kHalfRange);
     }
+    // Every key bit must reach the low bits the table mask keeps: a multiplicative hash's low bits
+    // see only the key's low bits, which left the x field (bits 42+) out, so all cells along the
+    // pipe axis shared a probe chain (half of the RIMLS evaluation time went into probing).
     static std::size_t Hash(std::uint64_t key) {
-        return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 17);
+        key ^= key >> 33;
+        key *= 0xff51afd7ed558ccdull;
+        key ^= key >> 33;
+        key *= 0xc4ceb9fe1a85ec53ull;
+        key ^= key >> 33;
+        return static_cast<std::size_t>(key);
     }
     const Slot* Find(std::uint64_t key) const {
         std::size_t s = Hash(key) & mask_;
