@@ -66,7 +66,8 @@ int RunSend(const SendOptions& options) {
     const SenderReport report = RunSender(params, source);
     std::cout << "camera " << params.camera_id << ": acquired " << report.acquired << ", sent "
               << report.sent << ", dropped " << report.dropped << ", missed periods "
-              << report.missed_periods << ", bytes/frame "
+              << report.missed_periods << ", late start periods " << report.late_start_periods
+              << ", bytes/frame "
               << (report.sent ? report.bytes / report.sent : 0) << ", filter ms/frame "
               << 1e3 * report.filter_s / std::max<std::uint64_t>(1, report.acquired)
               << ", encode ms/frame "
@@ -94,7 +95,11 @@ int RunMerge(MergeOptions options) {
     json["malformed"] = report.malformed;
     json["unknown_camera"] = report.unknown_camera;
     json["latency_p50_ms"] = report.LatencyPercentile(50);
+    json["latency_p90_ms"] = report.LatencyPercentile(90);
     json["latency_p99_ms"] = report.LatencyPercentile(99);
+    json["latency_max_ms"] = report.LatencyPercentile(100);
+    const std::uint64_t instants = report.instants_complete + report.instants_partial;
+    json["assemble_ms_per_instant"] = instants ? report.assemble_ms / instants : 0.0;
     json["events"] = report.events;
     std::cout << std::fixed << std::setprecision(2);
     std::cout << "camera  received  dropped  late  fps    bytes/frame  ratio  filter_ms  "
@@ -117,7 +122,9 @@ int RunMerge(MergeOptions options) {
     std::cout << "instants complete " << report.instants_complete << ", partial "
               << report.instants_partial << ", malformed " << report.malformed
               << ", latency p50 " << report.LatencyPercentile(50) << " ms, p99 "
-              << report.LatencyPercentile(99) << " ms, merged points/instant "
+              << report.LatencyPercentile(99) << " ms, max " << report.LatencyPercentile(100)
+              << " ms, assembly ms/instant "
+              << (instants ? report.assemble_ms / instants : 0.0) << ", merged points/instant "
               << (report.instants_complete + report.instants_partial
                       ? merged_points / (report.instants_complete + report.instants_partial)
                       : 0)

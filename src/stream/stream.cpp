@@ -241,10 +241,11 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
     tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
         WriteTransformed(*frames[i], cloud + offsets[i]);
     });
-    instant.release_ns =
-        now_ns + std::chrono::duration_cast<std::chrono::nanoseconds>(
-                     std::chrono::steady_clock::now() - start)
-                     .count();
+    const std::int64_t assemble_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                         std::chrono::steady_clock::now() - start)
+                                         .count();
+    instant.release_ns = now_ns + assemble_ns;
+    report_.assemble_ms += assemble_ns * 1e-6;
     for (auto& [camera, decoded] : pending.frames) {
         report_.latency_ms.push_back(MsBetween(decoded.frame.capture_ns, instant.release_ns));
         GiveBack(std::move(decoded));
@@ -469,7 +470,7 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     std::int64_t next_instant = std::max(NowNs(), params.start_ns) / period_ns + 1;
     // A sender ready after its rig's start has missed the periods since.
     if (params.start_ns > 0) {
-        report.missed_periods += std::uint64_t(next_instant - 1 - params.start_ns / period_ns);
+        report.late_start_periods = std::uint64_t(next_instant - 1 - params.start_ns / period_ns);
     }
     for (std::uint64_t i = 0; i < params.frames && !(stop && stop->load()); ++i) {
         if (params.stall_after > 0 && i == params.stall_after) {

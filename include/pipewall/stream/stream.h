@@ -74,6 +74,7 @@ struct MergerReport {
     std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
     std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
     double seconds = 0.0;                 ///< wall time of the run (RunMerger)
+    double assemble_ms = 0.0;             ///< sum over released instants of their cloud assembly
     std::vector<std::string> events;      ///< camera lost / back, in order
 
     /// Latency percentile (p in [0, 100], nearest rank), ms; NaN without frames.
@@ -180,9 +181,10 @@ struct SenderReport {
     std::uint64_t acquired = 0;  ///< frames acquired
     std::uint64_t sent = 0;      ///< frames handed to ZeroMQ
     std::uint64_t dropped = 0;   ///< frames dropped because the send queue was full
-    /// Capture periods skipped because processing overran, or because the sender was ready only
-    /// after SenderParams::start_ns.
-    std::uint64_t missed_periods = 0;
+    std::uint64_t missed_periods = 0;  ///< capture periods skipped because processing overran
+    /// Capture periods between SenderParams::start_ns and the sender's first instant (it was
+    /// ready only after its rig's start).
+    std::uint64_t late_start_periods = 0;
     std::uint64_t bytes = 0;     ///< message bytes sent
     double filter_s = 0.0;       ///< total filter time
     double encode_s = 0.0;       ///< total encode time
