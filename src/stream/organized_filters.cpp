@@ -370,6 +370,24 @@ void VisitRowRun(const PaddedFrame& padded, int first, int last, int row, const 
     }
 }
 
+// Set bits of a four-bit mask (baseline x86-64 has no POPCNT instruction).
+constexpr int kBitsOf4[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+
+// How many pixels of row `row` from column `first` to `last` lie closer to p than `limit`:
+// VisitRowRun without a branch per hit.
+std::size_t CountRowRun(const PaddedFrame& padded, int first, int last, int row, const float* p,
+                        float limit) {
+    float d[4];
+    std::size_t count = 0;
+    std::size_t index = padded.Index(first, row);
+    for (int x = first; x <= last; x += 4, index += 4) {
+        unsigned mask = padded.Distances4(index, p, limit, d);
+        if (last - x < 3) mask &= (1u << (last - x + 1)) - 1u;
+        count += std::size_t(kBitsOf4[mask]);
+    }
+    return count;
+}
+
 // Calls visit(d²) for the pixels at Chebyshev distance `ring` >= 1 from (u, v) closer than
 // limit() (pixels outside the image are NaN in `padded`).
 template <class Limit, class Visit>
@@ -610,7 +628,6 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
         at_most = std::nextafter(at_most, -std::numeric_limits<float>::infinity());
     }
     const float below = std::nextafter(at_most, std::numeric_limits<float>::infinity());
-    const auto limit = [below] { return below; };
     std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
     // A first block of 5 rows × 7 columns settles most inliers at a cost of ten SIMD runs;
@@ -623,9 +640,8 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             if (!IsFinite(p)) continue;
             const float q[3] = {p.x(), p.y(), p.z()};
             std::size_t count = 0;
-            const auto visit = [&](float) { ++count; };
             for (int dy = -kBlockRows; dy <= kBlockRows; ++dy) {
-                VisitRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q, limit, visit);
+                count += CountRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q, below);
             }
             if (count >= k) {
                 keep[pixel] = 1;
@@ -642,7 +658,7 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             for (int row = 0; row <= 2 * half && count < k; ++row) {
                 const int y = v + ((row & 1) ? -(row + 1) / 2 : row / 2);
                 if (y < 0 || y >= height) continue;
-                VisitRowRun(padded, u - half, u + half, y, q, limit, visit);
+                count += CountRowRun(padded, u - half, u + half, y, q, below);
             }
             if (count < k && !bounded) {
                 ++result.tree_fallbacks;
