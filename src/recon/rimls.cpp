@@ -91,7 +91,8 @@ struct RimlsField::Impl {
         bool near_enough = params.filter_scale <= kDomainRadiusScale;
         // rho_i are stored as float: widen the box by a hair so a float-rounded ball is never cut.
         const Eigen::Vector3d reach = Eigen::Vector3d::Constant(rho_max * (1.0 + 1e-6));
-        grid.ForEachCellInBox(xl - reach, xl + reach, [&](std::uint32_t begin, std::uint32_t end) {
+        thread_local detail::PointGrid::BoxCache cells;
+        grid.ForEachCellInBox(xl - reach, xl + reach, cells, [&](std::uint32_t begin, std::uint32_t end) {
             for (std::uint32_t k = begin; k < end; ++k) {
                 const Sample& s = samples[k];
                 const double dx = xl.x() - s.p[0], dy = xl.y() - s.p[1], dz = xl.z() - s.p[2];

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -26,7 +27,7 @@ class PointGrid {
     /// Throws InputError when a point lies more than 2^20 cells from `origin`.
     PointGrid(const std::vector<Eigen::Vector3f>& points, double cell_size,
               const Eigen::Vector3d& origin)
-        : cell_size_(cell_size), inv_cell_(1.0 / cell_size), origin_(origin) {
+        : cell_size_(cell_size), inv_cell_(1.0 / cell_size), origin_(origin), id_(NextId()) {
         const std::size_t n = points.size();
         std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
         for (std::size_t i = 0; i < n; ++i) {
@@ -82,7 +83,40 @@ class PointGrid {
                 }
     }
 
+    /// The occupied cells of the last box a thread asked about.
+    struct BoxCache {
+        std::uint64_t grid_id = 0;
+        Eigen::Vector3i c0 = Eigen::Vector3i::Zero(), c1 = Eigen::Vector3i::Zero();
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
+    };
+
+    /// ForEachCellInBox, reusing the cell lookups of the previous query when the box covers the
+    /// same cells: a marching-cubes sweep asks about neighbouring corners one after the other,
+    /// and looking the cells up again was most of a field evaluation. Same cells, same order.
+    template <class Visit>
+    void ForEachCellInBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, BoxCache& cache,
+                          Visit&& visit) const {
+        if (table_.empty()) return;
+        const Eigen::Vector3i c0 = CellOf(lo);
+        const Eigen::Vector3i c1 = CellOf(hi);
+        if (cache.grid_id != id_ || cache.c0 != c0 || cache.c1 != c1) {
+            cache.ranges.clear();
+            ForEachCellInBox(lo, hi, [&](std::uint32_t begin, std::uint32_t end) {
+                cache.ranges.emplace_back(begin, end);
+            });
+            cache.grid_id = id_;
+            cache.c0 = c0;
+            cache.c1 = c1;
+        }
+        for (const auto& [begin, end] : cache.ranges) visit(begin, end);
+    }
+
    private:
+    static std::uint64_t NextId() {
+        static std::atomic<std::uint64_t> next{1};
+        return next++;
+    }
+
     struct Slot {
         std::uint64_t key = kEmpty;
         std::uint32_t begin = 0;
@@ -133,6 +167,7 @@ class PointGrid {
     std::vector<std::uint32_t> order_;
     std::vector<Slot> table_;
     std::size_t mask_ = 0;
+    std::uint64_t id_ = 0;  ///< tells grids apart in a BoxCache; 0 = empty grid
 };
 
 }  // namespace pipewall::detail
