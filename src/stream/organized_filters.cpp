@@ -631,8 +631,11 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
     std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
     // A first block of 5 rows × 7 columns settles most inliers at a cost of ten SIMD runs;
-    // the rest count the proven window row by row from scratch.
+    // the rest count the proven window row by row from scratch. The block is skipped after a
+    // removed point and when K + 1 exceeds its 35 pixels.
     constexpr int kBlockRows = 2, kBlockColumns = 3;
+    const bool block_can_settle = k <= std::size_t(2 * kBlockRows + 1) * (2 * kBlockColumns + 1);
+    bool try_block = block_can_settle;
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; ++u) {
             const std::size_t pixel = std::size_t(v) * width + u;
@@ -640,12 +643,15 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             if (!IsFinite(p)) continue;
             const float q[3] = {p.x(), p.y(), p.z()};
             std::size_t count = 0;
-            for (int dy = -kBlockRows; dy <= kBlockRows; ++dy) {
-                count += CountRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q, below);
-            }
-            if (count >= k) {
-                keep[pixel] = 1;
-                continue;
+            if (try_block) {
+                for (int dy = -kBlockRows; dy <= kBlockRows; ++dy) {
+                    count += CountRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q,
+                                         below);
+                }
+                if (count >= k) {
+                    keep[pixel] = 1;
+                    continue;
+                }
             }
             const double needed = PixelBound(p, frame.intrinsics, deviation).Window(params.radius);
             const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
@@ -672,6 +678,9 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                     });
             }
             keep[pixel] = count >= k;
+            // Neighbouring points mostly share their fate: after a removed point the block
+            // would likely fall short again.
+            try_block = block_can_settle && keep[pixel];
         }
     }
     MaskFrame(frame, result, [&](std::size_t pixel) { return keep[pixel] != 0; });
