@@ -11,6 +11,7 @@ pipewall_add_module(stream
     SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
     PUBLIC_DEPS pipewall_filters
     PRIVATE_DEPS PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB nanoflann::nanoflann
+                 TBB::tbb
                  OpenImageIO::OpenImageIO pcl_common pcl_filters pcl_search pcl_kdtree
                  $<TARGET_LINKER_FILE:pcl_io>)
 target_include_directories(pipewall_stream SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
