@@ -10,6 +10,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -155,6 +156,62 @@ class TileBoxes {
                 if (IsFinite(p)) boxes_[Tile(u / kTile, v / kTile)].extend(p);
             }
         }
+        groups_u_ = (tiles_u_ + kGroup - 1) / kGroup;
+        groups_v_ = (tiles_v_ + kGroup - 1) / kGroup;
+        groups_.resize(std::size_t(groups_u_) * groups_v_);
+        for (int y = 0; y < tiles_v_; ++y) {
+            for (int x = 0; x < tiles_u_; ++x) {
+                const std::size_t group = std::size_t(y / kGroup) * groups_u_ + x / kGroup;
+                groups_[group].extend(boxes_[Tile(x, y)]);
+            }
+        }
+    }
+
+    /// Calls visit(pixel) for every finite pixel outside the square window of half-width
+    /// `skip` around (u, v) whose tile may hold a point at squared distance < bound() from p,
+    /// tiles in ascending box distance (best first, through the boxes of kGroup × kGroup tiles),
+    /// so that bound() falls fast for a point whose neighbours are far away in the image (an
+    /// isolated point, one floating in front of the scene).
+    template <class Bound, class Visit>
+    void SearchNearest(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound,
+                       Visit visit) const {
+        // Min-heap of (box distance, node): node < 0 is group -node - 1, else a tile.
+        thread_local std::vector<std::pair<double, int>> heap;
+        heap.clear();
+        const auto push = [&](double distance, int node) {
+            heap.emplace_back(distance, node);
+            std::push_heap(heap.begin(), heap.end(), std::greater<>());
+        };
+        for (std::size_t g = 0; g < groups_.size(); ++g) {
+            if (!groups_[g].isEmpty()) push(BoxSquaredDistance(groups_[g], p), -int(g) - 1);
+        }
+        while (!heap.empty()) {
+            const auto [distance, node] = heap.front();
+            if (distance > double(bound()) * (1.0 + 1e-5) + 1e-9) return;
+            std::pop_heap(heap.begin(), heap.end(), std::greater<>());
+            heap.pop_back();
+            if (node < 0) {
+                const int group = -node - 1;
+                const int gx = group % groups_u_, gy = group / groups_u_;
+                for (int y = gy * kGroup; y < std::min(tiles_v_, (gy + 1) * kGroup); ++y) {
+                    for (int x = gx * kGroup; x < std::min(tiles_u_, (gx + 1) * kGroup); ++x) {
+                        const Eigen::AlignedBox3f& box = boxes_[Tile(x, y)];
+                        if (!box.isEmpty()) push(BoxSquaredDistance(box, p), int(Tile(x, y)));
+                    }
+                }
+                continue;
+            }
+            const int x = node % tiles_u_, y = node / tiles_u_;
+            const int y1 = std::min(frame_.height, (y + 1) * kTile);
+            const int x1 = std::min(frame_.width, (x + 1) * kTile);
+            for (int py = y * kTile; py < y1; ++py) {
+                const bool skip_row = std::abs(py - v) <= skip;
+                for (int px = x * kTile; px < x1; ++px) {
+                    if (skip_row && std::abs(px - u) <= skip) continue;
+                    visit(std::size_t(py) * frame_.width + px);
+                }
+            }
+        }
     }
 
     /// Calls visit(pixel) for every finite pixel outside the square window of half-width
@@ -199,9 +256,13 @@ class TileBoxes {
         return sum;
     }
 
+    static constexpr int kGroup = 8;
+
     const Frame& frame_;
     int tiles_u_, tiles_v_;
     std::vector<Eigen::AlignedBox3f> boxes_;
+    int groups_u_ = 0, groups_v_ = 0;
+    std::vector<Eigen::AlignedBox3f> groups_;  // boxes of kGroup × kGroup tiles
 };
 
 // The finite points of a frame with their pixel → compact index map.
@@ -467,8 +528,10 @@ void MeanOfFour(const float (*slots)[4], std::size_t k, int mean_k, float* mean)
 }
 #endif
 
+// Exact SOR when window == 0; WindowedOutlierParams' approximation over the window of
+// half-width `window` otherwise.
 void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams& params,
-                             FrameFilterResult& result) {
+                             int window, FrameFilterResult& result) {
     const std::size_t n = result.points_in;
     const std::size_t k = static_cast<std::size_t>(params.mean_k) + 1;
     if (n < k) {
@@ -497,16 +560,22 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     constexpr int kBlock = 3;
     static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
     // Rings 1 .. kBlock, then ring kBlock + 1 (searched four at a time when at least two of the
-    // four pixels need it).
+    // four pixels need it), then up to the approximation's window; ring_end[r] = offsets of
+    // rings 1 .. r.
+    const int last_ring = std::max(kBlock + 1, window);
     std::vector<std::ptrdiff_t> offsets;
-    std::size_t block_offsets = 0;
-    for (int ring = 1; ring <= kBlock + 1; ++ring) {
-        block_offsets = ring == kBlock + 1 ? offsets.size() : block_offsets;
-        constexpr int kSide = 2 * kBlock + 3;
-        VisitRing(kSide, kSide, kBlock + 1, kBlock + 1, ring, [&](int x, int y) {
-            offsets.push_back(std::ptrdiff_t(y - kBlock - 1) * padded.stride() + (x - kBlock - 1));
+    std::vector<std::size_t> ring_end(last_ring + 1, 0);
+    for (int ring = 1; ring <= last_ring; ++ring) {
+        const int side = 2 * last_ring + 1;
+        VisitRing(side, side, last_ring, last_ring, ring, [&](int x, int y) {
+            offsets.push_back(std::ptrdiff_t(y - last_ring) * padded.stride() + (x - last_ring));
         });
+        ring_end[ring] = offsets.size();
     }
+    const std::size_t block_offsets = ring_end[kBlock];
+    // The approximation accepts a window's K-th distance that proves the true neighbours within
+    // the cap (window == 0: never).
+    const int accept_from = window > 0 ? window : std::numeric_limits<int>::max();
     float slots[kMaxSlots][4];
     const auto search = [&](int u, int v, int first_ring) {
         const std::size_t pixel = std::size_t(v) * width + u;
@@ -520,16 +589,26 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         };
         const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
         int ring = first_ring;
-        bool settled = settled_beyond(ring + 1);
-        while (!settled && ring < std::min(kMaxWindow, whole_image)) {
+        const auto accepted = [&] {
+            return ring >= accept_from && nearest[k - 1] != kInf &&
+                   bound.Excludes(nearest[k - 1], kMaxWindow);
+        };
+        bool settled = settled_beyond(ring + 1) || accepted();
+        // A k-th distance that would need twice the cap is hopeless for the window (a point
+        // floating in front of the scene): the tiles take it from the current ring.
+        const auto hopeless = [&] {
+            return ring > kBlock && !(bound.Window(std::sqrt(double(nearest[k - 1]))) <=
+                                      2.0 * kMaxWindow);
+        };
+        while (!settled && ring < std::min(kMaxWindow, whole_image) && !hopeless()) {
             VisitPaddedRing(padded, u, v, ++ring, q, limit, insert);
-            settled = settled_beyond(ring + 1);
+            settled = settled_beyond(ring + 1) || accepted();
         }
         if (!settled && ring < whole_image) {
             ++result.tree_fallbacks;
             if (!tiles) tiles.emplace(frame);
-            tiles->Search(
-                p, u, v, kMaxWindow, [&] { return double(nearest[k - 1]); }, settled_beyond,
+            tiles->SearchNearest(
+                p, u, v, ring, [&] { return nearest[k - 1]; },
                 [&](std::size_t other) {
                     const float squared = SquaredDistance(p, points[other]);
                     if (squared < nearest[k - 1]) insert(squared);
@@ -552,9 +631,9 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     slots[0][lane] = 0.0f;  // the pixel itself
                     for (std::size_t j = 1; j < k; ++j) slots[j][lane] = kInf;
                 }
-                nearest_of_four(padded, index, offsets.data(), block_offsets, block_offsets / 2,
+                int ring = window > 0 ? window : kBlock;
+                nearest_of_four(padded, index, offsets.data(), ring_end[ring], ring_end[ring] / 2,
                                 slots);
-                int ring = kBlock;
                 bool settled[4] = {false, false, false, false};
                 const auto settle = [&] {
                     int open = 0;
@@ -562,16 +641,20 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                         const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
                         if (!IsFinite(p)) continue;
                         const float kth = slots[k - 1][lane];
+                        const PixelBound bound(p, frame.intrinsics, deviation);
                         settled[lane] = kth != kInf &&
-                                        PixelBound(p, frame.intrinsics, deviation).Excludes(kth, ring);
+                                        (bound.Excludes(kth, ring) ||
+                                         (ring >= accept_from && bound.Excludes(kth, kMaxWindow)));
                         open += !settled[lane];
                     }
                     return open;
                 };
-                if (settle() >= 2) {
+                if (window == 0 && settle() >= 2) {
                     nearest_of_four(padded, index, offsets.data() + block_offsets,
-                                    offsets.size() - block_offsets, 0, slots);
+                                    ring_end[kBlock + 1] - block_offsets, 0, slots);
                     ++ring;
+                    settle();
+                } else if (window > 0) {
                     settle();
                 }
                 float mean[4];
@@ -764,6 +847,13 @@ void RunVoxelGrid(const Frame& frame, const VoxelGridParams& params, FrameFilter
     SetUnorganized(result, std::move(centroids));
 }
 
+// The SOR parameters of the exact or the windowed SOR; nullptr for the other filters.
+const StatisticalOutlierParams* SorParamsOf(const FrameFilterParams& params) {
+    if (const auto* sor = std::get_if<StatisticalOutlierParams>(&params)) return sor;
+    if (const auto* windowed = std::get_if<WindowedOutlierParams>(&params)) return &windowed->sor;
+    return nullptr;
+}
+
 pcl::PointCloud<pcl::PointXYZ> ToPcl(const PointCloud& cloud) {
     pcl::PointCloud<pcl::PointXYZ> out;
     out.resize(cloud.size());
@@ -820,7 +910,7 @@ void RunPcl(const Frame& frame, const FrameFilterParams& params, FrameFilterResu
         filter.setFilterLimits(static_cast<float>(pass->min), static_cast<float>(pass->max));
         filter.setNegative(pass->negative);
         filter.filter(kept);
-    } else if (const auto* sor = std::get_if<StatisticalOutlierParams>(&params)) {
+    } else if (const auto* sor = SorParamsOf(params)) {
         pcl::StatisticalOutlierRemoval<pcl::PointXYZ> filter;
         filter.setInputCloud(input);
         filter.setMeanK(sor->mean_k);
@@ -839,7 +929,8 @@ void RunPcl(const Frame& frame, const FrameFilterParams& params, FrameFilterResu
 }
 
 void ValidateFrameFilter(const FrameFilterParams& params) {
-    if (const auto* sor = std::get_if<StatisticalOutlierParams>(&params)) {
+    if (const auto* windowed = std::get_if<WindowedOutlierParams>(&params)) windowed->Validate();
+    if (const auto* sor = SorParamsOf(params)) {
         sor->Validate();
         if (sor->mean_k <= 0) {
             throw ConfigError("stream.filter.sor: mean_k must be > 0, got " +
@@ -869,6 +960,13 @@ double ParseNumber(const std::string& text, const std::string& spec) {
 
 }  // namespace
 
+void WindowedOutlierParams::Validate() const {
+    if (half_window < 1 || half_window > kMaxWindow) {
+        throw ConfigError("stream.filter.sorwindow: half_window must be in [1, " +
+                          std::to_string(kMaxWindow) + "], got " + std::to_string(half_window));
+    }
+}
+
 FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& params,
                               FilterImplementation implementation) {
     const auto start = std::chrono::steady_clock::now();
@@ -883,9 +981,10 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
         });
     } else if (const auto* voxel = std::get_if<VoxelGridParams>(&params)) {
         RunVoxelGrid(frame, *voxel, result);
-    } else if (const auto* sor = std::get_if<StatisticalOutlierParams>(&params)) {
+    } else if (const auto* sor = SorParamsOf(params)) {
         if (frame.organized) {
-            RunStatisticalOrganized(frame, *sor, result);
+            const auto* windowed = std::get_if<WindowedOutlierParams>(&params);
+            RunStatisticalOrganized(frame, *sor, windowed ? windowed->half_window : 0, result);
         } else {
             SelectThroughCloud(frame, result,
                                [&](const PointCloud& c) { return RemoveStatisticalOutliers(c, *sor); });
@@ -907,7 +1006,8 @@ std::string FrameFilterName(const FrameFilterParams& params) {
         case 0: return "passthrough";
         case 1: return "voxelgrid";
         case 2: return "sor";
-        default: return "ror";
+        case 3: return "ror";
+        default: return "sorwindow";
     }
 }
 
@@ -948,6 +1048,13 @@ FrameFilterParams ParseFrameFilter(const std::string& spec) {
         sor.mean_k = static_cast<int>(ParseNumber(parts[1], spec));
         sor.multiplier = ParseNumber(parts[2], spec);
         params = sor;
+    } else if (parts[0] == "sorwindow") {
+        if (parts.size() != 4) expect(3, "sorwindow:<K>:<m>[:<w>]");
+        WindowedOutlierParams windowed;
+        windowed.sor.mean_k = static_cast<int>(ParseNumber(parts[1], spec));
+        windowed.sor.multiplier = ParseNumber(parts[2], spec);
+        if (parts.size() == 4) windowed.half_window = static_cast<int>(ParseNumber(parts[3], spec));
+        params = windowed;
     } else if (parts[0] == "ror") {
         expect(3, "ror:<r>:<K>");
         RadiusOutlierParams ror;
@@ -955,8 +1062,9 @@ FrameFilterParams ParseFrameFilter(const std::string& spec) {
         ror.min_neighbors = static_cast<int>(ParseNumber(parts[2], spec));
         params = ror;
     } else {
-        throw ConfigError("stream.filter: unknown filter (passthrough, voxelgrid, sor, ror), got \"" +
-                          parts[0] + "\"");
+        throw ConfigError(
+            "stream.filter: unknown filter (passthrough, voxelgrid, sor, ror, sorwindow), got \"" +
+            parts[0] + "\"");
     }
     ValidateFrameFilter(params);
     return params;

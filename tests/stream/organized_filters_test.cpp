@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <iostream>
 #include <memory>
 #include <random>
 
@@ -127,6 +128,60 @@ TEST_P(OrganizedOutlierTest, RadiusOutlierRemovalEqualsTheUnorganizedFilter) {
     }
 }
 
+TEST_P(OrganizedOutlierTest, WindowedStatisticalOutlierRemovalAgreesWithTheExactFilter) {
+    // The documented approximation against the exact filter (itself tested against the
+    // unorganized oracle above): the share of identical keep/remove decisions.
+    const Frame& frame = GetParam().get();
+    for (double multiplier : {1.0, 3.0}) {
+        WindowedOutlierParams windowed;
+        windowed.sor.mean_k = 10;
+        windowed.sor.multiplier = multiplier;
+        const FrameFilterResult approximate = FilterFrame(frame, windowed);
+        const FrameFilterResult exact = FilterFrame(frame, windowed.sor);
+        std::size_t same = 0;
+        for (std::size_t i = 0; i < frame.points.size(); ++i) {
+            if (!frame.points[i].allFinite()) continue;
+            same += approximate.frame.points[i].allFinite() == exact.frame.points[i].allFinite();
+        }
+        const double agreement = double(same) / double(exact.points_in);
+        std::cout << GetParam().name << ", m = " << multiplier << ": " << agreement * 100.0
+                  << " % identical decisions, " << approximate.points_out << " vs "
+                  << exact.points_out << " kept\n";
+        EXPECT_GE(agreement, 0.995) << "m = " << multiplier;
+        EXPECT_EQ(approximate.points_in, exact.points_in);
+    }
+}
+
+TEST(OrganizedFilter, WindowedStatisticalOutlierRemovalIsExactWhereItHasNoWindow) {
+    // PCL has no window and an unorganized frame no pixels: both run the exact SOR.
+    const Frame& frame = RealPcdFrame();
+    WindowedOutlierParams windowed;
+    windowed.sor.mean_k = 10;
+    windowed.sor.multiplier = 1.0;
+    const auto pcl = FilterImplementation::kPcl;
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, windowed, pcl).frame),
+              test::KeptCompactIndices(frame, FilterFrame(frame, windowed.sor, pcl).frame));
+    const Frame voxels = FilterFrame(SyntheticFrame(), VoxelGridParams{10.0}).frame;
+    EXPECT_EQ(FilterFrame(voxels, windowed).points_out,
+              RemoveStatisticalOutliers(ToPointCloud(voxels), windowed.sor).points_out);
+}
+
+TEST(OrganizedFilter, StatisticalOutlierRemovalStaysExactAmongManyFloatingPoints) {
+    // Ten times the synthetic outliers (random depths from 0.4 m): points floating in front of
+    // the scene, settled through the tiles best first.
+    SyntheticFrameParams scene;
+    scene.outlier_fraction = 0.02;
+    scene.seed = 3;
+    const Frame frame = MakeSyntheticFrame(scene);
+    StatisticalOutlierParams sor;
+    sor.mean_k = 10;
+    sor.multiplier = 1.0;
+    const FrameFilterResult result = FilterFrame(frame, sor);
+    EXPECT_GT(result.tree_fallbacks, std::size_t(3000));
+    EXPECT_EQ(test::KeptCompactIndices(frame, result.frame),
+              RemoveStatisticalOutliers(ToPointCloud(frame), sor).kept_indices);
+}
+
 TEST(OrganizedFilter, PclImplementationAgreesOnOutlierFilters) {
     const Frame& frame = RealPcdFrame();
     StatisticalOutlierParams sor;
@@ -188,6 +243,16 @@ TEST(OrganizedFilter, InvalidParamsAndSpecs) {
     EXPECT_EQ(std::get<RadiusOutlierParams>(ParseFrameFilter("ror:50:25")).min_neighbors, 25);
     EXPECT_EQ(std::get<PassThroughParams>(ParseFrameFilter("passthrough:z:0:3000")).max, 3000.0);
     EXPECT_THROW(ParseFrameFilter("ror:50"), ConfigError);
+    EXPECT_EQ(FrameFilterName(ParseFrameFilter("sorwindow:10:1")), "sorwindow");
+    EXPECT_EQ(std::get<WindowedOutlierParams>(ParseFrameFilter("sorwindow:10:1")).half_window, 4);
+    const auto windowed = std::get<WindowedOutlierParams>(ParseFrameFilter("sorwindow:12:2.5:6"));
+    EXPECT_EQ(windowed.sor.mean_k, 12);
+    EXPECT_EQ(windowed.sor.multiplier, 2.5);
+    EXPECT_EQ(windowed.half_window, 6);
+    EXPECT_THROW(ParseFrameFilter("sorwindow:10:1:0"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("sorwindow:10:1:17"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("sorwindow:0:1"), ConfigError);
+    EXPECT_THROW(ParseFrameFilter("sorwindow:10"), ConfigError);
     EXPECT_THROW(ParseFrameFilter("median:3"), ConfigError);
     EXPECT_THROW(ParseFrameFilter("voxelgrid:abc"), ConfigError);
     EXPECT_THROW(ParseFrameFilter("voxelgrid:-1"), ConfigError);

@@ -19,15 +19,35 @@ enum class FilterImplementation {
                 ///< RadiusOutlierRemoval on the finite points (k-d tree search)
 };
 
+/// Statistical outlier removal scored over a fixed pixel window: the documented approximation of
+/// the exact SOR for frames whose depth noise exceeds the pixel spacing (the synthetic Kinect
+/// scene at 3 m: sigma ~13 mm against 5.7 mm between pixels), where the exact search must grow
+/// the window of half the points beyond 9 × 9 pixels. A point's mean distance is taken over the
+/// K nearest of the (2w + 1)² pixels around it, unproven, whenever that K-th distance shows the
+/// true neighbours within 16 pixels of it (the exact filter's window cap, see FilterFrame);
+/// every other point (an isolated point, one floating in front of the scene, a point near the
+/// camera) gets the exact search. The window can only overestimate a mean distance, and only
+/// of points whose neighbours spread beyond it; the threshold and the decisions are then the
+/// exact filter's arithmetic. Measured agreement with the exact keep/remove decisions at K = 10,
+/// w = 4: >= 99.5 % on the real Kinect frames and the synthetic one (tested). The PCL
+/// implementation and unorganized frames run the exact SOR.
+struct WindowedOutlierParams {
+    StatisticalOutlierParams sor;  ///< K (mean_k > 0) and m as for the exact SOR
+    int half_window = 4;           ///< w: the window is (2w + 1)² pixels, in [1, 16]
+
+    /// Throws ConfigError `stream.filter.sorwindow: ...` naming the offending field.
+    void Validate() const;
+};
+
 /// Parameters of one frame filter; the alternative selects the filter. Lengths in mm. SOR and
 /// ROR need explicit parameters (mean_k > 0, radius > 0): the auto rules are for pipe scans.
 using FrameFilterParams = std::variant<PassThroughParams, VoxelGridParams, StatisticalOutlierParams,
-                                       RadiusOutlierParams>;
+                                       RadiusOutlierParams, WindowedOutlierParams>;
 
 /// What a frame filter did.
 struct FrameFilterResult {
-    /// The filtered frame: organized with removed pixels set to NaN for pass-through, SOR and
-    /// ROR; unorganized (the voxel centroids) for the voxel grid. Header fields are copied.
+    /// The filtered frame: organized with removed pixels set to NaN for pass-through, SOR
+    /// (exact or windowed) and ROR; unorganized (the voxel centroids) for the voxel grid. Header fields are copied.
     Frame frame;
     std::size_t points_in = 0;   ///< finite points of the input frame
     std::size_t points_out = 0;  ///< finite points of the output frame
@@ -41,7 +61,8 @@ struct FrameFilterResult {
 /// Runs one filter on a frame, single-threaded (the streaming sender runs one camera per core).
 ///
 /// The result equals the unorganized filter of pipewall/filters (= PCL's) on ToPointCloud(frame),
-/// for every implementation:
+/// for every implementation, except for the windowed SOR (WindowedOutlierParams), which
+/// approximates it as documented there:
 /// - pass-through tests each pixel; the voxel grid is VoxelDownsample on the finite points (the
 ///   same voxels, order and double centroids), run on this thread.
 /// - SOR and ROR (pipewall) search a square pixel window around each point instead of a k-d tree.
@@ -54,9 +75,12 @@ struct FrameFilterResult {
 ///   until the K-th fits the bound; ROR counts a 5 × 7 block first and, for the points it leaves
 ///   short of K, the bound's window row by row, stopping at K neighbours. Points the window
 ///   cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the frame
-///   through the bounding boxes of 8 × 8-pixel tiles, skipping every tile whose box is farther
-///   than the current K-th distance (SOR) or the radius (ROR). The float arithmetic is the
-///   oracle's, so kept points are identical (SOR ties aside, see RemoveStatisticalOutliers).
+///   through the bounding boxes of 8 × 8-pixel tiles: ROR skips every tile whose box is farther
+///   than the radius; SOR takes the tiles best first, in ascending box distance through boxes
+///   of 8 × 8 tiles, until the nearest box lies beyond its current K-th distance (and hands a
+///   point to the tiles as soon as its K-th distance so far would need a window twice the cap,
+///   as for a point floating in front of the scene). The float arithmetic is the oracle's, so
+///   kept points are identical (SOR ties aside, see RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
 /// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
 /// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
@@ -64,11 +88,12 @@ struct FrameFilterResult {
 FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& params,
                               FilterImplementation implementation = FilterImplementation::kPipewall);
 
-/// Short name of a filter: "passthrough", "voxelgrid", "sor" or "ror".
+/// Short name of a filter: "passthrough", "voxelgrid", "sor", "ror" or "sorwindow".
 std::string FrameFilterName(const FrameFilterParams& params);
 
 /// Parses a filter spec of the CLI: `passthrough:<x|y|z>:<min>:<max>`, `voxelgrid:<leaf>`,
-/// `sor:<K>:<m>`, `ror:<r>:<K>` (mm). Throws ConfigError `stream.filter: ...` on a bad spec.
+/// `sor:<K>:<m>`, `ror:<r>:<K>` (mm), `sorwindow:<K>:<m>[:<w>]` (w = 4 when omitted). Throws
+/// ConfigError `stream.filter: ...` on a bad spec.
 FrameFilterParams ParseFrameFilter(const std::string& spec);
 
 }  // namespace pipewall
