@@ -1,7 +1,8 @@
 // Frame filters of the streaming sender (paper 2, "Depth-frame filtering in distributed
 // streaming") on one 640 × 480 frame, one thread: pipewall's organized filters against PCL's
 // on the finite points. Each benchmark reports `fps` = frames filtered per second; the issue's
-// target is >= 30 fps for every filter. Frame 0 is the real Kinect PCD (when the real data is
+// target is >= 30 fps for every filter. sorwindow is the windowed SOR approximation
+// (WindowedOutlierParams). Frame 0 is the real Kinect PCD (when the real data is
 // present), frame 1 the synthetic scene.
 #include <benchmark/benchmark.h>
 
@@ -30,11 +31,13 @@ const Frame& BenchFrame(int which) {
     return which == 0 ? real : synthetic;
 }
 
-// The paper's settings: K = 10 for SOR, r = 50 mm and K = 25 for ROR.
+// The paper's settings: K = 10 for SOR (exact, and the documented 9 x 9 window approximation),
+// r = 50 mm and K = 25 for ROR.
 FrameFilterParams BenchFilter(const std::string& name) {
     return pipewall::ParseFrameFilter(name == "passthrough" ? "passthrough:z:0:3000"
                                       : name == "voxelgrid" ? "voxelgrid:20"
                                       : name == "sor"       ? "sor:10:1"
+                                      : name == "sorwindow" ? "sorwindow:10:1:4"
                                                             : "ror:50:25");
 }
 
@@ -65,6 +68,11 @@ void RunFrameFilter(benchmark::State& state, const std::string& filter,
 PIPEWALL_FRAME_FILTER_BENCH(passthrough);
 PIPEWALL_FRAME_FILTER_BENCH(voxelgrid);
 PIPEWALL_FRAME_FILTER_BENCH(sor);
+// PCL has no window: its column repeats the exact SOR.
+void BM_FrameFilter_sorwindow_Pipewall(benchmark::State& state) {
+    RunFrameFilter(state, "sorwindow", FilterImplementation::kPipewall);
+}
+BENCHMARK(BM_FrameFilter_sorwindow_Pipewall)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 PIPEWALL_FRAME_FILTER_BENCH(ror);
 
 }  // namespace
