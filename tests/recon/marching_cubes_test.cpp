@@ -440,6 +440,28 @@ double AreaInside(const TriangleMesh& m, const std::function<bool(const Eigen::V
     return area;
 }
 
+// The mesh covers the patch (area >= 99 %), is manifold, and has boundary edges only at the outer
+// rim, beyond the data: no crack.
+void ExpectPatchCoveredWithoutCracks(const TriangleMesh& m, const PlanePatch& patch,
+                                     const std::string& label) {
+    const double covered = AreaInside(m, [&](const Eigen::Vector3d& p) {
+        const Eigen::Vector2d uv = patch.Uv(p);
+        return uv.minCoeff() >= 0.0 && uv.maxCoeff() <= patch.side;
+    });
+    EXPECT_GE(covered / (patch.side * patch.side), 0.99) << label;
+    std::size_t inner_boundary = 0;
+    for (const auto& [edge, use] : EdgeUses(m)) {
+        ASSERT_LE(use.forward, 1) << label;
+        ASSERT_LE(use.backward, 1) << label;
+        if (use.forward + use.backward == 2) continue;
+        const Eigen::Vector3d mid =
+            0.5 * (m.vertices[edge.first] + m.vertices[edge.second]).cast<double>();
+        const Eigen::Vector2d uv = patch.Uv(mid);
+        inner_boundary += uv.minCoeff() > patch.s && uv.maxCoeff() < patch.side - patch.s;
+    }
+    EXPECT_EQ(inner_boundary, 0u) << label;
+}
+
 TEST(ExtractIsoSurface, CoarseCellsDoNotCrackASampledPlane) {
     PlanePatch patch;
     const auto sdf = std::make_shared<PlaneSdf>(patch.origin, patch.n);
@@ -457,21 +479,9 @@ TEST(ExtractIsoSurface, CoarseCellsDoNotCrackASampledPlane) {
         const auto result = ExtractIsoSurface(field, params);
         const TriangleMesh& m = result.mesh;
         ExpectAllFinite(m);
-        EXPECT_GE(AreaInside(m, inside) / data_area, 0.99) << "cell " << cell;
+        ExpectPatchCoveredWithoutCracks(m, patch, "cell " + std::to_string(cell));
         ExpectFacesTowardPositive(m, *sdf);
         EXPECT_LT(MaxSurfaceDistance(m, *sdf), 1e-4);
-        // Boundary edges only at the outer rim, beyond the data.
-        std::size_t inner_boundary = 0;
-        for (const auto& [edge, use] : EdgeUses(m)) {
-            ASSERT_LE(use.forward, 1);
-            ASSERT_LE(use.backward, 1);
-            if (use.forward + use.backward == 2) continue;
-            const Eigen::Vector3d mid =
-                0.5 * (m.vertices[edge.first] + m.vertices[edge.second]).cast<double>();
-            const Eigen::Vector2d uv = patch.Uv(mid);
-            inner_boundary += uv.minCoeff() > patch.s && uv.maxCoeff() < patch.side - patch.s;
-        }
-        EXPECT_EQ(inner_boundary, 0u) << "cell " << cell;
     }
     // MeshLab's rule (all 8 corners defined) shreds the same patch at 2.5 s: the case above is
     // not trivially easy.
@@ -486,10 +496,6 @@ TEST(ExtractIsoSurface, NarrowBandKeepsAFineGridClosedWithFewerEvaluations) {
     PlanePatch patch;
     const auto sdf = std::make_shared<PlaneSdf>(patch.origin, patch.n);
     BallField field(sdf, patch.samples, static_cast<float>(2.2 * patch.s));
-    const auto inside = [&](const Eigen::Vector3d& p) {
-        const Eigen::Vector2d uv = patch.Uv(p);
-        return uv.minCoeff() >= 0.0 && uv.maxCoeff() <= patch.side;
-    };
     MarchingCubesParams params;
     params.cell_size = 0.3 * patch.s;
     params.block_size = 16;
@@ -497,21 +503,8 @@ TEST(ExtractIsoSurface, NarrowBandKeepsAFineGridClosedWithFewerEvaluations) {
     params.band_fraction = 0.5;
     const auto narrow = ExtractIsoSurface(field, params);
     EXPECT_LT(double(narrow.report.evaluated_corners), 0.6 * double(full.report.evaluated_corners));
-    const double data_area = patch.side * patch.side;
-    EXPECT_GE(AreaInside(narrow.mesh, inside) / data_area, 0.99);
+    ExpectPatchCoveredWithoutCracks(narrow.mesh, patch, "band 0.5");
     EXPECT_LT(MaxSurfaceDistance(narrow.mesh, *sdf), 1e-4);
-    std::size_t inner_boundary = 0;
-    for (const auto& [edge, use] : EdgeUses(narrow.mesh)) {
-        ASSERT_LE(use.forward, 1);
-        ASSERT_LE(use.backward, 1);
-        if (use.forward + use.backward == 2) continue;
-        const Eigen::Vector3d mid =
-            0.5 * (narrow.mesh.vertices[edge.first] + narrow.mesh.vertices[edge.second])
-                      .cast<double>();
-        const Eigen::Vector2d uv = patch.Uv(mid);
-        inner_boundary += uv.minCoeff() > patch.s && uv.maxCoeff() < patch.side - patch.s;
-    }
-    EXPECT_EQ(inner_boundary, 0u);
 }
 
 TEST(ExtractIsoSurface, CoarseCellsDoNotCrackASampledCylinder) {
