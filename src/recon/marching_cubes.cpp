@@ -17,6 +17,7 @@
 
 #include "pipewall/error.h"
 #include "recon/detail/mc_tables.h"
+#include "recon/detail/str.h"
 
 namespace pipewall {
 
@@ -40,13 +41,6 @@ enum CornerState : std::uint8_t {
     kNeeded = 4,        // undefined, and a cell to polygonise uses it
     kExtrapolated = 5,  // undefined, value extrapolated from defined neighbours
 };
-
-template <typename... Args>
-std::string Message(Args&&... args) {
-    std::ostringstream os;
-    (os << ... << args);
-    return os.str();
-}
 
 std::int64_t FloorDiv(std::int64_t a, std::int64_t b) {
     std::int64_t q = a / b;
@@ -94,9 +88,9 @@ Grid MakeGrid(const Balls& balls, const MarchingCubesParams& params) {
         const Eigen::Vector3d c = balls.centres[b].cast<double>();
         const double r = balls.radii[b];
         if (!c.allFinite() || !std::isfinite(r) || r < 0.0) {
-            throw InputError(Message(kWhere, ": support ball ", b,
-                                     " must have a finite centre and radius >= 0, got centre (",
-                                     c.transpose(), ") radius ", r));
+            throw InputError(detail::Str(kWhere, ": support ball ", b,
+                                         " must have a finite centre and radius >= 0, got centre (",
+                                         c.transpose(), ") radius ", r));
         }
         lo = lo.cwiseMin((c.array() - r).matrix());
         hi = hi.cwiseMax((c.array() + r).matrix());
@@ -105,7 +99,8 @@ Grid MakeGrid(const Balls& balls, const MarchingCubesParams& params) {
     const double side = (hi - lo).maxCoeff();
     grid.cell = params.cell_size > 0.0 ? params.cell_size : side / params.grid_resolution;
     if (!(grid.cell > 0.0)) {
-        throw InputError(Message(kWhere, ": the support balls enclose no volume, got side ", side));
+        throw InputError(
+            detail::Str(kWhere, ": the support balls enclose no volume, got side ", side));
     }
     grid.block = params.block_size;
     // One cell of padding below keeps corner 0 outside every ball.
@@ -114,9 +109,9 @@ Grid MakeGrid(const Balls& balls, const MarchingCubesParams& params) {
         const double needed = std::ceil((hi[a] - grid.origin[a]) / grid.cell) + 1.0;
         const double blocks = std::ceil(needed / grid.block);
         if (!(blocks < static_cast<double>(kMaxBlocksPerAxis))) {
-            throw ConfigError(Message(kWhere, ": grid too fine, ", blocks, " blocks along axis ",
-                                      a, " (max ", kMaxBlocksPerAxis - 1, "), got cell_size ",
-                                      grid.cell));
+            throw ConfigError(detail::Str(kWhere, ": grid too fine, ", blocks,
+                                          " blocks along axis ", a, " (max ", kMaxBlocksPerAxis - 1,
+                                          "), got cell_size ", grid.cell));
         }
         grid.blocks[a] = static_cast<std::int64_t>(blocks);
         grid.cells[a] = grid.blocks[a] * grid.block;
@@ -125,8 +120,8 @@ Grid MakeGrid(const Balls& balls, const MarchingCubesParams& params) {
                                     static_cast<unsigned __int128>(grid.cells[1] + 1) *
                                     static_cast<unsigned __int128>(grid.cells[2] + 1) * 3u;
     if (edges > std::numeric_limits<std::uint64_t>::max()) {
-        throw ConfigError(Message(kWhere, ": grid edge ids exceed 64 bits, got cells ",
-                                  grid.cells.transpose(), " at cell_size ", grid.cell));
+        throw ConfigError(detail::Str(kWhere, ": grid edge ids exceed 64 bits, got cells ",
+                                      grid.cells.transpose(), " at cell_size ", grid.cell));
     }
     return grid;
 }
@@ -142,7 +137,8 @@ void BallCornerRange(const Grid& grid, const Balls& balls, std::size_t b, std::i
     }
 }
 
-// Blocks with their overlapping balls: block b (key) owns balls[ball_index[begin[b] .. begin[b+1])].
+// Blocks with their overlapping balls: block b (key) owns balls[ball_index[begin[b] ..
+// begin[b+1])].
 struct ActiveBlocks {
     std::vector<std::uint64_t> keys;
     std::vector<std::size_t> begin;
@@ -153,30 +149,28 @@ ActiveBlocks SplatBalls(const Grid& grid, const Balls& balls) {
     using Pair = std::pair<std::uint64_t, std::uint32_t>;
     tbb::enumerable_thread_specific<std::vector<Pair>> local_pairs;
     const std::int64_t B = grid.block;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, balls.centres.size()),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                          auto& out = local_pairs.local();
-                          for (std::size_t b = range.begin(); b != range.end(); ++b) {
-                              std::int64_t lo[3], hi[3], bmin[3], bmax[3];
-                              BallCornerRange(grid, balls, b, lo, hi);
-                              bool empty = false;
-                              for (int a = 0; a < 3; ++a) {
-                                  // Block k evaluates corners [kB - 1, kB + B + 1] (one-corner
-                                  // halo for the extrapolation).
-                                  bmin[a] = std::max<std::int64_t>(
-                                      0, FloorDiv(lo[a] - 2, B));
-                                  bmax[a] = std::min<std::int64_t>(grid.blocks[a] - 1,
-                                                                   FloorDiv(hi[a] + 1, B));
-                                  empty = empty || lo[a] > hi[a] || bmin[a] > bmax[a];
-                              }
-                              if (empty) continue;
-                              for (std::int64_t x = bmin[0]; x <= bmax[0]; ++x)
-                                  for (std::int64_t y = bmin[1]; y <= bmax[1]; ++y)
-                                      for (std::int64_t z = bmin[2]; z <= bmax[2]; ++z)
-                                          out.emplace_back(BlockKey(x, y, z),
-                                                           static_cast<std::uint32_t>(b));
-                          }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, balls.centres.size()),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+            auto& out = local_pairs.local();
+            for (std::size_t b = range.begin(); b != range.end(); ++b) {
+                std::int64_t lo[3], hi[3], bmin[3], bmax[3];
+                BallCornerRange(grid, balls, b, lo, hi);
+                bool empty = false;
+                for (int a = 0; a < 3; ++a) {
+                    // Block k evaluates corners [kB - 1, kB + B + 1] (one-corner
+                    // halo for the extrapolation).
+                    bmin[a] = std::max<std::int64_t>(0, FloorDiv(lo[a] - 2, B));
+                    bmax[a] = std::min<std::int64_t>(grid.blocks[a] - 1, FloorDiv(hi[a] + 1, B));
+                    empty = empty || lo[a] > hi[a] || bmin[a] > bmax[a];
+                }
+                if (empty) continue;
+                for (std::int64_t x = bmin[0]; x <= bmax[0]; ++x)
+                    for (std::int64_t y = bmin[1]; y <= bmax[1]; ++y)
+                        for (std::int64_t z = bmin[2]; z <= bmax[2]; ++z)
+                            out.emplace_back(BlockKey(x, y, z), static_cast<std::uint32_t>(b));
+            }
+        });
     std::vector<Pair> pairs;
     for (auto& v : local_pairs) pairs.insert(pairs.end(), v.begin(), v.end());
     tbb::parallel_sort(pairs.begin(), pairs.end());
@@ -216,9 +210,9 @@ class BlockPolygoniser {
           state_(static_cast<std::size_t>(n_) * n_ * n_),
           value_(state_.size()),
           gradient_(state_.size()),
-          edge_vertex_(static_cast<std::size_t>(grid.block + 1) * (grid.block + 1) *
-                           (grid.block + 1) * 3,
-                       -1) {}
+          edge_vertex_(
+              static_cast<std::size_t>(grid.block + 1) * (grid.block + 1) * (grid.block + 1) * 3,
+              -1) {}
 
     void Run(std::uint64_t key, const Balls& balls, const std::uint32_t* ball_begin,
              const std::uint32_t* ball_end, BlockOutput& out) {
@@ -398,9 +392,9 @@ class BlockPolygoniser {
             int axis = 0;
             while (detail::kCornerOffset[a][axis] == detail::kCornerOffset[b][axis]) ++axis;
             if (detail::kCornerOffset[a][axis] > detail::kCornerOffset[b][axis]) std::swap(a, b);
-            vertex[e] = EdgeVertex(u + detail::kCornerOffset[a][0], v + detail::kCornerOffset[a][1],
-                                   w + detail::kCornerOffset[a][2], axis, value_[idx[a]],
-                                   value_[idx[b]]);
+            vertex[e] =
+                EdgeVertex(u + detail::kCornerOffset[a][0], v + detail::kCornerOffset[a][1],
+                           w + detail::kCornerOffset[a][2], axis, value_[idx[a]], value_[idx[b]]);
         }
         for (int t = 0; detail::kTriTable[cube][t] != -1; t += 3) {
             const int a = vertex[detail::kTriTable[cube][t]];
@@ -431,41 +425,44 @@ double SecondsSince(std::chrono::steady_clock::time_point t0) {
 
 void MarchingCubesParams::Validate() const {
     if (cell_size == 0.0 && grid_resolution < 1) {
-        throw ConfigError(Message(kWhere, ": grid_resolution must be >= 1, got ", grid_resolution));
+        throw ConfigError(
+            detail::Str(kWhere, ": grid_resolution must be >= 1, got ", grid_resolution));
     }
     if (!(cell_size >= 0.0) || !std::isfinite(cell_size)) {
-        throw ConfigError(Message(kWhere, ": cell_size must be >= 0, got ", cell_size));
+        throw ConfigError(detail::Str(kWhere, ": cell_size must be >= 0, got ", cell_size));
     }
     if (block_size < 4 || block_size > 128) {
-        throw ConfigError(Message(kWhere, ": block_size must be in [4, 128], got ", block_size));
+        throw ConfigError(
+            detail::Str(kWhere, ": block_size must be in [4, 128], got ", block_size));
     }
     if (min_valid_corners < 1 || min_valid_corners > 8) {
         throw ConfigError(
-            Message(kWhere, ": min_valid_corners must be in [1, 8], got ", min_valid_corners));
+            detail::Str(kWhere, ": min_valid_corners must be in [1, 8], got ", min_valid_corners));
     }
     if (!(max_projection_shift_cells > 0.0)) {
-        throw ConfigError(Message(kWhere, ": max_projection_shift_cells must be > 0, got ",
-                                  max_projection_shift_cells));
+        throw ConfigError(detail::Str(kWhere, ": max_projection_shift_cells must be > 0, got ",
+                                      max_projection_shift_cells));
     }
     if (!(band_fraction > 0.0 && band_fraction <= 1.0)) {
-        throw ConfigError(Message(kWhere, ": band_fraction must be in (0, 1], got ", band_fraction));
+        throw ConfigError(
+            detail::Str(kWhere, ": band_fraction must be in (0, 1], got ", band_fraction));
     }
 }
 
-MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
-                                      const MarchingCubesParams& params,
+MarchingCubesResult ExtractIsoSurface(const ImplicitField& field, const MarchingCubesParams& params,
                                       const MarchingCubesProgress& progress) {
     params.Validate();
     const auto t_start = std::chrono::steady_clock::now();
     Balls balls;
     field.SupportBalls(balls.centres, balls.radii);
     if (balls.centres.empty() || balls.centres.size() != balls.radii.size()) {
-        throw InputError(Message(kWhere, ": the field needs support balls with one radius each, got ",
-                                 balls.centres.size(), " centres and ", balls.radii.size(),
-                                 " radii"));
+        throw InputError(
+            detail::Str(kWhere, ": the field needs support balls with one radius each, got ",
+                        balls.centres.size(), " centres and ", balls.radii.size(), " radii"));
     }
     if (balls.centres.size() > std::numeric_limits<std::uint32_t>::max()) {
-        throw InputError(Message(kWhere, ": too many support balls, got ", balls.centres.size()));
+        throw InputError(
+            detail::Str(kWhere, ": too many support balls, got ", balls.centres.size()));
     }
     const Grid grid = MakeGrid(balls, params);
     if (params.band_fraction < 1.0) {
@@ -495,10 +492,9 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
                       [&](const tbb::blocked_range<std::size_t>& range) {
                           auto& worker = workers.local();
                           for (std::size_t b = range.begin(); b != range.end(); ++b) {
-                              worker.Run(active.keys[b], balls,
-                                         active.ball_index.data() + active.begin[b],
-                                         active.ball_index.data() + active.begin[b + 1],
-                                         outputs[b]);
+                              worker.Run(
+                                  active.keys[b], balls, active.ball_index.data() + active.begin[b],
+                                  active.ball_index.data() + active.begin[b + 1], outputs[b]);
                               if (progress) {
                                   std::lock_guard<std::mutex> lock(progress_mutex);
                                   ++blocks_done;
@@ -523,8 +519,8 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
     const auto t_weld = std::chrono::steady_clock::now();
     const std::size_t raw_vertices = vertex_offset.back();
     if (raw_vertices > static_cast<std::size_t>(std::numeric_limits<int>::max())) {
-        throw InputError(Message(kWhere, ": too many vertices for a 32-bit index mesh, got ",
-                                 raw_vertices));
+        throw InputError(
+            detail::Str(kWhere, ": too many vertices for a 32-bit index mesh, got ", raw_vertices));
     }
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(raw_vertices);
     tbb::parallel_for(std::size_t{0}, outputs.size(), [&](std::size_t b) {
@@ -553,9 +549,8 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
         const std::size_t base = vertex_offset[b];
         for (std::size_t t = 0; t < outputs[b].triangles.size(); ++t) {
             const Eigen::Vector3i& tri = outputs[b].triangles[t];
-            result.mesh.triangles[triangle_offset[b] + t] = {welded_id[base + tri[0]],
-                                                             welded_id[base + tri[1]],
-                                                             welded_id[base + tri[2]]};
+            result.mesh.triangles[triangle_offset[b] + t] = {
+                welded_id[base + tri[0]], welded_id[base + tri[1]], welded_id[base + tri[2]]};
         }
     });
     outputs.clear();
@@ -567,24 +562,24 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field,
     result.mesh.vertices.resize(positions.size());
     std::atomic<std::size_t> failures{0};
     const double max_shift = params.max_projection_shift_cells * grid.cell;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, positions.size()),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                          std::size_t local_failures = 0;
-                          for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                              Eigen::Vector3d p = positions[i];
-                              if (params.project_vertices) {
-                                  Eigen::Vector3d x = p, normal;
-                                  if (field.Project(x, &normal) && x.allFinite() &&
-                                      (x - p).norm() <= max_shift) {
-                                      p = x;
-                                  } else {
-                                      ++local_failures;
-                                  }
-                              }
-                              result.mesh.vertices[i] = p.cast<float>();
-                          }
-                          failures += local_failures;
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, positions.size()),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+            std::size_t local_failures = 0;
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                Eigen::Vector3d p = positions[i];
+                if (params.project_vertices) {
+                    Eigen::Vector3d x = p, normal;
+                    if (field.Project(x, &normal) && x.allFinite() && (x - p).norm() <= max_shift) {
+                        p = x;
+                    } else {
+                        ++local_failures;
+                    }
+                }
+                result.mesh.vertices[i] = p.cast<float>();
+            }
+            failures += local_failures;
+        });
     report.projection_failures = failures;
     report.project_seconds = SecondsSince(t_project);
     report.vertices = result.mesh.vertices.size();

@@ -7,17 +7,13 @@
 #include "pipewall/error.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/pca_normals.h"
+#include "recon/detail/str.h"
 
 namespace pipewall {
 
 namespace {
 
-template <class T>
-std::string Str(T v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-}
+using detail::Str;
 
 void CheckWall(Wall wall) {
     if (wall == Wall::kUnknown)

@@ -11,6 +11,7 @@
 #include "pipewall/error.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/point_grid.h"
+#include "recon/detail/str.h"
 
 namespace pipewall {
 
@@ -22,12 +23,7 @@ constexpr double kGradientChangeSq = 1e-3;
 // 2 h_i of some neighbour.
 constexpr double kDomainRadiusScale = 2.0;
 
-template <class T>
-std::string Str(T v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-}
+using detail::Str;
 
 void Require(bool ok, const char* what, double got) {
     if (!ok) throw ConfigError(std::string("recon.rimls: ") + what + ", got " + Str(got));
@@ -92,29 +88,30 @@ struct RimlsField::Impl {
         // rho_i are stored as float: widen the box by a hair so a float-rounded ball is never cut.
         const Eigen::Vector3d reach = Eigen::Vector3d::Constant(rho_max * (1.0 + 1e-6));
         thread_local detail::PointGrid::BoxCache cells;
-        grid.ForEachCellInBox(xl - reach, xl + reach, cells, [&](std::uint32_t begin, std::uint32_t end) {
-            for (std::uint32_t k = begin; k < end; ++k) {
-                const Sample& s = samples[k];
-                const double dx = xl.x() - s.p[0], dy = xl.y() - s.p[1], dz = xl.z() - s.p[2];
-                const double d2 = dx * dx + dy * dy + dz * dz;
-                const double rho2 = s.rho2;
-                // The clamp t > 0 is the support test: outside rho_i the weight is exactly 0.
-                if (!(d2 < rho2)) continue;
-                const double inv_rho2 = 1.0 / rho2;
-                const double t = 1.0 - d2 * inv_rho2;
-                const double t3 = t * t * t;
-                Neighbour q;
-                q.d[0] = dx, q.d[1] = dy, q.d[2] = dz;
-                q.n[0] = s.n[0], q.n[1] = s.n[1], q.n[2] = s.n[2];
-                q.phi = t3 * t;
-                q.dphi = -8.0 * t3 * inv_rho2;
-                q.r = dx * q.n[0] + dy * q.n[1] + dz * q.n[2];
-                q.inv_residual_sq = sigma_r > 0.0 ? inv_rho2 / (sigma_r * sigma_r) : 0.0;
-                q.h = s.h;
-                if (!near_enough && d2 <= domain_scale2 * double(s.h) * s.h) near_enough = true;
-                nb.push_back(q);
-            }
-        });
+        grid.ForEachCellInBox(
+            xl - reach, xl + reach, cells, [&](std::uint32_t begin, std::uint32_t end) {
+                for (std::uint32_t k = begin; k < end; ++k) {
+                    const Sample& s = samples[k];
+                    const double dx = xl.x() - s.p[0], dy = xl.y() - s.p[1], dz = xl.z() - s.p[2];
+                    const double d2 = dx * dx + dy * dy + dz * dz;
+                    const double rho2 = s.rho2;
+                    // The clamp t > 0 is the support test: outside rho_i the weight is exactly 0.
+                    if (!(d2 < rho2)) continue;
+                    const double inv_rho2 = 1.0 / rho2;
+                    const double t = 1.0 - d2 * inv_rho2;
+                    const double t3 = t * t * t;
+                    Neighbour q;
+                    q.d[0] = dx, q.d[1] = dy, q.d[2] = dz;
+                    q.n[0] = s.n[0], q.n[1] = s.n[1], q.n[2] = s.n[2];
+                    q.phi = t3 * t;
+                    q.dphi = -8.0 * t3 * inv_rho2;
+                    q.r = dx * q.n[0] + dy * q.n[1] + dz * q.n[2];
+                    q.inv_residual_sq = sigma_r > 0.0 ? inv_rho2 / (sigma_r * sigma_r) : 0.0;
+                    q.h = s.h;
+                    if (!near_enough && d2 <= domain_scale2 * double(s.h) * s.h) near_enough = true;
+                    nb.push_back(q);
+                }
+            });
         return near_enough && static_cast<int>(nb.size()) >= params.min_neighbors;
     }
 

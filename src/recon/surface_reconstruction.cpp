@@ -14,16 +14,12 @@
 #include "pipewall/error.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/pca_normals.h"
+#include "recon/detail/str.h"
 
 namespace pipewall {
 namespace {
 
-template <class T>
-std::string Str(T v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-}
+using detail::Str;
 
 // Unit direction from p to the viewpoint; zero when p is the viewpoint.
 Eigen::Vector3d TowardViewpoint(const Eigen::Vector3f& p, const Eigen::Vector3f& viewpoint) {

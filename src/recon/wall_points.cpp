@@ -11,6 +11,7 @@
 #include <string>
 
 #include "pipewall/error.h"
+#include "recon/detail/str.h"
 
 namespace pipewall {
 
@@ -22,12 +23,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // More bins than this means the cloud was not cropped to the pipe (a far outlier along x).
 constexpr std::size_t kMaxBins = 50'000'000;
 
-template <class T>
-std::string Str(T v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-}
+using detail::Str;
 
 // A (x, theta) grid of per-bin values; theta wraps, x does not.
 struct BinGrid {
@@ -257,8 +253,8 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             const bool inner = r < split[b];
             const double m = inner ? inner_median[b] : outer_median[b];
             Wall label = inner ? Wall::kInner : Wall::kOuter;
-            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance ||
-                r < bore_cut[b] || r > outside_cut[b])
+            if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance || r < bore_cut[b] ||
+                r > outside_cut[b])
                 label = Wall::kUnknown;
             result.labels[entries[k].index] = label;
         }
