@@ -21,23 +21,6 @@ nlohmann::json GridJson(const MapGrid& grid) {
             {"dtheta_deg", 360.0 / grid.n_theta}};
 }
 
-// NaN statistics (no overlap) become JSON null, which nlohmann writes for non-finite numbers.
-nlohmann::json StatsJson(const CompareStats& s) {
-    return {{"pixels", s.pixels},
-            {"coverage_a", s.coverage_a},
-            {"coverage_b", s.coverage_b},
-            {"coverage_both", s.coverage_both},
-            {"missing_in_a", s.missing_in_a},
-            {"missing_in_b", s.missing_in_b},
-            {"b_finite_in_a_holes", s.b_finite_in_a_holes},
-            {"rmse", s.rmse},
-            {"bias", s.bias},
-            {"mean_abs", s.mean_abs},
-            {"p95_abs", s.p95_abs},
-            {"p99_abs", s.p99_abs},
-            {"max_abs", s.max_abs}};
-}
-
 }  // namespace
 
 Action AddCompareCommand(CLI::App& app) {
@@ -94,7 +77,7 @@ Action AddCompareCommand(CLI::App& app) {
                                  {"units", "mm"},
                                  {"difference", "B - A"},
                                  {"grid", GridJson(a.grid)},
-                                 {"stats", StatsJson(s)},
+                                 {"stats", nlohmann::json::parse(FormatCompareStatsJson(s))},
                                  {"png_range", {-range, range}}};
 
         OutputTransaction outputs;

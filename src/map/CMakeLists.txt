@@ -21,5 +21,8 @@ pipewall_add_module(map
         detail/nan_regions.cpp
         detail/colormap.cpp
         detail/raster.cpp
+        detail/axis_ticks.cpp
+        detail/png_writer.cpp
+        detail/compare_json.cpp
     PUBLIC_DEPS pipewall_io
-    PRIVATE_DEPS OpenImageIO::OpenImageIO)
+    PRIVATE_DEPS OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <string>
 
+#include "map/detail/compare_json.h"
 #include "map/detail/format.h"
 #include "pipewall/error.h"
 
@@ -111,6 +112,10 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
     s.p95_abs = Percentile(abs_diff, 0.95);
     s.p99_abs = Percentile(abs_diff, 0.99);
     return result;
+}
+
+std::string FormatCompareStatsJson(const CompareStats& stats) {
+    return detail::CompareStatsToJson(stats).dump();
 }
 
 }  // namespace pipewall

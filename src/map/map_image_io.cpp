@@ -10,8 +10,10 @@
 #include <functional>
 #include <type_traits>
 
+#include "map/detail/axis_ticks.h"
 #include "map/detail/colormap.h"
 #include "map/detail/format.h"
+#include "map/detail/png_writer.h"
 #include "map/detail/raster.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
@@ -29,12 +31,6 @@ bool IsGridKey(const std::string& key) {
 
 // 17 digits round-trip every double exactly, which a float attribute would not.
 std::string ExactString(double value) { return detail::FormatNumber(value, 17); }
-
-std::string OiioError(const std::string& specific) {
-    std::string message = specific.empty() ? OIIO::geterror() : specific;
-    if (message.empty()) message = "unknown OpenImageIO error";
-    return message;
-}
 
 struct Channel {
     std::string name;
@@ -108,16 +104,16 @@ void WriteExr(const std::string& file, const std::string& path, const ThicknessM
         for (int c = 0; c < nch; ++c) interleaved[p * nch + c] = channels[c].value(p);
     }
     auto out = OIIO::ImageOutput::create(file);
-    if (!out) throw IoError(path + ": cannot create an EXR writer: " + OiioError(""));
+    if (!out) throw IoError(path + ": cannot create an EXR writer: " + detail::OiioError(""));
     if (!out->open(file, spec))
-        throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
+        throw IoError(path + ": cannot open for writing: " + detail::OiioError(out->geterror()));
     if (!out->write_image(OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        const std::string error = OiioError(out->geterror());
+        const std::string error = detail::OiioError(out->geterror());
         out->close();
         throw IoError(path + ": cannot write EXR pixels: " + error);
     }
     if (!out->close())
-        throw IoError(path + ": cannot finish EXR file: " + OiioError(out->geterror()));
+        throw IoError(path + ": cannot finish EXR file: " + detail::OiioError(out->geterror()));
 }
 
 std::string RequiredAttribute(const OIIO::ImageSpec& spec, const std::string& path,
@@ -142,13 +138,8 @@ double ParseDouble(const std::string& text, const std::string& path, const std::
 
 // --- PNG rendering -----------------------------------------------------------------------------
 
-constexpr detail::Rgb kWhite{255, 255, 255};
-constexpr detail::Rgb kInk{20, 20, 20};
 constexpr int kMaxMapSide = 2000;
 constexpr int kMinMapSide = 400;
-constexpr int kTextScale = 2;
-// Space between the colour bar and its labels; wide enough that a tick mark never reads as '-'.
-constexpr int kTickGap = 12;
 
 // The picture of the map after block-averaging (large maps) or before pixel replication (small).
 struct Display {
@@ -186,58 +177,11 @@ Display Downsample(const MapGrid& grid, const std::vector<float>& values,
     return d;
 }
 
-// The coarsest round step (1, 2 or 5 times a power of ten) giving at least `min_count` ticks.
-std::vector<double> NiceTicks(double lo, double hi, int min_count, double& step) {
-    std::vector<double> ticks;
-    for (double decade = std::pow(10.0, std::ceil(std::log10(hi - lo))); decade > 0.0;
-         decade /= 10.0) {
-        for (const double m : {5.0, 2.0, 1.0}) {
-            step = m * decade;
-            ticks.clear();
-            for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1.0) {
-                ticks.push_back(k == 0.0 ? 0.0 : k * step);
-            }
-            if (static_cast<int>(ticks.size()) >= min_count) return ticks;
-        }
-    }
-    return ticks;
-}
-
 std::string FormatTick(double value, double step) {
     const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(step) - 1e-9)));
     char buffer[64];
     std::snprintf(buffer, sizeof buffer, "%.*f", decimals, value);
     return buffer;
-}
-
-void ResolveRange(const std::vector<float>& values, const MapImageOptions& options, double& lo,
-                  double& hi) {
-    double data_lo = std::numeric_limits<double>::infinity();
-    double data_hi = -std::numeric_limits<double>::infinity();
-    for (const float v : values) {
-        if (!std::isfinite(v)) continue;
-        data_lo = std::min(data_lo, static_cast<double>(v));
-        data_hi = std::max(data_hi, static_cast<double>(v));
-    }
-    if (data_lo > data_hi) {  // nothing finite: any range will do
-        data_lo = 0.0;
-        data_hi = 1.0;
-    }
-    if (options.diverging) {
-        const double m = std::max(std::abs(data_lo), std::abs(data_hi));
-        data_lo = -m;
-        data_hi = m;
-    }
-    lo = std::isnan(options.value_min) ? data_lo : options.value_min;
-    hi = std::isnan(options.value_max) ? data_hi : options.value_max;
-    if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi) {
-        throw ConfigError("map_png: value_min must not exceed value_max, got [" + ExactString(lo) +
-                          ", " + ExactString(hi) + "]");
-    }
-    if (lo == hi) {  // a constant map still gets a readable scale
-        lo -= 0.5;
-        hi += 0.5;
-    }
 }
 
 detail::Rgb Lighten(detail::Rgb c) {
@@ -247,9 +191,12 @@ detail::Rgb Lighten(detail::Rgb c) {
 
 detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
                          const std::vector<std::uint8_t>& filled, const MapImageOptions& options) {
-    double lo = 0.0;
-    double hi = 0.0;
-    ResolveRange(values, options, lo, hi);
+    detail::ValueRange data;
+    data.Extend(values);
+    const detail::ValueRange range = detail::ResolveColourRange(
+        data, options.diverging, options.value_min, options.value_max, "map_png");
+    const double lo = range.lo;
+    const double hi = range.hi;
     const auto colour_of = [&](double v) {
         const double t = (v - lo) / (hi - lo);
         return options.diverging ? detail::Diverging(t) : detail::Viridis(t);
@@ -265,43 +212,43 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
     const int map_w = d.cols * grow;
     const int map_h = d.rows * grow;
 
-    const int margin = 12;
-    const int text_h = detail::TextHeight(kTextScale);
+    const int text_h = detail::TextHeight(detail::kTextScale);
     const int title_h = text_h + 10;
     const int bar_w = 24;
     const int bar_h = std::max(200, map_h - title_h - 3 * (text_h + 8));
     double step = 0.0;
-    const std::vector<double> ticks = NiceTicks(lo, hi, 5, step);
+    const std::vector<double> ticks = detail::LinearTicks(lo, hi, 5, step);
     std::vector<std::string> tick_labels;
     int label_w = 0;
     for (const double t : ticks) {
         tick_labels.push_back(FormatTick(t, step));
-        label_w = std::max(label_w, detail::TextWidth(tick_labels.back(), kTextScale));
+        label_w = std::max(label_w, detail::TextWidth(tick_labels.back(), detail::kTextScale));
     }
     const bool any_filled =
         std::any_of(d.filled.begin(), d.filled.end(), [](std::uint8_t f) { return f != 0; });
     const std::string no_data = "no data";
     const std::string filled_text = "filled";
-    const int legend_w = text_h + 6 + detail::TextWidth(no_data, kTextScale);
-    const int panel_w = std::max(
-        {bar_w + kTickGap + label_w, detail::TextWidth(options.label, kTextScale), legend_w});
+    const int legend_w = text_h + 6 + detail::TextWidth(no_data, detail::kTextScale);
+    const int panel_w = std::max({bar_w + detail::kTickGap + label_w,
+                                  detail::TextWidth(options.label, detail::kTextScale), legend_w});
     char caption_x[96];
     char caption_theta[96];
     std::snprintf(caption_x, sizeof caption_x, "x %.6g - %.6g mm (down)", grid.X(0),
                   grid.X(grid.n_x - 1));
     std::snprintf(caption_theta, sizeof caption_theta, "theta 0 - %.6g deg (across)",
                   360.0 - 360.0 / grid.n_theta);
-    const int caption_y = margin + map_h + 10;
-    const int caption_w = std::max(detail::TextWidth(caption_x, kTextScale),
-                                   detail::TextWidth(caption_theta, kTextScale));
-    const int panel_x = margin + std::max(map_w, caption_w) + 24;
+    const int caption_y = detail::kMargin + map_h + 10;
+    const int caption_w = std::max(detail::TextWidth(caption_x, detail::kTextScale),
+                                   detail::TextWidth(caption_theta, detail::kTextScale));
+    const int panel_x = detail::kMargin + std::max(map_w, caption_w) + 24;
     const int bar_x = panel_x;
-    const int bar_y = margin + title_h + text_h / 2;
+    const int bar_y = detail::kMargin + title_h + text_h / 2;
     const int legend_y = bar_y + bar_h + text_h;
-    const int width = panel_x + panel_w + margin;
-    const int height = std::max(caption_y + 2 * text_h + 6, legend_y + 2 * (text_h + 8)) + margin;
+    const int width = panel_x + panel_w + detail::kMargin;
+    const int height =
+        std::max(caption_y + 2 * text_h + 6, legend_y + 2 * (text_h + 8)) + detail::kMargin;
 
-    detail::Canvas canvas(width, height, kWhite);
+    detail::Canvas canvas(width, height, detail::kWhite);
     for (int r = 0; r < d.rows; ++r) {
         for (int c = 0; c < d.cols; ++c) {
             const std::size_t q = static_cast<std::size_t>(r) * d.cols + c;
@@ -311,15 +258,19 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
                 for (int x = c * grow; x < (c + 1) * grow; ++x) {
                     // Diagonal hatching: filled pixels keep their colour on 2 of every 4 diagonals.
                     const bool hatch = d.filled[q] && ((x + y) % 4) < 2;
-                    canvas.Set(margin + x, margin + y, hatch ? Lighten(base) : base);
+                    canvas.Set(detail::kMargin + x, detail::kMargin + y,
+                               hatch ? Lighten(base) : base);
                 }
             }
         }
     }
 
-    detail::DrawText(canvas, margin, caption_y, caption_x, kTextScale, kInk);
-    detail::DrawText(canvas, margin, caption_y + text_h + 6, caption_theta, kTextScale, kInk);
-    detail::DrawText(canvas, panel_x, margin, options.label, kTextScale, kInk);
+    detail::DrawText(canvas, detail::kMargin, caption_y, caption_x, detail::kTextScale,
+                     detail::kInk);
+    detail::DrawText(canvas, detail::kMargin, caption_y + text_h + 6, caption_theta,
+                     detail::kTextScale, detail::kInk);
+    detail::DrawText(canvas, panel_x, detail::kMargin, options.label, detail::kTextScale,
+                     detail::kInk);
     for (int y = 0; y < bar_h; ++y) {
         const double v = hi - (hi - lo) * y / (bar_h - 1);
         canvas.FillRect(bar_x, bar_y + y, bar_x + bar_w, bar_y + y + 1, colour_of(v));
@@ -327,12 +278,13 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
     for (std::size_t k = 0; k < ticks.size(); ++k) {
         const int y =
             bar_y + static_cast<int>(std::lround((hi - ticks[k]) / (hi - lo) * (bar_h - 1)));
-        canvas.FillRect(bar_x + bar_w, y, bar_x + bar_w + 4, y + 1, kInk);
-        detail::DrawText(canvas, bar_x + bar_w + kTickGap, y - text_h / 2, tick_labels[k],
-                         kTextScale, kInk);
+        canvas.FillRect(bar_x + bar_w, y, bar_x + bar_w + 4, y + 1, detail::kInk);
+        detail::DrawText(canvas, bar_x + bar_w + detail::kTickGap, y - text_h / 2, tick_labels[k],
+                         detail::kTextScale, detail::kInk);
     }
     canvas.FillRect(bar_x, legend_y, bar_x + text_h, legend_y + text_h, detail::kNoDataGrey);
-    detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, kTextScale, kInk);
+    detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, detail::kTextScale,
+                     detail::kInk);
     if (any_filled) {
         const int y0 = legend_y + text_h + 8;
         const detail::Rgb sample =
@@ -342,25 +294,10 @@ detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
                 canvas.Set(bar_x + x, y0 + y, ((x + y) % 4) < 2 ? Lighten(sample) : sample);
             }
         }
-        detail::DrawText(canvas, bar_x + text_h + 6, y0, filled_text, kTextScale, kInk);
+        detail::DrawText(canvas, bar_x + text_h + 6, y0, filled_text, detail::kTextScale,
+                         detail::kInk);
     }
     return canvas;
-}
-
-void WritePng(const std::string& file, const std::string& path, const detail::Canvas& canvas) {
-    auto out = OIIO::ImageOutput::create(file);
-    if (!out) throw IoError(path + ": cannot create a PNG writer: " + OiioError(""));
-    const OIIO::ImageSpec spec(canvas.width, canvas.height, 3, OIIO::TypeDesc::UINT8);
-    if (!out->open(file, spec)) {
-        throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
-    }
-    if (!out->write_image(OIIO::TypeDesc::UINT8, canvas.pixels.data())) {
-        const std::string error = OiioError(out->geterror());
-        out->close();
-        throw IoError(path + ": cannot write PNG pixels: " + error);
-    }
-    if (!out->close())
-        throw IoError(path + ": cannot finish PNG file: " + OiioError(out->geterror()));
 }
 
 }  // namespace
@@ -373,7 +310,7 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
 
 ThicknessMap ReadThicknessExr(const std::string& path) {
     auto in = OIIO::ImageInput::open(path);
-    if (!in) throw IoError(path + ": cannot open as an image: " + OiioError(""));
+    if (!in) throw IoError(path + ": cannot open as an image: " + detail::OiioError(""));
     if (std::string(in->format_name()) != "openexr") {
         throw IoError(path + ": not an OpenEXR file, got format " + in->format_name());
     }
@@ -413,7 +350,7 @@ ThicknessMap ReadThicknessExr(const std::string& path) {
     const std::size_t n = map.grid.size();
     std::vector<float> interleaved(n * nch);
     if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        throw IoError(path + ": cannot read EXR pixels: " + OiioError(in->geterror()));
+        throw IoError(path + ": cannot read EXR pixels: " + detail::OiioError(in->geterror()));
     }
     in->close();
     const auto channel = [&](const std::string& name) {
@@ -456,8 +393,7 @@ void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector
                          std::to_string(values.size()) + " and " + std::to_string(filled.size()));
     }
     const detail::Canvas canvas = RenderMap(grid, values, filled, options);
-    WriteFileAtomically(path,
-                        [&](const std::string& temporary) { WritePng(temporary, path, canvas); });
+    detail::WriteCanvasPng(path, canvas);
 }
 
 }  // namespace pipewall

@@ -6,6 +6,7 @@
 #include <optional>
 #include <nlohmann/json.hpp>
 
+#include "map/detail/compare_json.h"
 #include "pipeline/detail/json_config.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
@@ -458,19 +459,9 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                 WriteMapPng(tmp, grid, octree_vs_embree->difference.thickness, {}, options);
             });
         }
-        const CompareStats& c = octree_vs_embree->stats;
-        const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
-        octree_summary = {{"thickness_octree", octree_path},
-                          {"difference", difference_path},
-                          {"rmse", number(c.rmse)},
-                          {"bias", number(c.bias)},
-                          {"mean_abs", number(c.mean_abs)},
-                          {"p95_abs", number(c.p95_abs)},
-                          {"p99_abs", number(c.p99_abs)},
-                          {"max_abs", number(c.max_abs)},
-                          {"coverage_embree", c.coverage_a},
-                          {"coverage_octree", c.coverage_b},
-                          {"coverage_both", c.coverage_both}};
+        octree_summary = detail::CompareStatsToJson(octree_vs_embree->stats, "embree", "octree");
+        octree_summary["thickness_octree"] = octree_path;
+        octree_summary["difference"] = difference_path;
     }
     if (config.output.meshes) {
         const auto stage_mesh = [&](const std::string& name, const TriangleMesh& mesh) {

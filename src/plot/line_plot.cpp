@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "map/detail/axis_ticks.h"
 #include "map/detail/format.h"
+#include "map/detail/png_writer.h"
 #include "map/detail/raster.h"
 #include "pipewall/error.h"
-#include "plot/detail/axis_ticks.h"
-#include "plot/detail/png_writer.h"
 
 namespace pipewall {
 namespace {
@@ -15,12 +15,8 @@ namespace {
 using detail::Canvas;
 using detail::Rgb;
 
-constexpr Rgb kWhite{255, 255, 255};
-constexpr Rgb kInk{20, 20, 20};
 constexpr Rgb kFrame{90, 90, 90};
 constexpr Rgb kGrid{225, 225, 225};
-constexpr int kTextScale = 2;
-constexpr int kMargin = 12;
 constexpr int kTickLength = 5;
 constexpr int kMarkerRadius = 4;
 constexpr int kLegendSample = 34;
@@ -29,8 +25,6 @@ constexpr double kDashOn = 6.0;
 constexpr double kDashPeriod = 14.0;
 constexpr int kMinWidth = 320;
 constexpr int kMinHeight = 240;
-
-std::string Num(double value) { return detail::FormatNumber(value); }
 
 bool IsSet(double value) { return !std::isnan(value); }
 
@@ -104,8 +98,9 @@ void ResolveXRange(const std::vector<PlotSeries>& series, const LinePlotOptions&
     f.x_min = IsSet(o.x_min) ? o.x_min : lo - pad;
     f.x_max = IsSet(o.x_max) ? o.x_max : hi + pad;
     if (!(f.x_min < f.x_max)) {
-        throw ConfigError("line_plot: x_min must be below x_max, got [" + Num(f.x_min) + ", " +
-                          Num(f.x_max) + "]");
+        throw ConfigError("line_plot: x_min must be below x_max, got [" +
+                          detail::FormatNumber(f.x_min) + ", " + detail::FormatNumber(f.x_max) +
+                          "]");
     }
 }
 
@@ -143,8 +138,9 @@ void ResolveYRange(const std::vector<PlotSeries>& series, const LinePlotOptions&
         f.y_max = IsSet(o.y_max) ? o.y_max : (hi == 0.0 ? 0.0 : hi + pad);
     }
     if (!(f.y_min < f.y_max)) {
-        throw ConfigError("line_plot: y_min must be below y_max, got [" + Num(f.y_min) + ", " +
-                          Num(f.y_max) + "]");
+        throw ConfigError("line_plot: y_min must be below y_max, got [" +
+                          detail::FormatNumber(f.y_min) + ", " + detail::FormatNumber(f.y_max) +
+                          "]");
     }
 }
 
@@ -178,7 +174,7 @@ void Disc(Canvas& canvas, double cx, double cy, bool hollow, Rgb colour) {
         for (int x = -kMarkerRadius; x <= kMarkerRadius; ++x) {
             const double r = std::hypot(x, y);
             if (r > outer) continue;
-            canvas.Set(x0 + x, y0 + y, hollow && r < inner ? kWhite : colour);
+            canvas.Set(x0 + x, y0 + y, hollow && r < inner ? detail::kWhite : colour);
         }
     }
 }
@@ -191,19 +187,21 @@ void LinePlotOptions::Validate() const {
                           std::to_string(width_px) + " x " + std::to_string(height_px));
     }
     if (IsSet(x_min) && IsSet(x_max) && !(x_min < x_max)) {
-        throw ConfigError("line_plot: x_min must be below x_max, got [" + Num(x_min) + ", " +
-                          Num(x_max) + "]");
+        throw ConfigError("line_plot: x_min must be below x_max, got [" +
+                          detail::FormatNumber(x_min) + ", " + detail::FormatNumber(x_max) + "]");
     }
     if (IsSet(y_min) && IsSet(y_max) && !(y_min < y_max)) {
-        throw ConfigError("line_plot: y_min must be below y_max, got [" + Num(y_min) + ", " +
-                          Num(y_max) + "]");
+        throw ConfigError("line_plot: y_min must be below y_max, got [" +
+                          detail::FormatNumber(y_min) + ", " + detail::FormatNumber(y_max) + "]");
     }
     if (y_scale == AxisScale::kLog10 && IsSet(y_min) && !(y_min > 0.0)) {
-        throw ConfigError("line_plot: y_min must be > 0 on a log axis, got " + Num(y_min));
+        throw ConfigError("line_plot: y_min must be > 0 on a log axis, got " +
+                          detail::FormatNumber(y_min));
     }
     for (const double v : {x_min, x_max, y_min, y_max}) {
         if (IsSet(v) && !std::isfinite(v)) {
-            throw ConfigError("line_plot: axis limits must be finite or NaN, got " + Num(v));
+            throw ConfigError("line_plot: axis limits must be finite or NaN, got " +
+                              detail::FormatNumber(v));
         }
     }
 }
@@ -270,22 +268,22 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
     }
 
     // Layout: title and y title above, tick labels and x title below, legend on the right.
-    const int text_h = detail::TextHeight(kTextScale);
+    const int text_h = detail::TextHeight(detail::kTextScale);
     int y_label_w = 0;
     for (const std::string& l : y_ticks.labels) {
-        y_label_w = std::max(y_label_w, detail::TextWidth(l, kTextScale));
+        y_label_w = std::max(y_label_w, detail::TextWidth(l, detail::kTextScale));
     }
     int legend_w = 0;
     for (const PlotSeries& s : series) {
-        legend_w = std::max(legend_w, detail::TextWidth(s.name, kTextScale));
+        legend_w = std::max(legend_w, detail::TextWidth(s.name, detail::kTextScale));
     }
     legend_w += kLegendSample + 10;
     const std::string note = "hollow: zero (or negative) values, drawn on the bottom axis";
-    frame.left = kMargin + y_label_w + kTickLength + 6;
-    frame.top = kMargin + (options.title.empty() ? 0 : text_h + 12) +
+    frame.left = detail::kMargin + y_label_w + kTickLength + 6;
+    frame.top = detail::kMargin + (options.title.empty() ? 0 : text_h + 12) +
                 (options.y_label.empty() ? 0 : text_h + 8) + text_h / 2;
-    frame.right = options.width_px - 1 - kMargin - legend_w - 20;
-    frame.bottom = options.height_px - 1 - kMargin - (text_h + kTickLength + 6) -
+    frame.right = options.width_px - 1 - detail::kMargin - legend_w - 20;
+    frame.bottom = options.height_px - 1 - detail::kMargin - (text_h + kTickLength + 6) -
                    (options.x_label.empty() ? 0 : text_h + 10) - (any_pinned ? text_h + 8 : 0);
     if (frame.right - frame.left < 60 || frame.bottom - frame.top < 60) {
         throw ConfigError("line_plot: picture too small for its labels and legend, got " +
@@ -293,7 +291,7 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
                           std::to_string(options.height_px) + " px");
     }
 
-    Canvas canvas(options.width_px, options.height_px, kWhite);
+    Canvas canvas(options.width_px, options.height_px, detail::kWhite);
     // Grid lines, then the frame over them.
     for (const double t : x_ticks.major) {
         const int x = static_cast<int>(std::lround(frame.PixelX(t)));
@@ -311,16 +309,16 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
     for (std::size_t k = 0; k < x_ticks.major.size(); ++k) {
         const int x = static_cast<int>(std::lround(frame.PixelX(x_ticks.major[k])));
         canvas.FillRect(x, frame.bottom + 1, x + 1, frame.bottom + 1 + kTickLength, kFrame);
-        const int w = detail::TextWidth(x_ticks.labels[k], kTextScale);
+        const int w = detail::TextWidth(x_ticks.labels[k], detail::kTextScale);
         detail::DrawText(canvas, x - w / 2, frame.bottom + kTickLength + 4, x_ticks.labels[k],
-                         kTextScale, kInk);
+                         detail::kTextScale, detail::kInk);
     }
     for (std::size_t k = 0; k < y_ticks.major.size(); ++k) {
         const int y = static_cast<int>(std::lround(frame.PixelY(y_ticks.major[k])));
         canvas.FillRect(frame.left - kTickLength, y, frame.left, y + 1, kFrame);
-        const int w = detail::TextWidth(y_ticks.labels[k], kTextScale);
+        const int w = detail::TextWidth(y_ticks.labels[k], detail::kTextScale);
         detail::DrawText(canvas, frame.left - kTickLength - 4 - w, y - text_h / 2,
-                         y_ticks.labels[k], kTextScale, kInk);
+                         y_ticks.labels[k], detail::kTextScale, detail::kInk);
     }
     for (const double t : y_ticks.minor) {
         const int y = static_cast<int>(std::lround(frame.PixelY(t)));
@@ -372,27 +370,28 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
         DrawPoint b{true, false, static_cast<double>(legend_x + kLegendSample - 6), a.py};
         Line(canvas, a, b, series[s].style == LineStyle::kDashed, whole, colour);
         if (series[s].markers) Disc(canvas, (a.px + b.px) / 2, a.py, false, colour);
-        detail::DrawText(canvas, legend_x + kLegendSample, y, series[s].name, kTextScale, kInk);
+        detail::DrawText(canvas, legend_x + kLegendSample, y, series[s].name, detail::kTextScale,
+                         detail::kInk);
     }
 
     if (!options.title.empty()) {
-        const int w = detail::TextWidth(options.title, kTextScale);
-        detail::DrawText(canvas, std::max(kMargin, (options.width_px - w) / 2), kMargin,
-                         options.title, kTextScale, kInk);
+        const int w = detail::TextWidth(options.title, detail::kTextScale);
+        detail::DrawText(canvas, std::max(detail::kMargin, (options.width_px - w) / 2),
+                         detail::kMargin, options.title, detail::kTextScale, detail::kInk);
     }
     if (!options.y_label.empty()) {
-        detail::DrawText(canvas, kMargin, frame.top - text_h / 2 - 8 - text_h, options.y_label,
-                         kTextScale, kInk);
+        detail::DrawText(canvas, detail::kMargin, frame.top - text_h / 2 - 8 - text_h,
+                         options.y_label, detail::kTextScale, detail::kInk);
     }
     const int below_ticks = frame.bottom + kTickLength + 6 + text_h + 10;
     if (!options.x_label.empty()) {
-        const int w = detail::TextWidth(options.x_label, kTextScale);
+        const int w = detail::TextWidth(options.x_label, detail::kTextScale);
         detail::DrawText(canvas, (frame.left + frame.right - w) / 2, below_ticks, options.x_label,
-                         kTextScale, kInk);
+                         detail::kTextScale, detail::kInk);
     }
     if (any_pinned) {
         const int y = below_ticks + (options.x_label.empty() ? 0 : text_h + 10);
-        detail::DrawText(canvas, kMargin, y, note, kTextScale, kInk);
+        detail::DrawText(canvas, detail::kMargin, y, note, detail::kTextScale, detail::kInk);
     }
 
     detail::WriteCanvasPng(path, canvas);

@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <cmath>
 
+#include "map/detail/axis_ticks.h"
 #include "map/detail/colormap.h"
 #include "map/detail/format.h"
+#include "map/detail/png_writer.h"
 #include "map/detail/raster.h"
 #include "pipewall/error.h"
-#include "plot/detail/axis_ticks.h"
-#include "plot/detail/png_writer.h"
 
 namespace pipewall {
 namespace {
@@ -16,57 +16,16 @@ namespace {
 using detail::Canvas;
 using detail::Rgb;
 
-constexpr Rgb kWhite{255, 255, 255};
-constexpr Rgb kInk{20, 20, 20};
 constexpr Rgb kPanelBorder{200, 200, 200};
-constexpr int kTextScale = 2;
-constexpr int kMargin = 12;
 constexpr int kGap = 8;
 constexpr int kBarWidth = 24;
-constexpr int kTickGap = 12;
-
-std::string Num(double value) { return detail::FormatNumber(value); }
-
-void ResolveRange(const std::vector<std::vector<MapPatch>>& panels, const MosaicOptions& options,
-                  double& lo, double& hi) {
-    double data_lo = std::numeric_limits<double>::infinity();
-    double data_hi = -std::numeric_limits<double>::infinity();
-    for (const auto& row : panels) {
-        for (const MapPatch& patch : row) {
-            for (const float v : patch.values) {
-                if (!std::isfinite(v)) continue;
-                data_lo = std::min(data_lo, static_cast<double>(v));
-                data_hi = std::max(data_hi, static_cast<double>(v));
-            }
-        }
-    }
-    if (data_lo > data_hi) {  // nothing finite: any range will do
-        data_lo = 0.0;
-        data_hi = 1.0;
-    }
-    if (options.diverging) {
-        const double m = std::max(std::abs(data_lo), std::abs(data_hi));
-        data_lo = -m;
-        data_hi = m;
-    }
-    lo = std::isnan(options.value_min) ? data_lo : options.value_min;
-    hi = std::isnan(options.value_max) ? data_hi : options.value_max;
-    if (lo > hi) {  // one bound given, the other from the data
-        throw ConfigError("mosaic: value_min must not exceed value_max, got [" + Num(lo) + ", " +
-                          Num(hi) + "]");
-    }
-    if (lo == hi) {  // a constant mosaic still gets a readable scale
-        lo -= 0.5;
-        hi += 0.5;
-    }
-}
 
 void DrawPanel(Canvas& canvas, int x0, int y0, const MapPatch& patch, const MosaicOptions& o,
                double lo, double hi) {
     const int w = o.panel_width_px;
     const int h = o.panel_height_px;
     canvas.FillRect(x0 - 1, y0 - 1, x0 + w + 1, y0 + h + 1, kPanelBorder);
-    canvas.FillRect(x0, y0, x0 + w, y0 + h, kWhite);
+    canvas.FillRect(x0, y0, x0 + w, y0 + h, detail::kWhite);
     if (patch.empty()) {
         for (int k = 0; k < std::min(w, h); ++k) {
             const int x = x0 + k * w / std::min(w, h);
@@ -100,15 +59,17 @@ MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x
                          " values but the grid " + std::to_string(grid.size()) + " pixels");
     }
     if (!std::isfinite(x_min) || !std::isfinite(x_max) || !(x_min < x_max)) {
-        throw ConfigError("crop: x window must be finite with x_min < x_max, got [" + Num(x_min) +
-                          ", " + Num(x_max) + "] mm");
+        throw ConfigError("crop: x window must be finite with x_min < x_max, got [" +
+                          detail::FormatNumber(x_min) + ", " + detail::FormatNumber(x_max) +
+                          "] mm");
     }
     const double kTurn = 2.0 * M_PI;
     if (!(theta_min >= 0.0) || !(theta_max <= kTurn * (1.0 + 1e-12)) || !(theta_min < theta_max)) {
         throw ConfigError(
             "crop: theta window must satisfy 0 <= theta_min < theta_max <= 360 deg, "
             "got [" +
-            Num(theta_min * 180.0 / M_PI) + ", " + Num(theta_max * 180.0 / M_PI) + "] deg");
+            detail::FormatNumber(theta_min * 180.0 / M_PI) + ", " +
+            detail::FormatNumber(theta_max * 180.0 / M_PI) + "] deg");
     }
     const int i0 =
         std::max(0, static_cast<int>(std::ceil((x_min - grid.x_start) / grid.dx - 1e-9)));
@@ -119,9 +80,10 @@ MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x
     const int j1 =
         std::min(grid.n_theta - 1, static_cast<int>(std::floor(theta_max / dtheta + 1e-9)));
     if (i0 > i1 || j0 > j1) {
-        throw InputError("crop: no map pixel lies in the window x [" + Num(x_min) + ", " +
-                         Num(x_max) + "] mm, theta [" + Num(theta_min * 180.0 / M_PI) + ", " +
-                         Num(theta_max * 180.0 / M_PI) + "] deg");
+        throw InputError("crop: no map pixel lies in the window x [" + detail::FormatNumber(x_min) +
+                         ", " + detail::FormatNumber(x_max) + "] mm, theta [" +
+                         detail::FormatNumber(theta_min * 180.0 / M_PI) + ", " +
+                         detail::FormatNumber(theta_max * 180.0 / M_PI) + "] deg");
     }
     MapPatch patch;
     patch.x_start = grid.X(i0);
@@ -143,8 +105,9 @@ void MosaicOptions::Validate() const {
                           std::to_string(panel_width_px) + " x " + std::to_string(panel_height_px));
     }
     if (!std::isnan(value_min) && !std::isnan(value_max) && !(value_min <= value_max)) {
-        throw ConfigError("mosaic: value_min must not exceed value_max, got [" + Num(value_min) +
-                          ", " + Num(value_max) + "]");
+        throw ConfigError("mosaic: value_min must not exceed value_max, got [" +
+                          detail::FormatNumber(value_min) + ", " + detail::FormatNumber(value_max) +
+                          "]");
     }
 }
 
@@ -180,14 +143,19 @@ MosaicFrame WriteMosaicPng(const std::string& path,
             }
         }
     }
-    double lo = 0.0;
-    double hi = 0.0;
-    ResolveRange(panels, options, lo, hi);
+    detail::ValueRange data;
+    for (const auto& row : panels) {
+        for (const MapPatch& patch : row) data.Extend(patch.values);
+    }
+    const detail::ValueRange range = detail::ResolveColourRange(
+        data, options.diverging, options.value_min, options.value_max, "mosaic");
+    const double lo = range.lo;
+    const double hi = range.hi;
 
-    const int text_h = detail::TextHeight(kTextScale);
+    const int text_h = detail::TextHeight(detail::kTextScale);
     int caption_w = 0;
     for (const std::string& c : options.row_captions) {
-        caption_w = std::max(caption_w, detail::TextWidth(c, kTextScale));
+        caption_w = std::max(caption_w, detail::TextWidth(c, detail::kTextScale));
     }
     double step = 0.0;
     const std::vector<double> ticks = detail::LinearTicks(lo, hi, 5, step);
@@ -195,46 +163,50 @@ MosaicFrame WriteMosaicPng(const std::string& path,
     int tick_w = 0;
     for (const double t : ticks) {
         tick_labels.push_back(detail::FormatLinearTick(t, step));
-        tick_w = std::max(tick_w, detail::TextWidth(tick_labels.back(), kTextScale));
+        tick_w = std::max(tick_w, detail::TextWidth(tick_labels.back(), detail::kTextScale));
     }
     const std::string no_data = "no data";
 
-    const int grid_x = kMargin + caption_w + (caption_w > 0 ? 12 : 0);
-    const int grid_y = kMargin + (options.title.empty() ? 0 : text_h + 12) + text_h + 8;
+    const int grid_x = detail::kMargin + caption_w + (caption_w > 0 ? 12 : 0);
+    const int grid_y = detail::kMargin + (options.title.empty() ? 0 : text_h + 12) + text_h + 8;
     const int grid_w = n_cols * options.panel_width_px + (n_cols - 1) * kGap;
     const int grid_h = n_rows * options.panel_height_px + (n_rows - 1) * kGap;
     const int bar_x = grid_x + grid_w + 24;
     const int bar_y = grid_y + text_h + 8;
     const int bar_h = std::max(120, grid_h - 2 * (text_h + 8));
-    const int panel_w =
-        std::max({kBarWidth + kTickGap + tick_w, detail::TextWidth(options.label, kTextScale),
-                  text_h + 6 + detail::TextWidth(no_data, kTextScale)});
-    const int width = std::max(bar_x + panel_w + kMargin,
-                               kMargin + detail::TextWidth(options.footnote, kTextScale) + kMargin);
+    const int panel_w = std::max({kBarWidth + detail::kTickGap + tick_w,
+                                  detail::TextWidth(options.label, detail::kTextScale),
+                                  text_h + 6 + detail::TextWidth(no_data, detail::kTextScale)});
+    const int width =
+        std::max(bar_x + panel_w + detail::kMargin,
+                 detail::kMargin + detail::TextWidth(options.footnote, detail::kTextScale) +
+                     detail::kMargin);
     const int content_bottom = std::max(grid_y + grid_h, bar_y + bar_h + 2 * text_h + 8);
-    const int height = content_bottom + (options.footnote.empty() ? 0 : 10 + text_h) + kMargin;
+    const int height =
+        content_bottom + (options.footnote.empty() ? 0 : 10 + text_h) + detail::kMargin;
 
-    Canvas canvas(width, height, kWhite);
+    Canvas canvas(width, height, detail::kWhite);
     if (!options.title.empty()) {
-        detail::DrawText(canvas, kMargin, kMargin, options.title, kTextScale, kInk);
+        detail::DrawText(canvas, detail::kMargin, detail::kMargin, options.title,
+                         detail::kTextScale, detail::kInk);
     }
     for (int c = 0; c < n_cols; ++c) {
         const int x = grid_x + c * (options.panel_width_px + kGap);
-        const int w = detail::TextWidth(options.column_captions[c], kTextScale);
+        const int w = detail::TextWidth(options.column_captions[c], detail::kTextScale);
         detail::DrawText(canvas, x + (options.panel_width_px - w) / 2, grid_y - text_h - 6,
-                         options.column_captions[c], kTextScale, kInk);
+                         options.column_captions[c], detail::kTextScale, detail::kInk);
     }
     for (int r = 0; r < n_rows; ++r) {
         const int y = grid_y + r * (options.panel_height_px + kGap);
-        detail::DrawText(canvas, kMargin, y + (options.panel_height_px - text_h) / 2,
-                         options.row_captions[r], kTextScale, kInk);
+        detail::DrawText(canvas, detail::kMargin, y + (options.panel_height_px - text_h) / 2,
+                         options.row_captions[r], detail::kTextScale, detail::kInk);
         for (int c = 0; c < n_cols; ++c) {
             DrawPanel(canvas, grid_x + c * (options.panel_width_px + kGap), y, panels[r][c],
                       options, lo, hi);
         }
     }
 
-    detail::DrawText(canvas, bar_x, grid_y, options.label, kTextScale, kInk);
+    detail::DrawText(canvas, bar_x, grid_y, options.label, detail::kTextScale, detail::kInk);
     for (int y = 0; y < bar_h; ++y) {
         const double t = 1.0 - static_cast<double>(y) / (bar_h - 1);
         canvas.FillRect(bar_x, bar_y + y, bar_x + kBarWidth, bar_y + y + 1,
@@ -243,15 +215,17 @@ MosaicFrame WriteMosaicPng(const std::string& path,
     for (std::size_t k = 0; k < ticks.size(); ++k) {
         const int y =
             bar_y + static_cast<int>(std::lround((hi - ticks[k]) / (hi - lo) * (bar_h - 1)));
-        canvas.FillRect(bar_x + kBarWidth, y, bar_x + kBarWidth + 4, y + 1, kInk);
-        detail::DrawText(canvas, bar_x + kBarWidth + kTickGap, y - text_h / 2, tick_labels[k],
-                         kTextScale, kInk);
+        canvas.FillRect(bar_x + kBarWidth, y, bar_x + kBarWidth + 4, y + 1, detail::kInk);
+        detail::DrawText(canvas, bar_x + kBarWidth + detail::kTickGap, y - text_h / 2,
+                         tick_labels[k], detail::kTextScale, detail::kInk);
     }
     const int legend_y = bar_y + bar_h + text_h;
     canvas.FillRect(bar_x, legend_y, bar_x + text_h, legend_y + text_h, detail::kNoDataGrey);
-    detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, kTextScale, kInk);
+    detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, detail::kTextScale,
+                     detail::kInk);
     if (!options.footnote.empty()) {
-        detail::DrawText(canvas, kMargin, content_bottom + 10, options.footnote, kTextScale, kInk);
+        detail::DrawText(canvas, detail::kMargin, content_bottom + 10, options.footnote,
+                         detail::kTextScale, detail::kInk);
     }
     detail::WriteCanvasPng(path, canvas);
     MosaicFrame frame;

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "map/detail/compare_json.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/plot/line_plot.h"
@@ -90,20 +91,6 @@ std::string SweepCsv(const SweepResult& result) {
     return out.str();
 }
 
-// NaN statistics (no overlap) become JSON null, which nlohmann writes for non-finite numbers.
-json StatsJson(const CompareStats& s) {
-    return {{"pixels", s.pixels},
-            {"coverage_a", s.coverage_a},
-            {"coverage_b", s.coverage_b},
-            {"coverage_both", s.coverage_both},
-            {"rmse", s.rmse},
-            {"bias", s.bias},
-            {"mean_abs", s.mean_abs},
-            {"p95_abs", s.p95_abs},
-            {"p99_abs", s.p99_abs},
-            {"max_abs", s.max_abs}};
-}
-
 json GridJson(const MapGrid& grid) {
     return {{"x_start", grid.x_start},
             {"dx", grid.dx},
@@ -120,7 +107,7 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
                     {"grid", GridJson(m.grid)},
                     {"coverage", m.coverage},
                     {"cast_seconds", m.cast_seconds}};
-        if (result.has_truth) row["vs_truth"] = StatsJson(m.vs_truth);
+        if (result.has_truth) row["vs_truth"] = detail::CompareStatsToJson(m.vs_truth);
         mesh.push_back(row);
     }
     json rows = json::array();
@@ -140,11 +127,11 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
                       {"other_count", o.other_count},
                       {"total_intersections", o.total_intersections}}},
                     {"coverage", r.coverage},
-                    {"vs_mesh", StatsJson(r.vs_mesh)},
+                    {"vs_mesh", detail::CompareStatsToJson(r.vs_mesh)},
                     {"build_seconds", r.build_seconds},
                     {"cast_seconds", r.cast_seconds},
                     {"rays_per_second", r.rays_per_second}};
-        if (result.has_truth) row["vs_truth"] = StatsJson(r.vs_truth);
+        if (result.has_truth) row["vs_truth"] = detail::CompareStatsToJson(r.vs_truth);
         rows.push_back(row);
     }
     const json report = {

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <string>
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
@@ -40,5 +41,11 @@ struct MapComparison {
 /// (synth ground truth), pixels inside it are excluded from the "missing" counts of B.
 /// Throws InputError when the grids differ (naming both) or a map is empty.
 MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
+
+/// `stats` as the text of one compact JSON object with the keys pixels, coverage_a, coverage_b,
+/// coverage_both, missing_in_a, missing_in_b, b_finite_in_a_holes, rmse, bias, mean_abs, p95_abs,
+/// p99_abs and max_abs; NaN figures (no common pixel) are null. The same object the sweep and
+/// pipeline reports embed, for callers without access to the library's JSON internals.
+std::string FormatCompareStatsJson(const CompareStats& stats);
 
 }  // namespace pipewall

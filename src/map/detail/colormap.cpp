@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "map/detail/format.h"
+#include "pipewall/error.h"
+
 namespace pipewall::detail {
 namespace {
 
@@ -46,6 +49,40 @@ Rgb Diverging(double t) {
         rgb[c] = ToByte(((1.0 - f) * kAnchors[k][c] + f * kAnchors[k + 1][c]) / 255.0);
     }
     return rgb;
+}
+
+void ValueRange::Extend(const std::vector<float>& values) {
+    for (const float v : values) {
+        if (!std::isfinite(v)) continue;
+        lo = std::min(lo, static_cast<double>(v));
+        hi = std::max(hi, static_cast<double>(v));
+    }
+}
+
+ValueRange ResolveColourRange(ValueRange data, bool diverging, double value_min, double value_max,
+                              const std::string& where) {
+    if (data.lo > data.hi) {  // nothing finite: any range will do
+        data.lo = 0.0;
+        data.hi = 1.0;
+    }
+    if (diverging) {
+        const double m = std::max(std::abs(data.lo), std::abs(data.hi));
+        data.lo = -m;
+        data.hi = m;
+    }
+    ValueRange range;
+    range.lo = std::isnan(value_min) ? data.lo : value_min;
+    range.hi = std::isnan(value_max) ? data.hi : value_max;
+    // Also when only one bound is given and the data lie beyond it.
+    if (!std::isfinite(range.lo) || !std::isfinite(range.hi) || range.lo > range.hi) {
+        throw ConfigError(where + ": value_min must not exceed value_max, got [" +
+                          FormatNumber(range.lo) + ", " + FormatNumber(range.hi) + "]");
+    }
+    if (range.lo == range.hi) {  // a constant picture still gets a readable scale
+        range.lo -= 0.5;
+        range.hi += 0.5;
+    }
+    return range;
 }
 
 }  // namespace pipewall::detail

@@ -8,6 +8,15 @@
 
 namespace pipewall::detail {
 
+/// House style of the figures (map pictures, line plots, mosaics): paper, ink, text scale, outer
+/// margin, px.
+constexpr Rgb kWhite{255, 255, 255};
+constexpr Rgb kInk{20, 20, 20};
+constexpr int kTextScale = 2;
+constexpr int kMargin = 12;
+/// Space between a colour bar and its labels; wide enough that a tick mark never reads as '-'.
+constexpr int kTickGap = 12;
+
 /// An 8-bit RGB picture, row-major, top row first.
 struct Canvas {
     int width = 0;

@@ -1,4 +1,4 @@
-#include "plot/detail/axis_ticks.h"
+#include "map/detail/axis_ticks.h"
 
 #include <algorithm>
 #include <cmath>

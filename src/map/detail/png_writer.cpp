@@ -1,4 +1,4 @@
-#include "plot/detail/png_writer.h"
+#include "map/detail/png_writer.h"
 
 #include <OpenImageIO/imageio.h>
 
@@ -7,12 +7,6 @@
 
 namespace pipewall::detail {
 namespace {
-
-std::string OiioError(const std::string& specific) {
-    std::string message = specific.empty() ? OIIO::geterror() : specific;
-    if (message.empty()) message = "unknown OpenImageIO error";
-    return message;
-}
 
 void WritePngFile(const std::string& file, const std::string& path, const Canvas& canvas) {
     // PNG whatever the file is called: the format is named, not guessed from the extension.
@@ -33,6 +27,12 @@ void WritePngFile(const std::string& file, const std::string& path, const Canvas
 }
 
 }  // namespace
+
+std::string OiioError(const std::string& specific) {
+    std::string message = specific.empty() ? OIIO::geterror() : specific;
+    if (message.empty()) message = "unknown OpenImageIO error";
+    return message;
+}
 
 void WriteCanvasPng(const std::string& path, const Canvas& canvas) {
     WriteFileAtomically(

@@ -1,0 +1,22 @@
+#include "map/detail/compare_json.h"
+
+namespace pipewall::detail {
+
+nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& a,
+                                  const std::string& b) {
+    return {{"pixels", stats.pixels},
+            {"coverage_" + a, stats.coverage_a},
+            {"coverage_" + b, stats.coverage_b},
+            {"coverage_both", stats.coverage_both},
+            {"missing_in_" + a, stats.missing_in_a},
+            {"missing_in_" + b, stats.missing_in_b},
+            {b + "_finite_in_" + a + "_holes", stats.b_finite_in_a_holes},
+            {"rmse", stats.rmse},
+            {"bias", stats.bias},
+            {"mean_abs", stats.mean_abs},
+            {"p95_abs", stats.p95_abs},
+            {"p99_abs", stats.p99_abs},
+            {"max_abs", stats.max_abs}};
+}
+
+}  // namespace pipewall::detail

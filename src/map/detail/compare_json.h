@@ -1,0 +1,18 @@
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "pipewall/map/compare.h"
+
+namespace pipewall::detail {
+
+/// `stats` as one JSON object, for every report that carries a comparison (compare command,
+/// sweep, pipeline summary): pixels, coverage_<a>, coverage_<b>, coverage_both, missing_in_<a>,
+/// missing_in_<b>, <b>_finite_in_<a>_holes, rmse, bias, mean_abs, p95_abs, p99_abs, max_abs.
+/// `a` and `b` name the compared maps (e.g. "embree", "octree"). NaN figures (no common pixel)
+/// are written as null, which is what nlohmann makes of non-finite numbers.
+nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& a = "a",
+                                  const std::string& b = "b");
+
+}  // namespace pipewall::detail
