@@ -31,13 +31,13 @@ const Frame& BenchFrame(int which) {
     return which == 0 ? real : synthetic;
 }
 
-// The paper's settings: K = 10 for SOR (exact, and the documented 9 x 9 window approximation),
+// The paper's settings: K = 10 for SOR (exact, and the documented 7 x 7 window approximation),
 // r = 50 mm and K = 25 for ROR.
 FrameFilterParams BenchFilter(const std::string& name) {
     return pipewall::ParseFrameFilter(name == "passthrough" ? "passthrough:z:0:3000"
                                       : name == "voxelgrid" ? "voxelgrid:20"
                                       : name == "sor"       ? "sor:10:1"
-                                      : name == "sorwindow" ? "sorwindow:10:1:4"
+                                      : name == "sorwindow" ? "sorwindow:10:1"
                                                             : "ror:50:25");
 }
 

@@ -145,7 +145,10 @@ class TileBoxes {
    public:
     static constexpr int kTile = 8;
 
-    explicit TileBoxes(const Frame& frame)
+    /// Boxes of the finite points, or with `members`, of those whose members[pixel] == `member`
+    /// (whose visitors skip the other pixels).
+    explicit TileBoxes(const Frame& frame, const std::vector<std::uint8_t>* members = nullptr,
+                       std::uint8_t member = 1)
         : frame_(frame),
           tiles_u_((frame.width + kTile - 1) / kTile),
           tiles_v_((frame.height + kTile - 1) / kTile),
@@ -153,7 +156,10 @@ class TileBoxes {
         for (int v = 0; v < frame.height; ++v) {
             for (int u = 0; u < frame.width; ++u) {
                 const Eigen::Vector3f& p = frame.points[std::size_t(v) * frame.width + u];
-                if (IsFinite(p)) boxes_[Tile(u / kTile, v / kTile)].extend(p);
+                const std::size_t pixel = std::size_t(v) * frame.width + u;
+                if (IsFinite(p) && (members == nullptr || (*members)[pixel] == member)) {
+                    boxes_[Tile(u / kTile, v / kTile)].extend(p);
+                }
             }
         }
         groups_u_ = (tiles_u_ + kGroup - 1) / kGroup;
@@ -167,11 +173,11 @@ class TileBoxes {
         }
     }
 
-    /// Calls visit(pixel) for every finite pixel outside the square window of half-width
-    /// `skip` around (u, v) whose tile may hold a point at squared distance < bound() from p,
-    /// tiles in ascending box distance (best first, through the boxes of kGroup × kGroup tiles),
-    /// so that bound() falls fast for a point whose neighbours are far away in the image (an
-    /// isolated point, one floating in front of the scene).
+    /// Calls visit(x0, x1, row) for the pixel runs [x0, x1] of every tile that may hold a point
+    /// at squared distance < bound() from p, outside the square window of half-width `skip`
+    /// around (u, v), tiles in ascending box distance (best first, through the boxes of
+    /// kGroup × kGroup tiles), so that bound() falls fast for a point whose neighbours are far
+    /// away in the image (an isolated point, one floating in front of the scene).
     template <class Bound, class Visit>
     void SearchNearest(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound,
                        Visit visit) const {
@@ -204,12 +210,14 @@ class TileBoxes {
             const int x = node % tiles_u_, y = node / tiles_u_;
             const int y1 = std::min(frame_.height, (y + 1) * kTile);
             const int x1 = std::min(frame_.width, (x + 1) * kTile);
+            const int x0 = x * kTile;
             for (int py = y * kTile; py < y1; ++py) {
-                const bool skip_row = std::abs(py - v) <= skip;
-                for (int px = x * kTile; px < x1; ++px) {
-                    if (skip_row && std::abs(px - u) <= skip) continue;
-                    visit(std::size_t(py) * frame_.width + px);
+                if (std::abs(py - v) > skip) {
+                    visit(x0, x1 - 1, py);
+                    continue;
                 }
+                if (x0 < u - skip) visit(x0, std::min(x1 - 1, u - skip - 1), py);
+                if (x1 - 1 > u + skip) visit(std::max(x0, u + skip + 1), x1 - 1, py);
             }
         }
     }
@@ -395,6 +403,9 @@ class PaddedFrame {
                                  out);
     }
 
+    /// Makes the pixel at `index` invalid (NaN).
+    void Invalidate(std::size_t index) { x_[index] = y_[index] = z_[index] = kNaN; }
+
     float Distance(std::size_t index, const float* p) const {
         const float dx = p[0] - x_[index], dy = p[1] - y_[index], dz = p[2] - z_[index];
         float sum = dx * dx;
@@ -541,8 +552,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     const double deviation = MaxPixelDeviation(frame);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
-    const PaddedFrame& padded = ThreadPaddedFrame(frame);
-    std::optional<TileBoxes> tiles;
+    PaddedFrame& padded = ThreadPaddedFrame(frame);
     std::vector<float> mean_distance(frame.points.size(), 0.0f);
     // The k smallest squared distances seen so far, ascending; +inf = not yet filled. Invalid
     // pixels never enter: their distance is NaN and NaN < x is false.
@@ -558,11 +568,15 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     // exceed two pixels): for K < kMaxSlots it is searched four pixels at a time (NearestOfFour),
     // the rings beyond and larger K one pixel at a time.
     constexpr int kBlock = 3;
-    static_assert(kBlock <= kMaxWindow, "the block must fit the window cap");
-    // Rings 1 .. kBlock, then ring kBlock + 1 (searched four at a time when at least two of the
-    // four pixels need it), then up to the approximation's window; ring_end[r] = offsets of
-    // rings 1 .. r.
-    const int last_ring = std::max(kBlock + 1, window);
+    // The rings after the block up to this one are searched four pixels at a time too, one ring
+    // at a time while at least two of the four pixels need it (the noisy synthetic scene needs
+    // 9 × 9 pixels or more for half of its points).
+    constexpr int kLastFourRing = 6;
+    static_assert(kBlock < kLastFourRing && kLastFourRing <= kMaxWindow,
+                  "the rings searched four at a time must fit the window cap");
+    // Rings 1 .. kBlock, then up to kLastFourRing or the approximation's window; ring_end[r] =
+    // offsets of rings 1 .. r.
+    const int last_ring = std::max(kLastFourRing, window);
     std::vector<std::ptrdiff_t> offsets;
     std::vector<std::size_t> ring_end(last_ring + 1, 0);
     for (int ring = 1; ring <= last_ring; ++ring) {
@@ -572,11 +586,23 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         });
         ring_end[ring] = offsets.size();
     }
-    const std::size_t block_offsets = ring_end[kBlock];
     // The approximation accepts a window's K-th distance that proves the true neighbours within
     // the cap (window == 0: never).
     const int accept_from = window > 0 ? window : std::numeric_limits<int>::max();
     float slots[kMaxSlots][4];
+    const auto store_mean = [&](std::size_t pixel) {
+        double sum = 0.0;
+        for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
+        mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
+    };
+    // The points the window cannot settle, with their window's k nearest, searched through the
+    // tiles after the pass (see below).
+    struct Deferred {
+        std::size_t pixel;
+        int u, v, ring;
+    };
+    std::vector<Deferred> deferred;
+    std::vector<float> deferred_nearest;
     const auto search = [&](int u, int v, int first_ring) {
         const std::size_t pixel = std::size_t(v) * width + u;
         const Eigen::Vector3f p = points[pixel];
@@ -595,7 +621,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         };
         bool settled = settled_beyond(ring + 1) || accepted();
         // A k-th distance that would need twice the cap is hopeless for the window (a point
-        // floating in front of the scene): the tiles take it from the current ring.
+        // floating in front of the scene): it is deferred to the tiles from the current ring.
         const auto hopeless = [&] {
             return ring > kBlock && !(bound.Window(std::sqrt(double(nearest[k - 1]))) <=
                                       2.0 * kMaxWindow);
@@ -606,17 +632,11 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         }
         if (!settled && ring < whole_image) {
             ++result.tree_fallbacks;
-            if (!tiles) tiles.emplace(frame);
-            tiles->SearchNearest(
-                p, u, v, ring, [&] { return nearest[k - 1]; },
-                [&](std::size_t other) {
-                    const float squared = SquaredDistance(p, points[other]);
-                    if (squared < nearest[k - 1]) insert(squared);
-                });
+            deferred.push_back({pixel, u, v, ring});
+            deferred_nearest.insert(deferred_nearest.end(), nearest.begin(), nearest.end());
+            return;
         }
-        double sum = 0.0;
-        for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
-        mean_distance[pixel] = static_cast<float>(sum / params.mean_k);
+        store_mean(pixel);
     };
     for (int v = 0; v < height; ++v) {
         for (int u = 0; u < width; u += 4) {
@@ -649,13 +669,10 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     }
                     return open;
                 };
-                if (window == 0 && settle() >= 2) {
-                    nearest_of_four(padded, index, offsets.data() + block_offsets,
-                                    ring_end[kBlock + 1] - block_offsets, 0, slots);
+                for (int open = settle(); open >= 2 && ring < kLastFourRing; open = settle()) {
+                    nearest_of_four(padded, index, offsets.data() + ring_end[ring],
+                                    ring_end[ring + 1] - ring_end[ring], 0, slots);
                     ++ring;
-                    settle();
-                } else if (window > 0) {
-                    settle();
                 }
                 float mean[4];
                 MeanOfFour(slots, k, params.mean_k, mean);
@@ -677,6 +694,35 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 nearest[0] = 0.0f;  // the pixel itself
                 search(u + lane, v, 0);
             }
+        }
+    }
+    if (!deferred.empty()) {
+        // Most of them float in front of the scene (random depths): the boxes of tiles holding
+        // one would span the whole depth range and never be skipped, so the deferred points
+        // get their own tile boxes, and the scene's boxes hold the rest.
+        std::vector<std::uint8_t> loner(frame.points.size(), 0);
+        for (const Deferred& d : deferred) loner[d.pixel] = 1;
+        const TileBoxes scene(frame, &loner, 0), loners(frame, &loner, 1);
+        // The scene's tiles are read four pixels at a time from the padded frame, where the
+        // deferred points are now invalid; the few deferred ones pixel by pixel.
+        for (const Deferred& d : deferred) padded.Invalidate(padded.Index(d.u, d.v));
+        for (std::size_t i = 0; i < deferred.size(); ++i) {
+            const Deferred& d = deferred[i];
+            std::copy_n(deferred_nearest.begin() + i * k, k, nearest.begin());
+            const Eigen::Vector3f p = points[d.pixel];
+            const float q[3] = {p.x(), p.y(), p.z()};
+            loners.SearchNearest(p, d.u, d.v, d.ring, limit, [&](int x0, int x1, int row) {
+                for (std::size_t other = std::size_t(row) * width + x0;
+                     other <= std::size_t(row) * width + x1; ++other) {
+                    if (!loner[other]) continue;
+                    const float squared = SquaredDistance(p, points[other]);
+                    if (squared < nearest[k - 1]) insert(squared);
+                }
+            });
+            scene.SearchNearest(p, d.u, d.v, d.ring, limit, [&](int x0, int x1, int row) {
+                VisitRowRun(padded, x0, x1, row, q, limit, insert);
+            });
+            store_mean(d.pixel);
         }
     }
     // Threshold exactly as RemoveStatisticalOutliers (and PCL) computes it, over the points in

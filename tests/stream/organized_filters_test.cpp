@@ -133,22 +133,28 @@ TEST_P(OrganizedOutlierTest, WindowedStatisticalOutlierRemovalAgreesWithTheExact
     // unorganized oracle above): the share of identical keep/remove decisions.
     const Frame& frame = GetParam().get();
     for (double multiplier : {1.0, 3.0}) {
-        WindowedOutlierParams windowed;
-        windowed.sor.mean_k = 10;
-        windowed.sor.multiplier = multiplier;
-        const FrameFilterResult approximate = FilterFrame(frame, windowed);
-        const FrameFilterResult exact = FilterFrame(frame, windowed.sor);
-        std::size_t same = 0;
-        for (std::size_t i = 0; i < frame.points.size(); ++i) {
-            if (!frame.points[i].allFinite()) continue;
-            same += approximate.frame.points[i].allFinite() == exact.frame.points[i].allFinite();
+        StatisticalOutlierParams sor;
+        sor.mean_k = 10;
+        sor.multiplier = multiplier;
+        const FrameFilterResult exact = FilterFrame(frame, sor);
+        for (int half_window : {3, 4}) {
+            WindowedOutlierParams windowed;
+            windowed.sor = sor;
+            windowed.half_window = half_window;
+            const FrameFilterResult approximate = FilterFrame(frame, windowed);
+            std::size_t same = 0;
+            for (std::size_t i = 0; i < frame.points.size(); ++i) {
+                if (!frame.points[i].allFinite()) continue;
+                same += approximate.frame.points[i].allFinite() ==
+                        exact.frame.points[i].allFinite();
+            }
+            const double agreement = double(same) / double(exact.points_in);
+            std::cout << GetParam().name << ", m = " << multiplier << ", w = " << half_window
+                      << ": " << agreement * 100.0 << " % identical decisions, "
+                      << approximate.points_out << " vs " << exact.points_out << " kept\n";
+            EXPECT_GE(agreement, 0.995) << "m = " << multiplier << ", w = " << half_window;
+            EXPECT_EQ(approximate.points_in, exact.points_in);
         }
-        const double agreement = double(same) / double(exact.points_in);
-        std::cout << GetParam().name << ", m = " << multiplier << ": " << agreement * 100.0
-                  << " % identical decisions, " << approximate.points_out << " vs "
-                  << exact.points_out << " kept\n";
-        EXPECT_GE(agreement, 0.995) << "m = " << multiplier;
-        EXPECT_EQ(approximate.points_in, exact.points_in);
     }
 }
 
@@ -244,7 +250,7 @@ TEST(OrganizedFilter, InvalidParamsAndSpecs) {
     EXPECT_EQ(std::get<PassThroughParams>(ParseFrameFilter("passthrough:z:0:3000")).max, 3000.0);
     EXPECT_THROW(ParseFrameFilter("ror:50"), ConfigError);
     EXPECT_EQ(FrameFilterName(ParseFrameFilter("sorwindow:10:1")), "sorwindow");
-    EXPECT_EQ(std::get<WindowedOutlierParams>(ParseFrameFilter("sorwindow:10:1")).half_window, 4);
+    EXPECT_EQ(std::get<WindowedOutlierParams>(ParseFrameFilter("sorwindow:10:1")).half_window, 3);
     const auto windowed = std::get<WindowedOutlierParams>(ParseFrameFilter("sorwindow:12:2.5:6"));
     EXPECT_EQ(windowed.sor.mean_k, 12);
     EXPECT_EQ(windowed.sor.multiplier, 2.5);

@@ -28,12 +28,13 @@ enum class FilterImplementation {
 /// every other point (an isolated point, one floating in front of the scene, a point near the
 /// camera) gets the exact search. The window can only overestimate a mean distance, and only
 /// of points whose neighbours spread beyond it; the threshold and the decisions are then the
-/// exact filter's arithmetic. Measured agreement with the exact keep/remove decisions at K = 10,
-/// w = 4: >= 99.5 % on the real Kinect frames and the synthetic one (tested). The PCL
+/// exact filter's arithmetic. Measured share of keep/remove decisions identical to the exact
+/// filter's at K = 10 (tested >= 99.5 %): w = 3: 99.76 - 99.96 % on the real Kinect frames,
+/// 99.92 - 99.998 % on the synthetic one (m = 1 and 3); w = 4: >= 99.96 % on all three. The PCL
 /// implementation and unorganized frames run the exact SOR.
 struct WindowedOutlierParams {
     StatisticalOutlierParams sor;  ///< K (mean_k > 0) and m as for the exact SOR
-    int half_window = 4;           ///< w: the window is (2w + 1)² pixels, in [1, 16]
+    int half_window = 3;           ///< w: the window is (2w + 1)² pixels, in [1, 16]
 
     /// Throws ConfigError `stream.filter.sorwindow: ...` naming the offending field.
     void Validate() const;
@@ -47,7 +48,8 @@ using FrameFilterParams = std::variant<PassThroughParams, VoxelGridParams, Stati
 /// What a frame filter did.
 struct FrameFilterResult {
     /// The filtered frame: organized with removed pixels set to NaN for pass-through, SOR
-    /// (exact or windowed) and ROR; unorganized (the voxel centroids) for the voxel grid. Header fields are copied.
+    /// (exact or windowed) and ROR; unorganized (the voxel centroids) for the voxel grid.
+    /// Header fields are copied.
     Frame frame;
     std::size_t points_in = 0;   ///< finite points of the input frame
     std::size_t points_out = 0;  ///< finite points of the output frame
@@ -76,11 +78,13 @@ struct FrameFilterResult {
 ///   short of K, the bound's window row by row, stopping at K neighbours. Points the window
 ///   cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the frame
 ///   through the bounding boxes of 8 × 8-pixel tiles: ROR skips every tile whose box is farther
-///   than the radius; SOR takes the tiles best first, in ascending box distance through boxes
-///   of 8 × 8 tiles, until the nearest box lies beyond its current K-th distance (and hands a
-///   point to the tiles as soon as its K-th distance so far would need a window twice the cap,
-///   as for a point floating in front of the scene). The float arithmetic is the oracle's, so
-///   kept points are identical (SOR ties aside, see RemoveStatisticalOutliers).
+///   than the radius; SOR defers these points (and, as soon as its K-th distance so far would
+///   need a window twice the cap, a point floating in front of the scene) to after the pass,
+///   then takes the tiles best first, in ascending box distance through boxes of 8 × 8 tiles,
+///   until the nearest box lies beyond the current K-th distance, with separate boxes for the
+///   deferred points (a tile box holding one spans the depth range between it and the scene).
+///   The float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
+///   RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
 /// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
 /// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
@@ -92,7 +96,7 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
 std::string FrameFilterName(const FrameFilterParams& params);
 
 /// Parses a filter spec of the CLI: `passthrough:<x|y|z>:<min>:<max>`, `voxelgrid:<leaf>`,
-/// `sor:<K>:<m>`, `ror:<r>:<K>` (mm), `sorwindow:<K>:<m>[:<w>]` (w = 4 when omitted). Throws
+/// `sor:<K>:<m>`, `ror:<r>:<K>` (mm), `sorwindow:<K>:<m>[:<w>]` (w = 3 when omitted). Throws
 /// ConfigError `stream.filter: ...` on a bad spec.
 FrameFilterParams ParseFrameFilter(const std::string& spec);
 
