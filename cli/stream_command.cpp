@@ -152,7 +152,8 @@ Action AddStreamCommand(CLI::App& app) {
         ->capture_default_str();
     s->add_option("--filter", send->filters,
                   "Filter spec, repeatable: passthrough:z:<min>:<max>, voxelgrid:<leaf>, "
-                  "sor:<K>:<m>, ror:<r>:<K> (mm)");
+                  "sor:<K>:<m>, sorwindow:<K>:<m>[:<w>] (window-only approximation), "
+                  "ror:<r>:<K> (mm)");
     s->add_flag("--pcl", send->pcl, "Use PCL's filter implementations");
     s->add_option("--codec", send->codec, "points-zstd, depth-zstd, depth-quantized-zstd")
         ->capture_default_str();
