@@ -1,3 +1,5 @@
+#include "pipewall/stream/frame_codec.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -5,7 +7,6 @@
 #include <random>
 
 #include "pipewall/error.h"
-#include "pipewall/stream/frame_codec.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
 #include "stream_test_support.h"
@@ -19,7 +20,8 @@ const Frame& RealDepthFrame() {
         f.camera_id = 3;
         f.sequence = 12345;
         f.capture_ns = 1'700'000'000'000'000'000;
-        f.pose = Eigen::Translation3f(10, 20, 30) * Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitY());
+        f.pose =
+            Eigen::Translation3f(10, 20, 30) * Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitY());
         return f;
     }();
     return frame;
@@ -76,24 +78,41 @@ TEST(FrameCodec, PointsZstdIsBitExactOnOrganizedAndUnorganizedFrames) {
     EXPECT_THROW(EncodeFrame(voxels, params), InputError);
 }
 
+// Depth error of the quantised codec at `step` mm over the frame's valid pixels (which must stay
+// exactly the valid ones), with the message size.
+struct QuantizedError {
+    double max = 0.0;
+    double rms = 0.0;
+    std::size_t message_bytes = 0;
+};
+
+QuantizedError QuantizedRoundTrip(const Frame& frame, double step) {
+    CodecParams params;
+    params.codec = FrameCodec::kDepthQuantizedZstd;
+    params.quant_step = step;
+    const auto message = EncodeFrame(frame, params);
+    const DecodedFrame decoded = DecodeFrame(message.data(), message.size());
+    QuantizedError e;
+    e.message_bytes = message.size();
+    double sum_squared = 0.0;
+    for (std::size_t i = 0; i < frame.points.size(); ++i) {
+        EXPECT_EQ(frame.points[i].allFinite(), decoded.frame.points[i].allFinite()) << i;
+        if (!frame.points[i].allFinite()) continue;
+        const double error = std::abs(frame.points[i].z() - decoded.frame.points[i].z());
+        e.max = std::max(e.max, error);
+        sum_squared += error * error;
+    }
+    e.rms = std::sqrt(sum_squared / frame.CountValid());
+    return e;
+}
+
 TEST(FrameCodec, QuantizedDepthErrorIsBoundedByHalfAStep) {
     const Frame& frame = RealDepthFrame();
     for (double step : {1.0, 4.0, 10.0}) {
-        CodecParams params;
-        params.codec = FrameCodec::kDepthQuantizedZstd;
-        params.quant_step = step;
-        const auto message = EncodeFrame(frame, params);
-        const DecodedFrame decoded = DecodeFrame(message.data(), message.size());
-        double max_error = 0.0;
-        for (std::size_t i = 0; i < frame.points.size(); ++i) {
-            ASSERT_EQ(frame.points[i].allFinite(), decoded.frame.points[i].allFinite());
-            if (!frame.points[i].allFinite()) continue;
-            max_error = std::max(max_error, double(std::abs(frame.points[i].z() -
-                                                            decoded.frame.points[i].z())));
-        }
-        EXPECT_LE(max_error, step / 2 + 1e-3) << "step " << step;
+        const QuantizedError e = QuantizedRoundTrip(frame, step);
+        EXPECT_LE(e.max, step / 2 + 1e-3) << "step " << step;
         if (step > 1.0) {
-            EXPECT_GT(max_error, step / 2 - 1.0);
+            EXPECT_GT(e.max, step / 2 - 1.0);
         }
     }
 }
@@ -132,7 +151,8 @@ Frame SyntheticHeaderFrame() {
     frame.camera_id = 5;
     frame.sequence = 77;
     frame.capture_ns = 1'700'000'000'123'456'789;
-    frame.pose = Eigen::Translation3f(-5, 7, 900) * Eigen::AngleAxisf(1.1f, Eigen::Vector3f::UnitY());
+    frame.pose =
+        Eigen::Translation3f(-5, 7, 900) * Eigen::AngleAxisf(1.1f, Eigen::Vector3f::UnitY());
     return frame;
 }
 
@@ -168,26 +188,13 @@ TEST(FrameCodec, LossyReconstructionErrorOfTheSyntheticSceneIsAtMostHalfAStep) {
     // its step alone: at most step / 2, and reaching it on so many pixels.
     const Frame frame = SyntheticHeaderFrame();
     for (double step : {2.0, 5.0, 16.0}) {
-        CodecParams params;
-        params.codec = FrameCodec::kDepthQuantizedZstd;
-        params.quant_step = step;
-        const auto message = EncodeFrame(frame, params);
-        const DecodedFrame decoded = DecodeFrame(message.data(), message.size());
-        double max_error = 0.0, sum_squared = 0.0;
-        for (std::size_t i = 0; i < frame.points.size(); ++i) {
-            ASSERT_EQ(frame.points[i].allFinite(), decoded.frame.points[i].allFinite());
-            if (!frame.points[i].allFinite()) continue;
-            const double error = std::abs(frame.points[i].z() - decoded.frame.points[i].z());
-            max_error = std::max(max_error, error);
-            sum_squared += error * error;
-        }
-        const double rms = std::sqrt(sum_squared / frame.CountValid());
-        EXPECT_LE(max_error, step / 2 + 1e-3) << step;
-        EXPECT_GE(max_error, step / 2 - 0.5) << step;
+        const QuantizedError e = QuantizedRoundTrip(frame, step);
+        EXPECT_LE(e.max, step / 2 + 1e-3) << step;
+        EXPECT_GE(e.max, step / 2 - 0.5) << step;
         // Uniform rounding error: rms = step / sqrt(12), within the mm grid's granularity.
-        EXPECT_NEAR(rms, step / std::sqrt(12.0), 0.15 * step) << step;
+        EXPECT_NEAR(e.rms, step / std::sqrt(12.0), 0.15 * step) << step;
         // Coarser steps compress better than the lossless codec.
-        EXPECT_LT(message.size(), EncodeFrame(frame, CodecParams{}).size()) << step;
+        EXPECT_LT(e.message_bytes, EncodeFrame(frame, CodecParams{}).size()) << step;
     }
 }
 
@@ -220,8 +227,8 @@ TEST(FrameCodec, DecodingWithoutBackProjectionKeepsTheDepthCodesAndReusesBuffers
         const DecodedFrame fresh = DecodeFrame(quantised_message.data(), quantised_message.size());
         EXPECT_TRUE(SamePoints(out.frame.points, fresh.frame.points));
         EXPECT_EQ(out.depth_step, 4.0f);
-        EXPECT_TRUE(SamePoints(
-            out.frame.points, BackProject(out.depth, out.frame.intrinsics, 4.0f).points));
+        EXPECT_TRUE(SamePoints(out.frame.points,
+                               BackProject(out.depth, out.frame.intrinsics, 4.0f).points));
     }
 }
 
