@@ -136,7 +136,9 @@ TEST_F(PipelineRun, HoleFillingFillsOnlySmallHolesAndMarksThem) {
             if (pipe.model.InHole(x, theta, small.wall)) {
                 small_filled += map.filled[k];
                 EXPECT_TRUE(std::isfinite(map.thickness[k]));
-                if (map.filled[k]) EXPECT_NEAR(map.thickness[k], pipe.model.Thickness(x, theta), 0.5);
+                if (map.filled[k]) {
+                    EXPECT_NEAR(map.thickness[k], pipe.model.Thickness(x, theta), 0.5);
+                }
             }
             if (pipe.model.InHole(x, theta, large.wall)) {
                 ++large_pixels;
