@@ -179,7 +179,9 @@ TEST(FrameCodec, DepthImageEncodingEqualsEncodingItsBackProjection) {
         ExpectSameHeader(frame, a.frame);
         EXPECT_TRUE(SamePoints(a.frame.points, b.frame.points)) << FrameCodecName(codec);
         EXPECT_EQ(a.valid_points, frame.CountValid());
-        if (codec == FrameCodec::kDepthZstd) EXPECT_TRUE(SamePoints(a.frame.points, frame.points));
+        if (codec == FrameCodec::kDepthZstd) {
+            EXPECT_TRUE(SamePoints(a.frame.points, frame.points));
+        }
     }
 }
 
