@@ -655,13 +655,18 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 nearest_of_four(padded, index, offsets.data(), ring_end[ring], ring_end[ring] / 2,
                                 slots);
                 bool settled[4] = {false, false, false, false};
+                // The bounds of the finite lanes, built once for all the rings.
+                std::optional<PixelBound> bounds[4];
+                for (int lane = 0; lane < lanes; ++lane) {
+                    const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
+                    if (IsFinite(p)) bounds[lane].emplace(p, frame.intrinsics, deviation);
+                }
                 const auto settle = [&] {
                     int open = 0;
                     for (int lane = 0; lane < lanes; ++lane) {
-                        const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
-                        if (!IsFinite(p)) continue;
+                        if (!bounds[lane]) continue;
                         const float kth = slots[k - 1][lane];
-                        const PixelBound bound(p, frame.intrinsics, deviation);
+                        const PixelBound& bound = *bounds[lane];
                         settled[lane] = kth != kInf &&
                                         (bound.Excludes(kth, ring) ||
                                          (ring >= accept_from && bound.Excludes(kth, kMaxWindow)));
