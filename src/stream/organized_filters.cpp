@@ -18,7 +18,7 @@
 #include <utility>
 
 #if defined(__SSE2__)
-#include <emmintrin.h>
+#include <immintrin.h>
 #endif
 
 #include "pipewall/error.h"
@@ -477,36 +477,27 @@ void VisitPaddedRing(const PaddedFrame& padded, int u, int v, int ring, const fl
     }
 }
 
-#if defined(__SSE2__)
-// The kSlots smallest squared distances (ascending, +inf when fewer) of each of the four pixels
-// starting at `index` to the pixels at `offsets` from it, one SIMD lane per pixel, merged into
-// slots[s][lane] (which hold the smallest so far): a branch-free sorted insertion (each slot
-// becomes max(previous slot, min(d, slot))), so no comparison outcome is ever predicted, except
-// that from offset skip_from on, where they rarely improve any lane, the insertion is skipped
-// when none does.
-template <int kSlots>
-void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
-                   std::size_t count, std::size_t skip_from, float (*slots)[4]);
-
-using NearestOfFourFunction = void (*)(const PaddedFrame&, std::size_t, const std::ptrdiff_t*,
-                                       std::size_t, std::size_t, float (*)[4]);
+// Pixels per group of the SIMD search: two SSE2 runs of four, or one AVX2 run of eight.
+constexpr int kGroupLanes = 8;
 constexpr int kMaxSlots = 16;
 
-// NearestOfFour<k> for k = 1 .. kMaxSlots: the slot count must be a constant for the slots to
-// stay in registers.
-template <std::size_t... I>
-constexpr std::array<NearestOfFourFunction, sizeof...(I)> NearestOfFourTable(
-    std::index_sequence<I...>) {
-    return {&NearestOfFour<int(I) + 1>...};
-}
+#if defined(__SSE2__)
+// slots[s * kGroupLanes + lane] = the s-th smallest squared distance of lane `lane`.
+using GroupSlots = float[kMaxSlots * kGroupLanes];
 
+// The kSlots smallest squared distances (ascending, +inf when fewer) of each of the four pixels
+// starting at `index` to the pixels at `offsets` from it, one SIMD lane per pixel, merged into
+// slots[s * kGroupLanes + lane] (which hold the smallest so far): a branch-free sorted insertion
+// (each slot becomes max(previous slot, min(d, slot))), so no comparison outcome is ever
+// predicted, except that from offset skip_from on, where they rarely improve any lane, the
+// insertion is skipped when none does.
 template <int kSlots>
 void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
-                   std::size_t count, std::size_t skip_from, float (*slots)[4]) {
+                   std::size_t count, std::size_t skip_from, float* slots) {
     const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
     const __m128 px = _mm_loadu_ps(x), py = _mm_loadu_ps(y), pz = _mm_loadu_ps(z);
     __m128 best[kSlots];
-    for (int s = 0; s < kSlots; ++s) best[s] = _mm_loadu_ps(slots[s]);
+    for (int s = 0; s < kSlots; ++s) best[s] = _mm_loadu_ps(slots + s * kGroupLanes);
     for (std::size_t i = 0; i < count; ++i) {
         const std::ptrdiff_t offset = offsets[i];
         const __m128 dx = _mm_sub_ps(px, _mm_loadu_ps(x + offset));
@@ -521,15 +512,79 @@ void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrd
         }
         best[0] = _mm_min_ps(d, best[0]);
     }
-    for (int s = 0; s < kSlots; ++s) _mm_storeu_ps(slots[s], best[s]);
+    for (int s = 0; s < kSlots; ++s) _mm_storeu_ps(slots + s * kGroupLanes, best[s]);
 }
 
-// RemoveStatisticalOutliers' mean distance of each lane's slots 1 .. k - 1 (double square roots
-// summed in ascending order, divided by mean_k, rounded to float), two lanes per SIMD double.
-void MeanOfFour(const float (*slots)[4], std::size_t k, int mean_k, float* mean) {
+// NearestOfFour for the kGroupLanes pixels from `index`, as two runs of four.
+template <int kSlots>
+void NearestOfGroup(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
+                    std::size_t count, std::size_t skip_from, float* slots) {
+    NearestOfFour<kSlots>(padded, index, offsets, count, skip_from, slots);
+    NearestOfFour<kSlots>(padded, index + 4, offsets, count, skip_from, slots + 4);
+}
+
+// NearestOfGroup in one AVX2 run of eight: the same float operations (no FMA), so the same
+// slots; selected at run time on CPUs that have AVX2.
+template <int kSlots>
+__attribute__((target("avx2"))) void NearestOfGroupAvx2(const PaddedFrame& padded,
+                                                        std::size_t index,
+                                                        const std::ptrdiff_t* offsets,
+                                                        std::size_t count, std::size_t skip_from,
+                                                        float* slots) {
+    const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
+    const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
+    __m256 best[kSlots];
+    for (int s = 0; s < kSlots; ++s) best[s] = _mm256_loadu_ps(slots + s * kGroupLanes);
+    for (std::size_t i = 0; i < count; ++i) {
+        const std::ptrdiff_t offset = offsets[i];
+        const __m256 dx = _mm256_sub_ps(px, _mm256_loadu_ps(x + offset));
+        const __m256 dy = _mm256_sub_ps(py, _mm256_loadu_ps(y + offset));
+        const __m256 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(z + offset));
+        const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                                       _mm256_mul_ps(dz, dz));
+        if (i >= skip_from &&
+            _mm256_movemask_ps(_mm256_cmp_ps(d, best[kSlots - 1], _CMP_LT_OQ)) == 0) {
+            continue;
+        }
+        // vminps returns its second operand on NaN, as minps.
+        for (int s = kSlots - 1; s > 0; --s) {
+            best[s] = _mm256_max_ps(best[s - 1], _mm256_min_ps(d, best[s]));
+        }
+        best[0] = _mm256_min_ps(d, best[0]);
+    }
+    for (int s = 0; s < kSlots; ++s) _mm256_storeu_ps(slots + s * kGroupLanes, best[s]);
+}
+
+using NearestOfGroupFunction = void (*)(const PaddedFrame&, std::size_t, const std::ptrdiff_t*,
+                                        std::size_t, std::size_t, float*);
+
+// NearestOfGroup<k> (or its AVX2 twin) for k = 1 .. kMaxSlots: the slot count must be a
+// constant for the slots to stay in registers.
+template <std::size_t... I>
+constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupTable(
+    std::index_sequence<I...>) {
+    return {&NearestOfGroup<int(I) + 1>...};
+}
+template <std::size_t... I>
+constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupAvx2Table(
+    std::index_sequence<I...>) {
+    return {&NearestOfGroupAvx2<int(I) + 1>...};
+}
+
+NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots) {
+    static constexpr auto kPlain = NearestOfGroupTable(std::make_index_sequence<kMaxSlots>());
+    static constexpr auto kAvx2 = NearestOfGroupAvx2Table(std::make_index_sequence<kMaxSlots>());
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    return (avx2 ? kAvx2 : kPlain)[slots - 1];
+}
+
+// RemoveStatisticalOutliers' mean distance of the slots 1 .. k - 1 of lanes 0 .. 3 of `slots`
+// (double square roots summed in ascending order, divided by mean_k, rounded to float), two
+// lanes per SIMD double.
+void MeanOfFour(const float* slots, std::size_t k, int mean_k, float* mean) {
     __m128d low = _mm_setzero_pd(), high = _mm_setzero_pd();
     for (std::size_t j = 1; j < k; ++j) {
-        const __m128 squared = _mm_loadu_ps(slots[j]);
+        const __m128 squared = _mm_loadu_ps(slots + j * kGroupLanes);
         low = _mm_add_pd(low, _mm_sqrt_pd(_mm_cvtps_pd(squared)));
         high = _mm_add_pd(high, _mm_sqrt_pd(_mm_cvtps_pd(_mm_movehl_ps(squared, squared))));
     }
@@ -572,6 +627,8 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     // at a time while at least two of the four pixels need it (the noisy synthetic scene needs
     // 9 × 9 pixels or more for half of its points).
     constexpr int kLastFourRing = 6;
+    // ... while at least this many of the group's pixels need the next ring.
+    constexpr int kMinOpen = 2;
     static_assert(kBlock < kLastFourRing && kLastFourRing <= kMaxWindow,
                   "the rings searched four at a time must fit the window cap");
     // Rings 1 .. kBlock, then up to kLastFourRing or the approximation's window; ring_end[r] =
@@ -589,7 +646,11 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     // The approximation accepts a window's K-th distance that proves the true neighbours within
     // the cap (window == 0: never).
     const int accept_from = window > 0 ? window : std::numeric_limits<int>::max();
-    float slots[kMaxSlots][4];
+#if defined(__SSE2__)
+    GroupSlots slots;
+    const NearestOfGroupFunction nearest_of_group =
+        k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k) : nullptr;
+#endif
     const auto store_mean = [&](std::size_t pixel) {
         double sum = 0.0;
         for (std::size_t j = 1; j < k; ++j) sum += std::sqrt(double(nearest[j]));
@@ -639,24 +700,21 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         store_mean(pixel);
     };
     for (int v = 0; v < height; ++v) {
-        for (int u = 0; u < width; u += 4) {
-            const int lanes = std::min(4, width - u);
+        for (int u = 0; u < width; u += kGroupLanes) {
+            const int lanes = std::min(kGroupLanes, width - u);
 #if defined(__SSE2__)
             if (k <= std::size_t(kMaxSlots)) {
-                static constexpr auto kNearestOfFour =
-                    NearestOfFourTable(std::make_index_sequence<kMaxSlots>());
-                const NearestOfFourFunction nearest_of_four = kNearestOfFour[k - 1];
                 const std::size_t index = padded.Index(u, v);
-                for (int lane = 0; lane < 4; ++lane) {
-                    slots[0][lane] = 0.0f;  // the pixel itself
-                    for (std::size_t j = 1; j < k; ++j) slots[j][lane] = kInf;
+                for (int lane = 0; lane < kGroupLanes; ++lane) {
+                    slots[lane] = 0.0f;  // the pixel itself
+                    for (std::size_t j = 1; j < k; ++j) slots[j * kGroupLanes + lane] = kInf;
                 }
                 int ring = window > 0 ? window : kBlock;
-                nearest_of_four(padded, index, offsets.data(), ring_end[ring], ring_end[ring] / 2,
-                                slots);
-                bool settled[4] = {false, false, false, false};
+                nearest_of_group(padded, index, offsets.data(), ring_end[ring],
+                                 ring_end[ring] / 2, slots);
+                bool settled[kGroupLanes] = {};
                 // The bounds of the finite lanes, built once for all the rings.
-                std::optional<PixelBound> bounds[4];
+                std::optional<PixelBound> bounds[kGroupLanes];
                 for (int lane = 0; lane < lanes; ++lane) {
                     const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
                     if (IsFinite(p)) bounds[lane].emplace(p, frame.intrinsics, deviation);
@@ -665,7 +723,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     int open = 0;
                     for (int lane = 0; lane < lanes; ++lane) {
                         if (!bounds[lane]) continue;
-                        const float kth = slots[k - 1][lane];
+                        const float kth = slots[(k - 1) * kGroupLanes + lane];
                         const PixelBound& bound = *bounds[lane];
                         settled[lane] = kth != kInf &&
                                         (bound.Excludes(kth, ring) ||
@@ -674,20 +732,22 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     }
                     return open;
                 };
-                for (int open = settle(); open >= 2 && ring < kLastFourRing; open = settle()) {
-                    nearest_of_four(padded, index, offsets.data() + ring_end[ring],
-                                    ring_end[ring + 1] - ring_end[ring], 0, slots);
+                for (int open = settle(); open >= kMinOpen && ring < kLastFourRing;
+                     open = settle()) {
+                    nearest_of_group(padded, index, offsets.data() + ring_end[ring],
+                                     ring_end[ring + 1] - ring_end[ring], 0, slots);
                     ++ring;
                 }
-                float mean[4];
+                float mean[kGroupLanes];
                 MeanOfFour(slots, k, params.mean_k, mean);
+                MeanOfFour(slots + 4, k, params.mean_k, mean + 4);
                 for (int lane = 0; lane < lanes; ++lane) {
-                    if (!IsFinite(points[std::size_t(v) * width + u + lane])) continue;
+                    if (!bounds[lane]) continue;
                     if (settled[lane]) {
                         mean_distance[std::size_t(v) * width + u + lane] = mean[lane];
                         continue;
                     }
-                    for (std::size_t j = 0; j < k; ++j) nearest[j] = slots[j][lane];
+                    for (std::size_t j = 0; j < k; ++j) nearest[j] = slots[j * kGroupLanes + lane];
                     search(u + lane, v, ring);
                 }
                 continue;
