@@ -626,7 +626,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     // The rings after the block up to this one are searched four pixels at a time too, one ring
     // at a time while at least two of the four pixels need it (the noisy synthetic scene needs
     // 9 × 9 pixels or more for half of its points).
-    constexpr int kLastFourRing = 6;
+    constexpr int kLastFourRing = 8;
     // ... while at least this many of the group's pixels need the next ring.
     constexpr int kMinOpen = 2;
     static_assert(kBlock < kLastFourRing && kLastFourRing <= kMaxWindow,
@@ -648,8 +648,11 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     const int accept_from = window > 0 ? window : std::numeric_limits<int>::max();
 #if defined(__SSE2__)
     GroupSlots slots;
+    // Slot 0 is the pixel itself at distance 0, which no other distance displaces (an equal one
+    // goes after it): the SIMD search keeps slots 1 .. k - 1 only.
     const NearestOfGroupFunction nearest_of_group =
-        k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k) : nullptr;
+        k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k - 1) : nullptr;
+    float* const other_slots = slots + kGroupLanes;
 #endif
     const auto store_mean = [&](std::size_t pixel) {
         double sum = 0.0;
@@ -711,7 +714,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 }
                 int ring = window > 0 ? window : kBlock;
                 nearest_of_group(padded, index, offsets.data(), ring_end[ring],
-                                 ring_end[ring] / 2, slots);
+                                 ring_end[ring] / 2, other_slots);
                 bool settled[kGroupLanes] = {};
                 // The bounds of the finite lanes, built once for all the rings.
                 std::optional<PixelBound> bounds[kGroupLanes];
@@ -735,7 +738,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 for (int open = settle(); open >= kMinOpen && ring < kLastFourRing;
                      open = settle()) {
                     nearest_of_group(padded, index, offsets.data() + ring_end[ring],
-                                     ring_end[ring + 1] - ring_end[ring], 0, slots);
+                                     ring_end[ring + 1] - ring_end[ring], 0, other_slots);
                     ++ring;
                 }
                 float mean[kGroupLanes];
