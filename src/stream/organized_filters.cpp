@@ -571,11 +571,16 @@ constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupAvx2Tab
     return {&NearestOfGroupAvx2<int(I) + 1>...};
 }
 
+// Whether the CPU runs the AVX2 twins.
+bool HasAvx2() {
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    return avx2;
+}
+
 NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots) {
     static constexpr auto kPlain = NearestOfGroupTable(std::make_index_sequence<kMaxSlots>());
     static constexpr auto kAvx2 = NearestOfGroupAvx2Table(std::make_index_sequence<kMaxSlots>());
-    static const bool avx2 = __builtin_cpu_supports("avx2");
-    return (avx2 ? kAvx2 : kPlain)[slots - 1];
+    return (HasAvx2() ? kAvx2 : kPlain)[slots - 1];
 }
 
 // RemoveStatisticalOutliers' mean distance of the slots 1 .. k - 1 of lanes 0 .. 3 of `slots`
@@ -591,6 +596,21 @@ void MeanOfFour(const float* slots, std::size_t k, int mean_k, float* mean) {
     const __m128d divisor = _mm_set1_pd(double(mean_k));
     _mm_storeu_ps(mean, _mm_movelh_ps(_mm_cvtpd_ps(_mm_div_pd(low, divisor)),
                                       _mm_cvtpd_ps(_mm_div_pd(high, divisor))));
+}
+
+// MeanOfFour for all kGroupLanes lanes, four per AVX double run: the same double operations.
+__attribute__((target("avx2"))) void MeanOfGroupAvx2(const float* slots, std::size_t k,
+                                                     int mean_k, float* mean) {
+    __m256d low = _mm256_setzero_pd(), high = _mm256_setzero_pd();
+    for (std::size_t j = 1; j < k; ++j) {
+        low = _mm256_add_pd(low,
+                            _mm256_sqrt_pd(_mm256_cvtps_pd(_mm_loadu_ps(slots + j * kGroupLanes))));
+        high = _mm256_add_pd(
+            high, _mm256_sqrt_pd(_mm256_cvtps_pd(_mm_loadu_ps(slots + j * kGroupLanes + 4))));
+    }
+    const __m256d divisor = _mm256_set1_pd(double(mean_k));
+    _mm_storeu_ps(mean, _mm256_cvtpd_ps(_mm256_div_pd(low, divisor)));
+    _mm_storeu_ps(mean + 4, _mm256_cvtpd_ps(_mm256_div_pd(high, divisor)));
 }
 #endif
 
@@ -653,6 +673,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     const NearestOfGroupFunction nearest_of_group =
         k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k - 1) : nullptr;
     float* const other_slots = slots + kGroupLanes;
+    const bool avx2 = HasAvx2();
 #endif
     const auto store_mean = [&](std::size_t pixel) {
         double sum = 0.0;
@@ -713,8 +734,10 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     for (std::size_t j = 1; j < k; ++j) slots[j * kGroupLanes + lane] = kInf;
                 }
                 int ring = window > 0 ? window : kBlock;
-                nearest_of_group(padded, index, offsets.data(), ring_end[ring],
-                                 ring_end[ring] / 2, other_slots);
+                // From ring 2 on, distances that improve no lane are common enough for the
+                // skip to pay for its branch.
+                nearest_of_group(padded, index, offsets.data(), ring_end[ring], ring_end[1],
+                                 other_slots);
                 bool settled[kGroupLanes] = {};
                 // The bounds of the finite lanes, built once for all the rings.
                 std::optional<PixelBound> bounds[kGroupLanes];
@@ -742,8 +765,12 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     ++ring;
                 }
                 float mean[kGroupLanes];
-                MeanOfFour(slots, k, params.mean_k, mean);
-                MeanOfFour(slots + 4, k, params.mean_k, mean + 4);
+                if (avx2) {
+                    MeanOfGroupAvx2(slots, k, params.mean_k, mean);
+                } else {
+                    MeanOfFour(slots, k, params.mean_k, mean);
+                    MeanOfFour(slots + 4, k, params.mean_k, mean + 4);
+                }
                 for (int lane = 0; lane < lanes; ++lane) {
                     if (!bounds[lane]) continue;
                     if (settled[lane]) {
