@@ -363,7 +363,7 @@ void SelectThroughCloud(const Frame& frame, FrameFilterResult& result, Run run) 
 }
 
 // The frame as structure of arrays with a NaN border of kPad pixels: pixel windows up to the
-// caps (and SIMD runs of four reaching three pixels past them) read without bounds checks, and
+// caps (and SIMD runs of eight reaching seven pixels past them) read without bounds checks, and
 // the border, like invalid pixels, never passes a distance comparison. Kept per thread so a
 // stream of frames allocates it once.
 class PaddedFrame {
@@ -640,20 +640,19 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         nearest[i] = squared;
     };
     // Every point needs at least the window of half-width kBlock (the bound's slack and margin
-    // exceed two pixels): for K < kMaxSlots it is searched four pixels at a time (NearestOfFour),
-    // the rings beyond and larger K one pixel at a time.
+    // exceed two pixels): for K < kMaxSlots it is searched kGroupLanes pixels at a time
+    // (NearestOfGroup), the rings beyond and larger K one pixel at a time.
     constexpr int kBlock = 3;
-    // The rings after the block up to this one are searched four pixels at a time too, one ring
-    // at a time while at least two of the four pixels need it (the noisy synthetic scene needs
-    // 9 × 9 pixels or more for half of its points).
-    constexpr int kLastFourRing = 8;
-    // ... while at least this many of the group's pixels need the next ring.
+    // The rings after the block up to this one are searched kGroupLanes pixels at a time too,
+    // one ring at a time while at least kMinOpen of them need it (the noisy synthetic scene
+    // needs 9 × 9 pixels or more for half of its points).
+    constexpr int kLastGroupRing = 8;
     constexpr int kMinOpen = 2;
-    static_assert(kBlock < kLastFourRing && kLastFourRing <= kMaxWindow,
-                  "the rings searched four at a time must fit the window cap");
-    // Rings 1 .. kBlock, then up to kLastFourRing or the approximation's window; ring_end[r] =
+    static_assert(kBlock < kLastGroupRing && kLastGroupRing <= kMaxWindow,
+                  "the rings searched by groups must fit the window cap");
+    // Rings 1 .. kBlock, then up to kLastGroupRing or the approximation's window; ring_end[r] =
     // offsets of rings 1 .. r.
-    const int last_ring = std::max(kLastFourRing, window);
+    const int last_ring = std::max(kLastGroupRing, window);
     std::vector<std::ptrdiff_t> offsets;
     std::vector<std::size_t> ring_end(last_ring + 1, 0);
     for (int ring = 1; ring <= last_ring; ++ring) {
@@ -758,7 +757,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     }
                     return open;
                 };
-                for (int open = settle(); open >= kMinOpen && ring < kLastFourRing;
+                for (int open = settle(); open >= kMinOpen && ring < kLastGroupRing;
                      open = settle()) {
                     nearest_of_group(padded, index, offsets.data() + ring_end[ring],
                                      ring_end[ring + 1] - ring_end[ring], 0, other_slots);

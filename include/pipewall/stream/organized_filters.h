@@ -72,8 +72,9 @@ struct FrameFilterResult {
 ///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once the
 ///   window's K-th nearest distance (SOR) or the radius (ROR) fits this bound, plus twice
 ///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer. SOR
-///   (K < 16) takes the K + 1 smallest distances of the 7 × 7 window (and of the 9 × 9 one when
-///   needed) for four pixels at once, one SIMD lane each, then grows the window ring by ring
+///   (K < 16) takes the K + 1 smallest distances of the 7 × 7 window (and of up to the 17 × 17
+///   one when needed) for eight pixels at once, one SIMD lane each (AVX2 when the CPU has it,
+///   chosen at run time, else SSE2; the same float operations), then grows the window ring by ring
 ///   until the K-th fits the bound; ROR counts a 5 × 7 block first and, for the points it leaves
 ///   short of K, the bound's window row by row, stopping at K neighbours. Points the window
 ///   cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the frame
