@@ -65,4 +65,20 @@ std::string FormatNumber(double value) {
     return out.str();
 }
 
+double PassThroughFieldValue(const Eigen::Vector3f& p, PassThroughField field) {
+    switch (field) {
+        case PassThroughField::kX: return p.x();
+        case PassThroughField::kY: return p.y();
+        case PassThroughField::kZ: return p.z();
+        case PassThroughField::kRadius: return std::hypot(double(p.y()), double(p.z()));
+    }
+    return 0.0;
+}
+
+double SorThreshold::Threshold(double multiplier) const {
+    const double count = static_cast<double>(count_);
+    const double variance = (squared_sum_ - sum_ * sum_ / count) / (count - 1.0);
+    return sum_ / count + multiplier * std::sqrt(variance);
+}
+
 }  // namespace pipewall::detail

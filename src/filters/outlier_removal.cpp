@@ -170,15 +170,9 @@ FilterResult RemoveStatisticalOutliers(const PointCloud& cloud,
             mean_distance[i] = static_cast<float>(sum / mean_k);
         }
     });
-    double sum = 0.0, squared_sum = 0.0;
-    for (float d : mean_distance) {
-        const float square = d * d;
-        sum += d;
-        squared_sum += square;
-    }
-    const double count = static_cast<double>(n);
-    const double variance = (squared_sum - sum * sum / count) / (count - 1.0);
-    const double threshold = sum / count + params.multiplier * std::sqrt(variance);
+    detail::SorThreshold statistics;
+    for (float d : mean_distance) statistics.Add(d);
+    const double threshold = statistics.Threshold(params.multiplier);
     summary << ", multiplier=" << detail::FormatNumber(params.multiplier)
            << ", threshold=" << detail::FormatNumber(threshold) << " mm";
 

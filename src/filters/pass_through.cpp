@@ -22,16 +22,6 @@ const char* FieldName(PassThroughField field) {
     return "?";
 }
 
-double FieldValue(const Eigen::Vector3f& p, PassThroughField field) {
-    switch (field) {
-        case PassThroughField::kX: return p.x();
-        case PassThroughField::kY: return p.y();
-        case PassThroughField::kZ: return p.z();
-        case PassThroughField::kRadius: return std::hypot(double(p.y()), double(p.z()));
-    }
-    return 0.0;
-}
-
 }  // namespace
 
 void PassThroughParams::Validate() const {
@@ -53,7 +43,7 @@ FilterResult PassThrough(const PointCloud& cloud, const PassThroughParams& param
     detail::CheckFilterInput(cloud, kWhere);
     std::vector<std::uint32_t> kept;
     for (std::size_t i = 0; i < cloud.size(); ++i) {
-        const double v = FieldValue(cloud.points[i], params.field);
+        const double v = detail::PassThroughFieldValue(cloud.points[i], params.field);
         const bool inside = v >= params.min && v <= params.max;
         if (inside != params.negative) kept.push_back(static_cast<std::uint32_t>(i));
     }

@@ -21,6 +21,7 @@
 #include <immintrin.h>
 #endif
 
+#include "filters/detail/filter_support.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -337,16 +338,6 @@ void SetUnorganized(FrameFilterResult& result, std::vector<Eigen::Vector3f> poin
     result.frame.height = 1;
     result.points_out = points.size();
     result.frame.points = std::move(points);
-}
-
-double FieldValue(const Eigen::Vector3f& p, PassThroughField field) {
-    switch (field) {
-        case PassThroughField::kX: return p.x();
-        case PassThroughField::kY: return p.y();
-        case PassThroughField::kZ: return p.z();
-        case PassThroughField::kRadius: return std::hypot(double(p.y()), double(p.z()));
-    }
-    return 0.0;
 }
 
 // Selection of the unorganized pipewall filters, mapped back to pixels.
@@ -821,17 +812,11 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     }
     // Threshold exactly as RemoveStatisticalOutliers (and PCL) computes it, over the points in
     // pixel order.
-    double sum = 0.0, squared_sum = 0.0;
+    detail::SorThreshold statistics;
     for (std::size_t pixel = 0; pixel < frame.points.size(); ++pixel) {
-        if (!IsFinite(points[pixel])) continue;
-        const float d = mean_distance[pixel];
-        const float square = d * d;
-        sum += d;
-        squared_sum += square;
+        if (IsFinite(points[pixel])) statistics.Add(mean_distance[pixel]);
     }
-    const double count = static_cast<double>(n);
-    const double variance = (squared_sum - sum * sum / count) / (count - 1.0);
-    const double threshold = sum / count + params.multiplier * std::sqrt(variance);
+    const double threshold = statistics.Threshold(params.multiplier);
     MaskFrame(frame, result,
               [&](std::size_t pixel) { return !(mean_distance[pixel] > threshold); });
 }
@@ -1116,7 +1101,7 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
         RunPcl(frame, params, result);
     } else if (const auto* pass = std::get_if<PassThroughParams>(&params)) {
         MaskFrame(frame, result, [&](std::size_t pixel) {
-            const double value = FieldValue(frame.points[pixel], pass->field);
+            const double value = detail::PassThroughFieldValue(frame.points[pixel], pass->field);
             return (value >= pass->min && value <= pass->max) != pass->negative;
         });
     } else if (const auto* voxel = std::get_if<VoxelGridParams>(&params)) {
