@@ -111,11 +111,8 @@ void VisitRing(int width, int height, int u, int v, int ring, Visit visit) {
 // lies at most slope·d'/(z - d') + 2·deviation pixels from p's pixel, d' = d with slack.
 class PixelBound {
    public:
-    PixelBound(const Eigen::Vector3f& p, const CameraIntrinsics& k, double deviation)
-        : z_(p.z()), margin_(2.0 * deviation) {
-        const double x = p.x(), y = p.y();
-        slope_ = std::max(k.fx * std::sqrt(x * x + z_ * z_), k.fy * std::sqrt(y * y + z_ * z_)) / z_;
-    }
+    PixelBound(double z, double slope, double deviation)
+        : z_(z), margin_(2.0 * deviation), slope_(slope) {}
 
     /// Pixel half-width of a window holding every point within distance d; infinite when
     /// d >= z (or z <= 0).
@@ -136,12 +133,62 @@ class PixelBound {
     }
 
    private:
-    double z_, margin_, slope_ = 0.0;
+    double z_, margin_, slope_;
 };
+
+// PixelBound's slope, max(fx·sqrt(x² + z²), fy·sqrt(y² + z²)) / z, bounded from above per
+// column and per row: a point of pixel (u, v) has |x / z| <= (|u - cx| + deviation) / fx (and
+// likewise y), so the slope needs no square root per point.
+class PixelSlopes {
+   public:
+    PixelSlopes(const Frame& frame, double deviation)
+        : columns_(Axis(frame.width, frame.intrinsics.fx, frame.intrinsics.cx, deviation)),
+          rows_(Axis(frame.height, frame.intrinsics.fy, frame.intrinsics.cy, deviation)) {}
+
+    double At(int u, int v) const { return std::max(columns_[u], rows_[v]); }
+
+    /// The bound of the point p at pixel (u, v).
+    PixelBound Bound(const Eigen::Vector3f& p, int u, int v, double deviation) const {
+        return PixelBound(p.z(), At(u, v), deviation);
+    }
+
+   private:
+    static std::vector<double> Axis(int size, double focal, double centre, double deviation) {
+        std::vector<double> slopes(size);
+        for (int i = 0; i < size; ++i) {
+            const double tangent = (std::abs(i - centre) + deviation) / focal;
+            slopes[i] = focal * std::sqrt(tangent * tangent + 1.0);
+        }
+        return slopes;
+    }
+
+    std::vector<double> columns_, rows_;
+};
+
+// Lower bound on the squared distance from p to any point of the box [lo, hi] (+inf for an empty
+// box, lo = +inf and hi = -inf). In float: each gap is one correctly rounded subtraction, so the
+// bound is within a few float roundings (~3e-7 relative) of the true one, far inside the
+// searches' 1e-5 relative slack.
+inline float BoxSquaredDistance(const float* lo, const float* hi, const float* p) {
+    float sum = 0.0f;
+    for (int axis = 0; axis < 3; ++axis) {
+        const float gap = std::max(std::max(lo[axis] - p[axis], p[axis] - hi[axis]), 0.0f);
+        sum += gap * gap;
+    }
+    return sum;
+}
+
+// A squared-distance bound widened by the searches' slack; +inf stays below no finite box
+// distance (FLT_MAX), so an empty box is never visited.
+inline float SlackLimit(double squared) {
+    return static_cast<float>(
+        std::min(squared * (1.0 + 1e-5) + 1e-9, double(std::numeric_limits<float>::max())));
+}
 
 // Axis-aligned boxes of the finite points of kTile × kTile pixel tiles, built in one pass: they
 // settle the points the pixel window cannot (the box distance bounds every point inside a tile)
-// at a fraction of a k-d tree's build cost.
+// at a fraction of a k-d tree's build cost. The boxes of kGroup × kGroup tiles are stored
+// together (group-major, structure of arrays) so that one loop measures a whole group.
 class TileBoxes {
    public:
     static constexpr int kTile = 8;
@@ -153,24 +200,21 @@ class TileBoxes {
         : frame_(frame),
           tiles_u_((frame.width + kTile - 1) / kTile),
           tiles_v_((frame.height + kTile - 1) / kTile),
-          boxes_(std::size_t(tiles_u_) * tiles_v_) {
+          groups_u_((tiles_u_ + kGroup - 1) / kGroup),
+          groups_v_((tiles_v_ + kGroup - 1) / kGroup),
+          tiles_(std::size_t(groups_u_) * groups_v_ * kGroupTiles),
+          groups_(std::size_t(groups_u_) * groups_v_) {
         for (int v = 0; v < frame.height; ++v) {
             for (int u = 0; u < frame.width; ++u) {
-                const Eigen::Vector3f& p = frame.points[std::size_t(v) * frame.width + u];
                 const std::size_t pixel = std::size_t(v) * frame.width + u;
+                const Eigen::Vector3f& p = frame.points[pixel];
                 if (IsFinite(p) && (members == nullptr || (*members)[pixel] == member)) {
-                    boxes_[Tile(u / kTile, v / kTile)].extend(p);
+                    tiles_.Extend(Slot(u / kTile, v / kTile), p);
                 }
             }
         }
-        groups_u_ = (tiles_u_ + kGroup - 1) / kGroup;
-        groups_v_ = (tiles_v_ + kGroup - 1) / kGroup;
-        groups_.resize(std::size_t(groups_u_) * groups_v_);
-        for (int y = 0; y < tiles_v_; ++y) {
-            for (int x = 0; x < tiles_u_; ++x) {
-                const std::size_t group = std::size_t(y / kGroup) * groups_u_ + x / kGroup;
-                groups_[group].extend(boxes_[Tile(x, y)]);
-            }
+        for (std::size_t slot = 0; slot < tiles_.size(); ++slot) {
+            groups_.Extend(slot / kGroupTiles, tiles_, slot);
         }
     }
 
@@ -182,33 +226,40 @@ class TileBoxes {
     template <class Bound, class Visit>
     void SearchNearest(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound,
                        Visit visit) const {
-        // Min-heap of (box distance, node): node < 0 is group -node - 1, else a tile.
-        thread_local std::vector<std::pair<double, int>> heap;
+        const float q[3] = {p.x(), p.y(), p.z()};
+        // Min-heap of (box distance, node) of the boxes within the bound when measured: node < 0
+        // is group -node - 1, else a tile slot.
+        thread_local std::vector<std::pair<float, int>> heap;
         heap.clear();
-        const auto push = [&](double distance, int node) {
-            heap.emplace_back(distance, node);
-            std::push_heap(heap.begin(), heap.end(), std::greater<>());
+        const auto push_within = [&](const Boxes& boxes, std::size_t first, std::size_t count,
+                                     int (*node)(std::size_t)) {
+            for (std::size_t chunk = first; chunk < first + count; chunk += kGroupTiles) {
+                const std::size_t size = std::min<std::size_t>(kGroupTiles, first + count - chunk);
+                float distance[kGroupTiles];
+                for (std::size_t i = 0; i < size; ++i) {
+                    distance[i] = boxes.SquaredDistance(chunk + i, q);
+                }
+                const float limit = SlackLimit(bound());
+                for (std::size_t i = 0; i < size; ++i) {
+                    if (distance[i] <= limit) {
+                        heap.emplace_back(distance[i], node(chunk + i));
+                        std::push_heap(heap.begin(), heap.end(), std::greater<>());
+                    }
+                }
+            }
         };
-        for (std::size_t g = 0; g < groups_.size(); ++g) {
-            if (!groups_[g].isEmpty()) push(BoxSquaredDistance(groups_[g], p), -int(g) - 1);
-        }
+        push_within(groups_, 0, groups_.size(), [](std::size_t g) { return -int(g) - 1; });
         while (!heap.empty()) {
             const auto [distance, node] = heap.front();
-            if (distance > double(bound()) * (1.0 + 1e-5) + 1e-9) return;
+            if (distance > SlackLimit(bound())) return;
             std::pop_heap(heap.begin(), heap.end(), std::greater<>());
             heap.pop_back();
             if (node < 0) {
-                const int group = -node - 1;
-                const int gx = group % groups_u_, gy = group / groups_u_;
-                for (int y = gy * kGroup; y < std::min(tiles_v_, (gy + 1) * kGroup); ++y) {
-                    for (int x = gx * kGroup; x < std::min(tiles_u_, (gx + 1) * kGroup); ++x) {
-                        const Eigen::AlignedBox3f& box = boxes_[Tile(x, y)];
-                        if (!box.isEmpty()) push(BoxSquaredDistance(box, p), int(Tile(x, y)));
-                    }
-                }
+                push_within(tiles_, std::size_t(-node - 1) * kGroupTiles, kGroupTiles,
+                            [](std::size_t slot) { return int(slot); });
                 continue;
             }
-            const int x = node % tiles_u_, y = node / tiles_u_;
+            const auto [x, y] = TileOf(std::size_t(node));
             const int y1 = std::min(frame_.height, (y + 1) * kTile);
             const int x1 = std::min(frame_.width, (x + 1) * kTile);
             const int x0 = x * kTile;
@@ -230,15 +281,13 @@ class TileBoxes {
     template <class Bound, class Done, class Visit>
     void Search(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound, Done done,
                 Visit visit) const {
+        const float q[3] = {p.x(), p.y(), p.z()};
         const int tu = u / kTile, tv = v / kTile;
         const int last = std::max({tu, tiles_u_ - 1 - tu, tv, tiles_v_ - 1 - tv});
         for (int ring = 0; ring <= last; ++ring) {
             if (ring >= 2 && done((ring - 1) * kTile + 1)) return;
             VisitRing(tiles_u_, tiles_v_, tu, tv, ring, [&](int x, int y) {
-                const Eigen::AlignedBox3f& box = boxes_[Tile(x, y)];
-                if (box.isEmpty()) return;
-                const double limit = bound();
-                if (BoxSquaredDistance(box, p) > limit * (1.0 + 1e-5) + 1e-9) return;
+                if (tiles_.SquaredDistance(Slot(x, y), q) > SlackLimit(bound())) return;
                 const int y1 = std::min(frame_.height, (y + 1) * kTile);
                 const int x1 = std::min(frame_.width, (x + 1) * kTile);
                 for (int py = y * kTile; py < y1; ++py) {
@@ -253,25 +302,51 @@ class TileBoxes {
     }
 
    private:
-    std::size_t Tile(int x, int y) const { return std::size_t(y) * tiles_u_ + x; }
+    static constexpr int kGroup = 8;
+    static constexpr int kGroupTiles = kGroup * kGroup;
 
-    static double BoxSquaredDistance(const Eigen::AlignedBox3f& box, const Eigen::Vector3f& p) {
-        double sum = 0.0;
-        for (int axis = 0; axis < 3; ++axis) {
-            const double gap = std::max({0.0, double(box.min()[axis]) - p[axis],
-                                         double(p[axis]) - box.max()[axis]});
-            sum += gap * gap;
+    // Boxes as structure of arrays, empty ones +inf .. -inf.
+    struct Boxes {
+        explicit Boxes(std::size_t count) {
+            for (auto& axis : lo) axis.assign(count, std::numeric_limits<float>::infinity());
+            for (auto& axis : hi) axis.assign(count, -std::numeric_limits<float>::infinity());
         }
-        return sum;
+        std::size_t size() const { return lo[0].size(); }
+        void Extend(std::size_t box, const Eigen::Vector3f& p) {
+            for (int axis = 0; axis < 3; ++axis) {
+                lo[axis][box] = std::min(lo[axis][box], p[axis]);
+                hi[axis][box] = std::max(hi[axis][box], p[axis]);
+            }
+        }
+        void Extend(std::size_t box, const Boxes& other, std::size_t other_box) {
+            for (int axis = 0; axis < 3; ++axis) {
+                lo[axis][box] = std::min(lo[axis][box], other.lo[axis][other_box]);
+                hi[axis][box] = std::max(hi[axis][box], other.hi[axis][other_box]);
+            }
+        }
+        float SquaredDistance(std::size_t box, const float* p) const {
+            const float box_lo[3] = {lo[0][box], lo[1][box], lo[2][box]};
+            const float box_hi[3] = {hi[0][box], hi[1][box], hi[2][box]};
+            return BoxSquaredDistance(box_lo, box_hi, p);
+        }
+        std::array<std::vector<float>, 3> lo, hi;
+    };
+
+    // Group-major slot of tile (x, y).
+    std::size_t Slot(int x, int y) const {
+        const std::size_t group = std::size_t(y / kGroup) * groups_u_ + x / kGroup;
+        return group * kGroupTiles + std::size_t(y % kGroup) * kGroup + x % kGroup;
+    }
+    std::pair<int, int> TileOf(std::size_t slot) const {
+        const int group = int(slot / kGroupTiles), within = int(slot % kGroupTiles);
+        return {group % groups_u_ * kGroup + within % kGroup,
+                group / groups_u_ * kGroup + within / kGroup};
     }
 
-    static constexpr int kGroup = 8;
-
     const Frame& frame_;
-    int tiles_u_, tiles_v_;
-    std::vector<Eigen::AlignedBox3f> boxes_;
-    int groups_u_ = 0, groups_v_ = 0;
-    std::vector<Eigen::AlignedBox3f> groups_;  // boxes of kGroup × kGroup tiles
+    int tiles_u_, tiles_v_, groups_u_, groups_v_;
+    Boxes tiles_;   // group-major slots; the slots beyond the frame's tiles stay empty
+    Boxes groups_;  // boxes of kGroup × kGroup tiles
 };
 
 // The finite points of a frame with their pixel → compact index map.
@@ -616,6 +691,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                          std::to_string(params.mean_k) + " points, got " + std::to_string(n));
     }
     const double deviation = MaxPixelDeviation(frame);
+    const PixelSlopes slopes(frame, deviation);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
     PaddedFrame& padded = ThreadPaddedFrame(frame);
@@ -682,7 +758,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         const std::size_t pixel = std::size_t(v) * width + u;
         const Eigen::Vector3f p = points[pixel];
         const float q[3] = {p.x(), p.y(), p.z()};
-        const PixelBound bound(p, frame.intrinsics, deviation);
+        const PixelBound bound = slopes.Bound(p, u, v, deviation);
         // Settled once every point at least `ring` pixels away is provably farther than the
         // k-th nearest so far.
         const auto settled_beyond = [&](int ring) {
@@ -728,25 +804,28 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 // skip to pay for its branch.
                 nearest_of_group(padded, index, offsets.data(), ring_end[ring], ring_end[1],
                                  other_slots);
-                bool settled[kGroupLanes] = {};
-                // The bounds of the finite lanes, built once for all the rings.
-                std::optional<PixelBound> bounds[kGroupLanes];
+                // Bit `lane` set while the lane holds a finite point its window has not settled
+                // yet (a settled lane stays settled: its k-th distance only falls).
+                unsigned open_lanes = 0;
                 for (int lane = 0; lane < lanes; ++lane) {
-                    const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
-                    if (IsFinite(p)) bounds[lane].emplace(p, frame.intrinsics, deviation);
+                    const bool valid = IsFinite(points[std::size_t(v) * width + u + lane]);
+                    open_lanes |= unsigned(valid) << lane;
                 }
+                const unsigned finite = open_lanes;
                 const auto settle = [&] {
-                    int open = 0;
-                    for (int lane = 0; lane < lanes; ++lane) {
-                        if (!bounds[lane]) continue;
+                    for (unsigned left = open_lanes; left != 0; left &= left - 1) {
+                        const int lane = __builtin_ctz(left);
                         const float kth = slots[(k - 1) * kGroupLanes + lane];
-                        const PixelBound& bound = *bounds[lane];
-                        settled[lane] = kth != kInf &&
-                                        (bound.Excludes(kth, ring) ||
-                                         (ring >= accept_from && bound.Excludes(kth, kMaxWindow)));
-                        open += !settled[lane];
+                        if (kth == kInf) continue;
+                        const PixelBound bound =
+                            slopes.Bound(points[std::size_t(v) * width + u + lane], u + lane, v,
+                                         deviation);
+                        if (bound.Excludes(kth, ring) ||
+                            (ring >= accept_from && bound.Excludes(kth, kMaxWindow))) {
+                            open_lanes &= ~(1u << lane);
+                        }
                     }
-                    return open;
+                    return __builtin_popcount(open_lanes);
                 };
                 for (int open = settle(); open >= kMinOpen && ring < kLastGroupRing;
                      open = settle()) {
@@ -762,8 +841,8 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     MeanOfFour(slots + 4, k, params.mean_k, mean + 4);
                 }
                 for (int lane = 0; lane < lanes; ++lane) {
-                    if (!bounds[lane]) continue;
-                    if (settled[lane]) {
+                    if (!(finite >> lane & 1u)) continue;
+                    if (!(open_lanes >> lane & 1u)) {
                         mean_distance[std::size_t(v) * width + u + lane] = mean[lane];
                         continue;
                     }
@@ -824,6 +903,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
 void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                         FrameFilterResult& result) {
     const double deviation = MaxPixelDeviation(frame);
+    const PixelSlopes slopes(frame, deviation);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
     const PaddedFrame& padded = ThreadPaddedFrame(frame);
@@ -861,7 +941,7 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                     continue;
                 }
             }
-            const double needed = PixelBound(p, frame.intrinsics, deviation).Window(params.radius);
+            const double needed = slopes.Bound(p, u, v, deviation).Window(params.radius);
             const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
             const bool bounded = needed <= kMaxRadiusWindow || whole_image <= kMaxRadiusWindow;
             const int half = std::min(whole_image, needed <= kMaxRadiusWindow
