@@ -22,6 +22,7 @@
 #endif
 
 #include "filters/detail/filter_support.h"
+#include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -165,6 +166,69 @@ class PixelSlopes {
     std::vector<double> columns_, rows_;
 };
 
+// The frame as structure of arrays with a NaN border of kPad pixels: pixel windows up to the
+// caps (and SIMD runs of eight reaching seven pixels past them) read without bounds checks, and
+// the border, like invalid pixels, never passes a distance comparison. Kept per thread so a
+// stream of frames allocates it once.
+class PaddedFrame {
+   public:
+    static constexpr int kPad = std::max(kMaxWindow, kMaxRadiusWindow) + 4;
+
+    void Fill(const Frame& frame) {
+        width_ = frame.width;
+        height_ = frame.height;
+        stride_ = width_ + 2 * kPad;
+        const std::size_t size = std::size_t(stride_) * (height_ + 2 * kPad);
+        for (auto* axis : {&x_, &y_, &z_}) axis->assign(size, kNaN);
+        for (int v = 0; v < height_; ++v) {
+            const Eigen::Vector3f* row = frame.points.data() + std::size_t(v) * width_;
+            const std::size_t base = Index(0, v);
+            for (int u = 0; u < width_; ++u) {
+                if (!IsFinite(row[u])) continue;
+                x_[base + u] = row[u].x();
+                y_[base + u] = row[u].y();
+                z_[base + u] = row[u].z();
+            }
+        }
+    }
+
+    std::size_t Index(int u, int v) const {
+        return std::size_t(v + kPad) * stride_ + std::size_t(u + kPad);
+    }
+    int stride() const { return stride_; }
+    const float* x() const { return x_.data(); }
+    const float* y() const { return y_.data(); }
+    const float* z() const { return z_.data(); }
+
+    /// Squared distances from p to the four pixels starting at `index` along the row (see
+    /// SquaredDistances4).
+    unsigned Distances4(std::size_t index, const float* p, float limit, float* out) const {
+        return SquaredDistances4(x_.data() + index, y_.data() + index, z_.data() + index, p, limit,
+                                 out);
+    }
+
+    /// Makes the pixel at `index` invalid (NaN).
+    void Invalidate(std::size_t index) { x_[index] = y_[index] = z_[index] = kNaN; }
+
+    float Distance(std::size_t index, const float* p) const {
+        const float dx = p[0] - x_[index], dy = p[1] - y_[index], dz = p[2] - z_[index];
+        float sum = dx * dx;
+        sum += dy * dy;
+        sum += dz * dz;
+        return sum;
+    }
+
+   private:
+    int width_ = 0, height_ = 0, stride_ = 0;
+    std::vector<float> x_, y_, z_;
+};
+
+PaddedFrame& ThreadPaddedFrame(const Frame& frame) {
+    thread_local PaddedFrame padded;
+    padded.Fill(frame);
+    return padded;
+}
+
 // Lower bound on the squared distance from p to any point of the box [lo, hi] (+inf for an empty
 // box, lo = +inf and hi = -inf). In float: each gap is one correctly rounded subtraction, so the
 // bound is within a few float roundings (~3e-7 relative) of the true one, far inside the
@@ -193,10 +257,8 @@ class TileBoxes {
    public:
     static constexpr int kTile = 8;
 
-    /// Boxes of the finite points, or with `members`, of those whose members[pixel] == `member`
-    /// (whose visitors skip the other pixels).
-    explicit TileBoxes(const Frame& frame, const std::vector<std::uint8_t>* members = nullptr,
-                       std::uint8_t member = 1)
+    /// Boxes of the valid pixels of `padded`, the structure of arrays of `frame`.
+    TileBoxes(const Frame& frame, const PaddedFrame& padded)
         : frame_(frame),
           tiles_u_((frame.width + kTile - 1) / kTile),
           tiles_v_((frame.height + kTile - 1) / kTile),
@@ -205,12 +267,9 @@ class TileBoxes {
           tiles_(std::size_t(groups_u_) * groups_v_ * kGroupTiles),
           groups_(std::size_t(groups_u_) * groups_v_) {
         for (int v = 0; v < frame.height; ++v) {
-            for (int u = 0; u < frame.width; ++u) {
-                const std::size_t pixel = std::size_t(v) * frame.width + u;
-                const Eigen::Vector3f& p = frame.points[pixel];
-                if (IsFinite(p) && (members == nullptr || (*members)[pixel] == member)) {
-                    tiles_.Extend(Slot(u / kTile, v / kTile), p);
-                }
+            for (int x = 0; x < tiles_u_; ++x) {
+                tiles_.Extend(Slot(x, v / kTile), padded, padded.Index(x * kTile, v),
+                              std::min(kTile, frame.width - x * kTile));
             }
         }
         for (std::size_t slot = 0; slot < tiles_.size(); ++slot) {
@@ -312,10 +371,18 @@ class TileBoxes {
             for (auto& axis : hi) axis.assign(count, -std::numeric_limits<float>::infinity());
         }
         std::size_t size() const { return lo[0].size(); }
-        void Extend(std::size_t box, const Eigen::Vector3f& p) {
+        // By the `count` pixels of `padded` from `index`: std::min(box, value) and
+        // std::max(box, value) keep the box when the value is NaN (an invalid pixel).
+        void Extend(std::size_t box, const PaddedFrame& padded, std::size_t index, int count) {
+            const float* axes[3] = {padded.x() + index, padded.y() + index, padded.z() + index};
             for (int axis = 0; axis < 3; ++axis) {
-                lo[axis][box] = std::min(lo[axis][box], p[axis]);
-                hi[axis][box] = std::max(hi[axis][box], p[axis]);
+                float low = lo[axis][box], high = hi[axis][box];
+                for (int i = 0; i < count; ++i) {
+                    low = std::min(low, axes[axis][i]);
+                    high = std::max(high, axes[axis][i]);
+                }
+                lo[axis][box] = low;
+                hi[axis][box] = high;
             }
         }
         void Extend(std::size_t box, const Boxes& other, std::size_t other_box) {
@@ -426,69 +493,6 @@ void SelectThroughCloud(const Frame& frame, FrameFilterResult& result, Run run) 
         // "every point was removed" is a valid stream frame; other input errors were ruled out.
     }
     MaskFrame(frame, result, [&](std::size_t pixel) { return keep[index.compact(pixel)] != 0; });
-}
-
-// The frame as structure of arrays with a NaN border of kPad pixels: pixel windows up to the
-// caps (and SIMD runs of eight reaching seven pixels past them) read without bounds checks, and
-// the border, like invalid pixels, never passes a distance comparison. Kept per thread so a
-// stream of frames allocates it once.
-class PaddedFrame {
-   public:
-    static constexpr int kPad = std::max(kMaxWindow, kMaxRadiusWindow) + 4;
-
-    void Fill(const Frame& frame) {
-        width_ = frame.width;
-        height_ = frame.height;
-        stride_ = width_ + 2 * kPad;
-        const std::size_t size = std::size_t(stride_) * (height_ + 2 * kPad);
-        for (auto* axis : {&x_, &y_, &z_}) axis->assign(size, kNaN);
-        for (int v = 0; v < height_; ++v) {
-            const Eigen::Vector3f* row = frame.points.data() + std::size_t(v) * width_;
-            const std::size_t base = Index(0, v);
-            for (int u = 0; u < width_; ++u) {
-                if (!IsFinite(row[u])) continue;
-                x_[base + u] = row[u].x();
-                y_[base + u] = row[u].y();
-                z_[base + u] = row[u].z();
-            }
-        }
-    }
-
-    std::size_t Index(int u, int v) const {
-        return std::size_t(v + kPad) * stride_ + std::size_t(u + kPad);
-    }
-    int stride() const { return stride_; }
-    const float* x() const { return x_.data(); }
-    const float* y() const { return y_.data(); }
-    const float* z() const { return z_.data(); }
-
-    /// Squared distances from p to the four pixels starting at `index` along the row (see
-    /// SquaredDistances4).
-    unsigned Distances4(std::size_t index, const float* p, float limit, float* out) const {
-        return SquaredDistances4(x_.data() + index, y_.data() + index, z_.data() + index, p, limit,
-                                 out);
-    }
-
-    /// Makes the pixel at `index` invalid (NaN).
-    void Invalidate(std::size_t index) { x_[index] = y_[index] = z_[index] = kNaN; }
-
-    float Distance(std::size_t index, const float* p) const {
-        const float dx = p[0] - x_[index], dy = p[1] - y_[index], dz = p[2] - z_[index];
-        float sum = dx * dx;
-        sum += dy * dy;
-        sum += dz * dz;
-        return sum;
-    }
-
-   private:
-    int width_ = 0, height_ = 0, stride_ = 0;
-    std::vector<float> x_, y_, z_;
-};
-
-PaddedFrame& ThreadPaddedFrame(const Frame& frame) {
-    thread_local PaddedFrame padded;
-    padded.Fill(frame);
-    return padded;
 }
 
 // Calls visit(d²) for the pixels of row `row` from column `first` to `last` whose squared
@@ -861,31 +865,35 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         }
     }
     if (!deferred.empty()) {
-        // Most of them float in front of the scene (random depths): the boxes of tiles holding
-        // one would span the whole depth range and never be skipped, so the deferred points
-        // get their own tile boxes, and the scene's boxes hold the rest.
-        std::vector<std::uint8_t> loner(frame.points.size(), 0);
-        for (const Deferred& d : deferred) loner[d.pixel] = 1;
-        const TileBoxes scene(frame, &loner, 0), loners(frame, &loner, 1);
-        // The scene's tiles are read four pixels at a time from the padded frame, where the
-        // deferred points are now invalid; the few deferred ones pixel by pixel.
-        for (const Deferred& d : deferred) padded.Invalidate(padded.Index(d.u, d.v));
+        // Most of them float in front of the scene (random depths): a tile box holding one would
+        // span the depth range between it and the scene and never be skipped, so the scene's
+        // boxes leave them out (they are made invalid in the padded frame, whose windows have
+        // been searched), and a k-d tree over the deferred points alone finds those of them
+        // within the k-th distance the scene leaves.
+        PointCloud loners;
+        loners.points.reserve(deferred.size());
+        for (const Deferred& d : deferred) {
+            loners.points.push_back(points[d.pixel]);
+            padded.Invalidate(padded.Index(d.u, d.v));
+        }
+        const TileBoxes scene(frame, padded);
+        const detail::PointTree loner_tree(loners);
+        std::vector<std::pair<std::uint32_t, float>> matches;
         for (std::size_t i = 0; i < deferred.size(); ++i) {
             const Deferred& d = deferred[i];
             std::copy_n(deferred_nearest.begin() + i * k, k, nearest.begin());
             const Eigen::Vector3f p = points[d.pixel];
             const float q[3] = {p.x(), p.y(), p.z()};
-            loners.SearchNearest(p, d.u, d.v, d.ring, limit, [&](int x0, int x1, int row) {
-                for (std::size_t other = std::size_t(row) * width + x0;
-                     other <= std::size_t(row) * width + x1; ++other) {
-                    if (!loner[other]) continue;
-                    const float squared = SquaredDistance(p, points[other]);
-                    if (squared < nearest[k - 1]) insert(squared);
-                }
-            });
             scene.SearchNearest(p, d.u, d.v, d.ring, limit, [&](int x0, int x1, int row) {
                 VisitRowRun(padded, x0, x1, row, q, limit, insert);
             });
+            loner_tree.Within(p, limit(), matches);
+            for (const auto& [other, squared] : matches) {
+                // The point itself is nearest[0]; the others in its window are counted.
+                const Deferred& o = deferred[other];
+                const bool in_window = std::abs(o.u - d.u) <= d.ring && std::abs(o.v - d.v) <= d.ring;
+                if (other != i && !in_window && squared < nearest[k - 1]) insert(squared);
+            }
             store_mean(d.pixel);
         }
     }
@@ -956,7 +964,7 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             }
             if (count < k && !bounded) {
                 ++result.tree_fallbacks;
-                if (!tiles) tiles.emplace(frame);
+                if (!tiles) tiles.emplace(frame, padded);
                 tiles->Search(
                     p, u, v, kMaxRadiusWindow, [&] { return count < k ? squared_radius : -1.0; },
                     [&](int ring) { return count >= k || ring > needed; },

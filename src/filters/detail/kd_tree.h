@@ -48,6 +48,13 @@ class PointTree {
     /// < `squared_radius`.
     std::size_t CountWithin(const Eigen::Vector3f& query, float squared_radius) const {
         std::vector<std::pair<std::uint32_t, float>> matches;
+        return Within(query, squared_radius, matches);
+    }
+
+    /// The points (the query itself included when in the cloud) at squared distance
+    /// < `squared_radius` as (index, squared distance) in `matches`, unsorted; returns how many.
+    std::size_t Within(const Eigen::Vector3f& query, float squared_radius,
+                       std::vector<std::pair<std::uint32_t, float>>& matches) const {
         nanoflann::SearchParams params;
         params.sorted = false;
         return tree_.radiusSearch(query.data(), squared_radius, matches, params);
