@@ -124,13 +124,14 @@ class PixelBound {
     }
 
     /// True when every point outside the ring-window (at least ring + 1 pixels from p) is
-    /// provably farther than sqrt(squared): Window(sqrt(squared)) <= ring, cross-multiplied so
-    /// that no division is needed.
+    /// provably farther than sqrt(squared): pixel offsets are whole, so one within
+    /// Window(sqrt(squared)) < ring + 1 is at most `ring`; cross-multiplied so that no division
+    /// is needed.
     bool Excludes(double squared, int ring) const {
-        const double r = ring - margin_;
+        const double r = ring + 1 - margin_;
         if (!(r > 0.0) || !(z_ > 0.0)) return false;
         const double d = std::sqrt(squared) * (1.0 + kRelativeSlack) + kAbsoluteSlack;
-        return d * (slope_ + r) <= r * z_;
+        return d * (slope_ + r) < r * z_;
     }
 
    private:
@@ -710,13 +711,14 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         for (; i > 0 && nearest[i - 1] > squared; --i) nearest[i] = nearest[i - 1];
         nearest[i] = squared;
     };
-    // Every point needs at least the window of half-width kBlock (the bound's slack and margin
-    // exceed two pixels): for K < kMaxSlots it is searched kGroupLanes pixels at a time
-    // (NearestOfGroup), the rings beyond and larger K one pixel at a time.
+    // Every point first gets the window of half-width kBlock, which settles most of them (82 %
+    // of the noisy synthetic scene's at K = 10; a block of 2 measured slower): for K < kMaxSlots
+    // it is searched kGroupLanes pixels at a time (NearestOfGroup), the rings beyond and larger
+    // K one pixel at a time.
     constexpr int kBlock = 3;
     // The rings after the block up to this one are searched kGroupLanes pixels at a time too,
-    // one ring at a time while at least kMinOpen of them need it (the noisy synthetic scene
-    // needs 9 × 9 pixels or more for half of its points).
+    // one ring at a time while at least kMinOpen of them need it (the synthetic scene settles
+    // 15 % of its points at ring 4, 1.5 % at ring 5).
     constexpr int kLastGroupRing = 8;
     constexpr int kMinOpen = 2;
     static_assert(kBlock < kLastGroupRing && kLastGroupRing <= kMaxWindow,
@@ -951,10 +953,11 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             }
             const double needed = slopes.Bound(p, u, v, deviation).Window(params.radius);
             const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
-            const bool bounded = needed <= kMaxRadiusWindow || whole_image <= kMaxRadiusWindow;
-            const int half = std::min(whole_image, needed <= kMaxRadiusWindow
-                                                       ? static_cast<int>(std::ceil(needed))
-                                                       : kMaxRadiusWindow);
+            // Pixel offsets are whole: a neighbour lies at most floor(needed) pixels away.
+            const bool fits = needed < kMaxRadiusWindow + 1;
+            const bool bounded = fits || whole_image <= kMaxRadiusWindow;
+            const int half = std::min(
+                whole_image, fits ? static_cast<int>(std::floor(needed)) : kMaxRadiusWindow);
             count = 0;
             // Rows outward from the centre, stopping as soon as K neighbours are counted.
             for (int row = 0; row <= 2 * half && count < k; ++row) {

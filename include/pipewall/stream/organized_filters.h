@@ -22,7 +22,7 @@ enum class FilterImplementation {
 /// Statistical outlier removal scored over a fixed pixel window: the documented approximation of
 /// the exact SOR for frames whose depth noise exceeds the pixel spacing (the synthetic Kinect
 /// scene at 3 m: sigma ~13 mm against 5.7 mm between pixels), where the exact search must grow
-/// the window of half the points beyond 9 × 9 pixels. A point's mean distance is taken over the
+/// the window of 18 % of the points beyond 7 × 7 pixels. A point's mean distance is taken over the
 /// K nearest of the (2w + 1)² pixels around it, unproven, whenever that K-th distance shows the
 /// true neighbours within 16 pixels of it (the exact filter's window cap, see FilterFrame);
 /// every other point (an isolated point, one floating in front of the scene, a point near the
@@ -69,21 +69,22 @@ struct FrameFilterResult {
 ///   same voxels, order and double centroids), run on this thread.
 /// - SOR and ROR (pipewall) search a square pixel window around each point instead of a k-d tree.
 ///   A point q within 3D distance d of p (d < z_p) projects at most
-///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once the
-///   window's K-th nearest distance (SOR) or the radius (ROR) fits this bound, plus twice
-///   MaxPixelDeviation, inside the window, the window's answer is the k-d tree's answer. SOR
-///   (K < 16) takes the K + 1 smallest distances of the 7 × 7 window (and of up to the 17 × 17
-///   one when needed) for eight pixels at once, one SIMD lane each (AVX2 when the CPU has it,
-///   chosen at run time, else SSE2; the same float operations), then grows the window ring by ring
-///   until the K-th fits the bound; ROR counts a 5 × 7 block first and, for the points it leaves
-///   short of K, the bound's window row by row, stopping at K neighbours. Points the window
-///   cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the frame
-///   through the bounding boxes of 8 × 8-pixel tiles: ROR skips every tile whose box is farther
-///   than the radius; SOR defers these points (and, as soon as its K-th distance so far would
-///   need a window twice the cap, a point floating in front of the scene) to after the pass,
-///   then takes the tiles best first, in ascending box distance through boxes of 8 × 8 tiles,
-///   until the nearest box lies beyond the current K-th distance, with separate boxes for the
-///   deferred points (a tile box holding one spans the depth range between it and the scene).
+///   fx·d·sqrt(x_p² + z_p²) / ((z_p - d)·z_p) columns (and likewise rows) from p, so once this
+///   bound for the window's K-th nearest distance (SOR) or the radius (ROR), plus twice
+///   MaxPixelDeviation, is below w + 1 (pixel offsets are whole), the window of half-width w
+///   holds the k-d tree's answer. SOR (K < 16) takes the K + 1 smallest distances of the 7 × 7
+///   window (and of up to the 17 × 17 one when needed) for eight pixels at once, one SIMD lane
+///   each (AVX2 when the CPU has it, chosen at run time, else SSE2; the same float operations),
+///   then grows the window ring by ring until the K-th fits the bound; ROR counts a 5 × 7 block
+///   first and, for the points it leaves short of K, the bound's window row by row, stopping at
+///   K neighbours. Points the window cannot settle within 16 pixels (SOR) or 24 pixels (ROR)
+///   search the rest of the frame through the bounding boxes of 8 × 8-pixel tiles: ROR skips
+///   every tile whose box is farther than the radius; SOR defers these points (and, as soon as
+///   its K-th distance so far would need a window twice the cap, a point floating in front of
+///   the scene) to after the pass, then takes the tiles of the other points best first, in
+///   ascending box distance through boxes of 8 × 8 tiles, until the nearest box lies beyond the
+///   current K-th distance, and the deferred points within it from a k-d tree of their own (a
+///   tile box holding one would span the depth range between it and the scene).
 ///   The float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
 ///   RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
