@@ -280,56 +280,25 @@ class TileBoxes {
 
     /// Calls visit(x0, x1, row) for the pixel runs [x0, x1] of every tile that may hold a point
     /// at squared distance < bound() from p, outside the square window of half-width `skip`
-    /// around (u, v), tiles in ascending box distance (best first, through the boxes of
-    /// kGroup × kGroup tiles), so that bound() falls fast for a point whose neighbours are far
-    /// away in the image (an isolated point, one floating in front of the scene).
+    /// around (u, v): the groups of kGroup × kGroup tiles in ascending box distance, and within
+    /// each its tiles in ascending box distance (nearly best first, without a heap), so that
+    /// bound() falls fast for a point whose neighbours are far away in the image (an isolated
+    /// point, one floating in front of the scene).
     template <class Bound, class Visit>
     void SearchNearest(const Eigen::Vector3f& p, int u, int v, int skip, Bound bound,
                        Visit visit) const {
         const float q[3] = {p.x(), p.y(), p.z()};
-        // Min-heap of (box distance, node) of the boxes within the bound when measured: node < 0
-        // is group -node - 1, else a tile slot.
-        thread_local std::vector<std::pair<float, int>> heap;
-        heap.clear();
-        const auto push_within = [&](const Boxes& boxes, std::size_t first, std::size_t count,
-                                     int (*node)(std::size_t)) {
-            for (std::size_t chunk = first; chunk < first + count; chunk += kGroupTiles) {
-                const std::size_t size = std::min<std::size_t>(kGroupTiles, first + count - chunk);
-                float distance[kGroupTiles];
-                for (std::size_t i = 0; i < size; ++i) {
-                    distance[i] = boxes.SquaredDistance(chunk + i, q);
-                }
-                const float limit = SlackLimit(bound());
-                for (std::size_t i = 0; i < size; ++i) {
-                    if (distance[i] <= limit) {
-                        heap.emplace_back(distance[i], node(chunk + i));
-                        std::push_heap(heap.begin(), heap.end(), std::greater<>());
-                    }
-                }
-            }
-        };
-        push_within(groups_, 0, groups_.size(), [](std::size_t g) { return -int(g) - 1; });
-        while (!heap.empty()) {
-            const auto [distance, node] = heap.front();
-            if (distance > SlackLimit(bound())) return;
-            std::pop_heap(heap.begin(), heap.end(), std::greater<>());
-            heap.pop_back();
-            if (node < 0) {
-                push_within(tiles_, std::size_t(-node - 1) * kGroupTiles, kGroupTiles,
-                            [](std::size_t slot) { return int(slot); });
-                continue;
-            }
-            const auto [x, y] = TileOf(std::size_t(node));
-            const int y1 = std::min(frame_.height, (y + 1) * kTile);
-            const int x1 = std::min(frame_.width, (x + 1) * kTile);
-            const int x0 = x * kTile;
-            for (int py = y * kTile; py < y1; ++py) {
-                if (std::abs(py - v) > skip) {
-                    visit(x0, x1 - 1, py);
-                    continue;
-                }
-                if (x0 < u - skip) visit(x0, std::min(x1 - 1, u - skip - 1), py);
-                if (x1 - 1 > u + skip) visit(std::max(x0, u + skip + 1), x1 - 1, py);
+        // A group or a tile beyond the current bound ends its list (the bound only falls), so
+        // every tile within the final bound is visited.
+        thread_local std::vector<std::pair<float, int>> groups, tiles;
+        Within(groups_, 0, groups_.size(), q, SlackLimit(bound()), groups);
+        for (const auto& [group_distance, group] : groups) {
+            if (group_distance > SlackLimit(bound())) return;
+            Within(tiles_, std::size_t(group) * kGroupTiles, kGroupTiles, q, SlackLimit(bound()),
+                   tiles);
+            for (const auto& [tile_distance, slot] : tiles) {
+                if (tile_distance > SlackLimit(bound())) break;
+                VisitTile(std::size_t(slot), u, v, skip, visit);
             }
         }
     }
@@ -399,6 +368,41 @@ class TileBoxes {
         }
         std::array<std::vector<float>, 3> lo, hi;
     };
+
+    // (box distance, box) of the boxes first .. first + count - 1 within `limit`, ascending.
+    static void Within(const Boxes& boxes, std::size_t first, std::size_t count, const float* q,
+                       float limit, std::vector<std::pair<float, int>>& within) {
+        within.clear();
+        for (std::size_t chunk = first; chunk < first + count; chunk += kGroupTiles) {
+            const std::size_t size = std::min<std::size_t>(kGroupTiles, first + count - chunk);
+            float distance[kGroupTiles];
+            for (std::size_t i = 0; i < size; ++i) {
+                distance[i] = boxes.SquaredDistance(chunk + i, q);
+            }
+            for (std::size_t i = 0; i < size; ++i) {
+                if (distance[i] <= limit) within.emplace_back(distance[i], int(chunk + i));
+            }
+        }
+        std::sort(within.begin(), within.end());
+    }
+
+    // Calls visit(x0, x1, row) for the pixel runs of tile `slot` outside the square window of
+    // half-width `skip` around (u, v).
+    template <class Visit>
+    void VisitTile(std::size_t slot, int u, int v, int skip, Visit visit) const {
+        const auto [x, y] = TileOf(slot);
+        const int y1 = std::min(frame_.height, (y + 1) * kTile);
+        const int x1 = std::min(frame_.width, (x + 1) * kTile);
+        const int x0 = x * kTile;
+        for (int py = y * kTile; py < y1; ++py) {
+            if (std::abs(py - v) > skip) {
+                visit(x0, x1 - 1, py);
+                continue;
+            }
+            if (x0 < u - skip) visit(x0, std::min(x1 - 1, u - skip - 1), py);
+            if (x1 - 1 > u + skip) visit(std::max(x0, u + skip + 1), x1 - 1, py);
+        }
+    }
 
     // Group-major slot of tile (x, y).
     std::size_t Slot(int x, int y) const {
