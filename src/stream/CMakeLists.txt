@@ -17,3 +17,9 @@ pipewall_add_module(stream
 target_include_directories(pipewall_stream SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 # The organized SOR/ROR must round their float distances exactly as the k-d tree oracle does.
 set_source_files_properties(organized_filters.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The SOR's AVX2 search kernels, chosen at run time on CPUs that have AVX2.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
+    target_sources(pipewall_stream PRIVATE nearest_avx2.cpp)
+    set_source_files_properties(nearest_avx2.cpp PROPERTIES COMPILE_OPTIONS
+                                "-mavx2;-ffp-contract=off")
+endif()

@@ -10,6 +10,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -24,6 +25,7 @@
 #include "filters/detail/filter_support.h"
 #include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"
+#include "stream/detail/nearest_network.h"
 
 namespace pipewall {
 
@@ -552,110 +554,52 @@ void VisitPaddedRing(const PaddedFrame& padded, int u, int v, int ring, const fl
     }
 }
 
-// Pixels per group of the SIMD search: two SSE2 runs of four, or one AVX2 run of eight.
-constexpr int kGroupLanes = 8;
-constexpr int kMaxSlots = 16;
+using detail::kGroupLanes;
+using detail::kMaxSlots;
+using detail::NearestOfGroupFunction;
 
 #if defined(__SSE2__)
 // slots[s * kGroupLanes + lane] = the s-th smallest squared distance of lane `lane`.
 using GroupSlots = float[kMaxSlots * kGroupLanes];
 
-// The kSlots smallest squared distances (ascending, +inf when fewer) of each of the four pixels
-// starting at `index` to the pixels at `offsets` from it, one SIMD lane per pixel, merged into
-// slots[s * kGroupLanes + lane] (which hold the smallest so far): a branch-free sorted insertion
-// (each slot becomes max(previous slot, min(d, slot))), so no comparison outcome is ever
-// predicted, except that from offset skip_from on, where they rarely improve any lane, the
-// insertion is skipped when none does.
+struct Sse2Lanes {
+    using V = __m128;
+    static V Load(const float* p) { return _mm_loadu_ps(p); }
+    static void Store(float* p, V v) { _mm_storeu_ps(p, v); }
+    static V Broadcast(float value) { return _mm_set1_ps(value); }
+    static V Add(V a, V b) { return _mm_add_ps(a, b); }
+    static V Sub(V a, V b) { return _mm_sub_ps(a, b); }
+    static V Mul(V a, V b) { return _mm_mul_ps(a, b); }
+    static V Min(V a, V b) { return _mm_min_ps(a, b); }
+    static V Max(V a, V b) { return _mm_max_ps(a, b); }
+};
+
+// The group as two SSE2 runs of four.
 template <int kSlots>
-void NearestOfFour(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
-                   std::size_t count, std::size_t skip_from, float* slots) {
-    const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
-    const __m128 px = _mm_loadu_ps(x), py = _mm_loadu_ps(y), pz = _mm_loadu_ps(z);
-    __m128 best[kSlots];
-    for (int s = 0; s < kSlots; ++s) best[s] = _mm_loadu_ps(slots + s * kGroupLanes);
-    for (std::size_t i = 0; i < count; ++i) {
-        const std::ptrdiff_t offset = offsets[i];
-        const __m128 dx = _mm_sub_ps(px, _mm_loadu_ps(x + offset));
-        const __m128 dy = _mm_sub_ps(py, _mm_loadu_ps(y + offset));
-        const __m128 dz = _mm_sub_ps(pz, _mm_loadu_ps(z + offset));
-        const __m128 d =
-            _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
-        if (i >= skip_from && _mm_movemask_ps(_mm_cmplt_ps(d, best[kSlots - 1])) == 0) continue;
-        // minps returns its second operand on NaN: invalid pixels leave the slots unchanged.
-        for (int s = kSlots - 1; s > 0; --s) {
-            best[s] = _mm_max_ps(best[s - 1], _mm_min_ps(d, best[s]));
-        }
-        best[0] = _mm_min_ps(d, best[0]);
-    }
-    for (int s = 0; s < kSlots; ++s) _mm_storeu_ps(slots + s * kGroupLanes, best[s]);
+void NearestOfGroup(const float* x, const float* y, const float* z, const std::ptrdiff_t* offsets,
+                    std::size_t count, float* slots) {
+    detail::NearestOfRun<Sse2Lanes, kSlots>(x, y, z, offsets, count, slots);
+    detail::NearestOfRun<Sse2Lanes, kSlots>(x + 4, y + 4, z + 4, offsets, count, slots + 4);
 }
 
-// NearestOfFour for the kGroupLanes pixels from `index`, as two runs of four.
-template <int kSlots>
-void NearestOfGroup(const PaddedFrame& padded, std::size_t index, const std::ptrdiff_t* offsets,
-                    std::size_t count, std::size_t skip_from, float* slots) {
-    NearestOfFour<kSlots>(padded, index, offsets, count, skip_from, slots);
-    NearestOfFour<kSlots>(padded, index + 4, offsets, count, skip_from, slots + 4);
-}
-
-// NearestOfGroup in one AVX2 run of eight: the same float operations (no FMA), so the same
-// slots; selected at run time on CPUs that have AVX2.
-template <int kSlots>
-__attribute__((target("avx2"))) void NearestOfGroupAvx2(const PaddedFrame& padded,
-                                                        std::size_t index,
-                                                        const std::ptrdiff_t* offsets,
-                                                        std::size_t count, std::size_t skip_from,
-                                                        float* slots) {
-    const float *x = padded.x() + index, *y = padded.y() + index, *z = padded.z() + index;
-    const __m256 px = _mm256_loadu_ps(x), py = _mm256_loadu_ps(y), pz = _mm256_loadu_ps(z);
-    __m256 best[kSlots];
-    for (int s = 0; s < kSlots; ++s) best[s] = _mm256_loadu_ps(slots + s * kGroupLanes);
-    for (std::size_t i = 0; i < count; ++i) {
-        const std::ptrdiff_t offset = offsets[i];
-        const __m256 dx = _mm256_sub_ps(px, _mm256_loadu_ps(x + offset));
-        const __m256 dy = _mm256_sub_ps(py, _mm256_loadu_ps(y + offset));
-        const __m256 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(z + offset));
-        const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
-                                       _mm256_mul_ps(dz, dz));
-        if (i >= skip_from &&
-            _mm256_movemask_ps(_mm256_cmp_ps(d, best[kSlots - 1], _CMP_LT_OQ)) == 0) {
-            continue;
-        }
-        // vminps returns its second operand on NaN, as minps.
-        for (int s = kSlots - 1; s > 0; --s) {
-            best[s] = _mm256_max_ps(best[s - 1], _mm256_min_ps(d, best[s]));
-        }
-        best[0] = _mm256_min_ps(d, best[0]);
-    }
-    for (int s = 0; s < kSlots; ++s) _mm256_storeu_ps(slots + s * kGroupLanes, best[s]);
-}
-
-using NearestOfGroupFunction = void (*)(const PaddedFrame&, std::size_t, const std::ptrdiff_t*,
-                                        std::size_t, std::size_t, float*);
-
-// NearestOfGroup<k> (or its AVX2 twin) for k = 1 .. kMaxSlots: the slot count must be a
-// constant for the slots to stay in registers.
+// NearestOfGroup<k> for k = 1 .. kMaxSlots: the slot count must be a constant for the slots to
+// stay in registers.
 template <std::size_t... I>
 constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupTable(
     std::index_sequence<I...>) {
     return {&NearestOfGroup<int(I) + 1>...};
 }
-template <std::size_t... I>
-constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupAvx2Table(
-    std::index_sequence<I...>) {
-    return {&NearestOfGroupAvx2<int(I) + 1>...};
-}
 
-// Whether the CPU runs the AVX2 twins.
+// Whether the AVX2 kernels run: the CPU has AVX2 and the environment does not set
+// PIPEWALL_DISABLE_AVX2 (which the tests use to check the SSE2 ones).
 bool HasAvx2() {
-    static const bool avx2 = __builtin_cpu_supports("avx2");
-    return avx2;
+    static const bool cpu = __builtin_cpu_supports("avx2");
+    return cpu && std::getenv("PIPEWALL_DISABLE_AVX2") == nullptr;
 }
 
-NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots) {
+NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots, bool avx2) {
     static constexpr auto kPlain = NearestOfGroupTable(std::make_index_sequence<kMaxSlots>());
-    static constexpr auto kAvx2 = NearestOfGroupAvx2Table(std::make_index_sequence<kMaxSlots>());
-    return (HasAvx2() ? kAvx2 : kPlain)[slots - 1];
+    return avx2 ? detail::NearestOfGroupAvx2Kernels()[slots - 1] : kPlain[slots - 1];
 }
 
 // RemoveStatisticalOutliers' mean distance of the slots 1 .. k - 1 of lanes 0 .. 3 of `slots`
@@ -746,10 +690,10 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
     GroupSlots slots;
     // Slot 0 is the pixel itself at distance 0, which no other distance displaces (an equal one
     // goes after it): the SIMD search keeps slots 1 .. k - 1 only.
-    const NearestOfGroupFunction nearest_of_group =
-        k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k - 1) : nullptr;
-    float* const other_slots = slots + kGroupLanes;
     const bool avx2 = HasAvx2();
+    const NearestOfGroupFunction nearest_of_group =
+        k <= std::size_t(kMaxSlots) ? SelectNearestOfGroup(k - 1, avx2) : nullptr;
+    float* const other_slots = slots + kGroupLanes;
 #endif
     const auto store_mean = [&](std::size_t pixel) {
         double sum = 0.0;
@@ -810,10 +754,9 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                     for (std::size_t j = 1; j < k; ++j) slots[j * kGroupLanes + lane] = kInf;
                 }
                 int ring = window > 0 ? window : kBlock;
-                // From ring 2 on, distances that improve no lane are common enough for the
-                // skip to pay for its branch.
-                nearest_of_group(padded, index, offsets.data(), ring_end[ring], ring_end[1],
-                                 other_slots);
+                const float *x = padded.x() + index, *y = padded.y() + index,
+                            *z = padded.z() + index;
+                nearest_of_group(x, y, z, offsets.data(), ring_end[ring], other_slots);
                 // Bit `lane` set while the lane holds a finite point its window has not settled
                 // yet (a settled lane stays settled: its k-th distance only falls).
                 unsigned open_lanes = 0;
@@ -839,8 +782,8 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                 };
                 for (int open = settle(); open >= kMinOpen && ring < kLastGroupRing;
                      open = settle()) {
-                    nearest_of_group(padded, index, offsets.data() + ring_end[ring],
-                                     ring_end[ring + 1] - ring_end[ring], 0, other_slots);
+                    nearest_of_group(x, y, z, offsets.data() + ring_end[ring],
+                                     ring_end[ring + 1] - ring_end[ring], other_slots);
                     ++ring;
                 }
                 float mean[kGroupLanes];

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <random>
@@ -206,6 +207,34 @@ INSTANTIATE_TEST_SUITE_P(Frames, OrganizedFilterTest, ::testing::ValuesIn(kFrame
                          [](const auto& info) { return std::string(info.param.name); });
 INSTANTIATE_TEST_SUITE_P(Frames, OrganizedOutlierTest, ::testing::ValuesIn(kOutlierFrames),
                          [](const auto& info) { return std::string(info.param.name); });
+
+TEST(OrganizedFilter, StatisticalOutlierRemovalIsExactForEveryNeighbourCountOnBothKernels) {
+    // Every slot count of the eight-pixel search (K = 1 .. 16: the bitonic merger with and
+    // without padding) and the one-pixel-at-a-time path beyond it (K = 20), through the AVX2
+    // kernels (when the CPU has AVX2) and through the SSE2 ones that PIPEWALL_DISABLE_AVX2
+    // forces, on a 200 × 150 corner of the synthetic scene.
+    SyntheticFrameParams scene;
+    scene.width = 200;
+    scene.height = 150;
+    scene.seed = 5;
+    const Frame frame = MakeSyntheticFrame(scene);
+    const PointCloud cloud = ToPointCloud(frame);
+    struct ScopedNoAvx2 {
+        ScopedNoAvx2() { setenv("PIPEWALL_DISABLE_AVX2", "1", 1); }
+        ~ScopedNoAvx2() { unsetenv("PIPEWALL_DISABLE_AVX2"); }
+    };
+    for (int k : {1, 2, 5, 7, 8, 9, 12, 15, 16, 20}) {
+        StatisticalOutlierParams sor;
+        sor.mean_k = k;
+        sor.multiplier = 1.0;
+        const std::vector<std::uint32_t> oracle = RemoveStatisticalOutliers(cloud, sor).kept_indices;
+        EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame), oracle)
+            << "K = " << k;
+        const ScopedNoAvx2 sse2;
+        EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame), oracle)
+            << "K = " << k << ", SSE2";
+    }
+}
 
 TEST(OrganizedFilter, ShiftedPointsStayExactThroughTheDeviationMargin) {
     // Points off their pixel rays by up to ~1.5 px: the window grows by twice the deviation.
