@@ -32,12 +32,13 @@ const Frame& BenchFrame(int which) {
 }
 
 // The paper's settings: K = 10 for SOR (exact, and the documented 7 x 7 window approximation),
-// r = 50 mm and K = 25 for ROR.
+// r = 50 mm and K = 25 for ROR, and the largest K of its ROR sweep at r = 50 mm (ror_k200).
 FrameFilterParams BenchFilter(const std::string& name) {
     return pipewall::ParseFrameFilter(name == "passthrough" ? "passthrough:z:0:3000"
                                       : name == "voxelgrid" ? "voxelgrid:20"
                                       : name == "sor"       ? "sor:10:1"
                                       : name == "sorwindow" ? "sorwindow:10:1"
+                                      : name == "ror_k200"  ? "ror:50:200"
                                                             : "ror:50:25");
 }
 
@@ -74,5 +75,6 @@ void BM_FrameFilter_sorwindow_Pipewall(benchmark::State& state) {
 }
 BENCHMARK(BM_FrameFilter_sorwindow_Pipewall)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 PIPEWALL_FRAME_FILTER_BENCH(ror);
+PIPEWALL_FRAME_FILTER_BENCH(ror_k200);
 
 }  // namespace

@@ -19,7 +19,7 @@ target_include_directories(pipewall_stream SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 set_source_files_properties(organized_filters.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # The SOR's AVX2 search kernels, chosen at run time on CPUs that have AVX2.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
-    target_sources(pipewall_stream PRIVATE nearest_avx2.cpp)
-    set_source_files_properties(nearest_avx2.cpp PROPERTIES COMPILE_OPTIONS
+    target_sources(pipewall_stream PRIVATE window_kernels_avx2.cpp)
+    set_source_files_properties(window_kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS
                                 "-mavx2;-ffp-contract=off")
 endif()

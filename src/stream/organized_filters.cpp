@@ -25,7 +25,7 @@
 #include "filters/detail/filter_support.h"
 #include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"
-#include "stream/detail/nearest_network.h"
+#include "stream/detail/window_kernels.h"
 
 namespace pipewall {
 
@@ -175,7 +175,7 @@ class PixelSlopes {
 // stream of frames allocates it once.
 class PaddedFrame {
    public:
-    static constexpr int kPad = std::max(kMaxWindow, kMaxRadiusWindow) + 4;
+    static constexpr int kPad = std::max(kMaxWindow, kMaxRadiusWindow) + 8;
 
     void Fill(const Frame& frame) {
         width_ = frame.width;
@@ -519,24 +519,6 @@ void VisitRowRun(const PaddedFrame& padded, int first, int last, int row, const 
     }
 }
 
-// Set bits of a four-bit mask (baseline x86-64 has no POPCNT instruction).
-constexpr int kBitsOf4[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-
-// How many pixels of row `row` from column `first` to `last` lie closer to p than `limit`:
-// VisitRowRun without a branch per hit.
-std::size_t CountRowRun(const PaddedFrame& padded, int first, int last, int row, const float* p,
-                        float limit) {
-    float d[4];
-    std::size_t count = 0;
-    std::size_t index = padded.Index(first, row);
-    for (int x = first; x <= last; x += 4, index += 4) {
-        unsigned mask = padded.Distances4(index, p, limit, d);
-        if (last - x < 3) mask &= (1u << (last - x + 1)) - 1u;
-        count += std::size_t(kBitsOf4[mask]);
-    }
-    return count;
-}
-
 // Calls visit(d²) for the pixels at Chebyshev distance `ring` >= 1 from (u, v) closer than
 // limit() (pixels outside the image are NaN in `padded`).
 template <class Limit, class Visit>
@@ -572,6 +554,10 @@ struct Sse2Lanes {
     static V Mul(V a, V b) { return _mm_mul_ps(a, b); }
     static V Min(V a, V b) { return _mm_min_ps(a, b); }
     static V Max(V a, V b) { return _mm_max_ps(a, b); }
+    static constexpr int kWidth = 4;
+    static unsigned LessMask(V a, V b) {
+        return static_cast<unsigned>(_mm_movemask_ps(_mm_cmplt_ps(a, b)));
+    }
 };
 
 // The group as two SSE2 runs of four.
@@ -595,6 +581,10 @@ constexpr std::array<NearestOfGroupFunction, sizeof...(I)> NearestOfGroupTable(
 bool HasAvx2() {
     static const bool cpu = __builtin_cpu_supports("avx2");
     return cpu && std::getenv("PIPEWALL_DISABLE_AVX2") == nullptr;
+}
+
+detail::CountCloserFunction SelectCountCloser(bool avx2) {
+    return avx2 ? detail::CountCloserInWindowAvx2() : &detail::CountCloserInWindow<Sse2Lanes>;
 }
 
 NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots, bool avx2) {
@@ -873,6 +863,24 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
         at_most = std::nextafter(at_most, -std::numeric_limits<float>::infinity());
     }
     const float below = std::nextafter(at_most, std::numeric_limits<float>::infinity());
+    // How many pixels of the rows v - half_rows .. v + half_rows from column `first` to `last`
+    // lie closer to q than `below`, rows outward from v, stopping at K + 1.
+#if defined(__SSE2__)
+    const detail::CountCloserFunction count_closer = SelectCountCloser(HasAvx2());
+    const auto count_window = [&](int first, int last, int v, int half_rows, const float* q) {
+        const std::size_t index = padded.Index(first, v);
+        return count_closer(padded.x() + index, padded.y() + index, padded.z() + index,
+                            padded.stride(), q, last - first + 1, half_rows, below, k);
+    };
+#else
+    const auto count_window = [&](int first, int last, int v, int half_rows, const float* q) {
+        std::size_t count = 0;
+        for (int y = v - half_rows; y <= v + half_rows; ++y) {
+            for (int x = first; x <= last; ++x) count += padded.Distance(padded.Index(x, y), q) < below;
+        }
+        return count;
+    };
+#endif
     std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
     // A first block of 5 rows × 7 columns settles most inliers at a cost of ten SIMD runs;
@@ -889,10 +897,7 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             const float q[3] = {p.x(), p.y(), p.z()};
             std::size_t count = 0;
             if (try_block) {
-                for (int dy = -kBlockRows; dy <= kBlockRows; ++dy) {
-                    count += CountRowRun(padded, u - kBlockColumns, u + kBlockColumns, v + dy, q,
-                                         below);
-                }
+                count = count_window(u - kBlockColumns, u + kBlockColumns, v, kBlockRows, q);
                 if (count >= k) {
                     keep[pixel] = 1;
                     continue;
@@ -905,13 +910,8 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
             const bool bounded = fits || whole_image <= kMaxRadiusWindow;
             const int half = std::min(
                 whole_image, fits ? static_cast<int>(std::floor(needed)) : kMaxRadiusWindow);
-            count = 0;
-            // Rows outward from the centre, stopping as soon as K neighbours are counted.
-            for (int row = 0; row <= 2 * half && count < k; ++row) {
-                const int y = v + ((row & 1) ? -(row + 1) / 2 : row / 2);
-                if (y < 0 || y >= height) continue;
-                count += CountRowRun(padded, u - half, u + half, y, q, below);
-            }
+            // Rows beyond the image are the padded frame's invalid border.
+            count = count_window(u - half, u + half, v, half, q);
             if (count < k && !bounded) {
                 ++result.tree_fallbacks;
                 if (!tiles) tiles.emplace(frame, padded);
