@@ -554,10 +554,9 @@ struct Sse2Lanes {
     static V Mul(V a, V b) { return _mm_mul_ps(a, b); }
     static V Min(V a, V b) { return _mm_min_ps(a, b); }
     static V Max(V a, V b) { return _mm_max_ps(a, b); }
-    static constexpr int kWidth = 4;
-    static unsigned LessMask(V a, V b) {
-        return static_cast<unsigned>(_mm_movemask_ps(_mm_cmplt_ps(a, b)));
-    }
+    static V Less(V a, V b) { return _mm_cmplt_ps(a, b); }
+    static V And(V a, V b) { return _mm_and_ps(a, b); }
+    static bool AllLess(V a, V b) { return _mm_movemask_ps(Less(a, b)) == 0xF; }
 };
 
 // The group as two SSE2 runs of four.
@@ -583,8 +582,18 @@ bool HasAvx2() {
     return cpu && std::getenv("PIPEWALL_DISABLE_AVX2") == nullptr;
 }
 
-detail::CountCloserFunction SelectCountCloser(bool avx2) {
-    return avx2 ? detail::CountCloserInWindowAvx2() : &detail::CountCloserInWindow<Sse2Lanes>;
+// The window count as two SSE2 runs of four.
+void CountCloserOfGroup(const float* x, const float* y, const float* z, std::ptrdiff_t stride,
+                        int half_rows, int half_columns, float limit, float enough,
+                        float* counts) {
+    detail::CountCloserOfRun<Sse2Lanes>(x, y, z, stride, half_rows, half_columns, limit, enough,
+                                        counts);
+    detail::CountCloserOfRun<Sse2Lanes>(x + 4, y + 4, z + 4, stride, half_rows, half_columns,
+                                        limit, enough, counts + 4);
+}
+
+detail::CountCloserOfGroupFunction SelectCountCloser(bool avx2) {
+    return avx2 ? detail::CountCloserOfGroupAvx2() : &CountCloserOfGroup;
 }
 
 NearestOfGroupFunction SelectNearestOfGroup(std::size_t slots, bool avx2) {
@@ -830,7 +839,8 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
             for (const auto& [other, squared] : matches) {
                 // The point itself is nearest[0]; the others in its window are counted.
                 const Deferred& o = deferred[other];
-                const bool in_window = std::abs(o.u - d.u) <= d.ring && std::abs(o.v - d.v) <= d.ring;
+                const bool in_window =
+                    std::abs(o.u - d.u) <= d.ring && std::abs(o.v - d.v) <= d.ring;
                 if (other != i && !in_window && squared < nearest[k - 1]) insert(squared);
             }
             store_mean(d.pixel);
@@ -863,70 +873,101 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
         at_most = std::nextafter(at_most, -std::numeric_limits<float>::infinity());
     }
     const float below = std::nextafter(at_most, std::numeric_limits<float>::infinity());
-    // How many pixels of the rows v - half_rows .. v + half_rows from column `first` to `last`
-    // lie closer to q than `below`, rows outward from v, stopping at K + 1.
+    // counts[lane] += pixels of the window of half-size rows × columns around the group's lane
+    // closer than `below` (CountCloserOfRun), stopping once every lane has K + 1.
 #if defined(__SSE2__)
-    const detail::CountCloserFunction count_closer = SelectCountCloser(HasAvx2());
-    const auto count_window = [&](int first, int last, int v, int half_rows, const float* q) {
-        const std::size_t index = padded.Index(first, v);
-        return count_closer(padded.x() + index, padded.y() + index, padded.z() + index,
-                            padded.stride(), q, last - first + 1, half_rows, below, k);
+    const detail::CountCloserOfGroupFunction count_closer = SelectCountCloser(HasAvx2());
+    const auto count_group = [&](std::size_t index, int half_rows, int half_columns,
+                                 float* counts) {
+        count_closer(padded.x() + index, padded.y() + index, padded.z() + index, padded.stride(),
+                     half_rows, half_columns, below, float(k), counts);
     };
 #else
-    const auto count_window = [&](int first, int last, int v, int half_rows, const float* q) {
-        std::size_t count = 0;
-        for (int y = v - half_rows; y <= v + half_rows; ++y) {
-            for (int x = first; x <= last; ++x) count += padded.Distance(padded.Index(x, y), q) < below;
+    const auto count_group = [&](std::size_t index, int half_rows, int half_columns,
+                                 float* counts) {
+        for (int lane = 0; lane < kGroupLanes; ++lane) {
+            const float q[3] = {padded.x()[index + lane], padded.y()[index + lane],
+                                padded.z()[index + lane]};
+            for (int dy = -half_rows; dy <= half_rows; ++dy) {
+                for (int dx = -half_columns; dx <= half_columns; ++dx) {
+                    const std::size_t other = index + lane + dy * padded.stride() + dx;
+                    counts[lane] += padded.Distance(other, q) < below ? 1.0f : 0.0f;
+                }
+            }
         }
-        return count;
     };
 #endif
     std::optional<TileBoxes> tiles;
     std::vector<std::uint8_t> keep(frame.points.size(), 0);
-    // A first block of 5 rows × 7 columns settles most inliers at a cost of ten SIMD runs;
-    // the rest count the proven window row by row from scratch. The block is skipped after a
-    // removed point and when K + 1 exceeds its 35 pixels.
+    // A first block of 5 rows × 7 columns settles most inliers of the paper's K = 25; the
+    // lanes it leaves short of K count their proven windows (the widest of the group's) from
+    // scratch, eight pixels at a time either way.
     constexpr int kBlockRows = 2, kBlockColumns = 3;
-    const bool block_can_settle = k <= std::size_t(2 * kBlockRows + 1) * (2 * kBlockColumns + 1);
-    bool try_block = block_can_settle;
+    const float enough = float(k);
     for (int v = 0; v < height; ++v) {
-        for (int u = 0; u < width; ++u) {
-            const std::size_t pixel = std::size_t(v) * width + u;
-            const Eigen::Vector3f p = points[pixel];
-            if (!IsFinite(p)) continue;
-            const float q[3] = {p.x(), p.y(), p.z()};
-            std::size_t count = 0;
-            if (try_block) {
-                count = count_window(u - kBlockColumns, u + kBlockColumns, v, kBlockRows, q);
-                if (count >= k) {
-                    keep[pixel] = 1;
-                    continue;
+        for (int u = 0; u < width; u += kGroupLanes) {
+            const int lanes = std::min(kGroupLanes, width - u);
+            const std::size_t index = padded.Index(u, v);
+            // A lane without a point starts at K + 1 so that it never holds the others up.
+            float counts[kGroupLanes];
+            unsigned finite = 0;
+            for (int lane = 0; lane < kGroupLanes; ++lane) {
+                const bool valid =
+                    lane < lanes && IsFinite(points[std::size_t(v) * width + u + lane]);
+                finite |= unsigned(valid) << lane;
+                counts[lane] = valid ? 0.0f : enough;
+            }
+            if (finite == 0) continue;
+            count_group(index, kBlockRows, kBlockColumns, counts);
+            int window = 0;
+            double needed[kGroupLanes];
+            bool bounded[kGroupLanes];
+            unsigned open = 0;
+            for (int lane = 0; lane < lanes; ++lane) {
+                if (!(finite >> lane & 1u) || counts[lane] >= enough) continue;
+                open |= 1u << lane;
+                const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
+                needed[lane] = slopes.Bound(p, u + lane, v, deviation).Window(params.radius);
+                const int whole_image =
+                    std::max({u + lane, width - 1 - (u + lane), v, height - 1 - v});
+                // Pixel offsets are whole: a neighbour lies at most floor(needed) pixels away.
+                const bool fits = needed[lane] < kMaxRadiusWindow + 1;
+                bounded[lane] = fits || whole_image <= kMaxRadiusWindow;
+                window = std::max(window, std::min(whole_image,
+                                                   fits ? static_cast<int>(std::floor(needed[lane]))
+                                                        : kMaxRadiusWindow));
+            }
+            if (open != 0) {
+                // Rows beyond the image are the padded frame's invalid border; a lane may count
+                // beyond its own window, which only adds true neighbours.
+                for (int lane = 0; lane < kGroupLanes; ++lane) {
+                    counts[lane] = (open >> lane & 1u) ? 0.0f : enough;
                 }
+                count_group(index, window, window, counts);
             }
-            const double needed = slopes.Bound(p, u, v, deviation).Window(params.radius);
-            const int whole_image = std::max({u, width - 1 - u, v, height - 1 - v});
-            // Pixel offsets are whole: a neighbour lies at most floor(needed) pixels away.
-            const bool fits = needed < kMaxRadiusWindow + 1;
-            const bool bounded = fits || whole_image <= kMaxRadiusWindow;
-            const int half = std::min(
-                whole_image, fits ? static_cast<int>(std::floor(needed)) : kMaxRadiusWindow);
-            // Rows beyond the image are the padded frame's invalid border.
-            count = count_window(u - half, u + half, v, half, q);
-            if (count < k && !bounded) {
-                ++result.tree_fallbacks;
-                if (!tiles) tiles.emplace(frame, padded);
-                tiles->Search(
-                    p, u, v, kMaxRadiusWindow, [&] { return count < k ? squared_radius : -1.0; },
-                    [&](int ring) { return count >= k || ring > needed; },
-                    [&](std::size_t other) {
-                        // NaN (invalid pixel) distances do not count: NaN <= x is false.
-                        if (double(SquaredDistance(p, points[other])) <= squared_radius) ++count;
-                    });
+            for (int lane = 0; lane < lanes; ++lane) {
+                if (!(finite >> lane & 1u)) continue;
+                const std::size_t pixel = std::size_t(v) * width + u + lane;
+                std::size_t count = static_cast<std::size_t>(counts[lane]);
+                if ((open >> lane & 1u) && count < k && !bounded[lane]) {
+                    // Unbounded: its window was the cap, which the tiles skip.
+                    ++result.tree_fallbacks;
+                    if (!tiles) tiles.emplace(frame, padded);
+                    const Eigen::Vector3f p = points[pixel];
+                    const double lane_needed = needed[lane];
+                    tiles->Search(
+                        p, u + lane, v, kMaxRadiusWindow,
+                        [&] { return count < k ? squared_radius : -1.0; },
+                        [&](int ring) { return count >= k || ring > lane_needed; },
+                        [&](std::size_t other) {
+                            // NaN (invalid pixel) distances do not count: NaN <= x is false.
+                            if (double(SquaredDistance(p, points[other])) <= squared_radius) {
+                                ++count;
+                            }
+                        });
+                }
+                keep[pixel] = count >= k;
             }
-            keep[pixel] = count >= k;
-            // Neighbouring points mostly share their fate: after a removed point the block
-            // would likely fall short again.
-            try_block = block_can_settle && keep[pixel];
         }
     }
     MaskFrame(frame, result, [&](std::size_t pixel) { return keep[pixel] != 0; });

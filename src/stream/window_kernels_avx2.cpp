@@ -19,10 +19,9 @@ struct Avx2Lanes {
     static V Mul(V a, V b) { return _mm256_mul_ps(a, b); }
     static V Min(V a, V b) { return _mm256_min_ps(a, b); }
     static V Max(V a, V b) { return _mm256_max_ps(a, b); }
-    static constexpr int kWidth = 8;
-    static unsigned LessMask(V a, V b) {
-        return static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(a, b, _CMP_LT_OQ)));
-    }
+    static V Less(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+    static V And(V a, V b) { return _mm256_and_ps(a, b); }
+    static bool AllLess(V a, V b) { return _mm256_movemask_ps(Less(a, b)) == 0xFF; }
 };
 
 template <int kSlots>
@@ -45,6 +44,6 @@ const NearestOfGroupFunction* NearestOfGroupAvx2Kernels() {
     return Kernels(std::make_index_sequence<kMaxSlots>());
 }
 
-CountCloserFunction CountCloserInWindowAvx2() { return &CountCloserInWindow<Avx2Lanes>; }
+CountCloserOfGroupFunction CountCloserOfGroupAvx2() { return &CountCloserOfRun<Avx2Lanes>; }
 
 }  // namespace pipewall::detail

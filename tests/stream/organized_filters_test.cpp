@@ -208,31 +208,59 @@ INSTANTIATE_TEST_SUITE_P(Frames, OrganizedFilterTest, ::testing::ValuesIn(kFrame
 INSTANTIATE_TEST_SUITE_P(Frames, OrganizedOutlierTest, ::testing::ValuesIn(kOutlierFrames),
                          [](const auto& info) { return std::string(info.param.name); });
 
-TEST(OrganizedFilter, StatisticalOutlierRemovalIsExactForEveryNeighbourCountOnBothKernels) {
-    // Every slot count of the eight-pixel search (K = 1 .. 16: the bitonic merger with and
-    // without padding) and the one-pixel-at-a-time path beyond it (K = 20), through the AVX2
-    // kernels (when the CPU has AVX2) and through the SSE2 ones that PIPEWALL_DISABLE_AVX2
-    // forces, on a 200 × 150 corner of the synthetic scene.
+// Forces the SSE2 kernels (the ones a CPU without AVX2 runs) while in scope.
+struct ScopedNoAvx2 {
+    ScopedNoAvx2() { setenv("PIPEWALL_DISABLE_AVX2", "1", 1); }
+    ~ScopedNoAvx2() { unsetenv("PIPEWALL_DISABLE_AVX2"); }
+};
+
+// A 200 × 150 corner of the synthetic scene: small enough for many oracle runs.
+Frame SyntheticCorner() {
     SyntheticFrameParams scene;
     scene.width = 200;
     scene.height = 150;
     scene.seed = 5;
-    const Frame frame = MakeSyntheticFrame(scene);
+    return MakeSyntheticFrame(scene);
+}
+
+TEST(OrganizedFilter, StatisticalOutlierRemovalIsExactForEveryNeighbourCountOnBothKernels) {
+    // Every slot count of the eight-pixel search (K = 1 .. 16: the bitonic merger with and
+    // without padding) and the one-pixel-at-a-time path beyond it (K = 20), through the AVX2
+    // kernels (when the CPU has AVX2) and through the SSE2 ones that PIPEWALL_DISABLE_AVX2
+    // forces.
+    const Frame frame = SyntheticCorner();
     const PointCloud cloud = ToPointCloud(frame);
-    struct ScopedNoAvx2 {
-        ScopedNoAvx2() { setenv("PIPEWALL_DISABLE_AVX2", "1", 1); }
-        ~ScopedNoAvx2() { unsetenv("PIPEWALL_DISABLE_AVX2"); }
-    };
     for (int k : {1, 2, 5, 7, 8, 9, 12, 15, 16, 20}) {
         StatisticalOutlierParams sor;
         sor.mean_k = k;
         sor.multiplier = 1.0;
-        const std::vector<std::uint32_t> oracle = RemoveStatisticalOutliers(cloud, sor).kept_indices;
+        const std::vector<std::uint32_t> oracle =
+            RemoveStatisticalOutliers(cloud, sor).kept_indices;
         EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame), oracle)
             << "K = " << k;
         const ScopedNoAvx2 sse2;
         EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame), oracle)
             << "K = " << k << ", SSE2";
+    }
+}
+
+TEST(OrganizedFilter, RadiusOutlierRemovalIsExactForLargeNeighbourCountsOnBothKernels) {
+    // The sweep's large K (the first block cannot settle them, whole windows are counted, the
+    // r = 100 mm window exceeds the cap near the camera), on both kernels.
+    const Frame frame = SyntheticCorner();
+    const PointCloud cloud = ToPointCloud(frame);
+    const std::pair<double, int> cases[] = {{50.0, 60}, {50.0, 200}, {100.0, 200}, {5.0, 1}};
+    for (const auto& [radius, k] : cases) {
+        RadiusOutlierParams params;
+        params.radius = radius;
+        params.min_neighbors = k;
+        const std::vector<std::uint32_t> oracle =
+            RemoveRadiusOutliers(cloud, params).kept_indices;
+        EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, params).frame), oracle)
+            << "r = " << radius << ", K = " << k;
+        const ScopedNoAvx2 sse2;
+        EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, params).frame), oracle)
+            << "r = " << radius << ", K = " << k << ", SSE2";
     }
 }
 

@@ -75,16 +75,17 @@ struct FrameFilterResult {
 ///   holds the k-d tree's answer. SOR (K < 16) takes the K + 1 smallest distances of the 7 × 7
 ///   window (and of up to the 17 × 17 one when needed) for eight pixels at once, one SIMD lane
 ///   each (AVX2 when the CPU has it, chosen at run time, else SSE2; the same float operations),
-///   then grows the window ring by ring until the K-th fits the bound; ROR counts a 5 × 7 block
-///   first and, for the points it leaves short of K, the bound's window row by row, stopping at
-///   K neighbours. Points the window cannot settle within 16 pixels (SOR) or 24 pixels (ROR)
-///   search the rest of the frame through the bounding boxes of 8 × 8-pixel tiles: ROR skips
-///   every tile whose box is farther than the radius; SOR defers these points (and, as soon as
-///   its K-th distance so far would need a window twice the cap, a point floating in front of
-///   the scene) to after the pass, then takes the tiles of the other points best first, in
-///   ascending box distance through boxes of 8 × 8 tiles, until the nearest box lies beyond the
-///   current K-th distance, and the deferred points within it from a k-d tree of their own (a
-///   tile box holding one would span the depth range between it and the scene).
+///   then grows the window ring by ring until the K-th fits the bound; ROR counts, for eight
+///   pixels at once as well, a 5 × 7 block first and, for the points it leaves short of K, the
+///   widest of their bounds' windows, rows outward, until every one has K neighbours. Points
+///   the window cannot settle within 16 pixels (SOR) or 24 pixels (ROR) search the rest of the
+///   frame through the bounding boxes of 8 × 8-pixel tiles: ROR skips every tile whose box is
+///   farther than the radius; SOR defers these points (and, as soon as its K-th distance so
+///   far would need a window twice the cap, a point floating in front of the scene) to after
+///   the pass, then takes the tiles of the other points best first, in ascending box distance
+///   through boxes of 8 × 8 tiles, until the nearest box lies beyond the current K-th
+///   distance, and the deferred points within it from a k-d tree of their own (a tile box
+///   holding one would span the depth range between it and the scene).
 ///   The float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
 ///   RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),

@@ -28,7 +28,8 @@ constexpr int kOffsetBlock = 8;
 /// distances are the oracle's float operations (no FMA); an invalid pixel's NaN becomes +inf.
 ///
 /// Lanes provides the vector type V and Load, Store, Broadcast, Add, Sub, Mul, and Min / Max
-/// with the semantics of minps / maxps (the second operand when either is NaN).
+/// with the semantics of minps / maxps (the second operand when either is NaN); for the counts
+/// also Less (all-ones lanes where a < b), And, and AllLess (a < b in every lane).
 template <class Lanes, int kSlots>
 void NearestOfRun(const float* x, const float* y, const float* z, const std::ptrdiff_t* offsets,
                   std::size_t count, float* slots) {
@@ -80,52 +81,41 @@ void NearestOfRun(const float* x, const float* y, const float* z, const std::ptr
     for (int s = 0; s < kSlots; ++s) Lanes::Store(slots + s * kGroupLanes, best[s]);
 }
 
-/// How many of the `length` pixels from x, y, z (one row of the padded frame, which stays
-/// readable a run past the end) lie at squared distance < `limit` from p: the oracle's float
-/// distances; NaN (an invalid pixel) never counts. Lanes adds kWidth and LessMask (bit i set
-/// when a[i] < b[i]).
+/// Adds to counts[lane] (floats, exact up to 2^24) how many pixels of the window of
+/// 2·half_rows + 1 rows × 2·half_columns + 1 columns around the lane's pixel (the run at x, y, z;
+/// rows `stride` apart in the padded frame, which holds the whole window) lie at squared
+/// distance < `limit` from it, the pixel itself included: the oracle's float distances, NaN (an
+/// invalid pixel) never counts. Rows go outward from the centre (0, -1, +1, -2, ...) until every
+/// lane's count reaches `enough` (a lane that must not hold the others up starts there).
 template <class Lanes>
-std::size_t CountCloserInRow(const float* x, const float* y, const float* z, const float* p,
-                             int length, float limit) {
+void CountCloserOfRun(const float* x, const float* y, const float* z, std::ptrdiff_t stride,
+                      int half_rows, int half_columns, float limit, float enough, float* counts) {
     using V = typename Lanes::V;
-    const V px = Lanes::Broadcast(p[0]), py = Lanes::Broadcast(p[1]), pz = Lanes::Broadcast(p[2]);
-    const V below = Lanes::Broadcast(limit);
-    std::size_t count = 0;
-    for (int i = 0; i < length; i += Lanes::kWidth) {
-        const V dx = Lanes::Sub(px, Lanes::Load(x + i));
-        const V dy = Lanes::Sub(py, Lanes::Load(y + i));
-        const V dz = Lanes::Sub(pz, Lanes::Load(z + i));
-        const V squared =
-            Lanes::Add(Lanes::Add(Lanes::Mul(dx, dx), Lanes::Mul(dy, dy)), Lanes::Mul(dz, dz));
-        unsigned mask = Lanes::LessMask(squared, below);
-        if (length - i < Lanes::kWidth) mask &= (1u << (length - i)) - 1u;
-        // Set bits by halves (baseline x86-64 has no POPCNT instruction).
-        mask = mask - ((mask >> 1) & 0x55u);
-        mask = (mask & 0x33u) + ((mask >> 2) & 0x33u);
-        count += (mask + (mask >> 4)) & 0x0Fu;
+    const V px = Lanes::Load(x), py = Lanes::Load(y), pz = Lanes::Load(z);
+    const V below = Lanes::Broadcast(limit), one = Lanes::Broadcast(1.0f);
+    const V short_of_enough = Lanes::Broadcast(enough - 1.0f);
+    V count = Lanes::Load(counts);
+    for (int row = 0; row <= 2 * half_rows; ++row) {
+        const std::ptrdiff_t first =
+            ((row & 1) ? -(row + 1) / 2 : row / 2) * stride - half_columns;
+        for (std::ptrdiff_t offset = first; offset <= first + 2 * half_columns; ++offset) {
+            const V dx = Lanes::Sub(px, Lanes::Load(x + offset));
+            const V dy = Lanes::Sub(py, Lanes::Load(y + offset));
+            const V dz = Lanes::Sub(pz, Lanes::Load(z + offset));
+            const V squared =
+                Lanes::Add(Lanes::Add(Lanes::Mul(dx, dx), Lanes::Mul(dy, dy)), Lanes::Mul(dz, dz));
+            count = Lanes::Add(count, Lanes::And(Lanes::Less(squared, below), one));
+        }
+        if (Lanes::AllLess(short_of_enough, count)) break;
     }
-    return count;
+    Lanes::Store(counts, count);
 }
 
-/// How many pixels of the 2·half_rows + 1 rows of `length` pixels centred on the row from x, y,
-/// z (rows `stride` apart in the padded frame) lie at squared distance < `limit` from p, rows
-/// taken outward from the centre (0, -1, +1, -2, ...) until the count reaches `enough`.
-template <class Lanes>
-std::size_t CountCloserInWindow(const float* x, const float* y, const float* z,
-                                std::ptrdiff_t stride, const float* p, int length, int half_rows,
-                                float limit, std::size_t enough) {
-    std::size_t count = 0;
-    for (int row = 0; row <= 2 * half_rows && count < enough; ++row) {
-        const std::ptrdiff_t at = ((row & 1) ? -(row + 1) / 2 : row / 2) * stride;
-        count += CountCloserInRow<Lanes>(x + at, y + at, z + at, p, length, limit);
-    }
-    return count;
-}
-
-/// A window count kernel (see CountCloserInWindow).
-using CountCloserFunction = std::size_t (*)(const float* x, const float* y, const float* z,
-                                            std::ptrdiff_t stride, const float* p, int length,
-                                            int half_rows, float limit, std::size_t enough);
+/// A window count kernel for the kGroupLanes pixels from x, y, z (see CountCloserOfRun).
+using CountCloserOfGroupFunction = void (*)(const float* x, const float* y, const float* z,
+                                            std::ptrdiff_t stride, int half_rows,
+                                            int half_columns, float limit, float enough,
+                                            float* counts);
 
 /// A group kernel: the kGroupLanes pixels from x, y, z against `offsets` (see NearestOfRun).
 using NearestOfGroupFunction = void (*)(const float* x, const float* y, const float* z,
@@ -137,6 +127,6 @@ using NearestOfGroupFunction = void (*)(const float* x, const float* y, const fl
 const NearestOfGroupFunction* NearestOfGroupAvx2Kernels();
 
 /// The AVX2 window count kernel (window_kernels_avx2.cpp, in x86-64 builds only).
-CountCloserFunction CountCloserInWindowAvx2();
+CountCloserOfGroupFunction CountCloserOfGroupAvx2();
 
 }  // namespace pipewall::detail
