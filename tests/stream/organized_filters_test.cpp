@@ -224,10 +224,10 @@ Frame SyntheticCorner() {
 }
 
 TEST(OrganizedFilter, StatisticalOutlierRemovalIsExactForEveryNeighbourCountOnBothKernels) {
-    // Every slot count of the eight-pixel search (K = 1 .. 16: the bitonic merger with and
-    // without padding) and the one-pixel-at-a-time path beyond it (K = 20), through the AVX2
-    // kernels (when the CPU has AVX2) and through the SSE2 ones that PIPEWALL_DISABLE_AVX2
-    // forces.
+    // Slot counts of the eight-pixel search across its range (K = 1 .. 15, the bitonic merger
+    // with more and less padding) and the one-pixel-at-a-time path beyond it (K = 16, 20),
+    // through the AVX2 kernels (when the CPU has AVX2) and through the SSE2 ones that
+    // PIPEWALL_DISABLE_AVX2 forces.
     const Frame frame = SyntheticCorner();
     const PointCloud cloud = ToPointCloud(frame);
     for (int k : {1, 2, 5, 7, 8, 9, 12, 15, 16, 20}) {
