@@ -81,10 +81,6 @@ inline unsigned SquaredDistances4(const float* x, const float* y, const float* z
 #endif
 }
 
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 // Calls visit(x, y) for the cells of a width × height grid at Chebyshev distance `ring` from
 // (u, v).
 template <class Visit>
@@ -140,20 +136,20 @@ class PixelBound {
     double z_, margin_, slope_;
 };
 
-// PixelBound's slope, max(fx·sqrt(x² + z²), fy·sqrt(y² + z²)) / z, bounded from above per
-// column and per row: a point of pixel (u, v) has |x / z| <= (|u - cx| + deviation) / fx (and
-// likewise y), so the slope needs no square root per point.
-class PixelSlopes {
+// The PixelBound of each point of an organized frame, with the frame's MaxPixelDeviation. The
+// slope, max(fx·sqrt(x² + z²), fy·sqrt(y² + z²)) / z, is bounded from above per column and per
+// row: a point of pixel (u, v) has |x / z| <= (|u - cx| + deviation) / fx (and likewise y), so it
+// needs no square root per point.
+class PixelBounds {
    public:
-    PixelSlopes(const Frame& frame, double deviation)
-        : columns_(Axis(frame.width, frame.intrinsics.fx, frame.intrinsics.cx, deviation)),
-          rows_(Axis(frame.height, frame.intrinsics.fy, frame.intrinsics.cy, deviation)) {}
-
-    double At(int u, int v) const { return std::max(columns_[u], rows_[v]); }
+    explicit PixelBounds(const Frame& frame)
+        : deviation_(MaxPixelDeviation(frame)),
+          columns_(Axis(frame.width, frame.intrinsics.fx, frame.intrinsics.cx, deviation_)),
+          rows_(Axis(frame.height, frame.intrinsics.fy, frame.intrinsics.cy, deviation_)) {}
 
     /// The bound of the point p at pixel (u, v).
-    PixelBound Bound(const Eigen::Vector3f& p, int u, int v, double deviation) const {
-        return PixelBound(p.z(), At(u, v), deviation);
+    PixelBound Of(const Eigen::Vector3f& p, int u, int v) const {
+        return PixelBound(p.z(), std::max(columns_[u], rows_[v]), deviation_);
     }
 
    private:
@@ -166,6 +162,7 @@ class PixelSlopes {
         return slopes;
     }
 
+    double deviation_;
     std::vector<double> columns_, rows_;
 };
 
@@ -318,16 +315,11 @@ class TileBoxes {
         for (int ring = 0; ring <= last; ++ring) {
             if (ring >= 2 && done((ring - 1) * kTile + 1)) return;
             VisitRing(tiles_u_, tiles_v_, tu, tv, ring, [&](int x, int y) {
-                if (tiles_.SquaredDistance(Slot(x, y), q) > SlackLimit(bound())) return;
-                const int y1 = std::min(frame_.height, (y + 1) * kTile);
-                const int x1 = std::min(frame_.width, (x + 1) * kTile);
-                for (int py = y * kTile; py < y1; ++py) {
-                    const bool skip_row = std::abs(py - v) <= skip;
-                    for (int px = x * kTile; px < x1; ++px) {
-                        if (skip_row && std::abs(px - u) <= skip) continue;
-                        visit(std::size_t(py) * frame_.width + px);
-                    }
-                }
+                const std::size_t slot = Slot(x, y);
+                if (tiles_.SquaredDistance(slot, q) > SlackLimit(bound())) return;
+                VisitTile(slot, u, v, skip, [&](int x0, int x1, int row) {
+                    for (int px = x0; px <= x1; ++px) visit(std::size_t(row) * frame_.width + px);
+                });
             });
         }
     }
@@ -642,8 +634,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         throw InputError("stream.filter.sor: need more than mean_k = " +
                          std::to_string(params.mean_k) + " points, got " + std::to_string(n));
     }
-    const double deviation = MaxPixelDeviation(frame);
-    const PixelSlopes slopes(frame, deviation);
+    const PixelBounds bounds(frame);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
     PaddedFrame& padded = ThreadPaddedFrame(frame);
@@ -711,7 +702,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
         const std::size_t pixel = std::size_t(v) * width + u;
         const Eigen::Vector3f p = points[pixel];
         const float q[3] = {p.x(), p.y(), p.z()};
-        const PixelBound bound = slopes.Bound(p, u, v, deviation);
+        const PixelBound bound = bounds.Of(p, u, v);
         // Settled once every point at least `ring` pixels away is provably farther than the
         // k-th nearest so far.
         const auto settled_beyond = [&](int ring) {
@@ -770,8 +761,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
                         const float kth = slots[(k - 1) * kGroupLanes + lane];
                         if (kth == kInf) continue;
                         const PixelBound bound =
-                            slopes.Bound(points[std::size_t(v) * width + u + lane], u + lane, v,
-                                         deviation);
+                            bounds.Of(points[std::size_t(v) * width + u + lane], u + lane, v);
                         if (bound.Excludes(kth, ring) ||
                             (ring >= accept_from && bound.Excludes(kth, kMaxWindow))) {
                             open_lanes &= ~(1u << lane);
@@ -859,8 +849,7 @@ void RunStatisticalOrganized(const Frame& frame, const StatisticalOutlierParams&
 
 void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                         FrameFilterResult& result) {
-    const double deviation = MaxPixelDeviation(frame);
-    const PixelSlopes slopes(frame, deviation);
+    const PixelBounds bounds(frame);
     const int width = frame.width, height = frame.height;
     const Eigen::Vector3f* points = frame.points.data();
     const PaddedFrame& padded = ThreadPaddedFrame(frame);
@@ -927,7 +916,7 @@ void RunRadiusOrganized(const Frame& frame, const RadiusOutlierParams& params,
                 if (!(finite >> lane & 1u) || counts[lane] >= enough) continue;
                 open |= 1u << lane;
                 const Eigen::Vector3f& p = points[std::size_t(v) * width + u + lane];
-                needed[lane] = slopes.Bound(p, u + lane, v, deviation).Window(params.radius);
+                needed[lane] = bounds.Of(p, u + lane, v).Window(params.radius);
                 const int whole_image =
                     std::max({u + lane, width - 1 - (u + lane), v, height - 1 - v});
                 // Pixel offsets are whole: a neighbour lies at most floor(needed) pixels away.
@@ -1201,7 +1190,7 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
                                [&](const PointCloud& c) { return RemoveRadiusOutliers(c, *ror); });
         }
     }
-    result.seconds = SecondsSince(start);
+    result.seconds = detail::SecondsSince(start);
     return result;
 }
 

@@ -18,6 +18,20 @@ constexpr int kMaxSlots = 16;
 /// Offsets are taken eight at a time (every ring of the window has 8·ring pixels).
 constexpr int kOffsetBlock = 8;
 
+/// Squared distances of the run's lanes (at px, py, pz) to the pixels `offset` from them in the
+/// padded frame x, y, z: the oracle's float operations, (a - b)² summed in x, y, z order, no
+/// FMA; NaN for an invalid pixel.
+template <class Lanes>
+typename Lanes::V SquaredDistances(typename Lanes::V px, typename Lanes::V py,
+                                   typename Lanes::V pz, const float* x, const float* y,
+                                   const float* z, std::ptrdiff_t offset) {
+    using V = typename Lanes::V;
+    const V dx = Lanes::Sub(px, Lanes::Load(x + offset));
+    const V dy = Lanes::Sub(py, Lanes::Load(y + offset));
+    const V dz = Lanes::Sub(pz, Lanes::Load(z + offset));
+    return Lanes::Add(Lanes::Add(Lanes::Mul(dx, dx), Lanes::Mul(dy, dy)), Lanes::Mul(dz, dz));
+}
+
 /// The kSlots smallest squared distances (ascending, +inf when fewer) of each of the pixels of
 /// one SIMD run (lane i = the pixel at x[i], y[i], z[i]) to the pixels at `offsets` from it,
 /// merged into slots[s * kGroupLanes + lane], which hold the smallest so far. `count` is a
@@ -49,12 +63,7 @@ void NearestOfRun(const float* x, const float* y, const float* z, const std::ptr
         V d[kOffsetBlock];
 #pragma GCC unroll 8
         for (int j = 0; j < kOffsetBlock; ++j) {
-            const std::ptrdiff_t offset = offsets[i + j];
-            const V dx = Lanes::Sub(px, Lanes::Load(x + offset));
-            const V dy = Lanes::Sub(py, Lanes::Load(y + offset));
-            const V dz = Lanes::Sub(pz, Lanes::Load(z + offset));
-            const V squared =
-                Lanes::Add(Lanes::Add(Lanes::Mul(dx, dx), Lanes::Mul(dy, dy)), Lanes::Mul(dz, dz));
+            const V squared = SquaredDistances<Lanes>(px, py, pz, x, y, z, offsets[i + j]);
             d[j] = Lanes::Min(squared, infinity);
         }
         // Batcher's odd-even merge sort of eight.
@@ -99,11 +108,7 @@ void CountCloserOfRun(const float* x, const float* y, const float* z, std::ptrdi
         const std::ptrdiff_t first =
             ((row & 1) ? -(row + 1) / 2 : row / 2) * stride - half_columns;
         for (std::ptrdiff_t offset = first; offset <= first + 2 * half_columns; ++offset) {
-            const V dx = Lanes::Sub(px, Lanes::Load(x + offset));
-            const V dy = Lanes::Sub(py, Lanes::Load(y + offset));
-            const V dz = Lanes::Sub(pz, Lanes::Load(z + offset));
-            const V squared =
-                Lanes::Add(Lanes::Add(Lanes::Mul(dx, dx), Lanes::Mul(dy, dy)), Lanes::Mul(dz, dz));
+            const V squared = SquaredDistances<Lanes>(px, py, pz, x, y, z, offset);
             count = Lanes::Add(count, Lanes::And(Lanes::Less(squared, below), one));
         }
         if (Lanes::AllLess(short_of_enough, count)) break;
