@@ -11,17 +11,6 @@
 #include "pipewall/map/map_image_io.h"
 
 namespace pipewall::cli {
-namespace {
-
-nlohmann::json GridJson(const MapGrid& grid) {
-    return {{"x_start", grid.x_start},
-            {"dx", grid.dx},
-            {"n_x", grid.n_x},
-            {"n_theta", grid.n_theta},
-            {"dtheta_deg", 360.0 / grid.n_theta}};
-}
-
-}  // namespace
 
 Action AddCompareCommand(CLI::App& app) {
     struct Options {
@@ -76,7 +65,7 @@ Action AddCompareCommand(CLI::App& app) {
                                  {"b", options->b},
                                  {"units", "mm"},
                                  {"difference", "B - A"},
-                                 {"grid", GridJson(a.grid)},
+                                 {"grid", nlohmann::json::parse(FormatMapGridJson(a.grid))},
                                  {"stats", nlohmann::json::parse(FormatCompareStatsJson(s))},
                                  {"png_range", {-range, range}}};
 

@@ -118,4 +118,6 @@ std::string FormatCompareStatsJson(const CompareStats& stats) {
     return detail::CompareStatsToJson(stats).dump();
 }
 
+std::string FormatMapGridJson(const MapGrid& grid) { return detail::MapGridToJson(grid).dump(); }
+
 }  // namespace pipewall

@@ -91,20 +91,12 @@ std::string SweepCsv(const SweepResult& result) {
     return out.str();
 }
 
-json GridJson(const MapGrid& grid) {
-    return {{"x_start", grid.x_start},
-            {"dx", grid.dx},
-            {"n_x", grid.n_x},
-            {"n_theta", grid.n_theta},
-            {"dtheta_deg", 360.0 / grid.n_theta}};
-}
-
 std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
     const SweepParams& p = result.params;
     json mesh = json::array();
     for (const SweepMeshRow& m : result.mesh) {
         json row = {{"v", m.voxel_resolution},
-                    {"grid", GridJson(m.grid)},
+                    {"grid", detail::MapGridToJson(m.grid)},
                     {"coverage", m.coverage},
                     {"cast_seconds", m.cast_seconds}};
         if (result.has_truth) row["vs_truth"] = detail::CompareStatsToJson(m.vs_truth);
@@ -116,7 +108,7 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
         json row = {{"v", r.voxel_resolution},
                     {"cloud", SweepCloudName(r.cloud)},
                     {"cloud_points", r.cloud_points},
-                    {"grid", GridJson(r.grid)},
+                    {"grid", detail::MapGridToJson(r.grid)},
                     {"octree",
                      {{"leaf_count", o.leaf_count},
                       {"branch_count", o.branch_count},

@@ -88,6 +88,16 @@ TEST(CompareMaps, NoOverlapGivesUndefinedErrors) {
     EXPECT_TRUE(std::isnan(s.p99_abs));
 }
 
+TEST(CompareMaps, ReportJsonCarriesTheGridAndNullForUndefinedErrors) {
+    // MapGrid{x_start 1, dx 0.5, n_x 1, n_theta 2}: dtheta = 180 degrees.
+    const std::string grid = FormatMapGridJson(Map({1, NAN}, 1, 2).grid);
+    EXPECT_EQ(grid, R"({"dtheta_deg":180.0,"dx":0.5,"n_theta":2,"n_x":1,"x_start":1.0})");
+    const std::string stats =
+        FormatCompareStatsJson(CompareMaps(Map({1, NAN}, 1, 2), Map({NAN, 1}, 1, 2)).stats);
+    EXPECT_NE(stats.find(R"("rmse":null)"), std::string::npos) << stats;
+    EXPECT_NE(stats.find(R"("coverage_both":0.0)"), std::string::npos) << stats;
+}
+
 TEST(CompareMaps, GridMismatchNamesBothGrids) {
     ThicknessMap a = Map({1, 2, 3, 4}, 2, 2);
     ThicknessMap b = Map({1, 2, 3, 4}, 1, 4);

@@ -48,4 +48,8 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
 /// pipeline reports embed, for callers without access to the library's JSON internals.
 std::string FormatCompareStatsJson(const CompareStats& stats);
 
+/// `grid` as the text of one compact JSON object with the keys x_start, dx, n_x, n_theta and
+/// dtheta_deg: the grid object the compare and sweep reports carry.
+std::string FormatMapGridJson(const MapGrid& grid);
+
 }  // namespace pipewall

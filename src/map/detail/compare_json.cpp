@@ -19,4 +19,12 @@ nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& 
             {"max_abs", stats.max_abs}};
 }
 
+nlohmann::json MapGridToJson(const MapGrid& grid) {
+    return {{"x_start", grid.x_start},
+            {"dx", grid.dx},
+            {"n_x", grid.n_x},
+            {"n_theta", grid.n_theta},
+            {"dtheta_deg", 360.0 / grid.n_theta}};
+}
+
 }  // namespace pipewall::detail

@@ -15,4 +15,7 @@ namespace pipewall::detail {
 nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& a = "a",
                                   const std::string& b = "b");
 
+/// `grid` as one JSON object: x_start, dx, n_x, n_theta, dtheta_deg.
+nlohmann::json MapGridToJson(const MapGrid& grid);
+
 }  // namespace pipewall::detail
