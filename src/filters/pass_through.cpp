@@ -44,8 +44,7 @@ FilterResult PassThrough(const PointCloud& cloud, const PassThroughParams& param
     std::vector<std::uint32_t> kept;
     for (std::size_t i = 0; i < cloud.size(); ++i) {
         const double v = detail::PassThroughFieldValue(cloud.points[i], params.field);
-        const bool inside = v >= params.min && v <= params.max;
-        if (inside != params.negative) kept.push_back(static_cast<std::uint32_t>(i));
+        if (detail::PassThroughKeeps(params, v)) kept.push_back(static_cast<std::uint32_t>(i));
     }
     FilterResult result = detail::MakeSelectionResult(cloud, std::move(kept), start);
     std::ostringstream summary;

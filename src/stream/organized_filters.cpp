@@ -1169,8 +1169,8 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
         RunPcl(frame, params, result);
     } else if (const auto* pass = std::get_if<PassThroughParams>(&params)) {
         MaskFrame(frame, result, [&](std::size_t pixel) {
-            const double value = detail::PassThroughFieldValue(frame.points[pixel], pass->field);
-            return (value >= pass->min && value <= pass->max) != pass->negative;
+            return detail::PassThroughKeeps(
+                *pass, detail::PassThroughFieldValue(frame.points[pixel], pass->field));
         });
     } else if (const auto* voxel = std::get_if<VoxelGridParams>(&params)) {
         RunVoxelGrid(frame, *voxel, result);

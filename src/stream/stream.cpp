@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "filters/detail/filter_support.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -431,9 +432,8 @@ void PassDepth(const DepthImage& in, const Frame& header,
         std::size_t valid = 0;
         for (std::size_t i = 0; i < out.depth_mm.size(); ++i) {
             const std::uint16_t d = from[i];
-            const double z = d;
             valid += d != 0;
-            out.depth_mm[i] = d != 0 && (z >= pass.min && z <= pass.max) != pass.negative ? d : 0;
+            out.depth_mm[i] = d != 0 && detail::PassThroughKeeps(pass, d) ? d : 0;
         }
         if (valid == 0) {
             // FilterFrame's error for a frame without points.

@@ -31,6 +31,12 @@ std::string FormatNumber(double value);
 /// The value a pass-through tests: one coordinate, or the distance from the x axis.
 double PassThroughFieldValue(const Eigen::Vector3f& p, PassThroughField field);
 
+/// Whether a pass-through keeps a point whose field value is `value`: inside [min, max], or
+/// outside it when negative.
+inline bool PassThroughKeeps(const PassThroughParams& params, double value) {
+    return (value >= params.min && value <= params.max) != params.negative;
+}
+
 /// SOR's threshold, accumulated as pcl::StatisticalOutlierRemoval does so that the kept points
 /// are PCL's: the float mean distances and their float squares summed in double, then
 /// mean + multiplier · sample standard deviation.
