@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "pipewall/error.h"
+#include "stream/detail/depth_code.h"
 
 namespace pipewall {
 
@@ -105,9 +106,7 @@ DepthImage ToDepthImage(const Frame& frame) {
     depth.height = frame.height;
     depth.depth_mm.resize(frame.points.size());
     for (std::size_t i = 0; i < frame.points.size(); ++i) {
-        const float z = frame.points[i].z();
-        const bool ok = IsFinite(frame.points[i]) && z >= 0.5f && z < 65535.5f;
-        depth.depth_mm[i] = ok ? static_cast<std::uint16_t>(std::lround(z)) : 0;
+        depth.depth_mm[i] = detail::DepthCodeOf(frame.points[i]);
     }
     return depth;
 }

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "pipewall/error.h"
+#include "stream/detail/depth_code.h"
 
 namespace pipewall {
 
@@ -269,10 +270,8 @@ void EncodeFrame(const Frame& frame, const CodecParams& params, const SenderStam
     const std::vector<Eigen::Vector3f>& points = frame.points;
     // The codes of ToDepthImage; the quantised codec rounds the float depth once, to its step.
     FillDepthPayload(frame.width, frame.height, scratch.raw, [&](std::size_t i) -> std::uint16_t {
-        const float z = points[i].z();
-        if (!points[i].allFinite() || !(z >= 0.5f && z < 65535.5f)) return 0;
-        return quantised ? QuantiseDepth(z, params.quant_step)
-                         : static_cast<std::uint16_t>(std::lround(z));
+        const std::uint16_t code = detail::DepthCodeOf(points[i]);
+        return quantised && code != 0 ? QuantiseDepth(points[i].z(), params.quant_step) : code;
     });
     Compress(scratch.raw.data(), scratch.raw.size(), frame, true, frame.width,
              frame.height, params, stamp, start, message);
@@ -302,7 +301,8 @@ void EncodeDepthFrame(const DepthImage& depth, const Frame& header, const CodecP
     Scratch& scratch = ThreadScratch();
     const std::uint16_t* mm = depth.depth_mm.data();
     if (params.codec == FrameCodec::kDepthZstd) {
-        FillDepthPayload(depth.width, depth.height, scratch.raw, [&](std::size_t i) { return mm[i]; });
+        FillDepthPayload(depth.width, depth.height, scratch.raw,
+                         [&](std::size_t i) { return mm[i]; });
     } else {
         // 65536 divisions once per step instead of one per pixel.
         if (scratch.quantise_step != params.quant_step) {
@@ -315,7 +315,7 @@ void EncodeDepthFrame(const DepthImage& depth, const Frame& header, const CodecP
         }
         const std::uint16_t* code = scratch.quantise.data();
         FillDepthPayload(depth.width, depth.height, scratch.raw,
-                   [&](std::size_t i) { return code[mm[i]]; });
+                         [&](std::size_t i) { return code[mm[i]]; });
     }
     Compress(scratch.raw.data(), scratch.raw.size(), header, true, depth.width,
              depth.height, params, stamp, start, message);

@@ -303,7 +303,9 @@ DecodedFrame Merger::TakeSpare() {
 
 void Merger::GiveBack(DecodedFrame&& frame) {
     // Enough for the instants in flight; beyond that memory goes back to the allocator.
-    if (spare_frames_.size() < 4 * params_.cameras.size()) spare_frames_.push_back(std::move(frame));
+    if (spare_frames_.size() < 4 * params_.cameras.size()) {
+        spare_frames_.push_back(std::move(frame));
+    }
 }
 
 void Merger::Recycle(MergedInstant&& instant) {
