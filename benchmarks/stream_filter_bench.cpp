@@ -20,11 +20,9 @@ using pipewall::FrameFilterParams;
 
 const Frame& BenchFrame(int which) {
     static const Frame real = [] {
-        // The real scans live beside the repository (../shared/data/real), as for the tests.
-        const std::string path = (std::filesystem::path(__FILE__).parent_path() /
-                                  "../../shared/data/real/pcl-kinect-frames/"
-                                  "frame_20121214T142255.814212.pcd")
-                                     .string();
+        // The tests' copy of the real frames, unpacked into the build tree when tests are built.
+        const std::string path = std::string(PIPEWALL_REAL_DATA_DIR) +
+                                 "/pcl-kinect-frames/frame_20121214T142255.814212.pcd";
         return std::filesystem::exists(path) ? pipewall::ReadOrganizedPcd(path) : Frame{};
     }();
     static const Frame synthetic = pipewall::MakeSyntheticFrame(pipewall::SyntheticFrameParams{});

@@ -33,12 +33,14 @@ benchmarks=OFF
 [[ "$mode" == test ]] && benchmarks=ON
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
     -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS="$benchmarks" >/dev/null
-cmake --build "$build" -j "$jobs"
 
 if [[ "$mode" == sample ]]; then
+    # The sample needs the command-line tool only, not the test suite.
+    cmake --build "$build" -j "$jobs" --target pipewall_cli
     out="$here/out/sample"
     "$build/cli/pipewall" run "$here/samples/pipe_scan.ply" -o "$out" \
         --config "$here/samples/pipelines/sample.json"
 else
+    cmake --build "$build" -j "$jobs"
     ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 900
 fi

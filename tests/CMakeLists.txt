@@ -1,7 +1,32 @@
+# The real scans the tests read live in the repository as tests/data/real/<folder>/files.tar.xz
+# (half their size); they are unpacked into the build tree at configure time, again whenever an
+# archive changes, so a clean clone tests itself with nothing beside it.
+set(real_data_dir ${CMAKE_CURRENT_BINARY_DIR}/data/real)
+file(GLOB real_archives CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/real/*/files.tar.xz)
+if(NOT real_archives)
+    message(FATAL_ERROR "tests/data/real/*/files.tar.xz: the real test data is missing")
+endif()
+foreach(archive IN LISTS real_archives)
+    get_filename_component(folder ${archive} DIRECTORY)
+    get_filename_component(folder ${folder} NAME)
+    set(destination ${real_data_dir}/${folder})
+    file(SHA256 ${archive} archive_hash)
+    set(unpacked_hash "")
+    if(EXISTS ${destination}.sha256)
+        file(READ ${destination}.sha256 unpacked_hash)
+    endif()
+    if(NOT unpacked_hash STREQUAL archive_hash)
+        file(REMOVE_RECURSE ${destination})
+        file(ARCHIVE_EXTRACT INPUT ${archive} DESTINATION ${destination})
+        file(WRITE ${destination}.sha256 ${archive_hash})
+    endif()
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${archive})
+endforeach()
+
 add_library(pipewall_test_support INTERFACE)
 target_include_directories(pipewall_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(pipewall_test_support INTERFACE
-    PIPEWALL_REAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/real"
+    PIPEWALL_REAL_DATA_DIR="${real_data_dir}"
     PIPEWALL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     PIPEWALL_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 

@@ -199,10 +199,9 @@ TEST(MeshIo, ProbeDecidesFromTheHeader) {
     EXPECT_EQ(ProbeGeometryKind(dir.File("a.stl")), GeometryKind::kMesh);
     const std::string bunny =
         std::string(PIPEWALL_REAL_DATA_DIR) + "/stanford-bunny-range/bun000.ply";
-    if (std::filesystem::exists(bunny)) {
-        EXPECT_EQ(ProbeGeometryKind(bunny), GeometryKind::kPointCloud);
-        ExpectThrowWithMessage<InputError>([&] { ReadMesh(bunny); }, bunny, {"holds no faces"});
-    }
+    ASSERT_TRUE(std::filesystem::exists(bunny)) << "no real data at " << bunny;
+    EXPECT_EQ(ProbeGeometryKind(bunny), GeometryKind::kPointCloud);
+    ExpectThrowWithMessage<InputError>([&] { ReadMesh(bunny); }, bunny, {"holds no faces"});
     const std::string missing = dir.File("missing.ply");
     ExpectThrowWithMessage<IoError>([&] { ProbeGeometryKind(missing); }, missing,
                                     {"does not exist"});

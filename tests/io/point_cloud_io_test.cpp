@@ -318,7 +318,7 @@ std::string RealData(const std::string& relative) {
 
 TEST(PointCloudIo, ReadsStanfordRangeScanWithRangeGrid) {
     const std::string path = RealData("stanford-bunny-range/bun000.ply");
-    if (!std::filesystem::exists(path)) GTEST_SKIP() << "no real data at " << path;
+    ASSERT_TRUE(std::filesystem::exists(path)) << "no real data at " << path;
     // The expected count comes straight from the file's own header.
     std::ifstream in(path);
     std::string line;
@@ -338,12 +338,12 @@ TEST(PointCloudIo, RealPcdFilesMatchPclsLoader) {
     std::vector<std::string> files;
     for (const std::string folder : {"pcl-kinect-frames", "gpd-table-mug", "mosd-cylindric"}) {
         const std::string dir = RealData(folder);
-        if (!std::filesystem::is_directory(dir)) continue;
+        ASSERT_TRUE(std::filesystem::is_directory(dir)) << "no real data at " << dir;
         for (const auto& entry : std::filesystem::directory_iterator(dir)) {
             if (entry.path().extension() == ".pcd") files.push_back(entry.path().string());
         }
     }
-    if (files.empty()) GTEST_SKIP() << "no real PCD data under " << PIPEWALL_REAL_DATA_DIR;
+    ASSERT_EQ(files.size(), 6u) << "real PCD files under " << PIPEWALL_REAL_DATA_DIR;
     std::sort(files.begin(), files.end());
     // One mosd scene is enough to cover its leading label field.
     files.erase(std::remove_if(files.begin(), files.end(),
