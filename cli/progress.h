@@ -15,6 +15,13 @@ class TerminalProgress {
         if (enabled_ && drawn_) std::fputs("\r\033[K", stderr);
     }
 
+    /// Wipes the progress line, so that a message printed next starts on a clean line.
+    void Clear() {
+        if (enabled_ && drawn_) std::fputs("\r\033[K", stderr);
+        stage_.clear();
+        percent_ = -1;
+    }
+
     void operator()(const std::string& stage, double fraction) {
         if (!enabled_) return;
         const int percent = static_cast<int>(fraction * 100.0 + 0.5);

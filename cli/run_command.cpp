@@ -18,7 +18,7 @@ Action AddRunCommand(CLI::App& app) {
     CLI::App* run = app.add_subcommand(
         "run", "Scan or wall meshes -> thickness map (thickness.exr/.png, summary.json, meshes)");
     run->add_option("inputs", options->inputs,
-                    "One point cloud, one mesh holding both walls, or two meshes (inner outer)")
+                    "One point cloud or mesh holding both walls, or two (bore, then outside)")
         ->required()
         ->expected(1, 2)
         ->check(CLI::ExistingFile);
@@ -34,6 +34,10 @@ Action AddRunCommand(CLI::App& app) {
         run_options.output_dir = options->output_dir;
         run_options.progress = [&progress](const std::string& stage, double fraction) {
             progress(stage, fraction);
+        };
+        run_options.warn = [&progress](const std::string& warning) {
+            progress.Clear();
+            std::cerr << "warning: " << warning << "\n";
         };
         const RunReport report = RunPipeline(config, run_options);
         std::cout << "coverage " << report.before_filling.coverage * 100.0 << " % measured, "

@@ -66,8 +66,53 @@ Action AddSynthCommand(CLI::App& app) {
     cmd->add_option("--map-dx", p.map_dx, "Truth map axial step")->capture_default_str();
     cmd->add_option("--map-dtheta-deg", p.map_dtheta_deg, "Truth map angular step, degrees")
         ->capture_default_str();
+    cmd->add_option("--cluster-points-min", p.cluster_points_min, "Fewest points of a cluster")
+        ->capture_default_str();
+    cmd->add_option("--cluster-points-max", p.cluster_points_max, "Most points of a cluster")
+        ->capture_default_str();
+    cmd->add_option("--cluster-sigma-min", p.cluster_sigma_min, "Smallest cluster blob sigma")
+        ->capture_default_str();
+    cmd->add_option("--cluster-sigma-max", p.cluster_sigma_max, "Largest cluster blob sigma")
+        ->capture_default_str();
+    cmd->add_option("--cluster-wall-distance-min", p.cluster_wall_distance_min,
+                    "Smallest distance of an off-wall cluster's centre from its wall")
+        ->capture_default_str();
+    cmd->add_option("--cluster-wall-distance-max", p.cluster_wall_distance_max,
+                    "Largest distance of an off-wall cluster's centre from its wall")
+        ->capture_default_str();
+    cmd->add_option("--cluster-end-distance-min", p.cluster_end_distance_min,
+                    "Smallest distance of a beyond-end cluster's centre beyond the end")
+        ->capture_default_str();
+    cmd->add_option("--cluster-end-distance-max", p.cluster_end_distance_max,
+                    "Largest distance of a beyond-end cluster's centre beyond the end")
+        ->capture_default_str();
+    auto pose_axis = std::make_shared<std::vector<double>>();
+    auto pose_translation = std::make_shared<std::vector<double>>();
+    auto units = std::make_shared<std::string>("mm");
+    cmd->add_option("--pose-axis", *pose_axis, "Scan pose: rotation axis ax,ay,az (default 0,0,1)")
+        ->expected(3)
+        ->delimiter(',');
+    cmd->add_option("--pose-angle-deg", p.pose_angle_deg, "Scan pose: rotation angle, degrees")
+        ->capture_default_str();
+    cmd->add_option("--pose-translation", *pose_translation,
+                    "Scan pose: translation tx,ty,tz in mm, applied after the rotation")
+        ->expected(3)
+        ->delimiter(',');
+    cmd->add_option("--units", *units, "Length unit of the scan files: mm, cm, m or in")
+        ->check(CLI::IsMember({"mm", "cm", "m", "in"}))
+        ->capture_default_str();
+    cmd->add_flag("--split-walls", p.split_walls,
+                  "Also write the bore and the outside as separate scans (bore.ply, outside.ply)");
 
-    return [params, out_dir]() -> int {
+    return [params, out_dir, pose_axis, pose_translation, units]() -> int {
+        if (!pose_axis->empty()) {
+            params->pose_axis = Eigen::Vector3d((*pose_axis)[0], (*pose_axis)[1], (*pose_axis)[2]);
+        }
+        if (!pose_translation->empty()) {
+            params->pose_translation = Eigen::Vector3d(
+                (*pose_translation)[0], (*pose_translation)[1], (*pose_translation)[2]);
+        }
+        params->units = *ParseUnit(*units);
         using Clock = std::chrono::steady_clock;
         const auto seconds = [](Clock::time_point a, Clock::time_point b) {
             return std::chrono::duration<double>(b - a).count();

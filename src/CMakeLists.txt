@@ -1,5 +1,6 @@
 add_subdirectory(map)
 add_subdirectory(io)
+add_subdirectory(frame)
 add_subdirectory(filters)
 add_subdirectory(synth)
 add_subdirectory(measure)
@@ -14,4 +15,4 @@ add_library(pipewall INTERFACE)
 add_library(pipewall::pipewall ALIAS pipewall)
 target_link_libraries(pipewall INTERFACE pipewall_sweep pipewall_pipeline pipewall_plot
     pipewall_recon pipewall_measure
-    pipewall_octree pipewall_synth pipewall_stream pipewall_filters pipewall_io pipewall_map)
+    pipewall_octree pipewall_synth pipewall_stream pipewall_filters pipewall_frame pipewall_io pipewall_map)

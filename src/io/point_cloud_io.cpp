@@ -7,6 +7,7 @@
 #include "io/detail/mapped_file.h"
 #include "io/detail/pcd_format.h"
 #include "io/detail/ply_format.h"
+#include "io/detail/recentring.h"
 #include "io/detail/text_parse.h"
 #include "pipewall/error.h"
 
@@ -14,7 +15,7 @@ namespace pipewall {
 namespace {
 
 // Text clouds: one point a line, "x y z" or "x y z nx ny nz".
-PointCloud ReadTextCloud(const std::string& path) {
+PointCloud ReadTextCloud(const std::string& path, detail::PointRecentring& recentring) {
     const detail::MappedFile file(path);
     detail::LineCursor lines(file.bytes());
     PointCloud cloud;
@@ -60,7 +61,7 @@ PointCloud ReadTextCloud(const std::string& path) {
                                    static_cast<float>(values[first + 1]),
                                    static_cast<float>(values[first + 2]));
         };
-        cloud.points.push_back(vector_at(0));
+        cloud.points.push_back(recentring.Apply(values[0], values[1], values[2]));
         if (columns == 6) cloud.normals.push_back(vector_at(3));
     }
     detail::CheckFinite(path, cloud.points, "point");
@@ -68,8 +69,9 @@ PointCloud ReadTextCloud(const std::string& path) {
     return cloud;
 }
 
-PointCloud ReadPlyCloud(const std::string& path) {
-    detail::PlyGeometry ply = detail::ReadPly(path, /*read_faces=*/false);
+PointCloud ReadPlyCloud(const std::string& path, detail::PointRecentring& recentring) {
+    detail::PlyGeometry ply = detail::ReadPly(path, /*read_faces=*/false, recentring.enabled());
+    recentring.SetOrigin(ply.origin);
     PointCloud cloud;
     cloud.points = std::move(ply.vertices);
     cloud.normals = std::move(ply.normals);
@@ -78,23 +80,36 @@ PointCloud ReadPlyCloud(const std::string& path) {
     return cloud;
 }
 
-}  // namespace
-
-PointCloud ReadPointCloud(const std::string& path) {
+PlacedPointCloud ReadCloud(const std::string& path, bool recentre) {
     const std::string extension = detail::LowercaseExtension(path);
-    PointCloud cloud;
+    detail::PointRecentring recentring(recentre);
+    PlacedPointCloud placed;
     if (extension == ".ply") {
-        cloud = ReadPlyCloud(path);
+        placed.cloud = ReadPlyCloud(path, recentring);
     } else if (extension == ".pcd") {
-        cloud = detail::ReadPcd(path);
+        placed.cloud = detail::ReadPcd(path, recentre ? &placed.origin : nullptr);
     } else if (extension == ".xyz" || extension == ".txt" || extension == ".csv") {
-        cloud = ReadTextCloud(path);
+        placed.cloud = ReadTextCloud(path, recentring);
     } else {
         throw IoError(path + ": unsupported point cloud extension '" + extension +
                       "' (expected .ply, .pcd, .xyz, .txt or .csv)");
     }
-    if (cloud.empty()) throw InputError(path + ": the file holds no points");
-    return cloud;
+    if (extension != ".pcd") placed.origin = recentring.origin();
+    if (placed.cloud.empty()) throw InputError(path + ": the file holds no points");
+    return placed;
+}
+
+}  // namespace
+
+PointCloud ReadPointCloud(const std::string& path) { return ReadCloud(path, false).cloud; }
+
+PlacedPointCloud ReadPlacedPointCloud(const std::string& path) { return ReadCloud(path, true); }
+
+void WritePlacedPointCloud(const std::string& path, const PlacedPointCloud& placed) {
+    if (detail::LowercaseExtension(path) != ".ply") {
+        throw IoError(path + ": a placed point cloud is written as .ply (double coordinates)");
+    }
+    detail::WritePlyDoubles(path, placed.cloud.points, placed.origin);
 }
 
 void WritePointCloud(const std::string& path, const PointCloud& cloud) {

@@ -3,6 +3,7 @@
 // (strict: unknown keys and wrong types are errors) and writing the fully defaulted config.
 #include "pipeline/detail/json_config.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -27,6 +28,11 @@ const EnumNames<PassThroughField> kPassThroughFields = {{"x", PassThroughField::
 const EnumNames<MeasureMode> kMeasureModes = {{"embree", MeasureMode::kEmbree},
                                                {"octree", MeasureMode::kOctree},
                                                {"both", MeasureMode::kBoth}};
+const EnumNames<FrameMode> kFrameModes = {{"auto", FrameMode::kAuto},
+                                           {"identity", FrameMode::kIdentity},
+                                           {"matrix", FrameMode::kMatrix}};
+const EnumNames<AxialOrigin> kAxialOrigins = {{"start", AxialOrigin::kScanStart},
+                                              {"input", AxialOrigin::kInput}};
 const EnumNames<OctreeCloud> kOctreeClouds = {{"upsampled", OctreeCloud::kUpsampled},
                                               {"filtered", OctreeCloud::kFiltered}};
 
@@ -44,6 +50,17 @@ class Writer {
     }
     void Optional(const std::string& key, double& value) {
         object_[key] = std::isnan(value) ? json(nullptr) : json(value);
+    }
+    void Direction(const std::string& key, Eigen::Vector3d& value) {
+        object_[key] = value.isZero() ? json(nullptr) : json({value.x(), value.y(), value.z()});
+    }
+    void Field(const std::string& key, Eigen::Matrix4d& value) {
+        json rows = json::array();
+        for (int r = 0; r < 4; ++r) rows.push_back({value(r, 0), value(r, 1), value(r, 2), value(r, 3)});
+        object_[key] = rows;
+    }
+    void Units(const std::string& key, std::optional<LengthUnit>& value) {
+        object_[key] = value ? UnitName(*value) : "auto";
     }
     template <typename E>
     void Enum(const std::string& key, E& value, const EnumNames<E>& names) {
@@ -92,6 +109,38 @@ class Reader {
         if (!j->is_number()) throw ConfigError(Name(key) + ": must be a number or null, got " + j->dump());
         value = j->get<double>();
     }
+    void Direction(const std::string& key, Eigen::Vector3d& value) {
+        const json* j = Find(key);
+        if (!j) return;
+        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z] or null, got " + j->dump());
+        value = {(*j)[0].get<double>(), (*j)[1].get<double>(), (*j)[2].get<double>()};
+        if (value.isZero()) throw ConfigError(Name(key) + ": must not be the zero vector");
+    }
+    void Field(const std::string& key, Eigen::Matrix4d& value) {
+        const json* j = Find(key);
+        if (!j) return;
+        bool ok = j->is_array() && j->size() == 4;
+        for (std::size_t r = 0; ok && r < 4; ++r) ok = IsNumbers((*j)[r], 4);
+        if (!ok) throw ConfigError(Name(key) + ": must be 4 rows of 4 numbers, got " + j->dump());
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) value(r, c) = (*j)[r][c].get<double>();
+    }
+    void Field(const std::string& key, std::array<double, 2>& value) {
+        const json* j = Find(key);
+        if (!j) return;
+        if (!IsNumbers(*j, 2)) throw ConfigError(Name(key) + ": must be [min, max], got " + j->dump());
+        value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
+    }
+    void Units(const std::string& key, std::optional<LengthUnit>& value) {
+        const json* j = Find(key);
+        if (!j) return;
+        if (j->is_string() && j->get<std::string>() == "auto") {
+            value.reset();
+            return;
+        }
+        value = j->is_string() ? ParseUnit(j->get<std::string>()) : std::nullopt;
+        if (!value) throw ConfigError(Name(key) + ": must be one of auto, mm, cm, m, in, got " + j->dump());
+    }
     template <typename E>
     void Enum(const std::string& key, E& value, const EnumNames<E>& names) {
         const json* j = Find(key);
@@ -120,6 +169,10 @@ class Reader {
     const json* Take(const std::string& key) { return Find(key); }
 
    private:
+    static bool IsNumbers(const json& j, std::size_t count) {
+        if (!j.is_array() || j.size() != count) return false;
+        return std::all_of(j.begin(), j.end(), [](const json& e) { return e.is_number(); });
+    }
     const json* Find(const std::string& key) {
         used_.insert(key);
         const auto it = object_.find(key);
@@ -188,6 +241,12 @@ void Visit(V& v, WallClassifyParams& p) {
     v.Field("cluster_gap", p.cluster_gap);
 }
 template <typename V>
+void Visit(V& v, SheetFilterParams& p) {
+    v.Field("enabled", p.enabled);
+    v.Field("max_distance", p.max_distance);
+    v.Field("cell_spacing", p.cell_spacing);
+}
+template <typename V>
 void Visit(V& v, NormalParams& p) {
     v.Field("k", p.k);
     v.Field("unsure_threshold", p.unsure_threshold);
@@ -225,6 +284,7 @@ void Visit(V& v, ReconstructionParams& p) {
     v.Field("cell_size_spacing", p.cell_size_spacing);
     v.Field("grid_resolution", p.grid_resolution);
     v.Object("classify", p.classify);
+    v.Object("sheet", p.sheet);
     v.Object("normals", p.normals);
     v.Object("rimls", p.rimls);
     v.Object("marching_cubes", p.marching_cubes);
@@ -251,6 +311,25 @@ void Visit(V& v, MapConfig& p) {
     v.Optional("x_end", p.x_end);
     v.Optional("dx", p.dx);
     v.Optional("dtheta_deg", p.dtheta_deg);
+    v.Field("min_coverage", p.min_coverage);
+}
+template <typename V>
+void Visit(V& v, UnitsParams& p) {
+    v.Units("units", p.units);
+    v.Field("expected_radius", p.expected_radius);
+    v.Field("expected_wall", p.expected_wall);
+}
+template <typename V>
+void Visit(V& v, FrameParams& p) {
+    v.Enum("mode", p.mode, kFrameModes);
+    v.Field("matrix", p.matrix);
+    v.Direction("theta_zero", p.theta_zero);
+    v.Enum("x_origin", p.x_origin, kAxialOrigins);
+    v.Field("max_residual", p.max_residual);
+    v.Field("min_angular_coverage", p.min_angular_coverage);
+    v.Field("max_bend", p.max_bend);
+    v.Field("sample_points", p.sample_points);
+    v.Field("end_margin", p.end_margin);
 }
 template <typename V>
 void Visit(V& v, HoleFillConfig& p) {
@@ -365,6 +444,8 @@ json ToJson(const PipelineConfig& config) {
     PipelineConfig copy = config;
     json root = json::object();
     Writer w(root);
+    w.Object("input", copy.input);
+    w.Object("frame", copy.frame);
     root["filters"] = FiltersToJson(copy.filters);
     w.Object("reconstruction", copy.reconstruction);
     w.Object("coverage", copy.coverage);
@@ -380,6 +461,8 @@ PipelineConfig FromJson(const json& root, const std::string& source) {
     Reader r(root, source);
     config.filters.clear();
     // The filter list is read apart: each stage's params type follows from its "type" member.
+    r.Object("input", config.input);
+    r.Object("frame", config.frame);
     if (const json* filters = r.Take("filters")) config.filters = FiltersFromJson(*filters, source);
     r.Object("reconstruction", config.reconstruction);
     r.Object("coverage", config.coverage);

@@ -18,6 +18,7 @@
 #include "pipewall/measure/thickness.h"
 #include "pipewall/map/compare.h"
 #include "pipewall/octree/octree_ray_caster.h"
+#include "pipewall/units.h"
 #include "pipewall/version.h"
 
 namespace pipewall {
@@ -79,6 +80,17 @@ constexpr double kMinPlausibleRadius = 10.0;
 // Below this fraction of rays measuring both walls the input is not a pipe seen from its axis.
 constexpr double kMinMeasuredFraction = 0.01;
 
+const char* KindName(GeometryKind kind) {
+    return kind == GeometryKind::kPointCloud ? "point cloud" : "mesh";
+}
+
+// Both files of a bore + outside pair, for errors about the pair.
+std::string InputNames(const std::vector<std::string>& inputs) {
+    std::string names;
+    for (const std::string& input : inputs) names += (names.empty() ? "" : " + ") + input;
+    return names;
+}
+
 // Errors of the stages name the stage; the user also needs to know which file it was.
 template <typename Function>
 auto NamingInput(const std::string& source, Function&& function) {
@@ -92,6 +104,8 @@ auto NamingInput(const std::string& source, Function&& function) {
 json WallJson(const WallReconstructionReport& r) {
     const MarchingCubesReport& mc = r.marching_cubes;
     return {{"points", r.points},
+            {"sheet", {{"removed", r.sheet.removed}, {"cell_size", r.sheet.cell_size},
+                       {"seconds", r.sheet.seconds}}},
             {"normals", {{"flipped", r.normals.flipped}, {"unsure", r.normals.unsure},
                          {"propagated", r.normals.propagated}, {"unresolved", r.normals.unresolved},
                          {"off_surface_removed", r.normals.off_surface},
@@ -119,7 +133,8 @@ json ReconstructionJson(const WallReconstruction& r, double seconds) {
 
 json InputJson(const PreparedWalls& walls, const std::vector<std::string>& inputs) {
     if (walls.from_points) {
-        return {{"kind", "point cloud"}, {"files", inputs}, {"points", walls.input_points},
+        return {{"kind", walls.walls_given ? "bore and outside point clouds" : "point cloud"},
+                {"files", inputs}, {"points", walls.input_points},
                 {"has_normals", walls.input_has_normals}};
     }
     if (!walls.both.empty()) {
@@ -134,6 +149,9 @@ json InputJson(const PreparedWalls& walls, const std::vector<std::string>& input
 json PreparationStagesJson(const PreparedWalls& walls) {
     json stages = json::array();
     stages.push_back({{"stage", "read"}, {"seconds", walls.read_seconds}});
+    stages.push_back({{"stage", "frame"},
+                      {"seconds", walls.frame_seconds},
+                      {"removed_beyond_ends", walls.removed_beyond_ends}});
     for (const auto& f : walls.filter_stages) {
         stages.push_back({{"stage", f.type}, {"seconds", f.seconds}, {"points_in", f.points_in},
                           {"points_out", f.points_out}, {"detail", f.detail}});
@@ -148,6 +166,78 @@ json PreparationStagesJson(const PreparedWalls& walls) {
         stages.push_back(std::move(recon));
     }
     return stages;
+}
+
+json MatrixJson(const Eigen::Matrix4d& m) {
+    json rows = json::array();
+    for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+    return rows;
+}
+
+std::string MatrixText(const Eigen::Matrix4d& m) {
+    std::string text;
+    char number[32];
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) {
+            std::snprintf(number, sizeof number, "%.17g", m(r, c));
+            text += (text.empty() ? "" : " ") + std::string(number);
+        }
+    return text;
+}
+
+json VectorJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+const char* FrameModeName(FrameMode mode) {
+    switch (mode) {
+        case FrameMode::kIdentity:
+            return "identity";
+        case FrameMode::kMatrix:
+            return "matrix";
+        case FrameMode::kAuto:
+            break;
+    }
+    return "auto";
+}
+
+std::string FrameDescription(const PipeFrame& frame) {
+    return std::string("pipe frame (axis = x, theta = atan2(z, y), mm) from the input by frame.mode = ") +
+           FrameModeName(frame.mode) + ", input units " + UnitName(frame.units) +
+           "; frame_to_pipe maps input coordinates to it, row-major 4x4";
+}
+
+json FrameJson(const PipeFrame& frame) {
+    const double mm = MillimetresPer(frame.units);
+    json j = {{"mode", FrameModeName(frame.mode)},
+              {"units", UnitName(frame.units)},
+              {"units_reason", frame.units_reason},
+              {"to_pipe", MatrixJson(frame.to_pipe)},
+              {"to_input", MatrixJson(frame.to_input)},
+              {"tilt_deg", frame.tilt_deg},
+              {"offset_mm", frame.offset},
+              {"outputs", "the map, meshes and wall points are in the pipe frame (mm); to_input "
+                          "maps them back to the input's coordinates and units"}};
+    if (frame.fit) {
+        const CylinderFit& f = *frame.fit;
+        j["fit"] = {{"axis_point", VectorJson(f.axis_point)},
+                    {"axis_direction", VectorJson(f.axis_direction)},
+                    {"inner_radius_mm", f.inner_radius * mm},
+                    {"outer_radius_mm", f.outer_radius * mm},
+                    {"ovality", f.ovality},
+                    {"residual_sigma_mm", f.residual_sigma * mm},
+                    {"residual_rms_mm", f.residual_rms * mm},
+                    {"inlier_fraction", f.inlier_fraction},
+                    {"angular_coverage", f.angular_coverage},
+                    {"bend_mm", f.bend * mm},
+                    {"axial_start_mm", f.axial_start * mm},
+                    {"axial_end_mm", f.axial_end * mm},
+                    {"points", f.points},
+                    {"note", "axis_point and axis_direction in input coordinates and units"}};
+    }
+    if (frame.wall_axis_angle_deg) {
+        j["wall_axes"] = {{"angle_deg", *frame.wall_axis_angle_deg},
+                          {"offset_mm", *frame.wall_axis_offset}};
+    }
+    return j;
 }
 
 struct Measured {
@@ -224,6 +314,9 @@ void MapConfig::Validate() const {
     if (!std::isnan(dtheta_deg) && !(dtheta_deg > 0 && dtheta_deg <= 90)) {
         throw ConfigError("map.dtheta_deg: must be in (0, 90], got " + std::to_string(dtheta_deg));
     }
+    if (!(min_coverage >= 0.0 && min_coverage <= 1.0)) {
+        throw ConfigError("map.min_coverage: must be in [0, 1], got " + std::to_string(min_coverage));
+    }
     if (!std::isnan(x_start) && !std::isnan(x_end) && !(x_end > x_start)) {
         throw ConfigError("map.x_end: must be > map.x_start (" + std::to_string(x_start) + "), got " +
                           std::to_string(x_end));
@@ -260,48 +353,112 @@ void PipelineConfig::Validate() const {
                           std::to_string(measurement.voxel_resolution));
     }
     map.Validate();
+    input.Validate();
+    frame.Validate();
     hole_filling.params.Validate();
 }
 
 PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
-                           const ProgressCallback& progress) {
+                           const ProgressCallback& progress, const WarningCallback& warn) {
     config.Validate();
     if (inputs.empty() || inputs.size() > 2) {
-        throw ConfigError("run: expects one point cloud, one mesh with both walls or two meshes "
-                          "(inner, outer), got " + std::to_string(inputs.size()) + " inputs");
+        throw ConfigError("run: expects one point cloud or mesh holding both walls, or two "
+                          "(the bore, then the outside), got " + std::to_string(inputs.size()) +
+                          " inputs");
     }
     PreparedWalls walls;
     walls.source = inputs.front();
     const auto t = Clock::now();
     if (progress) progress("read", 0.0);
-    walls.from_points =
-        inputs.size() == 1 && ProbeGeometryKind(inputs[0]) == GeometryKind::kPointCloud;
-    if (!walls.from_points) {
-        if (inputs.size() == 1) {
-            walls.both = ReadMesh(inputs[0]);
-        } else {
-            walls.inner = ReadMesh(inputs[0]);
-            walls.outer = ReadMesh(inputs[1]);
+    std::vector<GeometryKind> kinds;
+    for (const std::string& input : inputs) kinds.push_back(ProbeGeometryKind(input));
+    if (kinds.size() == 2 && kinds[0] != kinds[1]) {
+        throw ConfigError("run: " + inputs[0] + " is a " + KindName(kinds[0]) + " and " + inputs[1] +
+                          " a " + KindName(kinds[1]) + ": give two point clouds or two meshes");
+    }
+    walls.from_points = kinds[0] == GeometryKind::kPointCloud;
+    walls.walls_given = inputs.size() == 2;
+    std::vector<PlacedPointCloud> clouds;
+    std::vector<TriangleMesh*> meshes;
+    if (walls.from_points) {
+        for (const std::string& input : inputs) {
+            clouds.push_back(ReadPlacedPointCloud(input));
+            walls.input_points += clouds.back().cloud.size();
+            walls.input_has_normals = clouds.back().cloud.has_normals();
         }
-        walls.read_seconds = SecondsSince(t);
-        return walls;
+    } else if (inputs.size() == 1) {
+        walls.both = ReadMesh(inputs[0]);
+        meshes = {&walls.both};
+    } else {
+        walls.inner = ReadMesh(inputs[0]);
+        walls.outer = ReadMesh(inputs[1]);
+        meshes = {&walls.inner, &walls.outer};
     }
-    FilterChainResult filtered;
-    {
-        const PointCloud scan = ReadPointCloud(walls.source);
-        walls.read_seconds = SecondsSince(t);
-        walls.input_points = scan.size();
-        walls.input_has_normals = scan.has_normals();
-        if (progress) progress("filters", 0.0);
-        filtered = NamingInput(walls.source, [&] { return RunFilterChain(scan, config.filters); });
-        if (progress) progress("filters", 1.0);
+    walls.read_seconds = SecondsSince(t);
+
+    if (progress) progress("frame", 0.0);
+    const auto t_frame = Clock::now();
+    std::vector<FrameInput> frame_inputs;
+    const auto wall_of = [&](std::size_t i) {
+        return inputs.size() == 1 ? Wall::kUnknown : i == 0 ? Wall::kInner : Wall::kOuter;
+    };
+    for (std::size_t i = 0; i < clouds.size(); ++i) {
+        frame_inputs.push_back({&clouds[i].cloud.points, clouds[i].origin, wall_of(i)});
     }
-    walls.filter_stages = std::move(filtered.stages);
-    walls.filtered = std::move(filtered.cloud);
-    const auto t_recon = Clock::now();
-    walls.reconstruction = NamingInput(walls.source, [&] {
-        return ReconstructWalls(walls.filtered, config.reconstruction, progress);
+    for (std::size_t i = 0; i < meshes.size(); ++i) {
+        frame_inputs.push_back({&meshes[i]->vertices, Eigen::Vector3d::Zero(), wall_of(i)});
+    }
+    walls.frame = NamingInput(InputNames(inputs), [&] {
+        return FitPipeFrame(frame_inputs, config.frame, config.input);
     });
+    for (const std::string& warning : walls.frame.warnings) {
+        walls.warnings.push_back(InputNames(inputs) + ": " + warning);
+        if (warn) warn(walls.warnings.back());
+    }
+    for (std::size_t i = 0; i < clouds.size(); ++i) {
+        PointCloud& cloud = clouds[i].cloud;
+        cloud.points = ToPipeFrame(cloud.points, clouds[i].origin, walls.frame);
+        if (cloud.has_normals()) cloud.normals = NormalsToPipeFrame(cloud.normals, walls.frame);
+        walls.removed_beyond_ends +=
+            RemoveBeyondEnds(cloud, walls.frame, config.frame.end_margin, wall_of(i));
+    }
+    for (TriangleMesh* mesh : meshes) {
+        mesh->vertices = ToPipeFrame(mesh->vertices, Eigen::Vector3d::Zero(), walls.frame);
+    }
+    walls.frame_seconds = SecondsSince(t_frame);
+    if (progress) progress("frame", 1.0);
+    if (!walls.from_points) return walls;
+
+    if (progress) progress("filters", 0.0);
+    std::vector<PointCloud> filtered;
+    for (std::size_t i = 0; i < clouds.size(); ++i) {
+        FilterChainResult result = NamingInput(inputs[i], [&] {
+            return RunFilterChain(clouds[i].cloud, config.filters);
+        });
+        clouds[i].cloud = PointCloud{};
+        for (FilterStageReport& stage : result.stages) {
+            if (walls.walls_given) stage.type += i == 0 ? " (bore)" : " (outside)";
+            walls.filter_stages.push_back(std::move(stage));
+        }
+        filtered.push_back(std::move(result.cloud));
+    }
+    if (progress) progress("filters", 1.0);
+    const auto t_recon = Clock::now();
+    if (walls.walls_given) {
+        for (const PointCloud& wall : filtered) {
+            walls.filtered.points.insert(walls.filtered.points.end(), wall.points.begin(),
+                                         wall.points.end());
+        }
+        walls.reconstruction = NamingInput(InputNames(inputs), [&] {
+            return ReconstructGivenWalls(std::move(filtered[0]), std::move(filtered[1]),
+                                         config.reconstruction, progress);
+        });
+    } else {
+        walls.filtered = std::move(filtered[0]);
+        walls.reconstruction = NamingInput(walls.source, [&] {
+            return ReconstructWalls(walls.filtered, config.reconstruction, progress);
+        });
+    }
     walls.reconstruction_seconds = SecondsSince(t_recon);
     walls.inner = std::move(walls.reconstruction.inner);
     walls.outer = std::move(walls.reconstruction.outer);
@@ -346,7 +503,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     const auto progress = [&](const std::string& stage, double fraction) {
         if (options.progress) options.progress(stage, fraction);
     };
-    const PreparedWalls walls = PrepareWalls(config, options.inputs, options.progress);
+    const PreparedWalls walls = PrepareWalls(config, options.inputs, options.progress, options.warn);
     const std::string& source = walls.source;
     const bool from_points = walls.from_points;
     json stages = PreparationStagesJson(walls);
@@ -395,6 +552,13 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     if (embree && octree) octree_vs_embree = CompareMaps(embree->map, octree->map);
 
     const MapStats before = ComputeMapStats(map);
+    if (before.coverage < config.map.min_coverage) {
+        throw InputError(InputNames(options.inputs) + ": the map measures only " +
+                         std::to_string(before.finite) + " of its " + std::to_string(before.pixels) +
+                         " pixels (" + std::to_string(100.0 * before.coverage) +
+                         " %, below map.min_coverage = " + std::to_string(config.map.min_coverage) +
+                         "); lower map.min_coverage to accept so partial a map");
+    }
     json hole_summary = {{"enabled", config.hole_filling.enabled}};
     if (config.hole_filling.enabled) {
         t = Clock::now();
@@ -416,7 +580,16 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         octree_vs_embree->difference.metadata = map.metadata;
         octree_vs_embree->difference.metadata["mode"] = "octree - embree";
     }
-    map.metadata["frame"] = "input frame taken as the pipe frame (axis = x); transform identity";
+    map.metadata["frame"] = FrameDescription(walls.frame);
+    map.metadata["frame_to_pipe"] = MatrixText(walls.frame.to_pipe);
+    map.metadata["frame_to_input"] = MatrixText(walls.frame.to_input);
+    map.metadata["frame_units"] = UnitName(walls.frame.units);
+    map.metadata["frame_tilt_deg"] = std::to_string(walls.frame.tilt_deg);
+    map.metadata["frame_offset_mm"] = std::to_string(walls.frame.offset);
+    if (walls.frame.fit) {
+        map.metadata["frame_fit_residual_mm"] =
+            std::to_string(walls.frame.fit->residual_sigma * MillimetresPer(walls.frame.units));
+    }
     map.metadata["config_hash"] = ConfigHash(config_json);
     map.metadata["version"] = kVersion;
 
@@ -490,6 +663,8 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     json summary = {
         {"pipewall_version", kVersion},
         {"input", InputJson(walls, options.inputs)},
+        {"frame", FrameJson(walls.frame)},
+        {"warnings", walls.warnings},
         {"config", json::parse(config_json)},
         {"config_hash", map.metadata["config_hash"]},
         {"grid",
@@ -513,6 +688,8 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     };
     outputs.StageText(report.summary_path, summary.dump(2) + "\n");
     outputs.Commit();
+    report.frame = walls.frame;
+    report.warnings = walls.warnings;
     return report;
 }
 

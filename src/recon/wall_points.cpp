@@ -203,10 +203,12 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
 
     // Pass 3: final split = middle of the bin's gap that holds the reference, else the reference.
     std::vector<double> split(bins, kNaN);
-    std::vector<double> inner_median(bins, kNaN), outer_median(bins, kNaN);
+    std::vector<double> inner_level(bins, kNaN), outer_level(bins, kNaN);
     // Outlier clusters hovering in the bore or just outside the pipe sit apart from their wall by
     // an empty radial gap, while pit points fill the radii between a wall and its pit bottoms
-    // without one: the minority beyond such a gap is cut off (RIMLS would mesh it into the wall).
+    // without one (on the material side of the wall, not the side scanned here): what lies beyond
+    // such a gap, seen from the wall, is cut off (RIMLS would mesh it into the wall), however many
+    // points it holds.
     std::vector<double> bore_cut(bins, -kInf), outside_cut(bins, kInf);
     std::vector<char> borrowed(bins, 0);
     tbb::parallel_for(std::size_t{0}, bins, [&](std::size_t b) {
@@ -220,38 +222,61 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
             s = 0.5 * (radius(k) + radius(k - 1));
         split[b] = s;
         borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - s) < 1e-9);
-        // Scan away from the wall (downward on the bore side, upward outside) and stop at the
-        // first wide enough gap: a far outlier beyond a cluster must not hide the cluster's gap.
-        const auto minority_gap = [&](std::size_t first, std::size_t last, bool below) {
-            for (std::size_t step = 1; step < last - first; ++step) {
-                const std::size_t j = below ? last - step : first + step;
-                if (radius(j) - radius(j - 1) < params.cluster_gap) continue;
-                const std::size_t beyond = below ? j - first : last - j;
-                if (2 * beyond >= last - first) return;
-                (below ? bore_cut : outside_cut)[b] = 0.5 * (radius(j) + radius(j - 1));
-                return;
+        // A wall's level in the bin is its densest radial window, not its median: a debris
+        // cluster can outnumber the wall in a bin, but it is spread in radius and the wall is not.
+        const auto densest = [&](std::size_t first, std::size_t last) -> std::size_t {
+            std::size_t best = first, best_count = 0;
+            for (std::size_t a = first, z = first; a < last; ++a) {
+                while (z < last && radius(z) - radius(a) <= 2.0 * params.cluster_gap) ++z;
+                if (z - a > best_count) {
+                    best_count = z - a;
+                    best = a + (z - a) / 2;
+                }
+            }
+            return best;
+        };
+        // Scan from the wall's level away from the wall material (downward on the bore side,
+        // upward outside) and cut at the first wide enough gap.
+        const auto cut_beyond_gap = [&](std::size_t first, std::size_t last, std::size_t level,
+                                        bool below) {
+            if (below) {
+                for (std::size_t j = level; j > first; --j) {
+                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
+                        bore_cut[b] = 0.5 * (radius(j) + radius(j - 1));
+                        return;
+                    }
+                }
+            } else {
+                for (std::size_t j = level + 1; j < last; ++j) {
+                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
+                        outside_cut[b] = 0.5 * (radius(j) + radius(j - 1));
+                        return;
+                    }
+                }
             }
         };
-        if (k > lo) minority_gap(lo, k, /*below=*/true);
-        if (hi > k) minority_gap(k, hi, /*below=*/false);
-        std::vector<double> wall;
-        for (std::size_t j = lo; j < k; ++j) wall.push_back(radius(j));
-        if (static_cast<int>(wall.size()) >= params.min_points) inner_median[b] = MedianOf(wall);
-        wall.clear();
-        for (std::size_t j = k; j < hi; ++j) wall.push_back(radius(j));
-        if (static_cast<int>(wall.size()) >= params.min_points) outer_median[b] = MedianOf(wall);
+        if (static_cast<int>(k - lo) >= params.min_points) {
+            const std::size_t level = densest(lo, k);
+            inner_level[b] = radius(level);
+            cut_beyond_gap(lo, k, level, /*below=*/true);
+        }
+        if (static_cast<int>(hi - k) >= params.min_points) {
+            const std::size_t level = densest(k, hi);
+            outer_level[b] = radius(level);
+            cut_beyond_gap(k, hi, level, /*below=*/false);
+        }
     });
     for (std::size_t b = 0; b < bins; ++b)
         result.borrowed_split_bins += (begin[b + 1] > begin[b]) && borrowed[b];
-    FillByPropagation(g, inner_median);
-    FillByPropagation(g, outer_median);
+    FillByPropagation(g, inner_level);
+    FillByPropagation(g, outer_level);
 
     // Pass 4: label by side, outliers by distance to their wall's local radius.
     for (std::size_t b = 0; b < bins; ++b) {
         for (std::size_t k = begin[b]; k < begin[b + 1]; ++k) {
             const double r = radius(k);
             const bool inner = r < split[b];
-            const double m = inner ? inner_median[b] : outer_median[b];
+            const double m = inner ? inner_level[b] : outer_level[b];
             Wall label = inner ? Wall::kInner : Wall::kOuter;
             if (!std::isfinite(m) || std::abs(r - m) > params.outlier_distance || r < bore_cut[b] ||
                 r > outside_cut[b])

@@ -29,11 +29,12 @@ MarchingCubesParams ExtractorParams(const ReconstructionParams& params, double m
 TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const ReconstructionParams& params,
                              const std::string& stage, const ReconstructionProgress& progress,
                              WallReconstructionReport& report) {
-    report.points = points.size();
     const auto report_progress = [&](double fraction) {
         if (progress) progress(stage, fraction);
     };
     report_progress(0.0);
+    report.sheet = RemoveOffSheetPoints(points, wall, params.sheet);
+    report.points = points.size();
     auto t = Clock::now();
     report.normals = EstimateWallNormals(points, wall, params.normals);
     report.normals_seconds = SecondsSince(t);
@@ -54,10 +55,25 @@ TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const Reconstruction
     return std::move(extracted.mesh);
 }
 
+// The walls are processed separately so that opposite-facing samples never share a support.
+void ReconstructBothWalls(WallReconstruction& result, const ReconstructionParams& params,
+                          const ReconstructionProgress& progress) {
+    result.inner = ReconstructWall(result.inner_points, Wall::kInner, params, "inner wall",
+                                   progress, result.inner_report);
+    result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params, "outer wall",
+                                   progress, result.outer_report);
+    if (result.inner.empty() || result.outer.empty()) {
+        throw InputError(std::string("reconstruction: the ") +
+                         (result.inner.empty() ? "inner" : "outer") +
+                         " wall produced no surface; are both walls in the scan?");
+    }
+}
+
 }  // namespace
 
 void ReconstructionParams::Validate() const {
     classify.Validate();
+    sheet.Validate();
     normals.Validate();
     rimls.Validate();
     marching_cubes.Validate();
@@ -90,15 +106,20 @@ WallReconstruction ReconstructWalls(const PointCloud& filtered, const Reconstruc
     result.classify_seconds = SecondsSince(t);
     if (progress) progress("classify", 1.0);
 
-    result.inner = ReconstructWall(result.inner_points, Wall::kInner, params, "inner wall",
-                                   progress, result.inner_report);
-    result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params, "outer wall",
-                                   progress, result.outer_report);
-    if (result.inner.empty() || result.outer.empty()) {
-        throw InputError(std::string("reconstruction: the ") +
-                         (result.inner.empty() ? "inner" : "outer") +
-                         " wall produced no surface; are both walls in the scan?");
-    }
+    ReconstructBothWalls(result, params, progress);
+    return result;
+}
+
+WallReconstruction ReconstructGivenWalls(PointCloud inner, PointCloud outer,
+                                         const ReconstructionParams& params,
+                                         const ReconstructionProgress& progress) {
+    params.Validate();
+    WallReconstruction result;
+    result.labels_summary.inner_count = inner.size();
+    result.labels_summary.outer_count = outer.size();
+    result.inner_points = std::move(inner);
+    result.outer_points = std::move(outer);
+    ReconstructBothWalls(result, params, progress);
     return result;
 }
 

@@ -66,6 +66,43 @@ void SynthParams::Validate() const {
     Require(map_dx > 0.0 && map_dx <= length, "map_dx", "must be in (0, length]", map_dx);
     Require(map_dtheta_deg > 0.0 && map_dtheta_deg <= 30.0, "map_dtheta_deg", "must be in (0, 30]",
             map_dtheta_deg);
+    Require(cluster_points_min >= 1, "cluster_points_min", "must be >= 1", cluster_points_min);
+    Require(cluster_points_max >= cluster_points_min, "cluster_points_max",
+            "must be >= cluster_points_min", cluster_points_max);
+    Require(cluster_sigma_min > 0.0, "cluster_sigma_min", "must be > 0", cluster_sigma_min);
+    Require(cluster_sigma_max >= cluster_sigma_min && std::isfinite(cluster_sigma_max),
+            "cluster_sigma_max", "must be >= cluster_sigma_min", cluster_sigma_max);
+    Require(cluster_wall_distance_min > 0.0, "cluster_wall_distance_min", "must be > 0",
+            cluster_wall_distance_min);
+    Require(cluster_wall_distance_max >= cluster_wall_distance_min &&
+                cluster_wall_distance_max < outer_radius - wall,
+            "cluster_wall_distance_max", "must be >= cluster_wall_distance_min and < the bore radius",
+            cluster_wall_distance_max);
+    Require(cluster_end_distance_min > 0.0, "cluster_end_distance_min", "must be > 0",
+            cluster_end_distance_min);
+    Require(cluster_end_distance_max >= cluster_end_distance_min &&
+                std::isfinite(cluster_end_distance_max),
+            "cluster_end_distance_max", "must be >= cluster_end_distance_min",
+            cluster_end_distance_max);
+    Require(pose_axis.allFinite() && pose_axis.norm() > 0.0, "pose_axis",
+            "must be a non-zero vector", pose_axis.norm());
+    Require(std::isfinite(pose_angle_deg), "pose_angle_deg", "must be finite", pose_angle_deg);
+    Require(pose_translation.allFinite(), "pose_translation", "must be finite",
+            pose_translation.norm());
+}
+
+Eigen::Matrix4d SynthParams::PoseMatrix() const {
+    Eigen::Matrix4d pose = Eigen::Matrix4d::Identity();
+    pose.topLeftCorner<3, 3>() =
+        Eigen::AngleAxisd(pose_angle_deg * M_PI / 180.0, pose_axis.normalized()).toRotationMatrix();
+    pose.topRightCorner<3, 1>() = pose_translation;
+    const double scale = 1.0 / MillimetresPer(units);
+    pose.topRows<3>() *= scale;
+    return pose;
+}
+
+bool SynthParams::Posed() const {
+    return pose_angle_deg != 0.0 || !pose_translation.isZero() || units != LengthUnit::kMillimetre;
 }
 
 PipeModel::PipeModel(double length, double outer_radius, double wall, double ovality,

@@ -84,13 +84,13 @@ ChunkPoints SampleChunk(const PipeModel& model, const DensityField& density, dou
     return out;
 }
 
-std::vector<SynthCluster> DrawClusters(const PipeModel& model, int count, std::uint64_t seed) {
-    std::mt19937_64 rng = detail::MakeRandomStream(seed, detail::kClusterStream);
+std::vector<SynthCluster> DrawClusters(const PipeModel& model, const SynthParams& params) {
+    std::mt19937_64 rng = detail::MakeRandomStream(params.seed, detail::kClusterStream);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     const auto uniform = [&](double a, double b) { return a + (b - a) * unit(rng); };
     const double length = model.length();
     std::vector<SynthCluster> clusters;
-    for (int k = 0; k < count; ++k) {
+    for (int k = 0; k < params.end_outlier_clusters; ++k) {
         SynthCluster cluster;
         cluster.kind = static_cast<ClusterKind>(k % 3);
         const bool at_start = unit(rng) < 0.5;
@@ -98,21 +98,27 @@ std::vector<SynthCluster> DrawClusters(const PipeModel& model, int count, std::u
         double x = 0.0, r = 0.0;
         switch (cluster.kind) {
             case ClusterKind::kBeyondEnd:
-                x = at_start ? -uniform(3.0, 15.0) : length + uniform(3.0, 15.0);
+                x = at_start
+                        ? -uniform(params.cluster_end_distance_min, params.cluster_end_distance_max)
+                        : length + uniform(params.cluster_end_distance_min,
+                                           params.cluster_end_distance_max);
                 r = uniform(model.NominalRadius(Wall::kInner), model.NominalRadius(Wall::kOuter));
                 break;
             case ClusterKind::kOffOuterWall:
                 x = at_start ? uniform(1.0, 10.0) : length - uniform(1.0, 10.0);
-                r = model.OuterRadius(x, theta) + uniform(3.0, 8.0);
+                r = model.OuterRadius(x, theta) +
+                    uniform(params.cluster_wall_distance_min, params.cluster_wall_distance_max);
                 break;
             case ClusterKind::kOffInnerWall:
                 x = at_start ? uniform(1.0, 10.0) : length - uniform(1.0, 10.0);
-                r = model.InnerRadius(x, theta) - uniform(3.0, 8.0);
+                r = model.InnerRadius(x, theta) -
+                    uniform(params.cluster_wall_distance_min, params.cluster_wall_distance_max);
                 break;
         }
         cluster.centre = {x, r * std::cos(theta), r * std::sin(theta)};
-        cluster.sigma = uniform(0.3, 1.0);
-        cluster.count = std::uniform_int_distribution<std::int64_t>(20, 300)(rng);
+        cluster.sigma = uniform(params.cluster_sigma_min, params.cluster_sigma_max);
+        cluster.count = std::uniform_int_distribution<std::int64_t>(params.cluster_points_min,
+                                                                    params.cluster_points_max)(rng);
         clusters.push_back(cluster);
     }
     return clusters;
@@ -124,7 +130,7 @@ SynthScan SampleScan(const PipeModel& model, const DensityField& density,
                      const SynthParams& params) {
     params.Validate();
     SynthScan scan;
-    scan.clusters = DrawClusters(model, params.end_outlier_clusters, params.seed);
+    scan.clusters = DrawClusters(model, params);
     for (const SynthCluster& c : scan.clusters) scan.cluster_points += c.count;
     scan.sparse_points = std::llround(params.sparse_outliers * static_cast<double>(params.points));
     const std::int64_t wall_points = params.points - scan.cluster_points - scan.sparse_points;

@@ -1,3 +1,4 @@
+#include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
 #include "pipewall/synth/synth_pipe.h"
@@ -39,6 +40,14 @@ json ParamsJson(const SynthParams& p) {
             {"points", p.points},
             {"density_ratio", p.density_ratio},
             {"end_outlier_clusters", p.end_outlier_clusters},
+            {"cluster_points_min", p.cluster_points_min},
+            {"cluster_points_max", p.cluster_points_max},
+            {"cluster_sigma_min", p.cluster_sigma_min},
+            {"cluster_sigma_max", p.cluster_sigma_max},
+            {"cluster_wall_distance_min", p.cluster_wall_distance_min},
+            {"cluster_wall_distance_max", p.cluster_wall_distance_max},
+            {"cluster_end_distance_min", p.cluster_end_distance_min},
+            {"cluster_end_distance_max", p.cluster_end_distance_max},
             {"sparse_outliers", p.sparse_outliers},
             {"holes", p.holes},
             {"hole_radius_min", p.hole_radius_min},
@@ -47,7 +56,19 @@ json ParamsJson(const SynthParams& p) {
             {"mesh_dx", p.mesh_dx},
             {"mesh_dtheta_deg", p.mesh_dtheta_deg},
             {"map_dx", p.map_dx},
-            {"map_dtheta_deg", p.map_dtheta_deg}};
+            {"map_dtheta_deg", p.map_dtheta_deg},
+            {"pose_axis", {p.pose_axis.x(), p.pose_axis.y(), p.pose_axis.z()}},
+            {"pose_angle_deg", p.pose_angle_deg},
+            {"pose_translation",
+             {p.pose_translation.x(), p.pose_translation.y(), p.pose_translation.z()}},
+            {"units", UnitName(p.units)},
+            {"split_walls", p.split_walls}};
+}
+
+json MatrixJson(const Eigen::Matrix4d& m) {
+    json rows = json::array();
+    for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+    return rows;
 }
 
 json Vec(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
@@ -107,6 +128,12 @@ std::string SynthReportJson(const SynthPipe& pipe) {
           {"wall_triangles", pipe.walls.triangles.size()},
           {"wall_vertices", pipe.walls.vertices.size()}}},
         {"point_order", {"outer_points", "inner_points", "cluster_points", "sparse_points"}},
+        {"scan_pose",
+         {{"units", UnitName(pipe.params.units)},
+          {"pipe_to_scan", MatrixJson(pipe.params.PoseMatrix())},
+          {"scan_to_pipe", MatrixJson(pipe.params.PoseMatrix().inverse())},
+          {"note", "scan.ply (and bore.ply, outside.ply) = pipe_to_scan * pipe frame; walls.ply, "
+                   "truth.exr and every length here are in the pipe frame, mm"}}},
         {"sparse_box", {{"min", Vec(scan.sparse_box.min)}, {"max", Vec(scan.sparse_box.max)}}},
         {"truth",
          {{"x_start", grid.x_start},

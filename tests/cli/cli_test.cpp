@@ -113,7 +113,7 @@ TEST_F(Cli, MeshThatIsNotAPipeFailsCleanly) {
 
 // The README's first command end to end: the bundled scan with the bundled pipeline, measured by
 // `pipewall compare` against the scan's analytic truth. Bounds are about 1.5x what this build
-// measured (RMSE 0.0237 mm, p99 0.0634, max 0.270, no pixel missing outside the true holes).
+// measured (RMSE 0.0237 mm, p99 0.0636, max 0.185, no pixel missing outside the true holes).
 TEST_F(Cli, BundledSampleMatchesItsTruth) {
     const std::string samples = PIPEWALL_SAMPLES_DIR;
     const CommandResult run = RunCli("run " + samples + "/pipe_scan.ply -o " + Path("out") +
@@ -126,7 +126,7 @@ TEST_F(Cli, BundledSampleMatchesItsTruth) {
     const nlohmann::json stats = nlohmann::json::parse(in).at("stats");
     EXPECT_LT(stats.at("rmse").get<double>(), 0.035) << stats;
     EXPECT_LT(stats.at("p99_abs").get<double>(), 0.095) << stats;
-    EXPECT_LT(stats.at("max_abs").get<double>(), 0.40) << stats;
+    EXPECT_LT(stats.at("max_abs").get<double>(), 0.28) << stats;
     EXPECT_EQ(stats.at("missing_in_b").get<int>(), 0) << stats;
     EXPECT_GT(stats.at("coverage_both").get<double>(), 0.998) << stats;
 }

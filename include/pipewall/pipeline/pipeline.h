@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "pipewall/filters/filter_chain.h"
+#include "pipewall/frame/pipe_frame.h"
 #include "pipewall/map/hole_filling.h"
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/recon/coverage.h"
@@ -21,6 +22,9 @@ struct MapConfig {
     double x_end = std::numeric_limits<double>::quiet_NaN();    ///< mm, > x_start
     double dx = std::numeric_limits<double>::quiet_NaN();       ///< mm, > 0
     double dtheta_deg = std::numeric_limits<double>::quiet_NaN();  ///< degrees, (0, 90]
+    /// A run whose map measures less than this share of its pixels (after the coverage mask,
+    /// before hole filling) fails instead of writing a near-empty map, [0, 1].
+    double min_coverage = 0.5;
 
     void Validate() const;  ///< throws ConfigError naming `map.<key>`
 };
@@ -69,7 +73,13 @@ struct OutputConfig {
 
 /// The whole run, every field with its default; the JSON keys equal the field names.
 struct PipelineConfig {
-    /// Applied in order to a point-cloud input (paper §2.2–2.3); ignored for mesh inputs.
+    /// The input's units (`input.units`, auto by default).
+    UnitsParams input;
+    /// How the input is brought into the pipe frame (fitted by default); every later stage,
+    /// the filters' boxes and the map's x range included, works in the pipe frame, mm.
+    FrameParams frame;
+    /// Applied in order to a point-cloud input (paper §2.2–2.3), in the pipe frame; ignored for
+    /// mesh inputs.
     std::vector<FilterStage> filters = DefaultFilters();
     ReconstructionParams reconstruction;
     CoverageConfig coverage;
@@ -96,11 +106,16 @@ std::string PipelineConfigJson(const PipelineConfig& config);
 /// Called with a stage name and its completed fraction in [0, 1].
 using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
 
+/// Called with a warning the run carries on after (e.g. a unit conversion).
+using WarningCallback = std::function<void(const std::string& warning)>;
+
 struct RunOptions {
-    /// One mesh holding both walls, two meshes (inner then outer), or one point cloud.
+    /// One point cloud or mesh holding both walls, or two (bore then outside) point clouds or
+    /// meshes.
     std::vector<std::string> inputs;
     std::string output_dir;
     ProgressCallback progress;  ///< may be empty
+    WarningCallback warn;       ///< may be empty
 };
 
 /// The walls of a run before any ray is cast: read from meshes, or reconstructed from a scan.
@@ -108,6 +123,12 @@ struct PreparedWalls {
     /// The first input file, named in errors.
     std::string source;
     bool from_points = false;
+    /// The walls came as two files (bore, outside) rather than told apart by the run.
+    bool walls_given = false;
+    /// The pipe frame the inputs were brought into; meshes and points below are in it.
+    PipeFrame frame;
+    /// Warnings raised while preparing (also passed to the callback).
+    std::vector<std::string> warnings;
     /// Inner and outer wall (two meshes given, or reconstructed from a scan).
     TriangleMesh inner;
     TriangleMesh outer;
@@ -119,15 +140,21 @@ struct PreparedWalls {
     bool input_has_normals = false;
     PointCloud filtered;
     std::vector<FilterStageReport> filter_stages;
+    /// The frame stage: its time and the scan points it removed beyond the walls' ends.
+    double frame_seconds = 0.0;
+    std::size_t removed_beyond_ends = 0;
     WallReconstruction reconstruction;
     double read_seconds = 0.0;
     double reconstruction_seconds = 0.0;
 };
 
-/// Reads `inputs` (one point cloud, one mesh with both walls, or inner and outer meshes) and, for
-/// a point cloud, runs the filters and the wall reconstruction. Errors name the input file.
+/// Reads `inputs` (one point cloud or mesh with both walls, or the bore and the outside as two
+/// point clouds or two meshes), brings them into the pipe frame (`config.frame`, `config.input`)
+/// and, for point clouds, runs the filters and the wall reconstruction. Errors name the input
+/// file; a scan that is not a measurable pipe is refused with the reason.
 PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
-                           const ProgressCallback& progress = {});
+                           const ProgressCallback& progress = {},
+                           const WarningCallback& warn = {});
 
 /// The box both walls share; its x range is the axial range a map of them covers by default.
 /// Reconstructed meshes overshoot the data by about a support radius, so a scan's range comes
@@ -146,6 +173,8 @@ struct RunReport {
     std::vector<std::string> point_paths;  ///< output.wall_points
     MapStats before_filling;
     MapStats after_filling;
+    PipeFrame frame;
+    std::vector<std::string> warnings;
 };
 
 /// Runs inputs → walls → Embree casting → map → hole filling and writes into `output_dir`:

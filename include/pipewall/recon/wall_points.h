@@ -26,13 +26,15 @@ struct WallClassifyParams {
     /// Half-width, in bins along x and theta, of the window whose median split validates a bin's
     /// own split and fills bins where only one wall was scanned, >= 1.
     int neighborhood_bins = 2;
-    /// A point farther than this from its wall's local median radius is an outlier (kUnknown), mm,
-    /// > 0. Must exceed the deepest pit.
+    /// A point farther than this from its wall's local level (the densest radial window of the
+    /// wall's points in the bin, width 2 × cluster_gap) is an outlier (kUnknown), mm, > 0. Must
+    /// exceed the deepest pit.
     double outlier_distance = 6.0;
-    /// Within one wall's side of a bin, a minority of points beyond an empty radial gap at least
-    /// this wide, on the bore side of the inner wall or outside the outer wall, is an outlier
-    /// cluster (kUnknown), mm, > 0. Pits do not trigger it: a sampled pit flank fills the radii
-    /// between the wall and the pit bottom.
+    /// Within one wall's side of a bin, the points beyond an empty radial gap at least this wide,
+    /// seen from the wall's level toward the bore (inner wall) or away from the pipe (outer
+    /// wall), are an outlier cluster (kUnknown), however many they are, mm, > 0. Pits do not
+    /// trigger it: they lie on the material side of their wall, and a sampled pit flank fills the
+    /// radii between the wall and the pit bottom.
     double cluster_gap = 0.6;
 
     /// Throws ConfigError naming the first field out of range.

@@ -9,6 +9,7 @@
 #include "pipewall/recon/mesh_cleanup.h"
 #include "pipewall/recon/normals.h"
 #include "pipewall/recon/rimls.h"
+#include "pipewall/recon/sheet_filter.h"
 #include "pipewall/recon/wall_points.h"
 #include "pipewall/types.h"
 
@@ -17,6 +18,8 @@ namespace pipewall {
 /// Everything that turns filtered scan points into the two wall meshes (paper §3).
 struct ReconstructionParams {
     WallClassifyParams classify;
+    /// Debris hovering near a wall, removed from each wall's points before its normals.
+    SheetFilterParams sheet;
     NormalParams normals;
     RimlsParams rimls;
     /// Marching-cubes cell edge, mm. NaN = `cell_size_spacing` × the wall's mean point spacing.
@@ -42,6 +45,7 @@ struct ReconstructionParams {
 /// One wall's share of the work.
 struct WallReconstructionReport {
     std::size_t points = 0;
+    SheetFilterReport sheet;
     NormalsReport normals;
     double mean_spacing = 0.0;  ///< mm, from the RIMLS field
     double mean_h = 0.0;        ///< mm
@@ -81,5 +85,11 @@ using ReconstructionProgress = std::function<void(const std::string& stage, doub
 /// InputError when a wall ends up with too few points to reconstruct.
 WallReconstruction ReconstructWalls(const PointCloud& filtered, const ReconstructionParams& params,
                                     const ReconstructionProgress& progress = {});
+
+/// As ReconstructWalls for walls that were scanned apart (a bore file and an outside file): no
+/// classification, each cloud is its wall (pipe frame, mm).
+WallReconstruction ReconstructGivenWalls(PointCloud inner, PointCloud outer,
+                                         const ReconstructionParams& params,
+                                         const ReconstructionProgress& progress = {});
 
 }  // namespace pipewall

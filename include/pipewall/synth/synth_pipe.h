@@ -7,7 +7,9 @@
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
+#include "pipewall/io/point_cloud_io.h"
 #include "pipewall/types.h"
+#include "pipewall/units.h"
 
 namespace pipewall {
 
@@ -70,8 +72,24 @@ struct SynthParams {
     std::int64_t points = 2000000;
     /// Ratio of the highest to the lowest point density on the walls, in [1, 10].
     double density_ratio = 3.0;
-    /// Number of outlier clusters near the pipe ends (tens to hundreds of points each), >= 0.
+    /// Number of outlier clusters near the pipe ends, >= 0. Cluster k is of kind k mod 3: beyond
+    /// an end, off the outer wall, off the inner wall (in the bore); off-wall clusters lie 1-10 mm
+    /// from an end.
     int end_outlier_clusters = 6;
+    /// Points of each cluster, uniform in [min, max], 1 <= min <= max.
+    std::int64_t cluster_points_min = 20;
+    std::int64_t cluster_points_max = 300;
+    /// Standard deviation of each cluster's Gaussian blob, mm, uniform in [min, max], 0 < min <= max.
+    double cluster_sigma_min = 0.3;
+    double cluster_sigma_max = 1.0;
+    /// Distance of an off-wall cluster's centre from its wall, mm, uniform in [min, max],
+    /// 0 < min <= max.
+    double cluster_wall_distance_min = 3.0;
+    double cluster_wall_distance_max = 8.0;
+    /// Distance of a beyond-end cluster's centre beyond the end, mm, uniform in [min, max],
+    /// 0 < min <= max.
+    double cluster_end_distance_min = 3.0;
+    double cluster_end_distance_max = 15.0;
     /// Fraction of `points` that are sparse outliers uniform in the padded bounding box, [0, 0.5].
     double sparse_outliers = 0.001;
     /// Number of holes (alternating outer, inner, outer, ... wall), >= 0.
@@ -90,9 +108,24 @@ struct SynthParams {
     /// Truth map grid: GridCovering(0, length, map_dx, map_dtheta_deg).
     double map_dx = 0.5;
     double map_dtheta_deg = 0.25;
+    /// The scan files' pose: pipe-frame points p are written as (R p + t) / unit, R the rotation by
+    /// `pose_angle_deg` about `pose_axis` (any non-zero vector), t = `pose_translation` (mm). The
+    /// default writes the pipe frame itself; walls.ply and truth.exr stay in the pipe frame.
+    Eigen::Vector3d pose_axis = Eigen::Vector3d::UnitZ();
+    double pose_angle_deg = 0.0;
+    Eigen::Vector3d pose_translation = Eigen::Vector3d::Zero();
+    /// Length unit of the scan files (the truth stays in mm).
+    LengthUnit units = LengthUnit::kMillimetre;
+    /// Also write the bore and the outside as separate scans (bore.ply, outside.ply): each wall's
+    /// points with the clusters and sparse outliers on its side of the mid-wall radius.
+    bool split_walls = false;
 
     /// Throws ConfigError `synth: <key> must be ..., got <value>` on the first invalid field.
     void Validate() const;
+    /// The pose as a 4x4 transform from the pipe frame (mm) into the scan files' coordinates.
+    Eigen::Matrix4d PoseMatrix() const;
+    /// True when the scan files are not plain pipe-frame millimetres.
+    bool Posed() const;
 };
 
 /// One corrosion pit (see the model above).
@@ -250,6 +283,15 @@ struct SynthPipe {
     ThicknessMap truth;
 };
 
+/// Which points of a scan a posed copy takes.
+enum class ScanPart { kAll, kBore, kOutside };
+
+/// The scan's points of `part` in the files' pose and units (SynthParams::PoseMatrix), computed in
+/// double: the origin is the first point, so kilometre translations keep full precision. kBore:
+/// inner-wall points, off-inner-wall clusters and the other clusters and sparse outliers inside
+/// the mid-wall radius; kOutside: the rest.
+PlacedPointCloud PosedScan(const SynthPipe& pipe, ScanPart part);
+
 /// Validates `params` and generates the model, scan, wall meshes and truth map.
 SynthPipe GenerateSynthPipe(const SynthParams& params);
 
@@ -257,8 +299,10 @@ SynthPipe GenerateSynthPipe(const SynthParams& params);
 /// and triangle counts and the truth map's grid and thickness range.
 std::string SynthReportJson(const SynthPipe& pipe);
 
-/// Writes `scan.ply`, `walls.ply`, `truth.exr`, `truth.png` and `synth.json` into `out_dir`
-/// (created if missing) as one transaction: either all appear or none. Throws IoError on failure.
+/// Writes `scan.ply`, `walls.ply`, `truth.exr`, `truth.png` and `synth.json` (and, with
+/// split_walls, `bore.ply` and `outside.ply`) into `out_dir` (created if missing) as one
+/// transaction: either all appear or none. Scans in a pose or other units are written with double
+/// coordinates. Throws IoError on failure.
 void WriteSynthOutputs(const SynthPipe& pipe, const std::string& out_dir);
 
 }  // namespace pipewall

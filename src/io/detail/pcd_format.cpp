@@ -11,6 +11,7 @@
 #include "io/detail/geometry_checks.h"
 #include "io/detail/lzf.h"
 #include "io/detail/mapped_file.h"
+#include "io/detail/recentring.h"
 #include "io/detail/text_parse.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
@@ -184,8 +185,8 @@ double LoadValue(const char* p, const PcdField& field) {
 
 class Reader {
    public:
-    Reader(const std::string& path, const PcdHeader& header, std::string_view file)
-        : path_(path), header_(header), file_(file) {
+    Reader(const std::string& path, const PcdHeader& header, std::string_view file, bool recentre)
+        : path_(path), header_(header), file_(file), recentring_(recentre) {
         for (std::size_t f = 0; f < header.fields.size(); ++f) {
             for (int s = 0; s < kSlotCount; ++s) {
                 if (header.fields[f].name != kSlotNames[s]) continue;
@@ -223,6 +224,8 @@ class Reader {
         return std::move(cloud_);
     }
 
+    const Eigen::Vector3d& origin() const { return recentring_.origin(); }
+
    private:
     void Reserve(std::uint64_t bound) {
         const auto count = static_cast<std::size_t>(std::min(header_.points, bound));
@@ -231,8 +234,7 @@ class Reader {
     }
 
     void Store(std::uint64_t index, const std::array<double, kSlotCount>& values) {
-        const Eigen::Vector3f point(static_cast<float>(values[0]), static_cast<float>(values[1]),
-                                    static_cast<float>(values[2]));
+        const Eigen::Vector3f point = recentring_.Apply(values[0], values[1], values[2]);
         if (!point.allFinite()) {
             // Organized clouds keep their grid by writing NaN where the sensor saw nothing.
             if (header_.height > 1 && point.array().isNaN().any()) return;
@@ -374,15 +376,18 @@ class Reader {
     std::array<int, kSlotCount> field_of_slot_{-1, -1, -1, -1, -1, -1};
     bool has_normals_ = false;
     int slots_ = 3;
+    PointRecentring recentring_;
     PointCloud cloud_;
 };
 
 }  // namespace
 
-PointCloud ReadPcd(const std::string& path) {
+PointCloud ReadPcd(const std::string& path, Eigen::Vector3d* origin) {
     const MappedFile file(path);
     const PcdHeader header = ParseHeader(path, file.bytes());
-    PointCloud cloud = Reader(path, header, file.bytes()).Read();
+    Reader reader(path, header, file.bytes(), origin != nullptr);
+    PointCloud cloud = reader.Read();
+    if (origin != nullptr) *origin = reader.origin();
     NormalizeNormals(path, cloud.normals);
     return cloud;
 }

@@ -10,8 +10,10 @@ namespace pipewall::detail {
 /// normal_x normal_y normal_z when present; other fields are skipped. Points of an organized cloud
 /// (HEIGHT > 1) with a NaN coordinate are dropped, as PCL marks missing returns that way. Throws
 /// IoError naming `path` on a malformed, truncated or inconsistent file, InputError on a
-/// non-finite coordinate that is not such a missing return. May return an empty cloud.
-PointCloud ReadPcd(const std::string& path);
+/// non-finite coordinate that is not such a missing return. May return an empty cloud. With
+/// `origin`, points are stored as offsets from the first finite one, whose file coordinates are
+/// written there (PointRecentring).
+PointCloud ReadPcd(const std::string& path, Eigen::Vector3d* origin = nullptr);
 
 /// Writes a binary PCD (float x y z [normal_x normal_y normal_z]), atomically.
 void WritePcd(const std::string& path, const PointCloud& cloud);

@@ -7,6 +7,7 @@
 #include "io/detail/binary.h"
 #include "io/detail/geometry_checks.h"
 #include "io/detail/mapped_file.h"
+#include "io/detail/recentring.h"
 #include "io/detail/text_parse.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
@@ -185,8 +186,8 @@ enum class Role { kVertices, kFaces, kSkip };
 class BodyReader {
    public:
     BodyReader(const std::string& path, const PlyHeader& header, std::string_view file,
-               bool read_faces)
-        : path_(path), header_(header), file_(file), read_faces_(read_faces) {}
+               bool read_faces, bool recentre)
+        : path_(path), header_(header), file_(file), read_faces_(read_faces), recentring_(recentre) {}
 
     PlyGeometry Read() {
         const PlyElement* vertex = header_.Find("vertex");
@@ -201,6 +202,7 @@ class BodyReader {
         } else {
             ReadBinary(header_.encoding == PlyEncoding::kBinaryBigEndian);
         }
+        geometry_.origin = recentring_.origin();
         return std::move(geometry_);
     }
 
@@ -225,9 +227,7 @@ class BodyReader {
     }
 
     void StoreVertex(const std::array<double, kSlotCount>& values) {
-        geometry_.vertices.emplace_back(static_cast<float>(values[0]),
-                                        static_cast<float>(values[1]),
-                                        static_cast<float>(values[2]));
+        geometry_.vertices.push_back(recentring_.Apply(values[0], values[1], values[2]));
         if (layout_.has_normals) {
             geometry_.normals.emplace_back(static_cast<float>(values[3]),
                                            static_cast<float>(values[4]),
@@ -327,6 +327,7 @@ class BodyReader {
                     std::memcpy(normal + a, record + offsets[3 + a], sizeof(float));
                 }
             }
+            recentring_.ApplyInPlace(geometry_.vertices);
             return;
         }
         std::array<double, kSlotCount> values{};
@@ -458,6 +459,7 @@ class BodyReader {
     const PlyHeader& header_;
     std::string_view file_;
     bool read_faces_;
+    PointRecentring recentring_;
     std::uint64_t vertex_count_ = 0;
     VertexLayout layout_;
     std::size_t face_list_ = 0;
@@ -547,10 +549,10 @@ PlyHeader ParsePlyHeader(const std::string& path, std::string_view file) {
     return header;
 }
 
-PlyGeometry ReadPly(const std::string& path, bool read_faces) {
+PlyGeometry ReadPly(const std::string& path, bool read_faces, bool recentre) {
     const MappedFile file(path);
     const PlyHeader header = ParsePlyHeader(path, file.bytes());
-    return BodyReader(path, header, file.bytes(), read_faces).Read();
+    return BodyReader(path, header, file.bytes(), read_faces, recentre).Read();
 }
 
 void WritePly(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
@@ -585,6 +587,28 @@ void WritePly(const std::string& path, const std::vector<Eigen::Vector3f>& verti
                 }
                 out.Write(bytes.data(), bytes.size());
             }
+        }
+        out.Close();
+    });
+}
+
+void WritePlyDoubles(const std::string& path, const std::vector<Eigen::Vector3f>& points,
+                     const Eigen::Vector3d& origin) {
+    std::string header = "ply\nformat binary_little_endian 1.0\ncomment written by pipewall\n";
+    header += "element vertex " + std::to_string(points.size()) + "\n";
+    header += "property double x\nproperty double y\nproperty double z\nend_header\n";
+    WriteFileAtomically(path, [&](const std::string& temporary) {
+        FileWriter out(temporary, path);
+        out.Write(header);
+        constexpr std::size_t kChunk = 1 << 16;
+        std::vector<double> values;
+        for (std::size_t begin = 0; begin < points.size(); begin += kChunk) {
+            const std::size_t end = std::min(points.size(), begin + kChunk);
+            values.clear();
+            for (std::size_t i = begin; i < end; ++i) {
+                for (int a = 0; a < 3; ++a) values.push_back(origin[a] + double(points[i][a]));
+            }
+            out.Write(values.data(), values.size() * sizeof(double));
         }
         out.Close();
     });

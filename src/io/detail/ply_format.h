@@ -53,6 +53,8 @@ struct PlyGeometry {
     std::vector<Eigen::Vector3f> vertices;
     std::vector<Eigen::Vector3f> normals;  ///< empty unless the vertices carry nx ny nz
     std::vector<Eigen::Vector3i> triangles;
+    /// The file's coordinates are origin + vertex (zero unless read with `recentre`).
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();
 };
 
 /// Reads the vertex element (x y z, and nx ny nz or normal_x normal_y normal_z when present) and,
@@ -60,13 +62,19 @@ struct PlyGeometry {
 /// fan-triangulated. Every element is walked, also the ones skipped, so truncation and wrong
 /// counts anywhere in the file are detected. Throws IoError naming `path` on a malformed,
 /// truncated or inconsistent file and on a face indexing a missing vertex. Does not check
-/// finiteness or emptiness; callers do, with their own wording.
-PlyGeometry ReadPly(const std::string& path, bool read_faces);
+/// finiteness or emptiness; callers do, with their own wording. With `recentre`, vertices are
+/// stored as offsets from the first one, whose file coordinates become `origin` (PointRecentring).
+PlyGeometry ReadPly(const std::string& path, bool read_faces, bool recentre = false);
 
 /// Writes a binary little-endian PLY: float x y z [nx ny nz] vertices and, when `triangles` is
 /// given, a face element of `uchar int` lists. `normals` is empty or one per vertex.
 void WritePly(const std::string& path, const std::vector<Eigen::Vector3f>& vertices,
               const std::vector<Eigen::Vector3f>& normals,
               const std::vector<Eigen::Vector3i>* triangles);
+
+/// Writes a binary little-endian PLY of double x y z vertices at origin + each point (summed in
+/// double), so that coordinates far from the origin keep their precision.
+void WritePlyDoubles(const std::string& path, const std::vector<Eigen::Vector3f>& points,
+                     const Eigen::Vector3d& origin);
 
 }  // namespace pipewall::detail

@@ -1,0 +1,2 @@
+pipewall_add_module(frame
+    SOURCES pipe_frame.cpp cylinder_fit.cpp)

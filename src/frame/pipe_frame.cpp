@@ -1,0 +1,462 @@
+#include "pipewall/frame/pipe_frame.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "frame/detail/cylinder_fit.h"
+#include "pipewall/error.h"
+
+namespace pipewall {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
+constexpr std::size_t kMinFitPoints = 1000;
+// The first refinement runs on a small sample, where the direction found by the search may still
+// be off by a few hundredths of a degree; the full sample then sharpens it.
+constexpr std::size_t kFirstRefinementPoints = 20000;
+// Below this share of the fit's points on the walls, the "walls" are a coincidence of the
+// geometry, not a pipe.
+constexpr double kMinInlierFraction = 0.5;
+// Two wall scans whose own axes differ by more than this were registered imperfectly.
+constexpr double kWallAxisAngleWarning = 0.05;  // degrees
+constexpr double kWallAxisOffsetWarning = 0.1;  // mm
+
+std::string Num(double v, int digits = 4) {
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, "%.*g", digits, v);
+    return buffer;
+}
+
+std::string Percent(double fraction) { return Num(100.0 * fraction, 3) + " %"; }
+
+[[noreturn]] void NotAPipe(const std::string& why) { throw InputError("not a pipe: " + why); }
+
+detail::FitSample Restricted(const detail::FitSample& sample, int wall) {
+    detail::FitSample out;
+    for (std::size_t i = 0; i < sample.points.size(); ++i) {
+        if (sample.walls[i] != wall) continue;
+        out.points.push_back(sample.points[i]);
+        out.walls.push_back(sample.walls[i]);
+    }
+    return out;
+}
+
+struct UnitsDecision {
+    LengthUnit unit = LengthUnit::kMillimetre;
+    std::string reason;
+    bool converted = false;
+    bool warn = false;  // converted, or millimetres taken where another unit also fits
+};
+
+UnitsDecision DecideUnits(const UnitsParams& params, double outer_radius, double wall_gap) {
+    UnitsDecision decision;
+    if (params.units) {
+        decision.unit = *params.units;
+        decision.reason = std::string("given: input.units = ") + UnitName(decision.unit);
+        return decision;
+    }
+    const std::string found = "the fitted outer radius " + Num(outer_radius) + " and wall gap " +
+                              Num(wall_gap) + " (file units)";
+    std::vector<LengthUnit> fits;
+    std::string readings;
+    for (LengthUnit unit : kLengthUnits) {
+        const double r = outer_radius * MillimetresPer(unit), w = wall_gap * MillimetresPer(unit);
+        readings += std::string(readings.empty() ? "" : ", ") + "in " + UnitName(unit) + ": " +
+                    Num(r) + " mm radius, " + Num(w) + " mm wall";
+        if (r >= params.expected_radius[0] && r <= params.expected_radius[1] &&
+            w >= params.expected_wall[0] && w <= params.expected_wall[1]) {
+            fits.push_back(unit);
+        }
+    }
+    const std::string range = "a water main has a radius of " + Num(params.expected_radius[0]) +
+                              "-" + Num(params.expected_radius[1]) + " mm and a wall of " +
+                              Num(params.expected_wall[0]) + "-" + Num(params.expected_wall[1]) +
+                              " mm (input.expected_radius, input.expected_wall)";
+    if (fits.empty()) {
+        throw InputError("input.units: " + found + " fit no unit (" + readings + "); " + range +
+                         "; set --set input.units=mm|cm|m|in if this pipe is outside that range");
+    }
+    const bool mm_fits = fits.front() == LengthUnit::kMillimetre;
+    if (fits.size() > 1 && !mm_fits) {
+        std::string options, sets;
+        for (LengthUnit unit : fits) {
+            options += std::string(options.empty() ? "" : " and ") + UnitName(unit) + " (" +
+                       Num(outer_radius * MillimetresPer(unit)) + " mm radius, " +
+                       Num(wall_gap * MillimetresPer(unit)) + " mm wall)";
+            sets += std::string(sets.empty() ? "" : " or ") + "--set input.units=" + UnitName(unit);
+        }
+        throw InputError("input.units: " + found + " fit more than one unit: " + options +
+                         "; rerun with " + sets);
+    }
+    decision.unit = fits.front();
+    decision.converted = decision.unit != LengthUnit::kMillimetre;
+    decision.warn = decision.converted || fits.size() > 1;
+    decision.reason = "auto: " + found + " fit " + UnitName(decision.unit) + " (" +
+                      Num(outer_radius * MillimetresPer(decision.unit)) + " mm radius, " +
+                      Num(wall_gap * MillimetresPer(decision.unit)) + " mm wall)";
+    if (fits.size() > 1) {
+        decision.reason += "; they would also fit";
+        for (std::size_t k = 1; k < fits.size(); ++k) {
+            decision.reason += std::string(" ") + UnitName(fits[k]);
+        }
+        decision.reason += ", so set --set input.units=... if millimetres are wrong";
+    } else if (decision.converted) {
+        decision.reason += std::string("; converted to mm (--set input.units=") +
+                           UnitName(decision.unit) + " says so and silences this)";
+    }
+    return decision;
+}
+
+Eigen::Matrix4d Rigid(const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation) {
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    m.topLeftCorner<3, 3>() = rotation;
+    m.topRightCorner<3, 1>() = translation;
+    return m;
+}
+
+// The pipe frame's axes in input coordinates: x along the axis, y toward θ = 0.
+Eigen::Matrix3d PipeAxes(const Eigen::Vector3d& axis, const Eigen::Vector3d& theta_zero) {
+    Eigen::Vector3d y;
+    if (theta_zero.isZero()) {
+        // The smallest rotation taking the axis onto x carries the input's y along.
+        const Eigen::Matrix3d turn =
+            Eigen::Quaterniond::FromTwoVectors(axis, Eigen::Vector3d::UnitX()).toRotationMatrix();
+        y = turn.transpose() * Eigen::Vector3d::UnitY();
+    } else {
+        y = theta_zero - theta_zero.dot(axis) * axis;
+        if (y.norm() < 1e-6 * theta_zero.norm()) {
+            throw ConfigError("frame.theta_zero: lies along the fitted pipe axis (" +
+                              Num(axis.x()) + ", " + Num(axis.y()) + ", " + Num(axis.z()) +
+                              "), so it marks no direction on the cross-section");
+        }
+    }
+    Eigen::Matrix3d rows;
+    rows.row(0) = axis.transpose();
+    rows.row(1) = y.normalized().transpose();
+    rows.row(2) = axis.cross(y.normalized()).transpose();
+    return rows;
+}
+
+Eigen::Vector3d CentreOf(const std::vector<FrameInput>& inputs, std::size_t target) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    std::size_t count = 0;
+    std::size_t total = 0;
+    for (const FrameInput& in : inputs) total += in.points->size();
+    const std::size_t stride = std::max<std::size_t>(1, total / target);
+    for (const FrameInput& in : inputs) {
+        for (std::size_t i = 0; i < in.points->size(); i += stride) {
+            sum += (*in.points)[i].cast<double>() + in.origin;
+            ++count;
+        }
+    }
+    return count > 0 ? Eigen::Vector3d(sum / double(count)) : Eigen::Vector3d::Zero();
+}
+
+void CheckMeasurable(const detail::TwoWallModel& model, const detail::FitDiagnostics& diag,
+                     bool two_files, const FrameParams& params, double bend_mm,
+                     double mm_per_unit) {
+    const double outer = model.radius[1];
+    const double sigma = std::max(model.sigma[0], model.sigma[1]);
+    if (sigma > params.max_residual * outer) {
+        NotAPipe("the cross-section is not round: the radial residuals of the cylinder fit spread " +
+                 Num(sigma) + " (" + Percent(sigma / outer) + " of the outer radius " + Num(outer) +
+                 ", file units; frame.max_residual = " + Percent(params.max_residual) + ")");
+    }
+    const double inliers = double(diag.in_gate) / double(std::max<std::size_t>(1, diag.points));
+    if (inliers < kMinInlierFraction) {
+        NotAPipe("only " + Percent(inliers) + " of the points lie on the two walls of the best " +
+                 "cylinder (radii " + Num(model.radius[0]) + " and " + Num(outer) + ", file units)");
+    }
+    for (int w = 0; w < 2; ++w) {
+        if (diag.angular_coverage[w] < params.min_angular_coverage) {
+            NotAPipe(std::string("the ") + (w == 0 ? "inner" : "outer") + " wall" +
+                     (two_files ? (w == 0 ? " (first file)" : " (second file)") : "") +
+                     " covers only " + Percent(diag.angular_coverage[w]) +
+                     " of the circumference (frame.min_angular_coverage = " +
+                     Percent(params.min_angular_coverage) +
+                     "): a partial scan, such as a half pipe seen from one side");
+        }
+    }
+    if (bend_mm > params.max_bend) {
+        const double length_mm = (diag.axial_end - diag.axial_start) * mm_per_unit;
+        // A circular arc of chord L whose middle strays s from the chord turns by about 8 s / L.
+        const double bend_deg = 8.0 * bend_mm / std::max(length_mm, 1e-9) * kRadToDeg;
+        NotAPipe("not straight: the centres of its axial slices stray up to " + Num(bend_mm) +
+                 " mm from one straight axis over its " + Num(length_mm) + " mm (a bend of about " +
+                 Num(bend_deg, 3) + " degrees; frame.max_bend = " + Num(params.max_bend) +
+                 " mm); map straight sections one at a time");
+    }
+}
+
+}  // namespace
+
+void FrameParams::Validate() const {
+    const auto fail = [](const std::string& key, const std::string& what) {
+        throw ConfigError("frame." + key + ": " + what);
+    };
+    if (!(max_residual > 0.0 && max_residual < 1.0))
+        fail("max_residual", "must be in (0, 1), got " + Num(max_residual));
+    if (!(min_angular_coverage > 0.0 && min_angular_coverage <= 1.0))
+        fail("min_angular_coverage", "must be in (0, 1], got " + Num(min_angular_coverage));
+    if (!(max_bend > 0.0) || !std::isfinite(max_bend))
+        fail("max_bend", "must be > 0 mm, got " + Num(max_bend));
+    if (!(end_margin >= 0.0)) fail("end_margin", "must be >= 0 mm, got " + Num(end_margin));
+    if (sample_points < 1000) fail("sample_points", "must be >= 1000, got " + std::to_string(sample_points));
+    if (!theta_zero.allFinite()) fail("theta_zero", "must be a finite direction");
+    if (mode == FrameMode::kMatrix) {
+        if (!matrix.allFinite()) fail("matrix", "must hold finite numbers");
+        const Eigen::Matrix3d r = matrix.topLeftCorner<3, 3>();
+        const double error = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+        if (error > 1e-6 || r.determinant() < 0.0) {
+            fail("matrix", "the top-left 3x3 block must be a rotation (orthonormal, determinant +1),"
+                           " got |R^T R - I| = " + Num(error) + ", det " + Num(r.determinant()));
+        }
+        if (matrix.row(3) != Eigen::RowVector4d(0, 0, 0, 1)) fail("matrix", "the last row must be 0 0 0 1");
+    }
+}
+
+void UnitsParams::Validate() const {
+    const auto check = [](const char* key, const std::array<double, 2>& range) {
+        if (!(range[0] > 0.0 && range[1] > range[0]) || !std::isfinite(range[1])) {
+            throw ConfigError(std::string("input.") + key +
+                              ": must be [min, max] with 0 < min < max mm, got [" + Num(range[0]) +
+                              ", " + Num(range[1]) + "]");
+        }
+    };
+    check("expected_radius", expected_radius);
+    check("expected_wall", expected_wall);
+}
+
+PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams& params,
+                       const UnitsParams& units) {
+    params.Validate();
+    units.Validate();
+    std::size_t total = 0;
+    for (const FrameInput& in : inputs) total += in.points->size();
+    const bool two_files = inputs.size() == 2;
+    if (total < kMinFitPoints) {
+        NotAPipe("only " + std::to_string(total) + " points; at least " +
+                 std::to_string(kMinFitPoints) + " are needed to find its axis");
+    }
+    // Working coordinates centred near the scan: double sums stay exact at survey offsets.
+    const Eigen::Vector3d centre = CentreOf(inputs, 100000);
+    std::vector<detail::FitSource> sources;
+    for (const FrameInput& in : inputs) {
+        detail::FitSource s;
+        s.points = in.points;
+        s.shift = in.origin - centre;
+        s.wall = in.wall == Wall::kInner ? 0 : in.wall == Wall::kOuter ? 1 : -1;
+        sources.push_back(s);
+    }
+    const detail::FitSample sample = detail::TakeSample(sources, std::size_t(params.sample_points));
+
+    PipeFrame frame;
+    frame.mode = params.mode;
+    detail::TwoWallModel model;
+    Eigen::Matrix4d rigid = Eigen::Matrix4d::Identity();  // input → pipe frame, input units
+    if (params.mode == FrameMode::kAuto) {
+        model = detail::SearchAxis(sample);
+    } else {
+        if (params.mode == FrameMode::kMatrix) rigid = params.matrix;
+        // The given frame's x axis, in working coordinates.
+        const Eigen::Matrix3d r = rigid.topLeftCorner<3, 3>();
+        const Eigen::Vector3d pipe_origin = -r.transpose() * rigid.topRightCorner<3, 1>();
+        model.u = r.transpose() * Eigen::Vector3d::UnitY();
+        model.SetDirection(r.transpose() * Eigen::Vector3d::UnitX());
+        model.point = pipe_origin - centre;
+        model.point -= model.point.dot(model.direction) * model.direction;
+        model.radius = {0.0, 0.0};
+    }
+    const bool fixed_axis = params.mode != FrameMode::kAuto;
+    const bool walls_found = detail::FindWalls(sample, model);
+    if (fixed_axis && !walls_found) {
+        // A given frame needs no fit; only auto units need the radii.
+        if (!units.units) {
+            throw InputError("input.units: the walls could not be measured around the given "
+                             "frame's x axis, so their units are unknown; set --set "
+                             "input.units=mm|cm|m|in");
+        }
+    } else if (two_files && !walls_found) {
+        throw InputError("the first file's wall (median radius " + Num(model.radius[0]) +
+                         ") is not inside the second's (" + Num(model.radius[1]) +
+                         "): give the bore first, then the outside");
+    } else if (!walls_found) {
+        NotAPipe("its radial profile around the best-fitting axis shows one surface, not the two "
+                 "walls of a pipe (a single wall, a solid or a sphere); pipewall needs the bore and "
+                 "the outside, in one cloud or as two files (bore first)");
+    }
+    if (walls_found) {
+        const detail::FitSample first = [&] {
+            detail::FitSample s;
+            const std::size_t stride =
+                std::max<std::size_t>(1, sample.points.size() / kFirstRefinementPoints);
+            for (std::size_t i = 0; i < sample.points.size(); i += stride) {
+                s.points.push_back(sample.points[i]);
+                s.walls.push_back(sample.walls[i]);
+            }
+            return s;
+        }();
+        detail::RefineModel(first, model, 15, fixed_axis);
+        detail::RefineModel(sample, model, 4, fixed_axis);
+    }
+
+    const UnitsDecision decision =
+        DecideUnits(units, model.radius[1], model.radius[1] - model.radius[0]);
+    frame.units = decision.unit;
+    frame.units_reason = decision.reason;
+    frame.units_converted = decision.converted;
+    if (decision.warn) frame.warnings.push_back("input.units: " + decision.reason);
+    const double mm = MillimetresPer(decision.unit);
+
+    // The pipe frame's axes in input coordinates; the model is turned to measure θ from its y.
+    Eigen::Matrix3d axes = rigid.topLeftCorner<3, 3>();
+    if (params.mode == FrameMode::kAuto) {
+        Eigen::Vector3d direction = model.direction;
+        Eigen::Index largest = 0;
+        direction.cwiseAbs().maxCoeff(&largest);
+        if (direction[largest] < 0.0) direction = -direction;
+        if (direction.dot(model.direction) < 0.0) {
+            model.SetDirection(direction);
+            model.s2 = -model.s2;  // v flipped with the axis, so θ did too
+        }
+        axes = PipeAxes(direction, params.theta_zero);
+    }
+    if (walls_found) {
+        const Eigen::Vector3d y = axes.row(1).transpose();
+        detail::TurnBasis(model, std::atan2(y.dot(model.v), y.dot(model.u)));
+    }
+    const detail::FitDiagnostics diag =
+        walls_found ? detail::Diagnose(sources, model) : detail::FitDiagnostics{};
+
+    // Input coordinates of the pipe frame's origin.
+    Eigen::Vector3d origin = -axes.transpose() * rigid.topRightCorner<3, 1>();
+    if (params.mode == FrameMode::kAuto) {
+        const double bend = detail::MeasureBend(sample, model, diag.axial_start, diag.axial_end);
+        CheckMeasurable(model, diag, two_files, params, bend * mm, mm);
+        const Eigen::Vector3d& d = model.direction;
+        const Eigen::Vector3d origin_work =
+            params.x_origin == AxialOrigin::kScanStart
+                ? Eigen::Vector3d(model.point + diag.axial_start * d)
+                : Eigen::Vector3d(model.point + (-centre - model.point).dot(d) * d);
+        origin = origin_work + centre;
+        rigid = Rigid(axes, -axes * origin);
+
+        CylinderFit fit;
+        fit.axis_point = origin;
+        fit.axis_direction = d;
+        fit.inner_radius = model.radius[0];
+        fit.outer_radius = model.radius[1];
+        fit.ovality = std::hypot(model.c2, model.s2);
+        fit.residual_sigma = std::max(model.sigma[0], model.sigma[1]);
+        fit.residual_rms = diag.residual_rms;
+        fit.inlier_fraction = double(diag.in_gate) / double(std::max<std::size_t>(1, diag.points));
+        fit.angular_coverage = std::min(diag.angular_coverage[0], diag.angular_coverage[1]);
+        fit.bend = bend;
+        const double shift = (origin_work - model.point).dot(d);
+        fit.axial_start = diag.axial_start - shift;
+        fit.axial_end = diag.axial_end - shift;
+        fit.points = diag.points;
+        frame.fit = fit;
+
+        if (two_files) {
+            // Each wall alone: two scans registered imperfectly show two axes.
+            std::array<detail::TwoWallModel, 2> alone{model, model};
+            for (int w = 0; w < 2; ++w) detail::RefineModel(Restricted(sample, w), alone[w], 6, false);
+            frame.wall_axis_angle_deg =
+                std::acos(std::min(1.0, std::abs(alone[0].direction.dot(alone[1].direction)))) *
+                kRadToDeg;
+            const Eigen::Vector3d mid = model.point + 0.5 * (diag.axial_start + diag.axial_end) * d;
+            const auto foot = [&](const detail::TwoWallModel& m) {
+                return Eigen::Vector3d(m.point + (mid - m.point).dot(m.direction) * m.direction);
+            };
+            frame.wall_axis_offset = (foot(alone[0]) - foot(alone[1])).norm() * mm;
+            if (*frame.wall_axis_angle_deg > kWallAxisAngleWarning ||
+                *frame.wall_axis_offset > kWallAxisOffsetWarning) {
+                frame.warnings.push_back(
+                    "the axes fitted to the bore and to the outside alone differ by " +
+                    Num(*frame.wall_axis_angle_deg, 3) + " degrees and " +
+                    Num(*frame.wall_axis_offset, 3) +
+                    " mm: the two scans may be registered imperfectly (one shared axis is used)");
+            }
+        }
+    }
+    if (walls_found) {
+        // Axial positions along the model's axis become pipe-frame x.
+        const double shift = (model.point + centre - origin).dot(model.direction);
+        frame.ends.sectors = detail::kEndSectors;
+        for (int w = 0; w < 2; ++w) {
+            frame.ends.radius[w] = model.radius[w] * mm;
+            for (int k = 0; k < detail::kEndSectors; ++k) {
+                frame.ends.start[w].push_back((diag.sector_start[w][k] + shift) * mm);
+                frame.ends.end[w].push_back((diag.sector_end[w][k] + shift) * mm);
+            }
+        }
+    }
+
+    const Eigen::Matrix3d rotation = rigid.topLeftCorner<3, 3>();
+    const Eigen::Vector3d translation = rigid.topRightCorner<3, 1>();
+    frame.to_pipe = Rigid(mm * rotation, mm * translation);
+    frame.to_input = Rigid(rotation.transpose() / mm, -rotation.transpose() * translation);
+    const Eigen::Vector3d axis = rotation.transpose() * Eigen::Vector3d::UnitX();
+    frame.tilt_deg = std::acos(std::min(1.0, std::abs(axis.x()))) * kRadToDeg;
+    frame.offset = (origin - origin.dot(axis) * axis).norm() * mm;
+    return frame;
+}
+
+std::size_t RemoveBeyondEnds(PointCloud& cloud, const PipeFrame& frame, double margin,
+                             Wall wall) {
+    const WallEnds& ends = frame.ends;
+    if (ends.sectors == 0 || !std::isfinite(margin)) return 0;
+    const bool normals = cloud.has_normals();
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < cloud.points.size(); ++i) {
+        const Eigen::Vector3f& p = cloud.points[i];
+        const double r = std::hypot(double(p.y()), double(p.z()));
+        const int w = wall == Wall::kInner   ? 0
+                      : wall == Wall::kOuter ? 1
+                      : std::abs(r - ends.radius[0]) <= std::abs(r - ends.radius[1]) ? 0
+                                                                                     : 1;
+        double theta = std::atan2(double(p.z()), double(p.y()));
+        if (theta < 0.0) theta += 2.0 * 3.14159265358979323846;
+        const int k = std::min(ends.sectors - 1,
+                               int(theta / (2.0 * 3.14159265358979323846) * ends.sectors));
+        const double start = ends.start[w][k], end = ends.end[w][k];
+        // NaN edges compare false: such a sector keeps its points.
+        const bool beyond = p.x() < start - margin || p.x() > end + margin;
+        if (beyond) continue;
+        cloud.points[kept] = p;
+        if (normals) cloud.normals[kept] = cloud.normals[i];
+        ++kept;
+    }
+    const std::size_t removed = cloud.points.size() - kept;
+    cloud.points.resize(kept);
+    if (normals) cloud.normals.resize(kept);
+    return removed;
+}
+
+std::vector<Eigen::Vector3f> ToPipeFrame(const std::vector<Eigen::Vector3f>& points,
+                                         const Eigen::Vector3d& origin, const PipeFrame& frame) {
+    const Eigen::Matrix3d a = frame.to_pipe.topLeftCorner<3, 3>();
+    // The origin's part of the translation is summed once, in double.
+    const Eigen::Vector3d b = a * origin + frame.to_pipe.topRightCorner<3, 1>();
+    std::vector<Eigen::Vector3f> out(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        out[i] = (a * points[i].cast<double>() + b).cast<float>();
+    }
+    return out;
+}
+
+std::vector<Eigen::Vector3f> NormalsToPipeFrame(const std::vector<Eigen::Vector3f>& normals,
+                                                const PipeFrame& frame) {
+    const Eigen::Matrix3d scaled = frame.to_pipe.topLeftCorner<3, 3>();
+    const Eigen::Matrix3d r = scaled / scaled.col(0).norm();
+    std::vector<Eigen::Vector3f> out(normals.size());
+    for (std::size_t i = 0; i < normals.size(); ++i) {
+        out[i] = (r * normals[i].cast<double>()).normalized().cast<float>();
+    }
+    return out;
+}
+
+}  // namespace pipewall

@@ -1,0 +1,273 @@
+#include "pipewall/recon/sheet_filter.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "pipewall/error.h"
+#include "recon/detail/str.h"
+
+namespace pipewall {
+namespace {
+
+using detail::Str;
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+// More cells than this means the wall was not cropped (a far point along x); it is left alone.
+constexpr std::size_t kMaxCells = 50'000'000;
+// Fewest window points for a quadric (6 coefficients) and for a plane (3).
+constexpr std::size_t kQuadricPoints = 15;
+constexpr std::size_t kPlanePoints = 6;
+// Fewest points of a cell whose densest radial layer is taken as its wall.
+constexpr std::size_t kLayerPoints = 3;
+// Scanner noise is never judged finer than this, mm: a robust scale of a few exact points
+// would otherwise call every other point an outlier.
+constexpr double kMinScale = 0.02;
+
+struct Local {
+    double u, v, h;  // axial and arc offsets from the cell centre, radius
+};
+
+double Median(std::vector<double>& v) {
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    return *mid;
+}
+
+// The sheet's height over the window: a quadric (or plane) in (u, v) fitted by iteratively
+// reweighted least squares with Tukey's biweight, started from `start` (a plane through the
+// cells' densest radial layers) with a cut narrow enough that a cluster spread in radius beside
+// the thin wall layer hardly weighs; the scale never exceeds half of `limit`.
+struct Sheet {
+    Eigen::Matrix<double, 6, 1> c = Eigen::Matrix<double, 6, 1>::Zero();
+    double At(double u, double v) const {
+        return c[0] + c[1] * u + c[2] * v + c[3] * u * u + c[4] * u * v + c[5] * v * v;
+    }
+};
+
+Sheet FitSheet(const std::vector<Local>& window, const Eigen::Vector3d& start, double limit) {
+    Sheet sheet;
+    sheet.c.head<3>() = start;
+    const int terms = window.size() >= kQuadricPoints ? 6 : 3;
+    double scale = 0.5 * limit;
+    std::vector<double> residuals;
+    for (int iteration = 0; iteration < 4; ++iteration) {
+        Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+        Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
+        residuals.clear();
+        const double cut = 4.685 * scale;  // Tukey's constant: 95 % efficiency
+        for (const Local& p : window) {
+            const double e = p.h - sheet.At(p.u, p.v);
+            if (std::abs(e) >= cut) continue;
+            residuals.push_back(std::abs(e));
+            const double t = 1.0 - (e / cut) * (e / cut);
+            Eigen::Matrix<double, 6, 1> row;
+            row << 1.0, p.u, p.v, p.u * p.u, p.u * p.v, p.v * p.v;
+            normal.selfadjointView<Eigen::Lower>().rankUpdate(row, t * t);
+            rhs += t * t * p.h * row;
+        }
+        if (residuals.size() < kPlanePoints) break;
+        normal = normal.selfadjointView<Eigen::Lower>();
+        Eigen::Matrix<double, 6, 1> next = Eigen::Matrix<double, 6, 1>::Zero();
+        if (terms == 6) {
+            next = normal.ldlt().solve(rhs);
+        } else {
+            next.head<3>() = normal.topLeftCorner<3, 3>().ldlt().solve(rhs.head<3>());
+        }
+        if (!next.allFinite()) break;
+        sheet.c = next;
+        scale = std::clamp(1.4826 * Median(residuals), kMinScale, 0.5 * limit);
+    }
+    return sheet;
+}
+
+// A plane through the window's cell layers, those far from their median left out (a cell that
+// debris dominates): it carries the wall's slope, so a pit's flank is followed from the start.
+Eigen::Vector3d StartPlane(const std::vector<Local>& layers, std::vector<double>& heights,
+                           double limit) {
+    heights.clear();
+    for (const Local& l : layers) heights.push_back(l.h);
+    const double median = Median(heights);
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    std::size_t used = 0;
+    for (const Local& l : layers) {
+        if (std::abs(l.h - median) > 4.0 * limit) continue;
+        const Eigen::Vector3d row(1.0, l.u, l.v);
+        normal += row * row.transpose();
+        rhs += l.h * row;
+        ++used;
+    }
+    if (used < 3) return Eigen::Vector3d(median, 0.0, 0.0);
+    const Eigen::Vector3d plane = normal.ldlt().solve(rhs);
+    return plane.allFinite() ? plane : Eigen::Vector3d(median, 0.0, 0.0);
+}
+
+// The densest radial window of width `width` among `radii` (sorted in place): its middle.
+double DensestLayer(std::vector<double>& radii, double width) {
+    std::sort(radii.begin(), radii.end());
+    std::size_t best_count = 0;
+    double layer = radii.front();
+    for (std::size_t a = 0, z = 0; a < radii.size(); ++a) {
+        while (z < radii.size() && radii[z] - radii[a] <= width) ++z;
+        if (z - a > best_count) {
+            best_count = z - a;
+            layer = 0.5 * (radii[a] + radii[z - 1]);
+        }
+    }
+    return layer;
+}
+
+}  // namespace
+
+void SheetFilterParams::Validate() const {
+    if (!(max_distance > 0.0) || !std::isfinite(max_distance)) {
+        throw ConfigError("reconstruction.sheet.max_distance: must be > 0 mm, got " +
+                          Str(max_distance));
+    }
+    if (!(cell_spacing >= 1.0) || !std::isfinite(cell_spacing)) {
+        throw ConfigError("reconstruction.sheet.cell_spacing: must be >= 1, got " +
+                          Str(cell_spacing));
+    }
+}
+
+SheetFilterReport RemoveOffSheetPoints(PointCloud& wall_points, Wall wall,
+                                       const SheetFilterParams& params) {
+    params.Validate();
+    if (wall == Wall::kUnknown) {
+        throw ConfigError("reconstruction.sheet: needs the inner or the outer wall, got unknown");
+    }
+    // The open side: debris hovers in the bore or outside the pipe, pits go into the material.
+    const double open_side = wall == Wall::kInner ? -1.0 : 1.0;
+    const auto start = std::chrono::steady_clock::now();
+    SheetFilterReport report;
+    const std::size_t n = wall_points.size();
+    report.points = n;
+    if (!params.enabled || n < kPlanePoints) return report;
+
+    std::vector<double> x(n), theta(n), radius(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const Eigen::Vector3f& p = wall_points.points[i];
+        x[i] = p.x();
+        radius[i] = std::hypot(double(p.y()), double(p.z()));
+        theta[i] = std::atan2(double(p.z()), double(p.y()));
+        if (theta[i] < 0.0) theta[i] += kTwoPi;
+    }
+    std::vector<double> sorted = x;
+    const double x_lo = *std::min_element(x.begin(), x.end());
+    const double x_hi = *std::max_element(x.begin(), x.end());
+    const std::size_t q1 = n / 100, q99 = n - 1 - n / 100;
+    std::nth_element(sorted.begin(), sorted.begin() + q1, sorted.end());
+    const double x_q1 = sorted[q1];
+    std::nth_element(sorted.begin(), sorted.begin() + q99, sorted.end());
+    const double x_q99 = sorted[q99];
+    sorted = radius;
+    const double r_nominal = Median(sorted);
+    // Mean spacing of points spread evenly over the wall's area.
+    const double area = kTwoPi * r_nominal * std::max(x_q99 - x_q1, 1e-9) / 0.98;
+    const double cell = std::max(params.cell_spacing * std::sqrt(area / double(n)), 1e-3);
+    report.cell_size = cell;
+    const int ns = std::max(3, int(kTwoPi * r_nominal / cell));
+    const double nx_real = std::floor((x_hi - x_lo) / cell) + 1.0;
+    if (!(nx_real * ns <= double(kMaxCells))) return report;
+    const int nx = int(nx_real);
+    const double dtheta = kTwoPi / ns;
+
+    std::vector<std::uint32_t> cell_of(n);
+    std::vector<std::uint32_t> count(std::size_t(nx) * ns + 1, 0);
+    for (std::size_t i = 0; i < n; ++i) {
+        const int ix = std::min(nx - 1, int((x[i] - x_lo) / cell));
+        const int is = std::min(ns - 1, int(theta[i] / dtheta));
+        cell_of[i] = std::uint32_t(ix) * std::uint32_t(ns) + std::uint32_t(is);
+        ++count[cell_of[i] + 1];
+    }
+    for (std::size_t c = 1; c < count.size(); ++c) count[c] += count[c - 1];
+    std::vector<std::uint32_t> order(n);
+    {
+        std::vector<std::uint32_t> next(count.begin(), count.end() - 1);
+        for (std::size_t i = 0; i < n; ++i) order[next[cell_of[i]]++] = std::uint32_t(i);
+    }
+
+    // Each cell's densest radial layer: the wall where the cell holds enough of its points.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    std::vector<double> layer(std::size_t(nx) * ns, nan);
+    tbb::parallel_for(tbb::blocked_range<int>(0, nx), [&](const tbb::blocked_range<int>& rows) {
+        std::vector<double> radii;
+        for (int ix = rows.begin(); ix != rows.end(); ++ix) {
+            for (int is = 0; is < ns; ++is) {
+                const std::size_t c = std::size_t(ix) * ns + is;
+                if (count[c + 1] - count[c] < kLayerPoints) continue;
+                radii.clear();
+                for (std::uint32_t k = count[c]; k < count[c + 1]; ++k) radii.push_back(radius[order[k]]);
+                layer[c] = DensestLayer(radii, params.max_distance);
+            }
+        }
+    });
+
+    std::vector<char> off_sheet(n, 0);
+    tbb::parallel_for(tbb::blocked_range<int>(0, nx), [&](const tbb::blocked_range<int>& rows) {
+        std::vector<Local> window;
+        std::vector<Local> layers;
+        std::vector<double> heights;
+        for (int ix = rows.begin(); ix != rows.end(); ++ix) {
+            for (int is = 0; is < ns; ++is) {
+                const std::size_t centre = std::size_t(ix) * ns + is;
+                if (count[centre] == count[centre + 1]) continue;
+                const double xc = x_lo + (ix + 0.5) * cell;
+                const double tc = (is + 0.5) * dtheta;
+                window.clear();
+                layers.clear();
+                for (int jx = std::max(0, ix - 1); jx <= std::min(nx - 1, ix + 1); ++jx) {
+                    for (int dj = -1; dj <= 1; ++dj) {
+                        if (ns < 3 && dj != 0) continue;
+                        const int js = (is + dj + ns) % ns;
+                        const std::size_t c = std::size_t(jx) * ns + js;
+                        if (!std::isnan(layer[c])) {
+                            layers.push_back({(jx - ix) * cell, r_nominal * dj * dtheta, layer[c]});
+                        }
+                        for (std::uint32_t k = count[c]; k < count[c + 1]; ++k) {
+                            const std::uint32_t i = order[k];
+                            double dt = theta[i] - tc;
+                            dt -= kTwoPi * std::round(dt / kTwoPi);
+                            window.push_back({x[i] - xc, r_nominal * dt, radius[i]});
+                        }
+                    }
+                }
+                if (window.size() < kPlanePoints || layers.empty()) continue;  // kept
+                const Sheet sheet = FitSheet(window, StartPlane(layers, heights, params.max_distance),
+                                             params.max_distance);
+                const double limit = params.max_distance;
+                for (std::uint32_t k = count[centre]; k < count[centre + 1]; ++k) {
+                    const std::uint32_t i = order[k];
+                    double dt = theta[i] - tc;
+                    dt -= kTwoPi * std::round(dt / kTwoPi);
+                    const double e = radius[i] - sheet.At(x[i] - xc, r_nominal * dt);
+                    if (open_side * e > limit) off_sheet[i] = 1;
+                }
+            }
+        }
+    });
+
+    const bool normals = wall_points.has_normals();
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (off_sheet[i]) continue;
+        wall_points.points[kept] = wall_points.points[i];
+        if (normals) wall_points.normals[kept] = wall_points.normals[i];
+        ++kept;
+    }
+    report.removed = n - kept;
+    wall_points.points.resize(kept);
+    if (normals) wall_points.normals.resize(kept);
+    report.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return report;
+}
+
+}  // namespace pipewall
