@@ -32,6 +32,7 @@ target_compile_definitions(pipewall_test_support INTERFACE
 
 add_subdirectory(map)
 add_subdirectory(io)
+add_subdirectory(frame)
 add_subdirectory(filters)
 add_subdirectory(synth)
 add_subdirectory(measure)

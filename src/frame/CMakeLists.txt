@@ -1,2 +1,3 @@
 pipewall_add_module(frame
-    SOURCES pipe_frame.cpp cylinder_fit.cpp)
+    SOURCES pipe_frame.cpp cylinder_fit.cpp
+    PRIVATE_DEPS TBB::tbb)

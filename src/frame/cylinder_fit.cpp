@@ -1,5 +1,7 @@
 #include "frame/detail/cylinder_fit.h"
 
+#include <tbb/parallel_for.h>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -14,12 +16,20 @@ constexpr double kMadToSigma = 1.4826;
 constexpr int kSectors = 72;  // 5° each
 // The search's point budgets: a few thousand points place a circle to a fraction of a degree;
 // the pattern search that follows sharpens it on more.
-constexpr std::size_t kSearchPoints = 4000;
-constexpr std::size_t kPatternPoints = 20000;
+constexpr std::size_t kSearchPoints = 1500;
+constexpr std::size_t kPatternPoints = 10000;
 constexpr int kSearchDirections = 2000;  // ~3.2° apart over the hemisphere
 // Share of the projected points whose squared circle residuals the search averages: debris,
 // sparse outliers and pits fall in the discarded tail.
 constexpr double kKeptShare = 0.8;
+// Length, in outer radii, of the shortest stretch of wall beyond a hole that DensityEdge walks
+// on to (11 mm on a 275 mm pipe); a debris blob is shorter.
+constexpr double kMinWallRun = 0.04;
+// The residual spread is never taken below this share of the outer radius (float32 rounding).
+constexpr double kMinSigma = 1e-5;
+// How far, in outer radii, a sector's own end may stray from the end's plane (0.28 mm on a 275 mm
+// pipe): a ragged cut, not debris beyond it.
+constexpr double kEndSlack = 0.001;
 
 Eigen::Vector3d AnyPerpendicular(const Eigen::Vector3d& d) {
     const Eigen::Vector3d a =
@@ -76,7 +86,8 @@ Projection ScoreDirection(const std::vector<Eigen::Vector3d>& points, const Eige
     if (!result.circle.ok) return result;
     residuals.resize(xy.size());
     for (std::size_t i = 0; i < xy.size(); ++i) {
-        const double r = std::hypot(xy[i].x() - result.circle.a, xy[i].y() - result.circle.b);
+        const Eigen::Vector2d offset(xy[i].x() - result.circle.a, xy[i].y() - result.circle.b);
+        const double r = offset.norm();  // hypot's care for overflow is not needed here
         residuals[i] = (r - result.circle.r) * (r - result.circle.r);
     }
     const std::size_t kept = std::max<std::size_t>(1, std::size_t(kKeptShare * residuals.size()));
@@ -101,31 +112,69 @@ Eigen::Vector3d Tilt(const Eigen::Vector3d& d, const Eigen::Vector3d& t, double 
     return (std::cos(angle) * d + std::sin(angle) * t).normalized();
 }
 
-// Weighted linear least squares of ρ ≈ A + B cos 2θ + C sin 2θ (the walls' mid-surface with its
-// ovality); residuals beyond three median deviations are dropped on the second pass.
-Eigen::Vector3d FitMidSurface(const std::vector<PointFit>& fits, const std::vector<double>& rho) {
-    std::vector<double> copy = rho;
-    Eigen::Vector3d coeff(Median(copy), 0.0, 0.0);
-    double cut = std::numeric_limits<double>::infinity();
-    for (int pass = 0; pass < 2; ++pass) {
-        Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
-        Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-        std::vector<double> deviations;
-        for (std::size_t i = 0; i < fits.size(); ++i) {
-            const double c2 = fits[i].cos_theta * fits[i].cos_theta -
-                              fits[i].sin_theta * fits[i].sin_theta;
-            const double s2 = 2.0 * fits[i].sin_theta * fits[i].cos_theta;
-            const Eigen::Vector3d row(1.0, c2, s2);
-            const double e = rho[i] - coeff.dot(row);
-            if (std::abs(e) > cut) continue;
-            normal += row * row.transpose();
-            rhs += rho[i] * row;
-            deviations.push_back(std::abs(e));
-        }
-        coeff = normal.ldlt().solve(rhs);
-        cut = 3.0 * Median(deviations);
+// Least squares of ρ ≈ A + B cos 2θ + C sin 2θ over the points whose ρ lies within `band` of
+// `level`: one wall's radius with its ovality.
+Eigen::Vector3d FitWallShape(const std::vector<PointFit>& fits, const std::vector<double>& rho,
+                             double level, double band) {
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    for (std::size_t i = 0; i < fits.size(); ++i) {
+        if (std::abs(rho[i] - level) > band) continue;
+        const double c = fits[i].cos_theta, s = fits[i].sin_theta;
+        const Eigen::Vector3d row(1.0, c * c - s * s, 2.0 * s * c);
+        normal += row * row.transpose();
+        rhs += rho[i] * row;
     }
-    return coeff;
+    const Eigen::Vector3d shape = normal.ldlt().solve(rhs);
+    return shape.allFinite() ? shape : Eigen::Vector3d(level, 0.0, 0.0);
+}
+
+// The highest peak of a histogram of `values` (bins of `bin`, smoothed over ±3 bins), and the two
+// dominant peaks with empty space between them when there are two (`two`), as offsets.
+struct Peaks {
+    bool two = false;
+    double main = 0.0, low = 0.0, high = 0.0;
+};
+
+Peaks FindPeaks(const std::vector<double>& values, double bin) {
+    const int half_bins = 1000;
+    std::vector<double> counts(2 * half_bins + 1, 0.0);
+    for (double e : values) {
+        const long k = std::lround(e / bin) + half_bins;
+        if (k >= 0 && k < long(counts.size())) counts[std::size_t(k)] += 1.0;
+    }
+    std::vector<double> smooth(counts.size(), 0.0);
+    for (std::size_t k = 0; k < counts.size(); ++k) {
+        for (int j = -3; j <= 3; ++j) {
+            const long m = long(k) + j;
+            if (m >= 0 && m < long(counts.size())) smooth[k] += counts[std::size_t(m)];
+        }
+    }
+    Peaks peaks;
+    const long p1 = std::max_element(smooth.begin(), smooth.end()) - smooth.begin();
+    peaks.main = double(p1 - half_bins) * bin;
+    long p2 = -1;
+    for (long k = 1; k + 1 < long(smooth.size()); ++k) {
+        if (std::abs(k - p1) < 12 || smooth[k] < smooth[k - 1] || smooth[k] < smooth[k + 1]) continue;
+        if (p2 < 0 || smooth[k] > smooth[p2]) p2 = k;
+    }
+    if (p2 < 0 || smooth[p2] < 0.15 * smooth[p1]) return peaks;
+    // Two walls have empty space between them; one broad peak does not.
+    const double valley = *std::min_element(smooth.begin() + std::min(p1, p2),
+                                            smooth.begin() + std::max(p1, p2) + 1);
+    if (valley > 0.5 * smooth[p2]) return peaks;
+    const auto peak_offset = [&](long p) {
+        double sum = 0.0, weight = 0.0;
+        for (long k = std::max(0L, p - 3); k <= std::min(long(counts.size()) - 1, p + 3); ++k) {
+            sum += counts[k] * (k - half_bins) * bin;
+            weight += counts[k];
+        }
+        return sum / weight;
+    };
+    peaks.two = true;
+    peaks.low = peak_offset(std::min(p1, p2));
+    peaks.high = peak_offset(std::max(p1, p2));
+    return peaks;
 }
 
 }  // namespace
@@ -183,18 +232,20 @@ TwoWallModel SearchAxis(const FitSample& sample) {
 
     // A Fibonacci lattice over the hemisphere: d and -d are the same axis.
     const double golden = kPi * (3.0 - std::sqrt(5.0));
-    Eigen::Vector3d best = Eigen::Vector3d::UnitX();
-    double best_score = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < kSearchDirections; ++k) {
+    const auto lattice = [&](int k) {
         const double z = (k + 0.5) / kSearchDirections;
         const double ring = std::sqrt(1.0 - z * z);
-        const Eigen::Vector3d d(ring * std::cos(golden * k), ring * std::sin(golden * k), z);
-        const double score = ScoreDirection(coarse, d, xy, residuals).score;
-        if (score < best_score) {
-            best_score = score;
-            best = d;
-        }
-    }
+        return Eigen::Vector3d(ring * std::cos(golden * k), ring * std::sin(golden * k), z);
+    };
+    std::vector<double> scores(kSearchDirections);
+    tbb::parallel_for(0, kSearchDirections, [&](int k) {
+        thread_local std::vector<Eigen::Vector2d> local_xy;
+        thread_local std::vector<double> local_residuals;
+        scores[k] = ScoreDirection(coarse, lattice(k), local_xy, local_residuals).score;
+    });
+    const int first = int(std::min_element(scores.begin(), scores.end()) - scores.begin());
+    Eigen::Vector3d best = lattice(first);
+    double best_score = scores[first];
 
     // Pattern search: tilt toward ±u, ±v while that helps, halving the step.
     best_score = ScoreDirection(fine, best, xy, residuals).score;
@@ -247,54 +298,29 @@ bool FindWalls(const FitSample& sample, TwoWallModel& model) {
         return model.radius[1] > model.radius[0];
     }
 
-    const Eigen::Vector3d mid = FitMidSurface(fits, rho);
-    if (!(mid.x() > 0.0)) return false;
-    // Residuals from the mid-surface: the walls are two peaks at about ± half the wall gap,
-    // whatever the ovality.
-    const double bin = mid.x() / 2000.0;
-    const int half_bins = 1000;
-    std::vector<double> counts(2 * half_bins + 1, 0.0);
-    for (std::size_t i = 0; i < fits.size(); ++i) {
-        const double c2 =
-            fits[i].cos_theta * fits[i].cos_theta - fits[i].sin_theta * fits[i].sin_theta;
-        const double s2 = 2.0 * fits[i].sin_theta * fits[i].cos_theta;
-        const double e = rho[i] - (mid.x() + mid.y() * c2 + mid.z() * s2);
-        const long k = std::lround(e / bin) + half_bins;
-        if (k >= 0 && k < long(counts.size())) counts[std::size_t(k)] += 1.0;
-    }
-    // Smoothed over ±3 bins, so noise does not split one wall into two peaks.
-    std::vector<double> smooth(counts.size(), 0.0);
-    for (std::size_t k = 0; k < counts.size(); ++k) {
-        for (int j = -3; j <= 3; ++j) {
-            const long m = long(k) + j;
-            if (m >= 0 && m < long(counts.size())) smooth[k] += counts[std::size_t(m)];
+    std::vector<double> sorted = rho;
+    const double median = Median(sorted);
+    if (!(median > 0.0)) return false;
+    const double bin = median / 2000.0;
+    std::vector<double> offsets(rho.size());
+    for (std::size_t i = 0; i < rho.size(); ++i) offsets[i] = rho[i] - median;
+    Eigen::Vector3d shape(median, 0.0, 0.0);
+    Peaks peaks = FindPeaks(offsets, bin);
+    if (!peaks.two) {
+        // An ovality larger than the wall gap merges the walls' peaks: take the dominant wall's
+        // shape (its points within 2 % of its radius) out and look again.
+        const double level = median + peaks.main;
+        shape = FitWallShape(fits, rho, level, 0.02 * level);
+        for (std::size_t i = 0; i < rho.size(); ++i) {
+            const double c = fits[i].cos_theta, s = fits[i].sin_theta;
+            offsets[i] = rho[i] - shape.dot(Eigen::Vector3d(1.0, c * c - s * s, 2.0 * s * c));
         }
+        peaks = FindPeaks(offsets, bin);
+        if (!peaks.two) return false;
     }
-    const auto first = std::max_element(smooth.begin(), smooth.end());
-    const long p1 = first - smooth.begin();
-    long p2 = -1;
-    for (long k = 1; k + 1 < long(smooth.size()); ++k) {
-        if (std::abs(k - p1) < 12 || smooth[k] < smooth[k - 1] || smooth[k] < smooth[k + 1]) continue;
-        if (p2 < 0 || smooth[k] > smooth[p2]) p2 = k;
-    }
-    if (p2 < 0 || smooth[p2] < 0.15 * smooth[p1]) return false;
-    // Two walls have empty space between them; one broad peak does not.
-    const double valley = *std::min_element(smooth.begin() + std::min(p1, p2),
-                                            smooth.begin() + std::max(p1, p2) + 1);
-    if (valley > 0.5 * smooth[p2]) return false;
-    const auto peak_offset = [&](long p) {
-        double sum = 0.0, weight = 0.0;
-        for (long k = std::max(0L, p - 3); k <= std::min(long(counts.size()) - 1, p + 3); ++k) {
-            sum += counts[k] * (k - half_bins) * bin;
-            weight += counts[k];
-        }
-        return sum / weight;
-    };
-    const double low = peak_offset(std::min(p1, p2));
-    const double high = peak_offset(std::max(p1, p2));
-    model.radius = {mid.x() + low, mid.x() + high};
-    model.c2 = mid.y() / mid.x();
-    model.s2 = mid.z() / mid.x();
+    model.radius = {shape.x() + peaks.low, shape.x() + peaks.high};
+    model.c2 = shape.y() / shape.x();
+    model.s2 = shape.z() / shape.x();
     model.sigma = {model.Gate() / 3.0, model.Gate() / 3.0};
     return true;
 }
@@ -302,31 +328,55 @@ bool FindWalls(const FitSample& sample, TwoWallModel& model) {
 void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, bool fix_axis) {
     using Vector8 = Eigen::Matrix<double, 8, 1>;
     using Matrix8 = Eigen::Matrix<double, 8, 8>;
+    // Fixed chunks summed in order: the same result whatever the thread count.
+    constexpr std::size_t kChunk = 8192;
+    const std::size_t chunks = (sample.points.size() + kChunk - 1) / kChunk;
+    struct Part {
+        Matrix8 normal;
+        Vector8 gradient;
+        std::array<std::vector<double>, 2> abs_residuals;
+    };
+    std::vector<Part> parts(chunks);
     std::array<std::vector<double>, 2> abs_residuals;
     for (int it = 0; it < iterations; ++it) {
+        tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+            Part& part = parts[c];
+            part.normal.setZero();
+            part.gradient.setZero();
+            part.abs_residuals[0].clear();
+            part.abs_residuals[1].clear();
+            const std::size_t end = std::min(sample.points.size(), (c + 1) * kChunk);
+            for (std::size_t i = c * kChunk; i < end; ++i) {
+                const PointFit f = MeasurePoint(model, sample.points[i], sample.walls[i]);
+                if (!f.in_gate) continue;
+                const double sigma =
+                    model.sigma[f.wall] > 0.0 ? model.sigma[f.wall] : model.Gate() / 3;
+                const double huber = 1.5 * sigma;
+                const double e = f.residual;
+                const double weight = std::abs(e) <= huber ? 1.0 : huber / std::abs(e);
+                part.abs_residuals[f.wall].push_back(std::abs(e));
+                const double eu = f.cos_theta, ev = f.sin_theta;  // e_r·u, e_r·v
+                const double cos2 = eu * eu - ev * ev, sin2 = 2.0 * eu * ev;
+                const double shape = 1.0 + model.c2 * cos2 + model.s2 * sin2;
+                Vector8 row;
+                row << -eu, -ev, -f.axial * eu, -f.axial * ev, 0.0, 0.0,
+                    -model.radius[f.wall] * cos2, -model.radius[f.wall] * sin2;
+                row[4 + f.wall] = -shape;
+                part.normal.selfadjointView<Eigen::Lower>().rankUpdate(row, weight);
+                part.gradient += weight * e * row;
+            }
+        });
         Matrix8 normal = Matrix8::Zero();
         Vector8 gradient = Vector8::Zero();
         abs_residuals[0].clear();
         abs_residuals[1].clear();
-        for (std::size_t i = 0; i < sample.points.size(); ++i) {
-            const PointFit f = MeasurePoint(model, sample.points[i], sample.walls[i]);
-            if (!f.in_gate) continue;
-            const double sigma = model.sigma[f.wall] > 0.0 ? model.sigma[f.wall] : model.Gate() / 3;
-            const double huber = 1.5 * sigma;
-            const double e = f.residual;
-            const double weight = std::abs(e) <= huber ? 1.0 : huber / std::abs(e);
-            abs_residuals[f.wall].push_back(std::abs(e));
-            const Eigen::Vector3d q = sample.points[i] - model.point;
-            const double eu = f.cos_theta, ev = f.sin_theta;  // e_r·u, e_r·v
-            const double cos2 = eu * eu - ev * ev, sin2 = 2.0 * eu * ev;
-            const double shape = 1.0 + model.c2 * cos2 + model.s2 * sin2;
-            const double axial = q.dot(model.direction);
-            Vector8 row;
-            row << -eu, -ev, -axial * eu, -axial * ev, 0.0, 0.0, -model.radius[f.wall] * cos2,
-                -model.radius[f.wall] * sin2;
-            row[4 + f.wall] = -shape;
-            normal.selfadjointView<Eigen::Lower>().rankUpdate(row, weight);
-            gradient += weight * e * row;
+        for (const Part& part : parts) {
+            normal += part.normal;
+            gradient += part.gradient;
+            for (int w = 0; w < 2; ++w) {
+                abs_residuals[w].insert(abs_residuals[w].end(), part.abs_residuals[w].begin(),
+                                        part.abs_residuals[w].end());
+            }
         }
         normal = normal.selfadjointView<Eigen::Lower>();
         const double scale = std::max(1e-300, normal.trace() / 8.0);
@@ -352,7 +402,11 @@ void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, b
         model.c2 += step[6];
         model.s2 += step[7];
         for (int w = 0; w < 2; ++w) {
-            if (!abs_residuals[w].empty()) model.sigma[w] = kMadToSigma * Median(abs_residuals[w]);
+            // Floored: exact mesh vertices have no noise, only float32 rounding.
+            if (!abs_residuals[w].empty()) {
+                model.sigma[w] = std::max(kMadToSigma * Median(abs_residuals[w]),
+                                          kMinSigma * std::abs(model.radius[1]));
+            }
         }
         const double moved = std::hypot(step[0], step[1]) +
                              std::abs(model.radius[1]) * std::hypot(step[2], step[3]);
@@ -362,9 +416,13 @@ void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, b
 
 namespace {
 
-// Where the walls' axial density starts (toward -axial) or ends: the first coarse bin holding a
-// quarter of the typical count, then the sub-bin edge from the fine counts beside it.
-double DensityEdge(const std::vector<float>& axial, double lo, double hi, bool at_start) {
+// Where the walls' axial density starts (toward -axial) or ends: walking out from the middle of
+// the points, the last coarse bin holding a quarter of the typical count; debris beyond an end is
+// cut off by the empty gap before it, however dense it is, while wall beyond a hole goes on for
+// at least `min_run`. The edge itself comes from the few points nearest to it: a few hundredths
+// of a millimetre on a 2 M point scan.
+double DensityEdge(const std::vector<float>& axial, double lo, double hi, bool at_start,
+                   double min_run) {
     // Coarse bins of ~50 points, so that the typical count is well measured.
     const int kCoarse = std::clamp(int(axial.size() / 50), 20, 400);
     const double coarse = (hi - lo) / kCoarse;
@@ -376,37 +434,87 @@ double DensityEdge(const std::vector<float>& axial, double lo, double hi, bool a
         if (c > 0.0) occupied.push_back(c);
     }
     const double typical = Median(occupied);
-    int k = at_start ? 0 : kCoarse - 1;
-    while (counts[k] < 0.25 * typical) k += at_start ? 1 : -1;
-    // Fine bins of ~200 expected points over [edge - coarse, edge + 2 coarse], measured from the
-    // outside inward (mirrored at the end).
-    const double edge = at_start ? lo + k * coarse : lo + (k + 1) * coarse;
+    // The middle of the points, to a coarse bin.
+    int middle_bin = 0;
+    for (double below = counts[0]; below < 0.5 * double(axial.size()); below += counts[++middle_bin]) {
+    }
+    const double middle = lo + (middle_bin + 0.5) * coarse;
+    const int step = at_start ? -1 : 1;
+    const auto dense = [&](int bin) {
+        return bin >= 0 && bin < kCoarse && counts[bin] >= 0.25 * typical;
+    };
+    int k = middle_bin;
+    for (;;) {
+        while (dense(k + step)) k += step;
+        // Past a sparse stretch (a hole) the wall goes on; debris is a short dense run only.
+        int j = k + step;
+        while (j >= 0 && j < kCoarse && !dense(j)) j += step;
+        int run = 0;
+        while (dense(j + run * step)) ++run;
+        if (run == 0 || run * coarse < min_run) break;
+        k = j + (run - 1) * step;
+    }
+    // The density of the two bins inside the last dense one, which the edge cannot cut.
+    const auto count_at = [&](int bin) { return counts[std::clamp(bin, 0, kCoarse - 1)]; };
+    const double density = 0.5 * (count_at(k - step) + count_at(k - 2 * step)) / coarse;
+    if (!(density > 0.0)) return at_start ? lo + k * coarse : lo + (k + 1) * coarse;
+    // The m-th point met inward from the outer side of the bin beyond the last dense one, less the
+    // m - 1/2 spacings expected before it at the wall's density.
     const double sign = at_start ? 1.0 : -1.0;
-    const double density = typical / coarse;
-    const double fine = std::clamp(200.0 / density, coarse / 50.0, coarse);
-    const int bins = int(std::ceil(3.0 * coarse / fine));
-    std::vector<double> fine_counts(bins, 0.0);
-    const double from = edge - sign * coarse;
+    const double from = at_start ? lo + (k - 1) * coarse : lo + (k + 2) * coarse;
+    constexpr int kRank = 3;
+    std::vector<float> nearest;
     for (float a : axial) {
         const double t = sign * (a - from);
-        if (t >= 0.0 && t < bins * fine) fine_counts[std::min(bins - 1, int(t / fine))] += 1.0;
+        if (t >= 0.0 && t < 3.0 * coarse) nearest.push_back(float(t));
     }
-    double inside = 0.0;
-    int inside_bins = 0;
-    for (int j = 0; j < bins; ++j) {
-        if ((j + 0.5) * fine > 2.0 * coarse) {
-            inside += fine_counts[j];
-            ++inside_bins;
-        }
-    }
-    const double level = inside_bins > 0 ? inside / inside_bins : 0.0;
-    if (!(level > 0.0)) return edge;
-    int j = 0;
-    while (j < bins && fine_counts[j] < 0.5 * level) ++j;
-    if (j == bins) return edge;
-    const double before = j > 0 ? fine_counts[j - 1] / level : 0.0;
-    const double t = j * fine + (1.0 - std::min(1.0, fine_counts[j] / level)) * fine - before * fine;
+    if (int(nearest.size()) < kRank) return from;
+    std::nth_element(nearest.begin(), nearest.begin() + (kRank - 1), nearest.end());
+    const double t = std::max(0.0, nearest[kRank - 1] - (kRank - 0.5) / density);
     return from + sign * t;
+}
+
+// An end of the pipe is a plane cut (square or slanted): x_end(θ) = a + b cos θ + c sin θ, fitted
+// with Tukey weights to the sectors' edges, so that a sector whose edge debris carried outward is
+// an outlier. Each sector's edge is then the plane's, moved toward its own by at most `slack`.
+void FitEndPlane(std::vector<double>& edges, double slack) {
+    const int n = int(edges.size());
+    std::vector<int> known;
+    for (int k = 0; k < n; ++k) {
+        if (std::isfinite(edges[k])) known.push_back(k);
+    }
+    if (known.size() < 6) return;
+    const auto angle = [&](int k) { return (k + 0.5) * 2.0 * kPi / n; };
+    std::vector<double> heights;
+    for (int k : known) heights.push_back(edges[k]);
+    Eigen::Vector3d plane(Median(heights), 0.0, 0.0);
+    const auto at = [&](int k) {
+        return plane.dot(Eigen::Vector3d(1.0, std::cos(angle(k)), std::sin(angle(k))));
+    };
+    double scale = 0.0;
+    for (int it = 0; it < 10; ++it) {
+        std::vector<double> deviations;
+        for (int k : known) deviations.push_back(std::abs(edges[k] - at(k)));
+        scale = std::max(1e-6 * (1.0 + std::abs(plane.x())), 1.4826 * Median(deviations));
+        Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+        Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+        for (int k : known) {
+            const double e = (edges[k] - at(k)) / (4.685 * scale);
+            if (std::abs(e) >= 1.0) continue;
+            const double w = (1.0 - e * e) * (1.0 - e * e);
+            const Eigen::Vector3d row(1.0, std::cos(angle(k)), std::sin(angle(k)));
+            normal += w * row * row.transpose();
+            rhs += w * edges[k] * row;
+        }
+        const Eigen::Vector3d next = normal.ldlt().solve(rhs);
+        if (!next.allFinite()) break;
+        plane = next;
+    }
+    for (int k = 0; k < n; ++k) {
+        const double fitted = at(k);
+        edges[k] = std::isfinite(edges[k]) ? fitted + std::clamp(edges[k] - fitted, -slack, slack)
+                                           : fitted;
+    }
 }
 
 }  // namespace
@@ -421,38 +529,90 @@ void TurnBasis(TwoWallModel& model, double angle) {
     model.c2 = c2;
 }
 
+namespace {
+
+// One chunk's share of Diagnose's pass.
+struct DiagnosisPart {
+    std::size_t points = 0, in_gate = 0;
+    std::array<std::size_t, 2> wall_points{0, 0};
+    std::array<std::array<std::size_t, kSectors>, 2> sectors{};
+    double sum_squares = 0.0;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    std::array<std::vector<std::vector<float>>, 2> sector_axial;
+
+    void Measure(const TwoWallModel& model, const Eigen::Vector3d& p, int known_wall) {
+        const PointFit f = MeasurePoint(model, p, known_wall);
+        ++points;
+        if (!f.in_gate) return;
+        ++in_gate;
+        ++wall_points[f.wall];
+        sum_squares += f.residual * f.residual;
+        double theta = std::atan2(f.sin_theta, f.cos_theta);
+        if (theta < 0.0) theta += 2.0 * kPi;
+        ++sectors[f.wall][std::min(kSectors - 1, int(theta / (2.0 * kPi) * kSectors))];
+        // The axial edges come from points tight on their wall: debris that reached a gate is
+        // spread over it, the wall is not.
+        if (std::abs(f.residual) <= 4.0 * model.sigma[f.wall]) {
+            if (sector_axial[f.wall].empty()) sector_axial[f.wall].resize(kEndSectors);
+            sector_axial[f.wall][std::min(kEndSectors - 1, int(theta / (2.0 * kPi) * kEndSectors))]
+                .push_back(float(f.axial));
+            lo = std::min(lo, f.axial);
+            hi = std::max(hi, f.axial);
+        }
+    }
+};
+
+}  // namespace
+
 FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallModel& model) {
+    constexpr std::size_t kChunk = 1 << 16;
+    struct Chunk {
+        const FitSource* source;
+        std::size_t begin, end;
+    };
+    std::vector<Chunk> chunks;
+    for (const FitSource& s : sources) {
+        for (std::size_t b = 0; b < s.points->size(); b += kChunk) {
+            chunks.push_back({&s, b, std::min(s.points->size(), b + kChunk)});
+        }
+    }
+    std::vector<DiagnosisPart> parts(chunks.size());
+    tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t c) {
+        const Chunk& chunk = chunks[c];
+        for (std::size_t i = chunk.begin; i < chunk.end; ++i) {
+            parts[c].Measure(model, (*chunk.source->points)[i].cast<double>() + chunk.source->shift,
+                             chunk.source->wall);
+        }
+    });
+    // Merged in chunk order, so the result does not depend on the threads.
     FitDiagnostics d;
     std::array<std::array<std::size_t, kSectors>, 2> sectors{};
-    std::vector<float> axial;
     std::array<std::vector<std::vector<float>>, 2> sector_axial;
     sector_axial[0].resize(kEndSectors);
     sector_axial[1].resize(kEndSectors);
     double sum_squares = 0.0;
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const FitSource& s : sources) {
-        for (const Eigen::Vector3f& p : *s.points) {
-            const PointFit f = MeasurePoint(model, p.cast<double>() + s.shift, s.wall);
-            ++d.points;
-            if (!f.in_gate) continue;
-            ++d.in_gate;
-            ++d.wall_points[f.wall];
-            sum_squares += f.residual * f.residual;
-            double theta = std::atan2(f.sin_theta, f.cos_theta);
-            if (theta < 0.0) theta += 2.0 * kPi;
-            ++sectors[f.wall][std::min(kSectors - 1, int(theta / (2.0 * kPi) * kSectors))];
-            // The axial edges come from points tight on their wall: debris that reached a gate
-            // is spread over it, the wall is not.
-            if (std::abs(f.residual) <= 4.0 * model.sigma[f.wall]) {
-                axial.push_back(float(f.axial));
-                sector_axial[f.wall][std::min(kEndSectors - 1,
-                                              int(theta / (2.0 * kPi) * kEndSectors))]
-                    .push_back(float(f.axial));
-                lo = std::min(lo, f.axial);
-                hi = std::max(hi, f.axial);
+    for (DiagnosisPart& part : parts) {
+        d.points += part.points;
+        d.in_gate += part.in_gate;
+        sum_squares += part.sum_squares;
+        lo = std::min(lo, part.lo);
+        hi = std::max(hi, part.hi);
+        for (int w = 0; w < 2; ++w) {
+            d.wall_points[w] += part.wall_points[w];
+            for (int k = 0; k < kSectors; ++k) sectors[w][k] += part.sectors[w][k];
+            if (part.sector_axial[w].empty()) continue;
+            for (int k = 0; k < kEndSectors; ++k) {
+                std::vector<float>& into = sector_axial[w][k];
+                into.insert(into.end(), part.sector_axial[w][k].begin(),
+                            part.sector_axial[w][k].end());
             }
         }
+        part = DiagnosisPart{};
     }
+    std::vector<float> axial;
+    for (int w = 0; w < 2; ++w)
+        for (const std::vector<float>& a : sector_axial[w]) axial.insert(axial.end(), a.begin(), a.end());
     for (int w = 0; w < 2; ++w) {
         // A sector counts when it holds a fair share of the wall's points, not a stray few.
         const double needed = std::max(3.0, 0.02 * double(d.wall_points[w]) / kSectors);
@@ -461,22 +621,32 @@ FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallMode
         d.angular_coverage[w] = double(covered) / kSectors;
     }
     d.residual_rms = d.in_gate > 0 ? std::sqrt(sum_squares / double(d.in_gate)) : 0.0;
-    if (!axial.empty()) {
-        d.axial_start = DensityEdge(axial, lo, hi, true);
-        d.axial_end = DensityEdge(axial, lo, hi, false);
+    // Debris is not this long along the axis; a stretch of wall beyond a hole is.
+    const double min_run = kMinWallRun * model.radius[1];
+    const bool meshes = std::all_of(sources.begin(), sources.end(),
+                                    [](const FitSource& s) { return s.mesh; });
+    if (meshes) {
+        // A mesh's vertices lie on rows, not at a density: its extent is theirs.
+        d.axial_start = lo;
+        d.axial_end = hi;
+    } else if (!axial.empty()) {
+        d.axial_start = DensityEdge(axial, lo, hi, true, min_run);
+        d.axial_end = DensityEdge(axial, lo, hi, false, min_run);
     }
     // Below this a sector's density edge is noise.
     constexpr std::size_t kSectorPoints = 500;
     for (int w = 0; w < 2; ++w) {
         d.sector_start[w].assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
         d.sector_end[w].assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
-        for (int k = 0; k < kEndSectors; ++k) {
+        tbb::parallel_for(0, kEndSectors, [&](int k) {
             const std::vector<float>& a = sector_axial[w][k];
-            if (a.size() < kSectorPoints) continue;
+            if (meshes || a.size() < kSectorPoints) return;
             const auto [min, max] = std::minmax_element(a.begin(), a.end());
-            d.sector_start[w][k] = DensityEdge(a, *min, *max, true);
-            d.sector_end[w][k] = DensityEdge(a, *min, *max, false);
-        }
+            d.sector_start[w][k] = DensityEdge(a, *min, *max, true, min_run);
+            d.sector_end[w][k] = DensityEdge(a, *min, *max, false, min_run);
+        });
+        FitEndPlane(d.sector_start[w], kEndSlack * model.radius[1]);
+        FitEndPlane(d.sector_end[w], kEndSlack * model.radius[1]);
     }
     return d;
 }

@@ -166,8 +166,9 @@ void CheckMeasurable(const detail::TwoWallModel& model, const detail::FitDiagnos
     }
     const double inliers = double(diag.in_gate) / double(std::max<std::size_t>(1, diag.points));
     if (inliers < kMinInlierFraction) {
-        NotAPipe("only " + Percent(inliers) + " of the points lie on the two walls of the best " +
-                 "cylinder (radii " + Num(model.radius[0]) + " and " + Num(outer) + ", file units)");
+        NotAPipe("the cross-section is not two round walls: only " + Percent(inliers) +
+                 " of the points lie on the walls of the best-fitting pipe (radii " +
+                 Num(model.radius[0]) + " and " + Num(outer) + ", file units)");
     }
     for (int w = 0; w < 2; ++w) {
         if (diag.angular_coverage[w] < params.min_angular_coverage) {
@@ -205,6 +206,7 @@ void FrameParams::Validate() const {
     if (!(end_margin >= 0.0)) fail("end_margin", "must be >= 0 mm, got " + Num(end_margin));
     if (sample_points < 1000) fail("sample_points", "must be >= 1000, got " + std::to_string(sample_points));
     if (!theta_zero.allFinite()) fail("theta_zero", "must be a finite direction");
+    if (!x_direction.allFinite()) fail("x_direction", "must be a finite direction");
     if (mode == FrameMode::kMatrix) {
         if (!matrix.allFinite()) fail("matrix", "must hold finite numbers");
         const Eigen::Matrix3d r = matrix.topLeftCorner<3, 3>();
@@ -248,6 +250,7 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
         s.points = in.points;
         s.shift = in.origin - centre;
         s.wall = in.wall == Wall::kInner ? 0 : in.wall == Wall::kOuter ? 1 : -1;
+        s.mesh = in.mesh;
         sources.push_back(s);
     }
     const detail::FitSample sample = detail::TakeSample(sources, std::size_t(params.sample_points));
@@ -299,7 +302,7 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
             return s;
         }();
         detail::RefineModel(first, model, 15, fixed_axis);
-        detail::RefineModel(sample, model, 4, fixed_axis);
+        detail::RefineModel(sample, model, 2, fixed_axis);
     }
 
     const UnitsDecision decision =
@@ -314,9 +317,19 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
     Eigen::Matrix3d axes = rigid.topLeftCorner<3, 3>();
     if (params.mode == FrameMode::kAuto) {
         Eigen::Vector3d direction = model.direction;
-        Eigen::Index largest = 0;
-        direction.cwiseAbs().maxCoeff(&largest);
-        if (direction[largest] < 0.0) direction = -direction;
+        if (params.x_direction.isZero()) {
+            Eigen::Index largest = 0;
+            direction.cwiseAbs().maxCoeff(&largest);
+            if (direction[largest] < 0.0) direction = -direction;
+        } else {
+            const double along = direction.dot(params.x_direction.normalized());
+            if (std::abs(along) < 1e-6) {
+                throw ConfigError("frame.x_direction: is perpendicular to the fitted pipe axis (" +
+                                  Num(direction.x()) + ", " + Num(direction.y()) + ", " +
+                                  Num(direction.z()) + "), so it gives the axis no sign");
+            }
+            if (along < 0.0) direction = -direction;
+        }
         if (direction.dot(model.direction) < 0.0) {
             model.SetDirection(direction);
             model.s2 = -model.s2;  // v flipped with the axis, so θ did too

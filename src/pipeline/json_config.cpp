@@ -297,6 +297,7 @@ void Visit(V& v, CoverageConfig& p) {
     v.Field("spacing_multiple", p.params.spacing_multiple);
     v.Field("local_neighbors", p.params.local_neighbors);
     v.Field("max_spacing_ratio", p.params.max_spacing_ratio);
+    v.Field("rim_share", p.params.rim_share);
     v.Optional("min_masked_area", p.params.min_masked_area);
 }
 template <typename V>
@@ -324,6 +325,7 @@ void Visit(V& v, FrameParams& p) {
     v.Enum("mode", p.mode, kFrameModes);
     v.Field("matrix", p.matrix);
     v.Direction("theta_zero", p.theta_zero);
+    v.Direction("x_direction", p.x_direction);
     v.Enum("x_origin", p.x_origin, kAxialOrigins);
     v.Field("max_residual", p.max_residual);
     v.Field("min_angular_coverage", p.min_angular_coverage);

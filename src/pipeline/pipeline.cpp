@@ -329,13 +329,12 @@ std::vector<FilterStage> PipelineConfig::DefaultFilters() {
     // 0.020 mm while reconstruction gets faster (benchmarks/results/tuning.md).
     VoxelGridParams voxel;
     voxel.leaf_size = 1.2;
-    // SOR's threshold is global, so at m = 2 it removes the sparsest stretches of a scan as a
-    // whole (14k wall points of a density-ratio-5 synth pipe, leaving 160-240 unmeasured pixels);
-    // at m = 5 it still takes the gross outliers (83 points there), while the clusters and lone
-    // points near a wall are left to the wall classification and the normals' off-surface test.
-    StatisticalOutlierParams sor;
-    sor.multiplier = 5.0;
-    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{}), MakeFilterStage(sor)};
+    // No statistical outlier removal by default: its threshold is global, so it takes the
+    // sparse wall points beside a hole or a pipe end first, even at m = 12 (on a held-out synth
+    // pipe the sliver between a hole and the end lost its points: 32 pixels unmeasured). Gross
+    // outliers go to ROR, debris to the frame's end crop, the wall classification and the sheet
+    // filter (benchmarks/results/tuning.md). `filters.sor` is there for the paper's chain.
+    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{})};
 }
 
 void PipelineConfig::Validate() const {
@@ -406,7 +405,7 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         frame_inputs.push_back({&clouds[i].cloud.points, clouds[i].origin, wall_of(i)});
     }
     for (std::size_t i = 0; i < meshes.size(); ++i) {
-        frame_inputs.push_back({&meshes[i]->vertices, Eigen::Vector3d::Zero(), wall_of(i)});
+        frame_inputs.push_back({&meshes[i]->vertices, Eigen::Vector3d::Zero(), wall_of(i), true});
     }
     walls.frame = NamingInput(InputNames(inputs), [&] {
         return FitPipeFrame(frame_inputs, config.frame, config.input);

@@ -19,6 +19,10 @@ namespace pipewall {
 namespace {
 
 constexpr const char* kWhere = "recon.coverage";
+// A hit with the covering points around it: the mean of their unit directions from the hit is
+// short (0 when evenly around, 2/π ≈ 0.64 along a straight rim). Three points can surround it.
+constexpr int kMinBalancedPoints = 3;
+constexpr double kMaxImbalance = 0.5;
 
 detail::PointGrid MakeGrid(const PointCloud& cloud, double radius, const char* wall) {
     for (std::size_t i = 0; i < cloud.points.size(); ++i)
@@ -52,18 +56,44 @@ std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageP
     return radii2;
 }
 
+// A hit is covered by a scan point whose disc holds it. The RIMLS surface curls away from the
+// data past a hole's rim, so where the covering points all lie on one side of the hit (their mean
+// direction from it is long: a rim), only the inner `rim_share` of a disc counts. Near the scan's
+// ends (`at_end`) every hit has its points on one side along the axis, so there only the
+// circumferential balance is judged.
 bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
-             const std::vector<float>& radii2, const Eigen::Vector3d& p, double search_radius) {
-    bool found = false;
+             const std::vector<float>& radii2, const Eigen::Vector3d& p, double search_radius,
+             double rim_share, bool at_end) {
+    bool near = false;
+    Eigen::Vector3d directions = Eigen::Vector3d::Zero();
+    int covering = 0;
+    const double rim2 = rim_share * rim_share;
     grid.ForEachCellInBox(p.array() - search_radius, p.array() + search_radius,
                           [&](std::uint32_t begin, std::uint32_t end) {
-                              for (std::uint32_t k = begin; k < end && !found; ++k) {
+                              for (std::uint32_t k = begin; k < end && !near; ++k) {
                                   const std::uint32_t index = grid.order()[k];
-                                  found = (cloud.points[index].cast<double>() - p).squaredNorm() <=
-                                          radii2[index];
+                                  const Eigen::Vector3d d = cloud.points[index].cast<double>() - p;
+                                  const double d2 = d.squaredNorm();
+                                  if (d2 > radii2[index]) continue;
+                                  near = d2 <= rim2 * radii2[index];
+                                  directions += d / std::sqrt(std::max(d2, 1e-24));
+                                  ++covering;
                               }
                           });
-    return found;
+    if (at_end) directions.x() = 0.0;
+    return near || (covering >= kMinBalancedPoints &&
+                    directions.norm() <= kMaxImbalance * covering);
+}
+
+// The axial extent of one wall's points.
+struct AxialEnds {
+    double lo = 0.0, hi = 0.0;
+    bool Near(double x, double distance) const { return x < lo + distance || x > hi - distance; }
+};
+
+AxialEnds AxialEndsOf(const PointCloud& cloud) {
+    const Aabb box = BoundsOf(cloud.points);
+    return box.valid() ? AxialEnds{box.min.x(), box.max.x()} : AxialEnds{};
 }
 
 struct Counts {
@@ -95,6 +125,7 @@ void CoverageParams::Validate() const {
         fail("min_masked_area must be >= 0 or NaN (derived)", min_masked_area);
     if (!(max_spacing_ratio >= 1.0) || !std::isfinite(max_spacing_ratio))
         fail("max_spacing_ratio must be >= 1", max_spacing_ratio);
+    if (!(rim_share > 0.0 && rim_share <= 1.0)) fail("rim_share must be in (0, 1]", rim_share);
 }
 
 CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inner_points,
@@ -118,6 +149,7 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const std::vector<float> outer_radii2 = CoverageRadiiSquared(outer_points, params);
     const MapGrid& g = map.grid;
     const float nan = std::numeric_limits<float>::quiet_NaN();
+    const AxialEnds inner_ends = AxialEndsOf(inner_points), outer_ends = AxialEndsOf(outer_points);
 
     std::vector<std::uint8_t> uncovered(n, 0);
     const Counts counts = tbb::parallel_reduce(
@@ -134,12 +166,14 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     const Eigen::Vector3d axis(x, 0.0, 0.0);
                     const double r_in = map.inner_radius[k];
                     const double r_out = map.outer_radius[k];
-                    const bool inner_ok = std::isfinite(r_in) &&
-                                          Covered(inner_grid, inner_points, inner_radii2,
-                                                  axis + r_in * dir, radius);
-                    const bool outer_ok = std::isfinite(r_out) &&
-                                          Covered(outer_grid, outer_points, outer_radii2,
-                                                  axis + r_out * dir, radius);
+                    const bool inner_ok =
+                        std::isfinite(r_in) &&
+                        Covered(inner_grid, inner_points, inner_radii2, axis + r_in * dir, radius,
+                                params.rim_share, inner_ends.Near(x, radius));
+                    const bool outer_ok =
+                        std::isfinite(r_out) &&
+                        Covered(outer_grid, outer_points, outer_radii2, axis + r_out * dir, radius,
+                                params.rim_share, outer_ends.Near(x, radius));
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;

@@ -24,6 +24,11 @@ constexpr std::size_t kMaxCells = 50'000'000;
 // Fewest window points for a quadric (6 coefficients) and for a plane (3).
 constexpr std::size_t kQuadricPoints = 15;
 constexpr std::size_t kPlanePoints = 6;
+// Cells this near either end of the wall judge the material side too, with this share of the
+// open side's limit: loose enough for a pit reaching the end, tight for a debris blob's tail.
+constexpr int kEndCells = 2;
+constexpr double kEndMaterialShare = 2.0;
+constexpr double kNoLimit = std::numeric_limits<double>::infinity();
 // Fewest points of a cell whose densest radial layer is taken as its wall.
 constexpr std::size_t kLayerPoints = 3;
 // Scanner noise is never judged finer than this, mm: a robust scale of a few exact points
@@ -220,6 +225,9 @@ SheetFilterReport RemoveOffSheetPoints(PointCloud& wall_points, Wall wall,
                 const std::size_t centre = std::size_t(ix) * ns + is;
                 if (count[centre] == count[centre + 1]) continue;
                 const double xc = x_lo + (ix + 0.5) * cell;
+                // Debris beyond an end reaches into the wall's material there, which nothing else
+                // can: a cell this close to an end is judged on both sides.
+                const bool at_end = ix < kEndCells || ix >= nx - kEndCells;
                 const double tc = (is + 0.5) * dtheta;
                 window.clear();
                 layers.clear();
@@ -248,7 +256,8 @@ SheetFilterReport RemoveOffSheetPoints(PointCloud& wall_points, Wall wall,
                     double dt = theta[i] - tc;
                     dt -= kTwoPi * std::round(dt / kTwoPi);
                     const double e = radius[i] - sheet.At(x[i] - xc, r_nominal * dt);
-                    if (open_side * e > limit) off_sheet[i] = 1;
+                    const double material_limit = at_end ? kEndMaterialShare * limit : kNoLimit;
+                    if (open_side * e > limit || -open_side * e > material_limit) off_sheet[i] = 1;
                 }
             }
         }

@@ -69,6 +69,7 @@ TEST(MaskUncoveredPixels, MatchesBruteForceAroundHolesAndShortWalls) {
     params.point_spacing = 1.0;
     params.local_neighbors = 0;  // one radius for all points: the brute force below uses it
     params.min_masked_area = 0.0;  // and every uncovered pixel is masked
+    params.rim_share = 1.0;        // and every point's whole disc counts
     const auto report = MaskUncoveredPixels(map, inner, outer, params);
     EXPECT_DOUBLE_EQ(report.max_distance, 2.0);
     EXPECT_EQ(report.checked, map.grid.size() - 1);
@@ -161,6 +162,41 @@ TEST(MaskUncoveredPixels, LocalSpacingKeepsSparseWallAndStillMasksHoles) {
     // The hole's middle (x = 4.75, θ = 180°) stays no data with local scaling too.
     EXPECT_TRUE(std::isnan(local_map.at(9, 36)));
     EXPECT_FALSE(std::isnan(local_map.at(9, 0)));
+}
+
+TEST(MaskUncoveredPixels, RimRuleMasksDeepInsideAHoleButNotTheRimOrThePipeEnds) {
+    std::mt19937 rng(13);
+    const double deg = M_PI / 180.0;
+    // The inner wall, scanned over x in [1.5, 18.5] at 0.85 mm, is missing for x in (8.7, 14)
+    // over half the circumference: its rim is the row of points at x = 8.3 (± 0.17).
+    const auto hole = [&](double x, double t) { return x > 8.7 && x < 14.0 && t < 180 * deg; };
+    const PointCloud inner = Lattice(kRin, 1.5, 18.5, 0.85, rng, hole);
+    const PointCloud outer = Lattice(kRout, 0.0, 20.0, 1.0, rng, [](double, double) { return false; });
+    CoverageParams params;
+    params.point_spacing = 1.0;
+    params.local_neighbors = 0;  // every point covers 2 mm
+    params.min_masked_area = 0.0;
+    ThicknessMap whole_discs = MeasuredMap();
+    CoverageParams no_rim_rule = params;
+    no_rim_rule.rim_share = 1.0;
+    MaskUncoveredPixels(whole_discs, inner, outer, no_rim_rule);
+    ThicknessMap map = MeasuredMap();
+    MaskUncoveredPixels(map, inner, outer, params);
+    const int column = 18;  // θ = 90°, in the hole's middle
+    const auto row = [&](double x) { return int(std::lround((x - map.grid.x_start) / map.grid.dx)); };
+    // 1.45 mm past the rim row: within a rim point's 2 mm disc, but past the 1.2 mm that counts
+    // with all of its covering points on one side.
+    EXPECT_FALSE(std::isnan(whole_discs.at(row(9.75), column)));
+    EXPECT_TRUE(std::isnan(map.at(row(9.75), column)));
+    // 0.45 mm past it, the pixel is kept; so are the wall itself and the first and last rows,
+    // 1.25 mm beyond the scan's ends, whose covering points lie on one side along the axis only
+    // because the scan ends there.
+    EXPECT_FALSE(std::isnan(map.at(row(8.75), column)));
+    EXPECT_FALSE(std::isnan(map.at(row(7.25), column)));
+    for (int j = 0; j < map.grid.n_theta; ++j) {
+        EXPECT_FALSE(std::isnan(map.at(0, j))) << "first row, column " << j;
+        EXPECT_FALSE(std::isnan(map.at(map.grid.n_x - 1, j))) << "last row, column " << j;
+    }
 }
 
 TEST(MaskUncoveredPixels, KeepsLoneGapsButMasksHoles) {

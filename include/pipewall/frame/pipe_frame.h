@@ -40,6 +40,10 @@ struct FrameParams {
     /// Zero (the default): the pipe frame is the input frame turned by the smallest rotation that
     /// takes the fitted axis onto x, so a scan already in the pipe frame keeps its θ.
     Eigen::Vector3d theta_zero = Eigen::Vector3d::Zero();
+    /// kAuto: a direction in the input frame the pipe's +x must not point against (only its
+    /// sign is used). Zero (the default): the fitted axis is signed so that its largest
+    /// component in the input frame is positive, so a scan along +x keeps its direction.
+    Eigen::Vector3d x_direction = Eigen::Vector3d::Zero();
     /// kAuto: where x = 0 lies on the axis.
     AxialOrigin x_origin = AxialOrigin::kScanStart;
     /// Largest robust spread (1.4826 × MAD) of the radial residuals of the cylinder fit, as a
@@ -83,6 +87,9 @@ struct FrameInput {
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
     /// kUnknown: both walls, told apart by the fit; kInner / kOuter: a file holding one wall.
     Wall wall = Wall::kUnknown;
+    /// A mesh's vertices: exact surface points on a regular pattern, not a scan's samples, so
+    /// the walls' axial extent is that of the vertices themselves.
+    bool mesh = false;
 };
 
 /// The robust cylinder fit of a scan, in the input frame and units.

@@ -88,8 +88,8 @@ struct PipelineConfig {
     HoleFillConfig hole_filling;
     OutputConfig output;
 
-    /// Voxel grid (1.2 mm, the top of the paper's 0.8–1.2 mm), radius outliers, statistical
-    /// outliers, with the outlier parameters derived from the point resolution.
+    /// Voxel grid (1.2 mm, the top of the paper's 0.8–1.2 mm) and radius outliers with their
+    /// radius derived from the point resolution (statistical outliers only when configured).
     static std::vector<FilterStage> DefaultFilters();
 
     void Validate() const;

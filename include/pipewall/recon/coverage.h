@@ -34,6 +34,11 @@ struct CoverageParams {
     /// Upper clamp of the local spacing in units of `point_spacing`, >= 1, so that isolated points
     /// cannot cover a large hole.
     double max_spacing_ratio = 3.0;
+    /// Share of a point's coverage radius that counts where the covering points all lie on one
+    /// side of the hit (a hole's rim, past which the reconstructed surface curls away from the
+    /// truth), in (0, 1]; 1 = no rim rule. Elsewhere the whole radius counts, so random gaps of a
+    /// sparse scan stay covered.
+    double rim_share = 0.6;
 
     /// Uncovered pixels are masked only where they (with the map's other no-data pixels around
     /// them) form a region of at least this area, mm²; smaller gaps keep their measured value.

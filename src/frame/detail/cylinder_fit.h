@@ -17,6 +17,8 @@ struct FitSource {
     Eigen::Vector3d shift = Eigen::Vector3d::Zero();
     /// -1 = either wall (told apart by radius), 0 = inner, 1 = outer.
     int wall = -1;
+    /// Mesh vertices (see FrameInput::mesh).
+    bool mesh = false;
 };
 
 /// Two coaxial walls r_w(θ) = R_w (1 + c2 cos 2θ + s2 sin 2θ) around the line through `point`
@@ -83,8 +85,8 @@ struct FitDiagnostics {
     /// and stray points do not move them), from `model.point`.
     double axial_start = 0.0;
     double axial_end = 0.0;
-    /// The same edges per wall and per kEndSectors equal sectors of θ (measured from `u`), NaN
-    /// where a sector holds too few points to tell.
+    /// The same edges per wall and per kEndSectors equal sectors of θ (measured from `u`): each
+    /// end's plane fitted to the sectors' own edges, which may pull each sector's by a little.
     std::array<std::vector<double>, 2> sector_start;
     std::array<std::vector<double>, 2> sector_end;
 };
