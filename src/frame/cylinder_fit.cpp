@@ -19,6 +19,9 @@ constexpr int kSectors = 72;  // 5° each
 constexpr std::size_t kSearchPoints = 1500;
 constexpr std::size_t kPatternPoints = 10000;
 constexpr int kSearchDirections = 2000;  // ~3.2° apart over the hemisphere
+// Points the diagnostic pass takes (evenly): a million place every sector's ends to a few
+// hundredths of a millimetre.
+constexpr std::size_t kDiagnosisPoints = 1000000;
 // Share of the projected points whose squared circle residuals the search averages: debris,
 // sparse outliers and pits fall in the discarded tail.
 constexpr double kKeptShare = 0.8;
@@ -571,15 +574,18 @@ FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallMode
         std::size_t begin, end;
     };
     std::vector<Chunk> chunks;
+    std::size_t total = 0;
     for (const FitSource& s : sources) {
+        total += s.points->size();
         for (std::size_t b = 0; b < s.points->size(); b += kChunk) {
             chunks.push_back({&s, b, std::min(s.points->size(), b + kChunk)});
         }
     }
+    const std::size_t stride = std::max<std::size_t>(1, (total + kDiagnosisPoints - 1) / kDiagnosisPoints);
     std::vector<DiagnosisPart> parts(chunks.size());
     tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t c) {
         const Chunk& chunk = chunks[c];
-        for (std::size_t i = chunk.begin; i < chunk.end; ++i) {
+        for (std::size_t i = chunk.begin; i < chunk.end; i += stride) {
             parts[c].Measure(model, (*chunk.source->points)[i].cast<double>() + chunk.source->shift,
                              chunk.source->wall);
         }

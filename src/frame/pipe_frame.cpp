@@ -370,7 +370,7 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
         const double shift = (origin_work - model.point).dot(d);
         fit.axial_start = diag.axial_start - shift;
         fit.axial_end = diag.axial_end - shift;
-        fit.points = diag.points;
+        fit.points = total;
         frame.fit = fit;
 
         if (two_files) {

@@ -229,35 +229,52 @@ SheetFilterReport RemoveOffSheetPoints(PointCloud& wall_points, Wall wall,
                 // can: a cell this close to an end is judged on both sides.
                 const bool at_end = ix < kEndCells || ix >= nx - kEndCells;
                 const double tc = (is + 0.5) * dtheta;
-                window.clear();
-                layers.clear();
-                for (int jx = std::max(0, ix - 1); jx <= std::min(nx - 1, ix + 1); ++jx) {
-                    for (int dj = -1; dj <= 1; ++dj) {
-                        if (ns < 3 && dj != 0) continue;
-                        const int js = (is + dj + ns) % ns;
-                        const std::size_t c = std::size_t(jx) * ns + js;
-                        if (!std::isnan(layer[c])) {
-                            layers.push_back({(jx - ix) * cell, r_nominal * dj * dtheta, layer[c]});
-                        }
-                        for (std::uint32_t k = count[c]; k < count[c + 1]; ++k) {
-                            const std::uint32_t i = order[k];
-                            double dt = theta[i] - tc;
-                            dt -= kTwoPi * std::round(dt / kTwoPi);
-                            window.push_back({x[i] - xc, r_nominal * dt, radius[i]});
+                const auto for_window = [&](const auto& visit) {
+                    for (int jx = std::max(0, ix - 1); jx <= std::min(nx - 1, ix + 1); ++jx) {
+                        for (int dj = -1; dj <= 1; ++dj) {
+                            if (ns < 3 && dj != 0) continue;
+                            visit(jx, dj, std::size_t(jx) * ns + (is + dj + ns) % ns);
                         }
                     }
-                }
-                if (window.size() < kPlanePoints || layers.empty()) continue;  // kept
-                const Sheet sheet = FitSheet(window, StartPlane(layers, heights, params.max_distance),
-                                             params.max_distance);
-                const double limit = params.max_distance;
-                for (std::uint32_t k = count[centre]; k < count[centre + 1]; ++k) {
-                    const std::uint32_t i = order[k];
+                };
+                const auto local = [&](std::uint32_t i) {
                     double dt = theta[i] - tc;
                     dt -= kTwoPi * std::round(dt / kTwoPi);
-                    const double e = radius[i] - sheet.At(x[i] - xc, r_nominal * dt);
-                    const double material_limit = at_end ? kEndMaterialShare * limit : kNoLimit;
-                    if (open_side * e > limit || -open_side * e > material_limit) off_sheet[i] = 1;
+                    return Local{x[i] - xc, r_nominal * dt, radius[i]};
+                };
+                layers.clear();
+                for_window([&](int jx, int dj, std::size_t c) {
+                    if (!std::isnan(layer[c])) {
+                        layers.push_back({(jx - ix) * cell, r_nominal * dj * dtheta, layer[c]});
+                    }
+                });
+                if (layers.empty()) continue;  // too few points to judge: kept
+                const double limit = params.max_distance;
+                const double material_limit = at_end ? kEndMaterialShare * limit : kNoLimit;
+                const auto off = [&](double e) {
+                    return open_side * e > limit || -open_side * e > material_limit;
+                };
+                // Most cells are plain wall: every point near the plane through the cells' layers.
+                const Eigen::Vector3d start = StartPlane(layers, heights, limit);
+                bool suspect = false;
+                for (std::uint32_t k = count[centre]; k < count[centre + 1] && !suspect; ++k) {
+                    const Local p = local(order[k]);
+                    const double e = p.h - (start[0] + start[1] * p.u + start[2] * p.v);
+                    suspect = open_side * e > 0.5 * limit ||
+                              -open_side * e > 0.5 * material_limit;
+                }
+                if (!suspect) continue;
+                window.clear();
+                for_window([&](int, int, std::size_t c) {
+                    for (std::uint32_t k = count[c]; k < count[c + 1]; ++k) {
+                        window.push_back(local(order[k]));
+                    }
+                });
+                if (window.size() < kPlanePoints) continue;  // kept
+                const Sheet sheet = FitSheet(window, start, limit);
+                for (std::uint32_t k = count[centre]; k < count[centre + 1]; ++k) {
+                    const Local p = local(order[k]);
+                    if (off(p.h - sheet.At(p.u, p.v))) off_sheet[order[k]] = 1;
                 }
             }
         }

@@ -115,6 +115,7 @@ struct CylinderFit {
     /// Axial extent of the wall points from the axis point, input units.
     double axial_start = 0.0;
     double axial_end = 0.0;
+    /// Points of the inputs.
     std::size_t points = 0;
 };
 

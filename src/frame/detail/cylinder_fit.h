@@ -73,9 +73,9 @@ bool FindWalls(const FitSample& sample, TwoWallModel& model);
 /// `fix_axis`), both radii and the ovality. A wall with no point keeps its radius.
 void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, bool fix_axis);
 
-/// What one pass over every point of the sources says about the model.
+/// What one pass over the sources' points (up to a million, taken evenly) says about the model.
 struct FitDiagnostics {
-    std::size_t points = 0;
+    std::size_t points = 0;  ///< points examined
     std::size_t in_gate = 0;
     /// Share of 5° sectors holding wall points, per wall.
     std::array<double, 2> angular_coverage{0.0, 0.0};
