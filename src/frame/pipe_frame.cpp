@@ -19,6 +19,8 @@ constexpr std::size_t kFirstRefinementPoints = 20000;
 // Below this share of the fit's points on the walls, the "walls" are a coincidence of the
 // geometry, not a pipe.
 constexpr double kMinInlierFraction = 0.5;
+// Walls closer than this share of the outer radius are one surface the fit split in two.
+constexpr double kMinWallGap = 0.002;
 // Two wall scans whose own axes differ by more than this were registered imperfectly.
 constexpr double kWallAxisAngleWarning = 0.05;  // degrees
 constexpr double kWallAxisOffsetWarning = 0.1;  // mm
@@ -154,10 +156,14 @@ Eigen::Vector3d CentreOf(const std::vector<FrameInput>& inputs, std::size_t targ
     return count > 0 ? Eigen::Vector3d(sum / double(count)) : Eigen::Vector3d::Zero();
 }
 
-void CheckMeasurable(const detail::TwoWallModel& model, const detail::FitDiagnostics& diag,
-                     bool two_files, const FrameParams& params, double bend_mm,
-                     double mm_per_unit) {
+// What a fit must show before its units are judged: two round walls around the whole pipe.
+void CheckRoundAndWhole(const detail::TwoWallModel& model, const detail::FitDiagnostics& diag,
+                        bool two_files, const FrameParams& params) {
     const double outer = model.radius[1];
+    if (!(model.WallGap() > kMinWallGap * outer)) {
+        NotAPipe("its two walls merged into one surface in the cylinder fit (radii " +
+                 Num(model.radius[0]) + " and " + Num(outer) + ", file units)");
+    }
     const double sigma = std::max(model.sigma[0], model.sigma[1]);
     if (sigma > params.max_residual * outer) {
         NotAPipe("the cross-section is not round: the radial residuals of the cylinder fit spread " +
@@ -180,6 +186,10 @@ void CheckMeasurable(const detail::TwoWallModel& model, const detail::FitDiagnos
                      "): a partial scan, such as a half pipe seen from one side");
         }
     }
+}
+
+void CheckStraight(const detail::FitDiagnostics& diag, const FrameParams& params, double bend_mm,
+                   double mm_per_unit) {
     if (bend_mm > params.max_bend) {
         const double length_mm = (diag.axial_end - diag.axial_start) * mm_per_unit;
         // A circular arc of chord L whose middle strays s from the chord turns by about 8 s / L.
@@ -305,14 +315,6 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
         detail::RefineModel(sample, model, 2, fixed_axis);
     }
 
-    const UnitsDecision decision =
-        DecideUnits(units, model.radius[1], model.radius[1] - model.radius[0]);
-    frame.units = decision.unit;
-    frame.units_reason = decision.reason;
-    frame.units_converted = decision.converted;
-    if (decision.warn) frame.warnings.push_back("input.units: " + decision.reason);
-    const double mm = MillimetresPer(decision.unit);
-
     // The pipe frame's axes in input coordinates; the model is turned to measure θ from its y.
     Eigen::Matrix3d axes = rigid.topLeftCorner<3, 3>();
     if (params.mode == FrameMode::kAuto) {
@@ -342,12 +344,21 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
     }
     const detail::FitDiagnostics diag =
         walls_found ? detail::Diagnose(sources, model) : detail::FitDiagnostics{};
+    if (params.mode == FrameMode::kAuto) CheckRoundAndWhole(model, diag, two_files, params);
+
+    const UnitsDecision decision =
+        DecideUnits(units, model.radius[1], model.radius[1] - model.radius[0]);
+    frame.units = decision.unit;
+    frame.units_reason = decision.reason;
+    frame.units_converted = decision.converted;
+    if (decision.warn) frame.warnings.push_back("input.units: " + decision.reason);
+    const double mm = MillimetresPer(decision.unit);
 
     // Input coordinates of the pipe frame's origin.
     Eigen::Vector3d origin = -axes.transpose() * rigid.topRightCorner<3, 1>();
     if (params.mode == FrameMode::kAuto) {
         const double bend = detail::MeasureBend(sample, model, diag.axial_start, diag.axial_end);
-        CheckMeasurable(model, diag, two_files, params, bend * mm, mm);
+        CheckStraight(diag, params, bend * mm, mm);
         const Eigen::Vector3d& d = model.direction;
         const Eigen::Vector3d origin_work =
             params.x_origin == AxialOrigin::kScanStart

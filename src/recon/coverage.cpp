@@ -23,6 +23,8 @@ constexpr const char* kWhere = "recon.coverage";
 // short (0 when evenly around, 2/π ≈ 0.64 along a straight rim). Three points can surround it.
 constexpr int kMinBalancedPoints = 3;
 constexpr double kMaxImbalance = 0.5;
+// The ends' zone, in point spacings, where the rim rule gives way.
+constexpr double kEndZoneSpacings = 2.0;
 
 detail::PointGrid MakeGrid(const PointCloud& cloud, double radius, const char* wall) {
     for (std::size_t i = 0; i < cloud.points.size(); ++i)
@@ -58,9 +60,9 @@ std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageP
 
 // A hit is covered by a scan point whose disc holds it. The RIMLS surface curls away from the
 // data past a hole's rim, so where the covering points all lie on one side of the hit (their mean
-// direction from it is long: a rim), only the inner `rim_share` of a disc counts. Near the scan's
-// ends (`at_end`) every hit has its points on one side along the axis, so there only the
-// circumferential balance is judged.
+// direction from it is long: a rim), only the inner `rim_share` of a disc counts. Within a couple
+// of spacings of the scan's ends (`at_end`) every hit has its points on one side along the axis,
+// so there any covering point counts.
 bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
              const std::vector<float>& radii2, const Eigen::Vector3d& p, double search_radius,
              double rim_share, bool at_end) {
@@ -80,9 +82,8 @@ bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
                                   ++covering;
                               }
                           });
-    if (at_end) directions.x() = 0.0;
-    return near || (covering >= kMinBalancedPoints &&
-                    directions.norm() <= kMaxImbalance * covering);
+    return near || (at_end && covering > 0) ||
+           (covering >= kMinBalancedPoints && directions.norm() <= kMaxImbalance * covering);
 }
 
 // The axial extent of one wall's points.
@@ -150,6 +151,8 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const MapGrid& g = map.grid;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const AxialEnds inner_ends = AxialEndsOf(inner_points), outer_ends = AxialEndsOf(outer_points);
+    const double end_zone =
+        params.max_distance > 0.0 ? params.max_distance : kEndZoneSpacings * params.point_spacing;
 
     std::vector<std::uint8_t> uncovered(n, 0);
     const Counts counts = tbb::parallel_reduce(
@@ -169,11 +172,11 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     const bool inner_ok =
                         std::isfinite(r_in) &&
                         Covered(inner_grid, inner_points, inner_radii2, axis + r_in * dir, radius,
-                                params.rim_share, inner_ends.Near(x, radius));
+                                params.rim_share, inner_ends.Near(x, end_zone));
                     const bool outer_ok =
                         std::isfinite(r_out) &&
                         Covered(outer_grid, outer_points, outer_radii2, axis + r_out * dir, radius,
-                                params.rim_share, outer_ends.Near(x, radius));
+                                params.rim_share, outer_ends.Near(x, end_zone));
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;

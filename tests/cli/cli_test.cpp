@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -9,6 +10,7 @@
 
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
+#include "pipewall/synth/synth_pipe.h"
 
 namespace pipewall {
 namespace {
@@ -109,6 +111,65 @@ TEST_F(Cli, MeshThatIsNotAPipeFailsCleanly) {
     EXPECT_NE(r.exit_code, 0) << r.output;
     EXPECT_NE(r.output.find("pipe"), std::string::npos) << r.output;
     EXPECT_EQ(FilesIn(Path("out")), 0u);
+}
+
+// One line on stderr naming the file and the reason, exit 1, nothing written.
+TEST_F(Cli, ScanThatIsNotAPipeIsRefusedWithItsReason) {
+    PointCloud plane;
+    for (int i = 0; i < 200; ++i)
+        for (int j = 0; j < 200; ++j) plane.points.emplace_back(float(i), float(j), 0.0f);
+    WritePointCloud(Path("plane.ply"), plane);
+    ExpectCleanFailure(Path("plane.ply"), "not a pipe");
+    const CommandResult r = RunCli("run " + Path("plane.ply") + " -o " + Path("out"));
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+}
+
+TEST_F(Cli, RealKinectSceneIsRefusedWithItsReason) {
+    ExpectCleanFailure(std::string(PIPEWALL_REAL_DATA_DIR) + "/mosd-cylindric/learn33.pcd",
+                       "not a pipe");
+}
+
+SynthParams SmallPipe() {
+    SynthParams p;
+    p.length = 40.0;
+    p.points = 150000;
+    p.holes = 0;
+    return p;
+}
+
+TEST_F(Cli, UnitsFoundAreNamedConvertedOrAskedFor) {
+    SynthParams p = SmallPipe();
+    p.units = LengthUnit::kMetre;
+    WritePlacedPointCloud(Path("metres.ply"), PosedScan(GenerateSynthPipe(p), ScanPart::kAll));
+    const CommandResult metres = RunCli("run " + Path("metres.ply") + " -o " + Path("out_m"));
+    EXPECT_EQ(metres.exit_code, 0) << metres.output;
+    EXPECT_NE(metres.output.find("warning: " + Path("metres.ply") + ": input.units: auto:"),
+              std::string::npos) << metres.output;
+    EXPECT_NE(metres.output.find("fit m (275 mm radius, 12 mm wall)"), std::string::npos)
+        << metres.output;
+
+    p.units = LengthUnit::kInch;
+    WritePlacedPointCloud(Path("inches.ply"), PosedScan(GenerateSynthPipe(p), ScanPart::kAll));
+    ExpectCleanFailure(Path("inches.ply"), "--set input.units=cm or --set input.units=in");
+    const CommandResult told =
+        RunCli("run " + Path("inches.ply") + " -o " + Path("out_in") + " --set input.units=in");
+    EXPECT_EQ(told.exit_code, 0) << told.output;
+    EXPECT_EQ(told.output.find("warning"), std::string::npos) << told.output;
+}
+
+TEST_F(Cli, BoreAndOutsideFilesInTheWrongOrderAreRefused) {
+    const SynthPipe pipe = GenerateSynthPipe(SmallPipe());
+    WritePlacedPointCloud(Path("bore.ply"), PosedScan(pipe, ScanPart::kBore));
+    WritePlacedPointCloud(Path("outside.ply"), PosedScan(pipe, ScanPart::kOutside));
+    const CommandResult ok =
+        RunCli("run " + Path("bore.ply") + " " + Path("outside.ply") + " -o " + Path("out"));
+    EXPECT_EQ(ok.exit_code, 0) << ok.output;
+    const CommandResult swapped =
+        RunCli("run " + Path("outside.ply") + " " + Path("bore.ply") + " -o " + Path("out2"));
+    EXPECT_EQ(swapped.exit_code, 1) << swapped.output;
+    EXPECT_NE(swapped.output.find("give the bore first"), std::string::npos) << swapped.output;
+    EXPECT_EQ(FilesIn(Path("out2")), 0u);
 }
 
 // The README's first command end to end: the bundled scan with the bundled pipeline, measured by
