@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -92,26 +93,51 @@ Sheet FitSheet(const std::vector<Local>& window, const Eigen::Vector3d& start, d
     return sheet;
 }
 
-// A plane through the window's cell layers, those far from their median left out (a cell that
-// debris dominates): it carries the wall's slope, so a pit's flank is followed from the start.
+// The plane through the most of the window's cell layers (within `limit`), found over every
+// triple of them and refitted to its inliers: a cell that a dense debris cluster took over is
+// left out even beside a wall sloping into a pit, whose layers the plane follows.
 Eigen::Vector3d StartPlane(const std::vector<Local>& layers, std::vector<double>& heights,
                            double limit) {
     heights.clear();
     for (const Local& l : layers) heights.push_back(l.h);
-    const double median = Median(heights);
+    const Eigen::Vector3d flat(Median(heights), 0.0, 0.0);
+    const auto height = [](const Eigen::Vector3d& plane, const Local& l) {
+        return plane[0] + plane[1] * l.u + plane[2] * l.v;
+    };
+    const auto inliers = [&](const Eigen::Vector3d& plane) {
+        int count = 0;
+        for (const Local& l : layers) count += std::abs(l.h - height(plane, l)) <= limit;
+        return count;
+    };
+    Eigen::Vector3d best = flat;
+    int best_count = inliers(flat);
+    const std::size_t n = layers.size();
+    for (std::size_t a = 0; a < n; ++a)
+        for (std::size_t b = a + 1; b < n; ++b)
+            for (std::size_t c = b + 1; c < n; ++c) {
+                Eigen::Matrix3d m;
+                m << 1.0, layers[a].u, layers[a].v, 1.0, layers[b].u, layers[b].v, 1.0,
+                    layers[c].u, layers[c].v;
+                if (std::abs(m.determinant()) < 1e-9) continue;  // collinear cells
+                const Eigen::Vector3d plane =
+                    m.partialPivLu().solve(Eigen::Vector3d(layers[a].h, layers[b].h, layers[c].h));
+                const int count = inliers(plane);
+                if (count > best_count) {
+                    best_count = count;
+                    best = plane;
+                }
+            }
     Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
     Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-    std::size_t used = 0;
     for (const Local& l : layers) {
-        if (std::abs(l.h - median) > 4.0 * limit) continue;
+        if (std::abs(l.h - height(best, l)) > limit) continue;
         const Eigen::Vector3d row(1.0, l.u, l.v);
         normal += row * row.transpose();
         rhs += l.h * row;
-        ++used;
     }
-    if (used < 3) return Eigen::Vector3d(median, 0.0, 0.0);
-    const Eigen::Vector3d plane = normal.ldlt().solve(rhs);
-    return plane.allFinite() ? plane : Eigen::Vector3d(median, 0.0, 0.0);
+    if (best_count < 3) return best;
+    const Eigen::Vector3d refit = normal.ldlt().solve(rhs);
+    return refit.allFinite() ? refit : best;
 }
 
 // The densest radial window of width `width` among `radii` (sorted in place): its middle.

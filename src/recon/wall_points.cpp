@@ -5,6 +5,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -201,16 +202,30 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
                          " occupied bins");
     FillByPropagation(g, reference);
 
-    // Pass 3: final split = middle of the bin's gap that holds the reference, else the reference.
+    // Pass 3: final split = middle of the bin's gap that holds the reference, else the reference;
+    // and each wall's own level in the bin, its densest radial window: not its median, which a
+    // debris cluster outnumbering the wall in the bin would take.
     std::vector<double> split(bins, kNaN);
-    std::vector<double> inner_level(bins, kNaN), outer_level(bins, kNaN);
-    // Outlier clusters hovering in the bore or just outside the pipe sit apart from their wall by
-    // an empty radial gap, while pit points fill the radii between a wall and its pit bottoms
-    // without one (on the material side of the wall, not the side scanned here): what lies beyond
-    // such a gap, seen from the wall, is cut off (RIMLS would mesh it into the wall), however many
-    // points it holds.
-    std::vector<double> bore_cut(bins, -kInf), outside_cut(bins, kInf);
+    std::vector<std::size_t> first_outer(bins, 0);
+    std::array<std::vector<double>, 2> own_level{std::vector<double>(bins, kNaN),
+                                                 std::vector<double>(bins, kNaN)};
     std::vector<char> borrowed(bins, 0);
+    const double window = 2.0 * params.cluster_gap;
+    // The middle of the densest window of radii of width `window` in [first, last), among those
+    // within [low, high].
+    const auto densest = [&](std::size_t first, std::size_t last, double low, double high) {
+        std::size_t best = last, best_count = 0;
+        for (std::size_t a = first, z = first; a < last; ++a) {
+            if (radius(a) < low || radius(a) > high) continue;
+            z = std::max(z, a);
+            while (z < last && radius(z) - radius(a) <= window && radius(z) <= high) ++z;
+            if (z - a > best_count) {
+                best_count = z - a;
+                best = a + (z - a) / 2;
+            }
+        }
+        return best;
+    };
     tbb::parallel_for(std::size_t{0}, bins, [&](std::size_t b) {
         const std::size_t lo = begin[b], hi = begin[b + 1];
         if (lo == hi) return;
@@ -221,57 +236,69 @@ WallLabels ClassifyWallPoints(const PointCloud& cloud, const WallClassifyParams&
         if (k > lo && k < hi && radius(k) - radius(k - 1) >= params.min_gap)
             s = 0.5 * (radius(k) + radius(k - 1));
         split[b] = s;
+        first_outer[b] = k;
         borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - s) < 1e-9);
-        // A wall's level in the bin is its densest radial window, not its median: a debris
-        // cluster can outnumber the wall in a bin, but it is spread in radius and the wall is not.
-        const auto densest = [&](std::size_t first, std::size_t last) -> std::size_t {
-            std::size_t best = first, best_count = 0;
-            for (std::size_t a = first, z = first; a < last; ++a) {
-                while (z < last && radius(z) - radius(a) <= 2.0 * params.cluster_gap) ++z;
-                if (z - a > best_count) {
-                    best_count = z - a;
-                    best = a + (z - a) / 2;
-                }
-            }
-            return best;
-        };
-        // Scan from the wall's level away from the wall material (downward on the bore side,
-        // upward outside) and cut at the first wide enough gap.
-        const auto cut_beyond_gap = [&](std::size_t first, std::size_t last, std::size_t level,
-                                        bool below) {
-            if (below) {
-                for (std::size_t j = level; j > first; --j) {
-                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
-                        bore_cut[b] = 0.5 * (radius(j) + radius(j - 1));
-                        return;
-                    }
-                }
-            } else {
-                for (std::size_t j = level + 1; j < last; ++j) {
-                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
-                        outside_cut[b] = 0.5 * (radius(j) + radius(j - 1));
-                        return;
-                    }
-                }
-            }
-        };
-        if (static_cast<int>(k - lo) >= params.min_points) {
-            const std::size_t level = densest(lo, k);
-            inner_level[b] = radius(level);
-            cut_beyond_gap(lo, k, level, /*below=*/true);
-        }
-        if (static_cast<int>(hi - k) >= params.min_points) {
-            const std::size_t level = densest(k, hi);
-            outer_level[b] = radius(level);
-            cut_beyond_gap(k, hi, level, /*below=*/false);
-        }
+        if (static_cast<int>(k - lo) >= params.min_points)
+            own_level[0][b] = radius(densest(lo, k, -kInf, kInf));
+        if (static_cast<int>(hi - k) >= params.min_points)
+            own_level[1][b] = radius(densest(k, hi, -kInf, kInf));
     });
     for (std::size_t b = 0; b < bins; ++b)
         result.borrowed_split_bins += (begin[b + 1] > begin[b]) && borrowed[b];
-    FillByPropagation(g, inner_level);
-    FillByPropagation(g, outer_level);
 
-    // Pass 4: label by side, outliers by distance to their wall's local radius.
+    // Pass 4: a wall's level is continuous from bin to bin, a debris cluster's is not: where a
+    // bin's own level lies on the wall's open side of its neighbourhood's median level (debris
+    // hovers in the bore or outside the pipe; pits go into the material), the bin's level is its
+    // densest window near that median. Then, seen from the level toward the open side, what lies
+    // beyond an empty radial gap is cut off however many points it holds (RIMLS would mesh it
+    // into the wall).
+    std::array<std::vector<double>, 2> level;
+    for (int w = 0; w < 2; ++w) {
+        std::vector<double> neighbourhood = WindowMedian(g, own_level[w], params.neighborhood_bins);
+        FillByPropagation(g, neighbourhood);
+        level[w] = std::move(neighbourhood);
+    }
+    std::vector<double> bore_cut(bins, -kInf), outside_cut(bins, kInf);
+    tbb::parallel_for(std::size_t{0}, bins, [&](std::size_t b) {
+        const std::size_t lo = begin[b], k = first_outer[b], hi = begin[b + 1];
+        if (lo == hi) return;
+        for (int w = 0; w < 2; ++w) {
+            const double median = level[w][b];
+            const double own_b = own_level[w][b];
+            const std::size_t first = w == 0 ? lo : k, last = w == 0 ? k : hi;
+            if (!std::isfinite(median) || first == last) continue;
+            const double open = w == 0 ? -1.0 : 1.0;  // the open side's sign of r - level
+            double chosen = own_b;
+            std::size_t at = last;
+            if (std::isfinite(own_b) && open * (own_b - median) <= window) {
+                at = densest(first, last, -kInf, kInf);
+            } else {
+                at = densest(first, last, median - window, median + window);
+                chosen = at < last ? radius(at) : median;
+            }
+            level[w][b] = chosen;
+            if (at == last) continue;
+            if (w == 0) {
+                for (std::size_t j = at; j > first; --j) {
+                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
+                        bore_cut[b] = 0.5 * (radius(j) + radius(j - 1));
+                        break;
+                    }
+                }
+            } else {
+                for (std::size_t j = at + 1; j < last; ++j) {
+                    if (radius(j) - radius(j - 1) >= params.cluster_gap) {
+                        outside_cut[b] = 0.5 * (radius(j) + radius(j - 1));
+                        break;
+                    }
+                }
+            }
+        }
+    });
+    const std::vector<double>& inner_level = level[0];
+    const std::vector<double>& outer_level = level[1];
+
+    // Pass 5: label by side, outliers by distance to their wall's level.
     for (std::size_t b = 0; b < bins; ++b) {
         for (std::size_t k = begin[b]; k < begin[b + 1]; ++k) {
             const double r = radius(k);

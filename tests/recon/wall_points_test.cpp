@@ -92,6 +92,30 @@ TEST(ClassifyWallPoints, ClustersJustOffAWallAreOutliersAndPitsAreNot) {
     EXPECT_GT(double(s.wall_correct) / double(s.wall_points), 0.999);
 }
 
+// Debris clusters larger than the wall's share of their bins (1,500 points against ~180 of the
+// wall in a 20 mm x 2° bin), 3-19 mm off it beyond an empty gap: cut whole, and no wall point goes
+// with them. (A cluster whose tail fills the gap is the sheet filter's.)
+TEST(ClassifyWallPoints, ClustersOutnumberingTheWallInTheirBinAreCutWithoutTheWall) {
+    test::SampledPipe pipe = test::SamplePipe(HardPipe());
+    std::mt19937 rng(9);
+    std::normal_distribution<double> spread(0.0, 0.3);
+    const auto add_cluster = [&](double x, double theta, double r) {
+        for (int k = 0; k < 1500; ++k) {
+            const double t = theta + spread(rng) / r, rr = r + spread(rng);
+            pipe.cloud.points.emplace_back(float(x + spread(rng)), float(rr * std::cos(t)),
+                                           float(rr * std::sin(t)));
+            pipe.truth.push_back(Wall::kUnknown);
+        }
+    };
+    add_cluster(8.0, 1.2, 263.0 - 19.0);    // deep in the bore near an end
+    add_cluster(115.0, 4.1, 263.0 - 3.4);  // just inside the inner wall, near the far end
+    add_cluster(100.0, 5.5, 275.0 + 4.0);  // just outside the pipe
+    const WallLabels labels = ClassifyWallPoints(pipe.cloud);
+    const Score s = ScoreLabels(pipe, labels);
+    EXPECT_EQ(s.outliers_unknown, s.outliers);
+    EXPECT_GT(double(s.wall_correct) / double(s.wall_points), 0.999);
+}
+
 TEST(ClassifyWallPoints, OvalityOfThreePercentAndShortPipe) {
     test::PipeSpec spec;
     spec.length = 25.0;  // two axial bins: both are pipe ends
