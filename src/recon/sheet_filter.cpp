@@ -109,9 +109,21 @@ Eigen::Vector3d StartPlane(const std::vector<Local>& layers, std::vector<double>
         for (const Local& l : layers) count += std::abs(l.h - height(plane, l)) <= limit;
         return count;
     };
+    const std::size_t n = layers.size();
+    // Plain wall, the common case: the least-squares plane through all layers fits them all.
+    {
+        Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+        Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+        for (const Local& l : layers) {
+            const Eigen::Vector3d row(1.0, l.u, l.v);
+            normal += row * row.transpose();
+            rhs += l.h * row;
+        }
+        const Eigen::Vector3d plane = normal.ldlt().solve(rhs);
+        if (n >= 3 && plane.allFinite() && inliers(plane) == int(n)) return plane;
+    }
     Eigen::Vector3d best = flat;
     int best_count = inliers(flat);
-    const std::size_t n = layers.size();
     for (std::size_t a = 0; a < n; ++a)
         for (std::size_t b = a + 1; b < n; ++b)
             for (std::size_t c = b + 1; c < n; ++c) {
