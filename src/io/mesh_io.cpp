@@ -12,6 +12,7 @@
 #include "io/detail/geometry_checks.h"
 #include "io/detail/mapped_file.h"
 #include "io/detail/ply_format.h"
+#include "io/detail/recentring.h"
 #include "io/detail/text_parse.h"
 #include "pipewall/error.h"
 
@@ -230,7 +231,7 @@ int ResolveObjIndex(std::string_view text, std::size_t defined, const char* what
     return static_cast<int>(resolved);
 }
 
-TriangleMesh ReadObj(const std::string& path) {
+TriangleMesh ReadObj(const std::string& path, detail::PointRecentring& recentring) {
     const detail::MappedFile file(path);
     detail::LineCursor lines(file.bytes());
     TriangleMesh mesh;
@@ -263,8 +264,7 @@ TriangleMesh ReadObj(const std::string& path) {
             if (count < 3 || count > 7) {
                 fail("a vertex needs 3 coordinates (up to 7 values), got " + std::to_string(count));
             }
-            mesh.vertices.emplace_back(static_cast<float>(values[0]), static_cast<float>(values[1]),
-                                       static_cast<float>(values[2]));
+            mesh.vertices.push_back(recentring.Apply(values[0], values[1], values[2]));
         } else if (keyword == "vt") {
             const std::size_t count = numbers(tokens, values);
             if (count < 1 || count > 3)
@@ -304,8 +304,9 @@ TriangleMesh ReadObj(const std::string& path) {
     return mesh;
 }
 
-TriangleMesh ReadPlyMesh(const std::string& path) {
-    detail::PlyGeometry ply = detail::ReadPly(path, /*read_faces=*/true);
+TriangleMesh ReadPlyMesh(const std::string& path, detail::PointRecentring& recentring) {
+    detail::PlyGeometry ply = detail::ReadPly(path, /*read_faces=*/true, recentring.enabled());
+    recentring.SetOrigin(ply.origin);
     TriangleMesh mesh;
     mesh.vertices = std::move(ply.vertices);
     mesh.triangles = std::move(ply.triangles);
@@ -318,24 +319,32 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
                   expected + ")");
 }
 
-}  // namespace
-
-TriangleMesh ReadMesh(const std::string& path) {
+PlacedMesh ReadAnyMesh(const std::string& path, bool recentre) {
     const std::string extension = detail::LowercaseExtension(path);
-    TriangleMesh mesh;
+    detail::PointRecentring recentring(recentre);
+    PlacedMesh placed;
     if (extension == ".ply") {
-        mesh = ReadPlyMesh(path);
+        placed.mesh = ReadPlyMesh(path, recentring);
     } else if (extension == ".obj") {
-        mesh = ReadObj(path);
+        placed.mesh = ReadObj(path, recentring);
     } else if (extension == ".stl") {
-        mesh = ReadStl(path);
+        // STL holds float32 coordinates: their differences are exact floats.
+        placed.mesh = ReadStl(path);
+        recentring.ApplyInPlace(placed.mesh.vertices);
     } else {
         FailExtension(path, extension, "mesh", ".ply, .obj or .stl");
     }
-    detail::CheckFinite(path, mesh.vertices, "vertex");
-    if (mesh.triangles.empty()) throw InputError(path + ": the file holds no faces");
-    return mesh;
+    placed.origin = recentring.origin();
+    detail::CheckFinite(path, placed.mesh.vertices, "vertex");
+    if (placed.mesh.triangles.empty()) throw InputError(path + ": the file holds no faces");
+    return placed;
 }
+
+}  // namespace
+
+TriangleMesh ReadMesh(const std::string& path) { return ReadAnyMesh(path, false).mesh; }
+
+PlacedMesh ReadPlacedMesh(const std::string& path) { return ReadAnyMesh(path, true); }
 
 void WriteMesh(const std::string& path, const TriangleMesh& mesh) {
     const auto vertex_count = static_cast<long long>(mesh.vertices.size());

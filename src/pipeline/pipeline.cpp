@@ -379,6 +379,13 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     walls.walls_given = inputs.size() == 2;
     std::vector<PlacedPointCloud> clouds;
     std::vector<TriangleMesh*> meshes;
+    std::vector<Eigen::Vector3d> mesh_origins;
+    const auto read_mesh = [&](const std::string& input, TriangleMesh& into) {
+        PlacedMesh placed = ReadPlacedMesh(input);
+        into = std::move(placed.mesh);
+        meshes.push_back(&into);
+        mesh_origins.push_back(placed.origin);
+    };
     if (walls.from_points) {
         for (const std::string& input : inputs) {
             clouds.push_back(ReadPlacedPointCloud(input));
@@ -386,12 +393,10 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
             walls.input_has_normals = clouds.back().cloud.has_normals();
         }
     } else if (inputs.size() == 1) {
-        walls.both = ReadMesh(inputs[0]);
-        meshes = {&walls.both};
+        read_mesh(inputs[0], walls.both);
     } else {
-        walls.inner = ReadMesh(inputs[0]);
-        walls.outer = ReadMesh(inputs[1]);
-        meshes = {&walls.inner, &walls.outer};
+        read_mesh(inputs[0], walls.inner);
+        read_mesh(inputs[1], walls.outer);
     }
     walls.read_seconds = SecondsSince(t);
 
@@ -405,7 +410,7 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         frame_inputs.push_back({&clouds[i].cloud.points, clouds[i].origin, wall_of(i)});
     }
     for (std::size_t i = 0; i < meshes.size(); ++i) {
-        frame_inputs.push_back({&meshes[i]->vertices, Eigen::Vector3d::Zero(), wall_of(i), true});
+        frame_inputs.push_back({&meshes[i]->vertices, mesh_origins[i], wall_of(i), true});
     }
     walls.frame = NamingInput(InputNames(inputs), [&] {
         return FitPipeFrame(frame_inputs, config.frame, config.input);
@@ -421,8 +426,8 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         walls.removed_beyond_ends +=
             RemoveBeyondEnds(cloud, walls.frame, config.frame.end_margin, wall_of(i));
     }
-    for (TriangleMesh* mesh : meshes) {
-        mesh->vertices = ToPipeFrame(mesh->vertices, Eigen::Vector3d::Zero(), walls.frame);
+    for (std::size_t i = 0; i < meshes.size(); ++i) {
+        meshes[i]->vertices = ToPipeFrame(meshes[i]->vertices, mesh_origins[i], walls.frame);
     }
     walls.frame_seconds = SecondsSince(t_frame);
     if (progress) progress("frame", 1.0);

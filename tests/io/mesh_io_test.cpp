@@ -69,6 +69,31 @@ TEST(MeshIo, PlyRoundTripIsExact) {
     EXPECT_EQ(ProbeGeometryKind(path), GeometryKind::kMesh);
 }
 
+// Survey coordinates 5 km out: float32 would round them to 0.5 mm, the offsets from the first
+// vertex keep them (PLY and OBJ are parsed in double).
+TEST(MeshIo, PlacedMeshKeepsKilometreOffsetsExact) {
+    TempDir dir;
+    const double base = 5.0e6;
+    const std::string ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty double x\n"
+                            "property double y\nproperty double z\nelement face 1\n"
+                            "property list uchar int vertex_indices\nend_header\n"
+                            "5000000.125 -2000000.25 300.5\n5000000.375 -2000000.75 301.0\n"
+                            "5000001.0 -2000000.0 299.875\n3 0 1 2\n";
+    const std::string obj = "v 5000000.125 -2000000.25 300.5\nv 5000000.375 -2000000.75 301.0\n"
+                            "v 5000001.0 -2000000.0 299.875\nf 1 2 3\n";
+    WriteBytes(dir.File("far.ply"), ply);
+    WriteBytes(dir.File("far.obj"), obj);
+    for (const std::string name : {"far.ply", "far.obj"}) {
+        const PlacedMesh placed = ReadPlacedMesh(dir.File(name));
+        EXPECT_EQ(placed.origin, Eigen::Vector3d(base + 0.125, -2.0e6 - 0.25, 300.5)) << name;
+        ASSERT_EQ(placed.mesh.vertices.size(), 3u) << name;
+        EXPECT_EQ(placed.mesh.vertices[1], Eigen::Vector3f(0.25f, -0.5f, 0.5f)) << name;
+        EXPECT_EQ(placed.mesh.vertices[2], Eigen::Vector3f(0.875f, 0.25f, -0.625f)) << name;
+        // The plain reader keeps float32 coordinates, as it always did.
+        EXPECT_EQ(ReadMesh(dir.File(name)).vertices[0].x(), float(base + 0.125)) << name;
+    }
+}
+
 TEST(MeshIo, WriteRejectsBadIndicesAndLeavesNoFile) {
     TempDir dir;
     TriangleMesh mesh = Cube();

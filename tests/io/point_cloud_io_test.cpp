@@ -310,6 +310,25 @@ TEST(PointCloudIo, ReadsTextCloudsWithAnySeparator) {
     EXPECT_EQ(ReadPointCloud(txt).points[0], Eigen::Vector3f(0.5f, 0.25f, 0.125f));
 }
 
+// Survey coordinates kilometres out, where float32 steps are 0.5 mm: text and PLY are parsed in
+// double and kept as exact offsets from the first point; a placed cloud round-trips through
+// double PLY.
+TEST(PointCloudIo, PlacedCloudsKeepKilometreOffsetsExact) {
+    TempDir dir;
+    WriteBytes(dir.File("far.xyz"), "5000000.125 -2000000.25 300.5\n5000000.375 -2000000.75 301\n");
+    const PlacedPointCloud text = ReadPlacedPointCloud(dir.File("far.xyz"));
+    EXPECT_EQ(text.origin, Eigen::Vector3d(5000000.125, -2000000.25, 300.5));
+    EXPECT_EQ(text.cloud.points[1], Eigen::Vector3f(0.25f, -0.5f, 0.5f));
+    WritePlacedPointCloud(dir.File("far.ply"), text);
+    const PlacedPointCloud ply = ReadPlacedPointCloud(dir.File("far.ply"));
+    EXPECT_EQ(ply.origin, text.origin);
+    EXPECT_EQ(ply.cloud.points, text.cloud.points);
+    // Without placing, the same file reads as float32: its fraction is gone.
+    EXPECT_EQ(ReadPointCloud(dir.File("far.ply")).points[1].x(), float(5000000.375));
+    EXPECT_NE(double(ReadPointCloud(dir.File("far.ply")).points[1].x()), 5000000.375);
+    EXPECT_THROW(WritePlacedPointCloud(dir.File("far.pcd"), text), IoError);
+}
+
 // ---------------------------------------------------------------- real data
 
 std::string RealData(const std::string& relative) {

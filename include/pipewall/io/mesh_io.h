@@ -12,6 +12,16 @@ namespace pipewall {
 /// it has no faces or a NaN/Inf vertex.
 TriangleMesh ReadMesh(const std::string& path);
 
+/// A mesh whose file coordinates are `origin` + each vertex (see PlacedPointCloud).
+struct PlacedMesh {
+    TriangleMesh mesh;
+    Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+};
+
+/// As ReadMesh, but vertices are parsed in double (PLY, OBJ) and stored as offsets from the
+/// first one, which becomes `origin`: meshes in survey coordinates keep their precision.
+PlacedMesh ReadPlacedMesh(const std::string& path);
+
 /// Writes a binary little-endian PLY (float vertices, int32 triangle lists), atomically.
 void WriteMesh(const std::string& path, const TriangleMesh& mesh);
 
