@@ -12,6 +12,7 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "model_errors.h"
 
 namespace pipewall {
 namespace {
@@ -41,42 +42,6 @@ class PipelineRun : public ::testing::Test {
     fs::path dir_;
 };
 
-struct ErrorFigures {
-    double rmse = 0.0;
-    double p99 = 0.0;
-    double max = 0.0;
-    std::size_t compared = 0;
-    std::size_t missing_outside_holes = 0;
-};
-
-// Errors against the analytic model at the pixel centres, not against a stored map.
-ErrorFigures AgainstModel(const ThicknessMap& map, const PipeModel& model) {
-    ErrorFigures e;
-    std::vector<double> errors;
-    double sum_sq = 0.0;
-    for (int i = 0; i < map.grid.n_x; ++i) {
-        for (int j = 0; j < map.grid.n_theta; ++j) {
-            const double x = map.grid.X(i), theta = map.grid.Theta(j);
-            const bool hole = model.InHole(x, theta, Wall::kInner) || model.InHole(x, theta, Wall::kOuter);
-            const float t = map.at(i, j);
-            if (!std::isfinite(t)) {
-                e.missing_outside_holes += !hole;
-                continue;
-            }
-            const double error = std::abs(t - model.Thickness(x, theta));
-            errors.push_back(error);
-            sum_sq += error * error;
-        }
-    }
-    e.compared = errors.size();
-    if (errors.empty()) return e;
-    e.rmse = std::sqrt(sum_sq / errors.size());
-    std::sort(errors.begin(), errors.end());
-    e.p99 = errors[static_cast<std::size_t>(0.99 * (errors.size() - 1))];
-    e.max = errors.back();
-    return e;
-}
-
 TEST_F(PipelineRun, ExactMeshReproducesAnalyticThicknessWithinTessellationError) {
     SynthParams p;
     p.length = 60.0;
@@ -96,7 +61,7 @@ TEST_F(PipelineRun, ExactMeshReproducesAnalyticThicknessWithinTessellationError)
     const ThicknessMap map = ReadThicknessExr(report.map_path);
     ASSERT_EQ(map.grid, pipe.truth.grid);
 
-    const ErrorFigures e = AgainstModel(map, pipe.model);
+    const test::ModelErrors e = test::AgainstModel(map, pipe.model);
     // Chord sag r·Δθ²/8 = 1.2e-4 mm on the plain wall; the steepest pits' facets (0.5 mm axial
     // step) allow about 0.05 mm (the synth tests bound it per pit).
     EXPECT_LT(e.rmse, 0.002);
@@ -173,7 +138,7 @@ TEST_F(PipelineRun, RawScanReconstructsBothWallsAccurately) {
     options.output_dir = (dir_ / "out").string();
     const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
-    const ErrorFigures e = AgainstModel(map, pipe.model);
+    const test::ModelErrors e = test::AgainstModel(map, pipe.model);
     // Noise σ = 0.05 mm averaged by the voxel grid and the RIMLS kernel.
     EXPECT_LT(e.rmse, 0.03);
     EXPECT_LT(e.max, 0.5) << "an outlier cluster or the hole rim bent a wall";
@@ -206,8 +171,8 @@ TEST_F(PipelineRun, BothModesWriteOctreeMapAndItsErrorAgainstTheMesh) {
         ReadThicknessExr((dir_ / "out" / "octree_minus_embree.exr").string());
     EXPECT_EQ(embree.metadata.at("mode"), "embree");
     EXPECT_EQ(octree.metadata.at("mode"), "octree");
-    const ErrorFigures mesh_error = AgainstModel(embree, pipe.model);
-    const ErrorFigures octree_error = AgainstModel(octree, pipe.model);
+    const test::ModelErrors mesh_error = test::AgainstModel(embree, pipe.model);
+    const test::ModelErrors octree_error = test::AgainstModel(octree, pipe.model);
     EXPECT_LT(mesh_error.rmse, 0.002);
     // Voxel centres quantise each wall to v: the octree is off by a fraction of v, far more than
     // the mesh.

@@ -16,6 +16,7 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "model_errors.h"
 
 namespace pipewall {
 namespace {
@@ -71,41 +72,9 @@ std::vector<std::string> OnTruthGrid(const SynthParams& p) {
             "frame.x_direction=" + vector(r.col(0)), "frame.theta_zero=" + vector(r.col(1))};
 }
 
-struct Errors {
-    double rmse = 0.0, p99 = 0.0, max = 0.0;
-    std::size_t compared = 0, missing_outside_holes = 0;
-};
-
-Errors AgainstModel(const ThicknessMap& map, const PipeModel& model) {
-    Errors e;
-    std::vector<double> errors;
-    double sum_sq = 0.0;
-    for (int i = 0; i < map.grid.n_x; ++i) {
-        for (int j = 0; j < map.grid.n_theta; ++j) {
-            const double x = map.grid.X(i), theta = map.grid.Theta(j);
-            const float t = map.at(i, j);
-            if (!std::isfinite(t)) {
-                e.missing_outside_holes +=
-                    !(model.InHole(x, theta, Wall::kInner) || model.InHole(x, theta, Wall::kOuter));
-                continue;
-            }
-            const double error = std::abs(t - model.Thickness(x, theta));
-            errors.push_back(error);
-            sum_sq += error * error;
-        }
-    }
-    e.compared = errors.size();
-    if (errors.empty()) return e;
-    e.rmse = std::sqrt(sum_sq / errors.size());
-    std::sort(errors.begin(), errors.end());
-    e.p99 = errors[std::size_t(0.99 * (errors.size() - 1))];
-    e.max = errors.back();
-    return e;
-}
-
 // In-frame figures of this pipe on this machine: RMSE 0.024, p99 0.07, max 0.19 mm; the bounds
 // below hold for every case of this file.
-void ExpectInFrameAccuracy(const Errors& e, std::size_t pixels, const std::string& what) {
+void ExpectInFrameAccuracy(const test::ModelErrors& e, std::size_t pixels, const std::string& what) {
     EXPECT_LT(e.rmse, 0.035) << what;
     EXPECT_LT(e.p99, 0.1) << what;
     EXPECT_LT(e.max, 0.3) << what;
@@ -161,7 +130,7 @@ TEST_P(PosedScans, MapMatchesTheAnalyticPipe) {
     }
     const ThicknessMap map = ReadThicknessExr(report.map_path);
     ASSERT_EQ(map.grid, pipe.truth.grid);
-    ExpectInFrameAccuracy(AgainstModel(map, pipe.model), map.grid.size(), c.name);
+    ExpectInFrameAccuracy(test::AgainstModel(map, pipe.model), map.grid.size(), c.name);
     // The map's header carries the transform back to the scan's coordinates.
     EXPECT_EQ(map.metadata.at("frame_units"), UnitName(c.units));
     EXPECT_FALSE(map.metadata.at("frame_to_input").empty());
@@ -180,7 +149,7 @@ TEST_F(RealScan, BoreAndOutsideFilesGiveTheSameMap) {
     options.output_dir = Path("out");
     const RunReport report = RunPipeline(LoadPipelineConfig("", OnTruthGrid(p)), options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
-    ExpectInFrameAccuracy(AgainstModel(map, pipe.model), map.grid.size(), "two files");
+    ExpectInFrameAccuracy(test::AgainstModel(map, pipe.model), map.grid.size(), "two files");
     ASSERT_TRUE(report.frame.wall_axis_angle_deg);
     EXPECT_LT(*report.frame.wall_axis_angle_deg, 0.05);
     std::ifstream summary(report.summary_path);
@@ -213,7 +182,7 @@ TEST_P(DebrisDistance, MovesNoWall) {
     options.output_dir = Path("out");
     const RunReport report = RunPipeline(LoadPipelineConfig("", OnTruthGrid(p)), options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
-    ExpectInFrameAccuracy(AgainstModel(map, pipe.model), map.grid.size(),
+    ExpectInFrameAccuracy(test::AgainstModel(map, pipe.model), map.grid.size(),
                           std::to_string(GetParam()) + " mm");
 }
 
@@ -253,7 +222,7 @@ TEST_F(RealScan, TuberculeIsWallDebrisIsNot) {
     options.output_dir = Path("out");
     const RunReport report = RunPipeline(LoadPipelineConfig("", OnTruthGrid(p)), options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
-    const Errors e = AgainstModel(map, model);
+    const test::ModelErrors e = test::AgainstModel(map, model);
     EXPECT_LT(e.max, 0.3);
     EXPECT_EQ(e.missing_outside_holes, 0u);
     const MapGrid& g = map.grid;
