@@ -14,5 +14,7 @@ Action AddCompareCommand(CLI::App& app);
 Action AddFilterSweepCommand(CLI::App& app);
 Action AddStreamCommand(CLI::App& app);
 Action AddSweepCommand(CLI::App& app);
+Action AddBatchCommand(CLI::App& app);
+Action AddCollectCommand(CLI::App& app);
 
 }  // namespace pipewall::cli

@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddFilterSweepCommand);
     add(pipewall::cli::AddStreamCommand);
     add(pipewall::cli::AddSweepCommand);
+    add(pipewall::cli::AddBatchCommand);
+    add(pipewall::cli::AddCollectCommand);
 
     CLI11_PARSE(app, argc, argv);
     try {

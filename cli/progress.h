@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <unistd.h>
 
 namespace pipewall::cli {
@@ -36,6 +37,30 @@ class TerminalProgress {
    private:
     bool enabled_;
     bool drawn_ = false;
+    std::string stage_;
+    int percent_ = -1;
+};
+
+/// The latest stage and percent, rewritten in a small file whenever the percent changes, for a
+/// process that runs this one (`pipewall batch`) to show; no file when the path is empty.
+class ProgressFile {
+   public:
+    explicit ProgressFile(std::string path) : path_(std::move(path)) {}
+
+    void operator()(const std::string& stage, double fraction) {
+        if (path_.empty()) return;
+        const int percent = static_cast<int>(fraction * 100.0 + 0.5);
+        if (stage == stage_ && percent == percent_) return;
+        stage_ = stage;
+        percent_ = percent;
+        if (std::FILE* file = std::fopen(path_.c_str(), "w")) {
+            std::fprintf(file, "%s %d%%\n", stage.c_str(), percent);
+            std::fclose(file);
+        }
+    }
+
+   private:
+    std::string path_;
     std::string stage_;
     int percent_ = -1;
 };

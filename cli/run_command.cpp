@@ -13,6 +13,7 @@ Action AddRunCommand(CLI::App& app) {
         std::string output_dir;
         std::string config_path;
         std::vector<std::string> overrides;
+        std::string progress_file;
     };
     auto options = std::make_shared<Options>();
     CLI::App* run = app.add_subcommand(
@@ -25,6 +26,8 @@ Action AddRunCommand(CLI::App& app) {
     run->add_option("-o,--output", options->output_dir, "Output directory")->required();
     run->add_option("--config", options->config_path, "Pipeline JSON")->check(CLI::ExistingFile);
     run->add_option("--set", options->overrides, "Override a config key: key=value (repeatable)");
+    run->add_option("--progress-file", options->progress_file,
+                    "Also keep the current stage and percent in this file (for batch runners)");
 
     return [options]() -> int {
         const PipelineConfig config = LoadPipelineConfig(options->config_path, options->overrides);
@@ -32,8 +35,10 @@ Action AddRunCommand(CLI::App& app) {
         RunOptions run_options;
         run_options.inputs = options->inputs;
         run_options.output_dir = options->output_dir;
-        run_options.progress = [&progress](const std::string& stage, double fraction) {
+        ProgressFile progress_file(options->progress_file);
+        run_options.progress = [&](const std::string& stage, double fraction) {
             progress(stage, fraction);
+            progress_file(stage, fraction);
         };
         run_options.warn = [&progress](const std::string& warning) {
             progress.Clear();

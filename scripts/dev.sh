@@ -15,7 +15,7 @@ packages=(
     build-essential cmake ninja-build pkg-config
     libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev openimageio-tools
     libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
-    libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev
+    libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
 )
 missing=()
 for p in "${packages[@]}"; do

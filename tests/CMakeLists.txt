@@ -46,4 +46,5 @@ add_subdirectory(stream)
 # Public headers must not leak third-party types (STYLE S1).
 add_test(NAME PublicHeaders.NoThirdPartyIncludes
     COMMAND sh -c "! grep -rnE '^[[:space:]]*#[[:space:]]*include.*(pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/)' ${PROJECT_SOURCE_DIR}/include")
+add_subdirectory(batch)
 add_subdirectory(cli)

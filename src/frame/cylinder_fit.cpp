@@ -30,6 +30,10 @@ constexpr double kKeptShare = 0.8;
 constexpr double kMinWallRun = 0.04;
 // The residual spread is never taken below this share of the outer radius (float32 rounding).
 constexpr double kMinSigma = 1e-5;
+// A Gauss-Newton step turns the axis by at most this (radians) and moves the centre or a radius
+// by at most this share of the outer radius.
+constexpr double kMaxTiltStep = 0.01;
+constexpr double kMaxShiftStep = 0.01;
 // How far, in outer radii, a sector's own end may stray from the end's plane (0.28 mm on a 275 mm
 // pipe): a ragged cut, not debris beyond it.
 constexpr double kEndSlack = 0.001;
@@ -71,8 +75,11 @@ double Median(std::vector<double>& v) {
     return *mid;
 }
 
-// How far `points` projected along `d` are from a circle: the trimmed mean of the squared radial
-// residuals around their Kasa circle (infinite when no circle fits).
+// How far `points` projected along `d` are from two concentric circles (a pipe's walls): the
+// radial distances around their Kasa circle are split in two by 1D 2-means, and the score is the
+// trimmed mean of the squared distances to each part's mean (infinite when no circle fits). One
+// circle would not do: both walls sit a half wall gap off the mid circle at the true axis, and a
+// slight tilt that turns the rings into ellipses brings some points closer to it.
 struct Projection {
     double score = std::numeric_limits<double>::infinity();
     Circle circle;
@@ -89,15 +96,40 @@ Projection ScoreDirection(const std::vector<Eigen::Vector3d>& points, const Eige
     if (!result.circle.ok) return result;
     residuals.resize(xy.size());
     for (std::size_t i = 0; i < xy.size(); ++i) {
-        const Eigen::Vector2d offset(xy[i].x() - result.circle.a, xy[i].y() - result.circle.b);
-        const double r = offset.norm();  // hypot's care for overflow is not needed here
-        residuals[i] = (r - result.circle.r) * (r - result.circle.r);
+        residuals[i] = (xy[i] - Eigen::Vector2d(result.circle.a, result.circle.b)).norm();
+    }
+    std::sort(residuals.begin(), residuals.end());
+    const std::size_t n = residuals.size();
+    // Prefix sums make every split's within-part spread O(1).
+    std::vector<double> sum(n + 1, 0.0), sum_sq(n + 1, 0.0);
+    for (std::size_t i = 0; i < n; ++i) {
+        sum[i + 1] = sum[i] + residuals[i];
+        sum_sq[i + 1] = sum_sq[i] + residuals[i] * residuals[i];
+    }
+    const auto spread = [&](std::size_t a, std::size_t b) {  // sum of squares about the mean
+        const double m = double(b - a);
+        return m > 0 ? sum_sq[b] - sum_sq[a] - (sum[b] - sum[a]) * (sum[b] - sum[a]) / m : 0.0;
+    };
+    std::size_t split = n;
+    double best = spread(0, n);
+    for (std::size_t k = n / 10; k + n / 10 <= n; ++k) {
+        const double total = spread(0, k) + spread(k, n);
+        if (total < best) {
+            best = total;
+            split = k;
+        }
+    }
+    const double low = split > 0 ? sum[split] / double(split) : 0.0;
+    const double high = split < n ? (sum[n] - sum[split]) / double(n - split) : low;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double e = residuals[i] - (i < split ? low : high);
+        residuals[i] = e * e;
     }
     const std::size_t kept = std::max<std::size_t>(1, std::size_t(kKeptShare * residuals.size()));
     std::nth_element(residuals.begin(), residuals.begin() + (kept - 1), residuals.end());
-    double sum = 0.0;
-    for (std::size_t i = 0; i < kept; ++i) sum += residuals[i];
-    result.score = sum / double(kept);
+    double total = 0.0;
+    for (std::size_t i = 0; i < kept; ++i) total += residuals[i];
+    result.score = total / double(kept);
     return result;
 }
 
@@ -395,8 +427,16 @@ void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, b
             }
         }
         normal.diagonal().array() += 1e-12 * scale;
-        const Vector8 step = -normal.ldlt().solve(gradient);
+        Vector8 step = -normal.ldlt().solve(gradient);
         if (!step.allFinite()) break;
+        // The search put the axis within a fraction of a degree: a longer step is the weakly
+        // determined tilt of a short ring running away, so the step is shortened to a trust region.
+        const double outer = std::abs(model.radius[1]);
+        const double reach = std::max({std::hypot(step[2], step[3]) / kMaxTiltStep,
+                                       std::hypot(step[0], step[1]) / (kMaxShiftStep * outer),
+                                       std::abs(step[4]) / (kMaxShiftStep * outer),
+                                       std::abs(step[5]) / (kMaxShiftStep * outer), 1.0});
+        step /= reach;
         model.point += step[0] * model.u + step[1] * model.v;
         model.SetDirection(model.direction + step[2] * model.u + step[3] * model.v);
         model.point -= model.point.dot(model.direction) * model.direction;

@@ -378,4 +378,20 @@ GeometryKind ProbeGeometryKind(const std::string& path) {
     return face != nullptr && face->count > 0 ? GeometryKind::kMesh : GeometryKind::kPointCloud;
 }
 
+std::uint64_t ProbePointCount(const std::string& path) {
+    ProbeGeometryKind(path);  // the extension and the file exist
+    const std::string extension = detail::LowercaseExtension(path);
+    const detail::MappedFile file(path);
+    if (extension == ".ply") {
+        const detail::PlyElement* vertex =
+            detail::ParsePlyHeader(path, file.bytes()).Find("vertex");
+        return vertex != nullptr ? vertex->count : 0;
+    }
+    const double bytes_per_point = extension == ".pcd"   ? 12.0
+                                   : extension == ".obj" ? 40.0
+                                   : extension == ".stl" ? 17.0
+                                                         : 30.0;
+    return static_cast<std::uint64_t>(double(file.bytes().size()) / bytes_per_point);
+}
+
 }  // namespace pipewall

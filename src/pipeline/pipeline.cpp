@@ -10,6 +10,7 @@
 #include "pipeline/detail/json_config.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/io/file_hash.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
 #include "pipewall/recon/coverage.h"
@@ -18,6 +19,7 @@
 #include "pipewall/measure/thickness.h"
 #include "pipewall/map/compare.h"
 #include "pipewall/octree/octree_ray_caster.h"
+#include "pipewall/provenance.h"
 #include "pipewall/units.h"
 #include "pipewall/version.h"
 
@@ -34,7 +36,7 @@ double SecondsSince(Clock::time_point start) {
 
 // FNV-1a: stable across compilers and runs, unlike std::hash, so the hash in a map's header
 // identifies the config that made it.
-std::string ConfigHash(const std::string& text) {
+std::string TextHash(const std::string& text) {
     std::uint64_t h = 1469598103934665603ull;
     for (unsigned char c : text) {
         h ^= c;
@@ -307,7 +309,21 @@ Measured MeasureWithOctree(const MeasurementConfig& config, const PreparedWalls&
     return m;
 }
 
+// Where and when a run happened, and what exactly it read.
+json ProvenanceJson(const std::vector<std::string>& inputs, std::chrono::system_clock::time_point start) {
+    json hashes = json::object();
+    for (const std::string& input : inputs) hashes[input] = FileContentHash(input);
+    return {{"host", HostName()},
+            {"started", UtcTimestamp(start)},
+            {"finished", UtcTimestamp(std::chrono::system_clock::now())},
+            {"input_hashes", hashes}};
+}
+
 }  // namespace
+
+std::string PipelineConfigHash(const PipelineConfig& config) {
+    return TextHash(PipelineConfigJson(config));
+}
 
 void MapConfig::Validate() const {
     if (!std::isnan(dx) && !(dx > 0)) throw ConfigError("map.dx: must be > 0, got " + std::to_string(dx));
@@ -504,6 +520,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     config.Validate();
     if (options.output_dir.empty()) throw ConfigError("run: an output directory is required");
     const auto run_start = Clock::now();
+    const auto wall_start = std::chrono::system_clock::now();
     const auto progress = [&](const std::string& stage, double fraction) {
         if (options.progress) options.progress(stage, fraction);
     };
@@ -594,7 +611,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         map.metadata["frame_fit_residual_mm"] =
             std::to_string(walls.frame.fit->residual_sigma * MillimetresPer(walls.frame.units));
     }
-    map.metadata["config_hash"] = ConfigHash(config_json);
+    map.metadata["config_hash"] = TextHash(config_json);
     map.metadata["version"] = kVersion;
 
     std::error_code dir_error;
@@ -689,6 +706,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
           {"meshes", report.mesh_paths},
           {"wall_points", report.point_paths}}},
         {"seconds_total", SecondsSince(run_start)},
+        {"provenance", ProvenanceJson(options.inputs, wall_start)},
     };
     outputs.StageText(report.summary_path, summary.dump(2) + "\n");
     outputs.Commit();

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "pipewall/types.h"
@@ -31,5 +32,11 @@ void WriteMesh(const std::string& path, const TriangleMesh& mesh);
 /// unknown extension.
 enum class GeometryKind { kPointCloud, kMesh };
 GeometryKind ProbeGeometryKind(const std::string& path);
+
+/// How many points (or vertices) a geometry file holds, for planning a run before reading it: a
+/// PLY's declared vertex count; for the other formats an estimate from the file's size (binary
+/// PCD 12 bytes a point, text 30, OBJ 40, STL 17). Throws IoError on a missing file or an unknown
+/// extension, or a malformed PLY header.
+std::uint64_t ProbePointCount(const std::string& path);
 
 }  // namespace pipewall

@@ -103,6 +103,10 @@ PipelineConfig LoadPipelineConfig(const std::string& path, const std::vector<std
 /// The fully defaulted config as JSON text (what `summary.json` records).
 std::string PipelineConfigJson(const PipelineConfig& config);
 
+/// The config's identity: 16 hex digits of a stable hash (FNV-1a) of PipelineConfigJson, the
+/// `config_hash` of summary.json and the map's header.
+std::string PipelineConfigHash(const PipelineConfig& config);
+
 /// Called with a stage name and its completed fraction in [0, 1].
 using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
 

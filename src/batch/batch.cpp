@@ -1,0 +1,626 @@
+#include "pipewall/batch/batch.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
+#include "pipewall/io/file_hash.h"
+#include "pipewall/io/mesh_io.h"
+#include "pipewall/map/compare.h"
+#include "pipewall/map/map_image_io.h"
+#include "pipewall/pipeline/pipeline.h"
+#include "pipewall/provenance.h"
+#include "pipewall/version.h"
+
+namespace pipewall {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+// Measured peaks of `pipewall run` with the default pipeline (benchmarks/results/batch.md):
+// 0.20 GiB for 0.3 M points, 0.31 for 2 M, 0.58 for 6 M.
+constexpr double kBaseGib = 0.18;
+constexpr double kGibPerMillionPoints = 0.066;
+// The estimate is a planning figure; this margin covers the spread of scans of one size.
+constexpr double kEstimateMargin = 1.25;
+constexpr auto kPoll = std::chrono::milliseconds(200);
+
+volatile std::sig_atomic_t g_stop_signal = 0;
+void OnStopSignal(int signal) { g_stop_signal = signal; }
+
+// Installs the handlers for the batch's lifetime and restores the old ones after.
+class StopSignals {
+   public:
+    StopSignals() {
+        g_stop_signal = 0;
+        struct sigaction action {};
+        action.sa_handler = OnStopSignal;
+        sigemptyset(&action.sa_mask);
+        sigaction(SIGINT, &action, &old_int_);
+        sigaction(SIGTERM, &action, &old_term_);
+    }
+    ~StopSignals() {
+        sigaction(SIGINT, &old_int_, nullptr);
+        sigaction(SIGTERM, &old_term_, nullptr);
+    }
+    bool stopped() const { return g_stop_signal != 0; }
+
+   private:
+    struct sigaction old_int_ {}, old_term_ {};
+};
+
+std::string ShardTag(const std::optional<BatchShard>& shard) {
+    return shard ? "shard-" + std::to_string(shard->index) + "-of-" + std::to_string(shard->count)
+                 : "all";
+}
+
+double AvailableMemoryGib() {
+    std::ifstream meminfo("/proc/meminfo");
+    std::string key;
+    double kib = 0.0;
+    while (meminfo >> key >> kib) {
+        if (key == "MemAvailable:") return kib / (1024.0 * 1024.0);
+        meminfo.ignore(256, '\n');
+    }
+    return 4.0;
+}
+
+// Flushes a file or folder to disk, so a rename after it publishes complete data.
+void Sync(const fs::path& path, bool directory) {
+    const int fd = ::open(path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
+    if (fd < 0) throw IoError(path.string() + ": cannot open to sync: " + std::strerror(errno));
+    const int result = ::fsync(fd);
+    ::close(fd);
+    if (result != 0) throw IoError(path.string() + ": fsync failed: " + std::strerror(errno));
+}
+
+void SyncTree(const fs::path& folder) {
+    for (const auto& entry : fs::recursive_directory_iterator(folder)) {
+        Sync(entry.path(), entry.is_directory());
+    }
+    Sync(folder, true);
+}
+
+std::string Trimmed(std::string line) {
+    while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+    return line;
+}
+
+// The run's own error line, or how its process ended.
+std::string FailureReason(const fs::path& log, int status) {
+    std::ifstream in(log);
+    std::string line, error;
+    while (std::getline(in, line)) {
+        if (line.rfind("error: ", 0) == 0) error = Trimmed(line.substr(7));
+    }
+    if (!error.empty()) return error;
+    if (WIFSIGNALED(status)) {
+        return std::string("pipewall run was killed by signal ") +
+               std::to_string(WTERMSIG(status)) + " (" + strsignal(WTERMSIG(status)) + ")";
+    }
+    return "pipewall run exited with status " + std::to_string(WEXITSTATUS(status));
+}
+
+// The map's most common thickness (0.01 mm bins): its nominal wall, which pits do not move.
+double NominalThickness(const ThicknessMap& map) {
+    std::map<long, std::size_t> bins;
+    for (float t : map.thickness) {
+        if (std::isfinite(t)) ++bins[std::lround(t / 0.01)];
+    }
+    long best = 0;
+    std::size_t best_count = 0;
+    for (const auto& [bin, count] : bins) {
+        if (count > best_count) {
+            best_count = count;
+            best = bin;
+        }
+    }
+    return best * 0.01;
+}
+
+json RowJson(const BatchScanResult& r, std::size_t position) {
+    const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+    return {{"id", r.id},
+            {"position", position},
+            {"status", r.status},
+            {"error", r.error},
+            {"coverage", number(r.coverage)},
+            {"min_thickness", number(r.min_thickness)},
+            {"nominal_thickness", number(r.nominal_thickness)},
+            {"deepest_pit", number(r.deepest_pit)},
+            {"rmse", r.rmse ? number(*r.rmse) : json(nullptr)},
+            {"seconds", r.seconds},
+            {"peak_gib", r.peak_gib},
+            {"estimated_gib", r.estimated_gib},
+            {"input_hash", r.input_hash},
+            {"config_hash", r.config_hash},
+            {"outputs", r.outputs}};
+}
+
+BatchScanResult RowFromJson(const json& j) {
+    const auto number = [&](const char* key) {
+        return j.contains(key) && j[key].is_number() ? j[key].get<double>()
+                                                     : std::numeric_limits<double>::quiet_NaN();
+    };
+    BatchScanResult r;
+    r.id = j.value("id", "");
+    r.status = j.value("status", "");
+    r.error = j.value("error", "");
+    r.coverage = number("coverage");
+    r.min_thickness = number("min_thickness");
+    r.nominal_thickness = number("nominal_thickness");
+    r.deepest_pit = number("deepest_pit");
+    if (j.contains("rmse") && j["rmse"].is_number()) r.rmse = j["rmse"].get<double>();
+    r.seconds = number("seconds");
+    r.peak_gib = number("peak_gib");
+    r.estimated_gib = number("estimated_gib");
+    r.input_hash = j.value("input_hash", "");
+    r.config_hash = j.value("config_hash", "");
+    r.outputs = j.value("outputs", "");
+    return r;
+}
+
+std::string CsvField(const std::string& s) {
+    if (s.find_first_of(",\"\n") == std::string::npos) return s;
+    std::string quoted = "\"";
+    for (char c : s) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return quoted + "\"";
+}
+
+std::string Fixed(double v, int digits) {
+    if (!std::isfinite(v)) return "";
+    std::ostringstream out;
+    out.setf(std::ios::fixed);
+    out.precision(digits);
+    out << v;
+    return out.str();
+}
+
+std::string HtmlEscape(const std::string& s) {
+    std::string out;
+    for (char c : s) {
+        out += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : c == '"' ? "&quot;"
+                                                                              : std::string(1, c);
+    }
+    return out;
+}
+
+struct Summaries {
+    std::string json, csv, html;
+};
+
+Summaries RenderSummaries(const std::string& manifest, const std::vector<BatchScanResult>& rows,
+                          const std::vector<std::size_t>& positions, const json& provenance) {
+    Summaries out;
+    json list = json::array();
+    for (std::size_t i = 0; i < rows.size(); ++i) list.push_back(RowJson(rows[i], positions[i]));
+    std::size_t failed = 0;
+    for (const BatchScanResult& r : rows) failed += r.status == "failed";
+    out.json = json{{"pipewall_version", kVersion},
+                    {"manifest", manifest},
+                    {"scans", list},
+                    {"succeeded", rows.size() - failed},
+                    {"failed", failed},
+                    {"provenance", provenance}}
+                   .dump(2) +
+               "\n";
+    std::ostringstream csv;
+    csv << "id,status,coverage,min_thickness_mm,nominal_thickness_mm,deepest_pit_mm,rmse_mm,"
+           "seconds,peak_gib,estimated_gib,outputs,error\n";
+    for (const BatchScanResult& r : rows) {
+        csv << CsvField(r.id) << ',' << r.status << ',' << Fixed(r.coverage, 5) << ','
+            << Fixed(r.min_thickness, 4) << ',' << Fixed(r.nominal_thickness, 4) << ','
+            << Fixed(r.deepest_pit, 4) << ',' << (r.rmse ? Fixed(*r.rmse, 5) : "") << ','
+            << Fixed(r.seconds, 2) << ',' << Fixed(r.peak_gib, 3) << ','
+            << Fixed(r.estimated_gib, 3) << ',' << CsvField(r.outputs) << ','
+            << CsvField(r.error) << '\n';
+    }
+    out.csv = csv.str();
+    std::ostringstream html;
+    html << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pipewall batch</title>"
+            "<style>body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px "
+            "solid #ccc;padding:3px 8px;text-align:right}td.l{text-align:left}"
+            "tr.failed{background:#fdd}</style></head><body>\n<h1>pipewall batch</h1>\n<p>"
+         << HtmlEscape(manifest) << ": " << rows.size() - failed << " succeeded, " << failed
+         << " failed</p>\n<table>\n<tr><th>scan</th><th>status</th><th>coverage %</th><th>min "
+            "thickness mm</th><th>nominal mm</th><th>deepest pit mm</th><th>RMSE mm</th>"
+            "<th>time s</th><th>peak GiB</th><th>outputs</th><th>error</th></tr>\n";
+    for (const BatchScanResult& r : rows) {
+        const bool ok = r.status != "failed";
+        html << "<tr class=\"" << r.status << "\"><td class=\"l\">" << HtmlEscape(r.id)
+             << "</td><td class=\"l\">" << r.status << "</td><td>"
+             << (ok ? Fixed(100.0 * r.coverage, 2) : "") << "</td><td>"
+             << (ok ? Fixed(r.min_thickness, 3) : "") << "</td><td>"
+             << (ok ? Fixed(r.nominal_thickness, 2) : "") << "</td><td>"
+             << (ok ? Fixed(r.deepest_pit, 3) : "") << "</td><td>"
+             << (r.rmse ? Fixed(*r.rmse, 4) : "") << "</td><td>" << Fixed(r.seconds, 1)
+             << "</td><td>" << Fixed(r.peak_gib, 2) << "</td><td class=\"l\">";
+        if (ok) {
+            html << "<a href=\"" << HtmlEscape(r.outputs) << "/thickness.png\">map</a> <a href=\""
+                 << HtmlEscape(r.outputs) << "/summary.json\">summary</a>";
+        }
+        html << "</td><td class=\"l\">" << HtmlEscape(r.error) << "</td></tr>\n";
+    }
+    html << "</table>\n</body></html>\n";
+    out.html = html.str();
+    return out;
+}
+
+json BatchProvenance(std::chrono::system_clock::time_point started) {
+    return {{"host", HostName()},
+            {"started", UtcTimestamp(started)},
+            {"finished", UtcTimestamp(std::chrono::system_clock::now())}};
+}
+
+// One scan ready to run, or settled before running.
+struct Planned {
+    std::size_t position = 0;  // in the manifest
+    BatchScanResult result;
+    bool settled = false;  // skipped, or failed before running
+    std::string input_hash;
+};
+
+struct Running {
+    std::size_t plan = 0;
+    pid_t pid = -1;
+    fs::path staging;
+    Clock::time_point start;
+};
+
+pid_t Launch(const BatchOptions& options, const BatchScan& scan, const fs::path& staging) {
+    std::vector<std::string> args = {options.executable, "run"};
+    args.insert(args.end(), scan.inputs.begin(), scan.inputs.end());
+    args.insert(args.end(), {"-o", (staging / "out").string(), "--progress-file",
+                             (staging / "progress").string()});
+    if (!options.config_path.empty()) args.insert(args.end(), {"--config", options.config_path});
+    for (const auto* list : {&options.overrides, &scan.overrides}) {
+        for (const std::string& o : *list) args.insert(args.end(), {"--set", o});
+    }
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    const std::string log = (staging / "run.log").string();
+    const pid_t parent = ::getpid();
+    const pid_t pid = ::fork();
+    if (pid < 0) throw IoError(std::string("batch: cannot start a process: ") + std::strerror(errno));
+    if (pid == 0) {
+        // The scan dies with the batch (kill -9 included): no orphan keeps writing.
+        ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (::getppid() != parent) ::_exit(127);
+        const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        const int in = ::open("/dev/null", O_RDONLY);
+        if (out < 0 || in < 0) ::_exit(127);
+        ::dup2(in, 0);
+        ::dup2(out, 1);
+        ::dup2(out, 2);
+        ::execv(argv[0], argv.data());
+        ::_exit(127);
+    }
+    return pid;
+}
+
+std::string ReadProgress(const fs::path& staging) {
+    std::ifstream in(staging / "progress");
+    std::string line;
+    std::getline(in, line);
+    return line;
+}
+
+}  // namespace
+
+double EstimateRunMemoryGib(const std::vector<std::string>& inputs) {
+    double points = 0.0;
+    for (const std::string& input : inputs) points += double(ProbePointCount(input));
+    return kEstimateMargin * (kBaseGib + kGibPerMillionPoints * points / 1e6);
+}
+
+BatchReport RunBatch(const BatchManifest& manifest, const BatchOptions& options) {
+    if (options.output_dir.empty()) throw ConfigError("batch: an output directory is required");
+    if (options.jobs < 1) throw ConfigError("batch --jobs: must be >= 1, got " + std::to_string(options.jobs));
+    if (!(options.memory_gib >= 0.0) || !std::isfinite(options.memory_gib)) {
+        throw ConfigError("batch --memory-gib: must be >= 0 (0 = 80 % of the available memory), got " +
+                          std::to_string(options.memory_gib));
+    }
+    if (::access(options.executable.c_str(), X_OK) != 0) {
+        throw ConfigError("batch: cannot run " + options.executable);
+    }
+    // A shared config that does not load fails the whole batch at once, not every scan.
+    LoadPipelineConfig(options.config_path, options.overrides);
+    const double budget = options.memory_gib > 0.0 ? options.memory_gib : 0.8 * AvailableMemoryGib();
+    const auto wall_start = std::chrono::system_clock::now();
+
+    const fs::path out(options.output_dir);
+    const fs::path scans_dir = out / "scans";
+    // Each shard stages apart: a requeued task clears what it left, not a running neighbour's.
+    const fs::path staging_root = out / ".staging" / ShardTag(options.shard);
+    std::error_code ec;
+    fs::remove_all(staging_root, ec);
+    fs::create_directories(scans_dir, ec);
+    fs::create_directories(staging_root, ec);
+    if (ec) throw IoError(options.output_dir + ": cannot create the batch folders: " + ec.message());
+
+    std::vector<Planned> plan;
+    for (std::size_t p = 0; p < manifest.scans.size(); ++p) {
+        if (options.shard && int(p % std::size_t(options.shard->count)) != options.shard->index) {
+            continue;
+        }
+        const BatchScan& scan = manifest.scans[p];
+        Planned planned;
+        planned.position = p;
+        BatchScanResult& r = planned.result;
+        r.id = scan.id;
+        try {
+            std::vector<std::string> overrides = options.overrides;
+            overrides.insert(overrides.end(), scan.overrides.begin(), scan.overrides.end());
+            r.config_hash = PipelineConfigHash(LoadPipelineConfig(options.config_path, overrides));
+            for (const std::string& input : scan.inputs) {
+                r.input_hash += (r.input_hash.empty() ? "" : "+") + FileContentHash(input);
+            }
+            r.estimated_gib = EstimateRunMemoryGib(scan.inputs);
+        } catch (const Error& e) {
+            r.status = "failed";
+            r.error = e.what();
+            planned.settled = true;
+            plan.push_back(std::move(planned));
+            continue;
+        }
+        // Committed by an earlier run with the same inputs, config and version: kept as is.
+        std::ifstream commit(scans_dir / scan.id / "commit.json");
+        if (commit) {
+            const json j = json::parse(commit, nullptr, /*allow_exceptions=*/false);
+            if (!j.is_discarded() && j.value("version", "") == kVersion &&
+                j.value("input_hash", "") == r.input_hash &&
+                j.value("config_hash", "") == r.config_hash && j.contains("row")) {
+                r = RowFromJson(j["row"]);
+                r.status = "skipped";
+                planned.settled = true;
+            }
+        }
+        if (!planned.settled && r.estimated_gib > budget) {
+            r.status = "failed";
+            r.error = "needs about " + Fixed(r.estimated_gib, 2) +
+                      " GiB (estimated from its point count), more than the batch's memory budget " +
+                      Fixed(budget, 2) + " GiB (--memory-gib)";
+            planned.settled = true;
+        }
+        plan.push_back(std::move(planned));
+    }
+
+    StopSignals signals;
+    std::deque<std::size_t> queue;
+    for (std::size_t i = 0; i < plan.size(); ++i) {
+        if (!plan[i].settled) queue.push_back(i);
+    }
+    std::vector<Running> running;
+    std::size_t finished = 0, failed = 0, run_count = 0;
+    double run_seconds = 0.0;
+    for (const Planned& p : plan) {
+        finished += p.settled;
+        failed += p.settled && p.result.status == "failed";
+    }
+    const auto in_use = [&] {
+        double sum = 0.0;
+        for (const Running& r : running) sum += plan[r.plan].result.estimated_gib;
+        return sum;
+    };
+    const auto report_progress = [&] {
+        if (!options.progress) return;
+        std::string line = "batch " + std::to_string(finished) + "/" + std::to_string(plan.size()) +
+                           (failed ? " (" + std::to_string(failed) + " failed)" : "");
+        if (!running.empty()) {
+            line += " running:";
+            for (const Running& r : running) {
+                const std::string stage = ReadProgress(r.staging);
+                line += " " + plan[r.plan].result.id + (stage.empty() ? "" : " " + stage);
+            }
+        }
+        const std::size_t left = queue.size() + running.size();
+        if (run_count > 0 && left > 0) {
+            const double eta = run_seconds / double(run_count) * double(left) /
+                               double(std::min<std::size_t>(options.jobs, left));
+            line += " ETA " + std::to_string(int(eta)) + " s";
+        }
+        options.progress(line);
+    };
+    while (!queue.empty() || !running.empty()) {
+        if (signals.stopped()) break;
+        while (!queue.empty() && int(running.size()) < options.jobs &&
+               (running.empty() || in_use() + plan[queue.front()].result.estimated_gib <= budget)) {
+            const std::size_t i = queue.front();
+            queue.pop_front();
+            Running r;
+            r.plan = i;
+            r.staging = staging_root / plan[i].result.id;
+            fs::create_directories(r.staging, ec);
+            r.start = Clock::now();
+            r.pid = Launch(options, manifest.scans[plan[i].position], r.staging);
+            running.push_back(r);
+        }
+        report_progress();
+        int status = 0;
+        struct rusage usage {};
+        const pid_t done = ::wait4(-1, &status, WNOHANG, &usage);
+        if (done <= 0) {
+            std::this_thread::sleep_for(kPoll);
+            continue;
+        }
+        const auto it = std::find_if(running.begin(), running.end(),
+                                     [&](const Running& r) { return r.pid == done; });
+        if (it == running.end()) continue;
+        const Running job = *it;
+        running.erase(it);
+        BatchScanResult& r = plan[job.plan].result;
+        r.seconds = std::chrono::duration<double>(Clock::now() - job.start).count();
+        r.peak_gib = double(usage.ru_maxrss) / (1024.0 * 1024.0);
+        ++finished;
+        ++run_count;
+        run_seconds += r.seconds;
+        if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0)) {
+            r.status = "failed";
+            r.error = FailureReason(job.staging / "run.log", status);
+            ++failed;
+            fs::remove_all(job.staging, ec);
+            continue;
+        }
+        try {
+            const fs::path staged = job.staging / "out";
+            const json summary = json::parse(std::ifstream(staged / "summary.json"));
+            const ThicknessMap map = ReadThicknessExr((staged / "thickness.exr").string());
+            r.coverage = summary["map_before_filling"]["coverage"].get<double>();
+            r.min_thickness = summary["map_after_filling"]["min"].get<double>();
+            r.nominal_thickness = NominalThickness(map);
+            r.deepest_pit = r.nominal_thickness - r.min_thickness;
+            const BatchScan& scan = manifest.scans[plan[job.plan].position];
+            if (!scan.truth.empty()) {
+                try {
+                    r.rmse = CompareMaps(ReadThicknessExr(scan.truth), map).stats.rmse;
+                } catch (const Error& e) {
+                    r.error = std::string("not compared with its truth: ") + e.what();
+                }
+            }
+            r.status = "done";
+            r.outputs = "scans/" + r.id;
+            const json commit = {{"version", kVersion},
+                                 {"input_hash", r.input_hash},
+                                 {"config_hash", r.config_hash},
+                                 {"row", RowJson(r, plan[job.plan].position)}};
+            std::ofstream(staged / "commit.json") << commit.dump(2) << "\n";
+            // The whole folder goes in at once: synced, then renamed over any earlier one (moved
+            // aside first, so a kill between the two renames leaves no mix, only a redo).
+            SyncTree(staged);
+            const fs::path final_dir = scans_dir / r.id;
+            const fs::path aside = job.staging / "replaced";
+            if (fs::exists(final_dir)) fs::rename(final_dir, aside);
+            fs::rename(staged, final_dir);
+            Sync(scans_dir, true);
+            fs::remove_all(job.staging, ec);
+        } catch (const std::exception& e) {
+            r.status = "failed";
+            r.error = std::string("could not commit its outputs: ") + e.what();
+            ++failed;
+            fs::remove_all(job.staging, ec);
+        }
+    }
+
+    BatchReport report;
+    if (signals.stopped()) {
+        // Stopped: the running scans go, with their staging; nothing half-written stays.
+        for (const Running& r : running) ::kill(r.pid, SIGTERM);
+        for (const Running& r : running) ::waitpid(r.pid, nullptr, 0);
+        fs::remove_all(staging_root, ec);
+        fs::remove(staging_root.parent_path(), ec);
+        report.interrupted = true;
+        for (const Planned& p : plan) report.scans.push_back(p.result);
+        return report;
+    }
+    fs::remove_all(staging_root, ec);
+    fs::remove(staging_root.parent_path(), ec);  // only when no other shard stages there
+    std::vector<BatchScanResult> rows;
+    std::vector<std::size_t> positions;
+    for (const Planned& p : plan) {
+        rows.push_back(p.result);
+        positions.push_back(p.position);
+        if (p.result.status == "failed") {
+            ++report.failed;
+        } else {
+            ++report.succeeded;
+        }
+    }
+    const Summaries summaries =
+        RenderSummaries(manifest.path, rows, positions, BatchProvenance(wall_start));
+    OutputTransaction outputs;
+    if (options.shard) {
+        report.summary_json =
+            (out / ("batch_summary." + ShardTag(options.shard) + ".json")).string();
+        outputs.StageText(report.summary_json, summaries.json);
+    } else {
+        report.summary_json = (out / "batch_summary.json").string();
+        report.summary_csv = (out / "batch_summary.csv").string();
+        report.summary_html = (out / "index.html").string();
+        outputs.StageText(report.summary_json, summaries.json);
+        outputs.StageText(report.summary_csv, summaries.csv);
+        outputs.StageText(report.summary_html, summaries.html);
+    }
+    outputs.Commit();
+    report.scans = std::move(rows);
+    return report;
+}
+
+BatchReport CollectBatch(const std::string& output_dir) {
+    std::map<int, std::vector<fs::path>> by_count;
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(output_dir, ec)) {
+        const std::string name = entry.path().filename().string();
+        int index = 0, count = 0;
+        char tail[8] = {};
+        if (std::sscanf(name.c_str(), "batch_summary.shard-%d-of-%d.%4s", &index, &count, tail) == 3 &&
+            std::string(tail) == "json") {
+            by_count[count].push_back(entry.path());
+        }
+    }
+    if (ec) throw IoError(output_dir + ": cannot list the batch folder: " + ec.message());
+    if (by_count.size() != 1) {
+        throw InputError(output_dir + ": expected the shard summaries of one job array " +
+                         "(batch_summary.shard-<i>-of-<n>.json), found " +
+                         std::to_string(by_count.size()) + " sets");
+    }
+    const int count = by_count.begin()->first;
+    std::vector<std::pair<std::size_t, BatchScanResult>> rows;
+    std::string manifest;
+    for (int index = 0; index < count; ++index) {
+        const fs::path path = fs::path(output_dir) / ("batch_summary.shard-" + std::to_string(index) +
+                                                      "-of-" + std::to_string(count) + ".json");
+        std::ifstream in(path);
+        if (!in) throw InputError(path.string() + ": this shard's summary is missing; rerun its task");
+        const json j = json::parse(in, nullptr, /*allow_exceptions=*/false);
+        if (j.is_discarded()) throw InputError(path.string() + ": not valid JSON");
+        const std::string m = j.value("manifest", "");
+        if (index > 0 && m != manifest) {
+            throw InputError(path.string() + ": summarises manifest " + m + ", shard 0 " + manifest);
+        }
+        manifest = m;
+        for (const json& row : j["scans"]) rows.emplace_back(row.value("position", std::size_t(0)), RowFromJson(row));
+    }
+    std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    BatchReport report;
+    std::vector<std::size_t> positions;
+    for (auto& [position, row] : rows) {
+        positions.push_back(position);
+        (row.status == "failed" ? report.failed : report.succeeded) += 1;
+        report.scans.push_back(row);
+    }
+    const Summaries summaries = RenderSummaries(manifest, report.scans, positions,
+                                                BatchProvenance(std::chrono::system_clock::now()));
+    const fs::path out(output_dir);
+    report.summary_json = (out / "batch_summary.json").string();
+    report.summary_csv = (out / "batch_summary.csv").string();
+    report.summary_html = (out / "index.html").string();
+    OutputTransaction outputs;
+    outputs.StageText(report.summary_json, summaries.json);
+    outputs.StageText(report.summary_csv, summaries.csv);
+    outputs.StageText(report.summary_html, summaries.html);
+    outputs.Commit();
+    return report;
+}
+
+}  // namespace pipewall
