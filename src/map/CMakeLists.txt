@@ -16,6 +16,7 @@ pipewall_add_module(map
     SOURCES
         thickness_map.cpp
         hole_filling.cpp
+        metal_loss.cpp
         compare.cpp
         map_image_io.cpp
         detail/nan_regions.cpp

@@ -5,13 +5,13 @@
 
 namespace pipewall::detail {
 
-NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values) {
+NanRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member) {
     NanRegions regions;
-    regions.label.assign(values.size(), -1);
-    std::vector<bool> seen(values.size(), false);
+    regions.label.assign(grid.size(), -1);
+    std::vector<bool> seen(grid.size(), false);
     std::vector<std::size_t> stack;
-    for (std::size_t start = 0; start < values.size(); ++start) {
-        if (seen[start] || std::isfinite(values[start])) continue;
+    for (std::size_t start = 0; start < grid.size(); ++start) {
+        if (seen[start] || !member(start)) continue;
         const int id = static_cast<int>(regions.pixels.size());
         std::vector<std::size_t>& members = regions.pixels.emplace_back();
         seen[start] = true;
@@ -24,7 +24,7 @@ NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values
             const int i = static_cast<int>(p / grid.n_theta);
             const int j = static_cast<int>(p % grid.n_theta);
             ForEachNeighbour(grid, i, j, [&](std::size_t q, double) {
-                if (!seen[q] && !std::isfinite(values[q])) {
+                if (!seen[q] && member(q)) {
                     seen[q] = true;
                     stack.push_back(q);
                 }
@@ -33,6 +33,10 @@ NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values
         std::sort(members.begin(), members.end());
     }
     return regions;
+}
+
+NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values) {
+    return LabelRegions(grid, [&](std::size_t k) { return !std::isfinite(values[k]); });
 }
 
 }  // namespace pipewall::detail

@@ -1,20 +1,24 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
 
 namespace pipewall::detail {
 
-/// The 8-connected regions of no-data (non-finite) pixels of one layer: θ (columns) wraps around, x
+/// 8-connected regions of pixels (of no data, or of metal loss): θ (columns) wraps around, x
 /// (rows) does not, because the pipe is closed circumferentially but has two open ends.
 struct NanRegions {
-    /// Region index of each pixel, -1 for finite pixels; grid.size() entries.
+    /// Region index of each pixel, -1 for pixels in no region; grid.size() entries.
     std::vector<int> label;
     /// Pixel indices of each region, in increasing index order.
     std::vector<std::vector<std::size_t>> pixels;
 };
+
+/// Labels the 8-connected regions (θ wrapping) of the pixels for which `member(index)` is true.
+NanRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member);
 
 /// Labels the NaN regions of `values` (grid layout, grid.size() entries).
 NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values);
