@@ -7,10 +7,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <mutex>
 #include <string>
 #include <vector>
 
+#include "measure/detail/embree_scene.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -26,22 +26,6 @@ constexpr std::size_t kSerialRays = 4096;
 constexpr std::size_t kGrainRays = 1024;
 constexpr std::uint8_t kInnerWall = 0;
 constexpr std::uint8_t kOuterWall = 1;
-
-struct DeviceErrors {
-    std::mutex mutex;
-    RTCError code = RTC_ERROR_NONE;
-    std::string message;
-};
-
-// Embree may call this from its TBB build threads, so it only records; our code throws.
-void RecordDeviceError(void* user_ptr, RTCError code, const char* message) {
-    auto* errors = static_cast<DeviceErrors*>(user_ptr);
-    std::lock_guard<std::mutex> lock(errors->mutex);
-    if (errors->code == RTC_ERROR_NONE) {
-        errors->code = code;
-        errors->message = message ? message : "";
-    }
-}
 
 /// The crossings of one ray so far, nearest first; filled by the filter in traversal order.
 struct Crossings {
@@ -238,66 +222,19 @@ void CastRange(RayTraversal traversal, RTCScene scene, const RayFan& fan, bool t
     }
 }
 
-void CheckMesh(const TriangleMesh& mesh, const std::string& name) {
-    if (mesh.empty()) {
-        throw InputError(std::string(kWhere) + ": " + name + " has no triangles, got 0");
-    }
-    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
-        if (!mesh.vertices[v].allFinite()) {
-            throw InputError(std::string(kWhere) + ": " + name + " vertex must be finite, got vertex " +
-                             std::to_string(v));
-        }
-    }
-    const auto n = static_cast<long long>(mesh.vertices.size());
-    for (const auto& tri : mesh.triangles) {
-        for (int c = 0; c < 3; ++c) {
-            if (tri[c] < 0 || tri[c] >= n) {
-                throw InputError(std::string(kWhere) + ": " + name + " triangle index out of range [0, " +
-                                 std::to_string(n) + "), got " + std::to_string(tri[c]));
-            }
-        }
-    }
-}
-
 class EmbreeRayCaster final : public RayCaster {
    public:
     EmbreeRayCaster(const std::vector<const TriangleMesh*>& walls,
                     const std::vector<std::string>& names, const EmbreeRayCasterParams& params)
-        : params_(params), two_meshes_(walls.size() == 2) {
-        for (std::size_t w = 0; w < walls.size(); ++w) CheckMesh(*walls[w], names[w]);
-
-        double x_min = std::numeric_limits<double>::infinity();
-        double x_max = -x_min;
-        for (const TriangleMesh* mesh : walls) {
-            for (const auto& v : mesh->vertices) {
-                x_min = std::min(x_min, static_cast<double>(v.x()));
-                x_max = std::max(x_max, static_cast<double>(v.x()));
-            }
-        }
-        x_offset_ = 0.5 * (x_min + x_max);
-
-        device_.reset(rtcNewDevice(nullptr));
-        if (!device_) {
-            throw Error(std::string(kWhere) + ": cannot create the Embree device, got error " +
-                        std::to_string(rtcGetDeviceError(nullptr)));
-        }
-        rtcSetDeviceErrorFunction(device_.get(), RecordDeviceError, errors_.get());
-        ThrowOnDeviceError("device creation");
-
-        scene_.reset(rtcNewScene(device_.get()));
-        rtcSetSceneFlags(scene_.get(), RTC_SCENE_FLAG_ROBUST);
-        rtcSetSceneBuildQuality(scene_.get(), RTC_BUILD_QUALITY_HIGH);
-        for (std::size_t w = 0; w < walls.size(); ++w) AttachMesh(*walls[w], static_cast<unsigned>(w));
-        ThrowOnDeviceError("geometry setup");
-        rtcCommitScene(scene_.get());
-        ThrowOnDeviceError("BVH build");
+        : params_(params), two_meshes_(walls.size() == 2), scene_(walls, names, kWhere, CollectCrossing) {
+        scene_.Commit();
     }
 
     std::vector<RadialHit> CastRadial(const MapGrid& grid) const override {
         ValidateGrid(grid, kWhere);
-        const RayFan fan(grid, x_offset_);
+        const RayFan fan(grid, scene_.x_offset());
         std::vector<RadialHit> hits(grid.size());
-        RTCScene scene = scene_.get();
+        RTCScene scene = scene_.scene();
         if (!params_.parallel || hits.size() < kSerialRays) {
             CastRange(params_.traversal, scene, fan, two_meshes_, 0, hits.size(), hits.data());
         } else {
@@ -307,53 +244,16 @@ class EmbreeRayCaster final : public RayCaster {
                                             r.end(), hits.data());
                               });
         }
-        ThrowOnDeviceError("ray casting");
+        scene_.ThrowOnError("ray casting");
         return hits;
     }
 
     std::string name() const override { return "embree"; }
 
    private:
-    void AttachMesh(const TriangleMesh& mesh, unsigned geom_id) {
-        RTCGeometry geom = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-        if (!geom) return;  // the error callback has recorded why
-        auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-            geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), mesh.vertices.size()));
-        auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-            geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), mesh.triangles.size()));
-        if (vertices && indices) {
-            for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
-                // Shift in double: the float result is exact near the pipe, whatever its x.
-                vertices[3 * v] = static_cast<float>(mesh.vertices[v].x() - x_offset_);
-                vertices[3 * v + 1] = mesh.vertices[v].y();
-                vertices[3 * v + 2] = mesh.vertices[v].z();
-            }
-            for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-                for (int c = 0; c < 3; ++c) indices[3 * t + c] = static_cast<unsigned>(mesh.triangles[t][c]);
-            }
-            rtcSetGeometryIntersectFilterFunction(geom, CollectCrossing);
-            rtcCommitGeometry(geom);
-            rtcAttachGeometryByID(scene_.get(), geom, geom_id);
-        }
-        rtcReleaseGeometry(geom);
-    }
-
-    void ThrowOnDeviceError(const char* stage) const {
-        std::lock_guard<std::mutex> lock(errors_->mutex);
-        if (errors_->code != RTC_ERROR_NONE) {
-            throw Error(std::string(kWhere) + ": Embree failed during " + stage + ", got error " +
-                        std::to_string(errors_->code) + " (" + errors_->message + ")");
-        }
-    }
-
     EmbreeRayCasterParams params_;
     bool two_meshes_;
-    double x_offset_ = 0.0;
-    // Declared in release order: the scene goes before the device, and the device before the
-    // error record its callback writes to.
-    std::unique_ptr<DeviceErrors> errors_ = std::make_unique<DeviceErrors>();
-    std::unique_ptr<RTCDeviceTy, decltype(&rtcReleaseDevice)> device_{nullptr, rtcReleaseDevice};
-    std::unique_ptr<RTCSceneTy, decltype(&rtcReleaseScene)> scene_{nullptr, rtcReleaseScene};
+    detail::EmbreeScene scene_;
 };
 
 }  // namespace
