@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 #include "map/detail/format.h"
 #include "map/detail/nan_regions.h"
@@ -77,6 +79,41 @@ float NeighbourMean(const MapGrid& grid, const std::vector<float>& layer, std::s
                          : std::numeric_limits<float>::quiet_NaN();
 }
 
+// A filled hole is as uncertain as the measured ring around it plus how much the wall varies along
+// that ring: the fill interpolates the ring, and a ring that differs from itself says the wall it
+// surrounds may differ from it too.
+void SetFilledSigma(ThicknessMap& map, const std::vector<std::size_t>& region) {
+    const MapGrid& grid = map.grid;
+    double sum = 0.0, sum2 = 0.0, variance_sum = 0.0;
+    std::size_t ring = 0;
+    std::vector<std::size_t> seen;
+    for (const std::size_t p : region) {
+        detail::ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
+                                 static_cast<int>(p % grid.n_theta), [&](std::size_t q, double) {
+            if (map.filled[q] || !std::isfinite(map.thickness[q]) || !std::isfinite(map.sigma[q]))
+                return;
+            seen.push_back(q);
+        });
+    }
+    std::sort(seen.begin(), seen.end());
+    seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
+    for (const std::size_t q : seen) {
+        sum += map.thickness[q];
+        sum2 += double{map.thickness[q]} * map.thickness[q];
+        variance_sum += double{map.sigma[q]} * map.sigma[q];
+        ++ring;
+    }
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    float sigma = nan;
+    if (ring > 0) {
+        const double mean = sum / ring;
+        const double spread = ring > 1 ? std::max(0.0, (sum2 - ring * mean * mean) / (ring - 1)) : 0.0;
+        sigma = static_cast<float>(std::sqrt(variance_sum / ring + spread));
+    }
+    for (const std::size_t p : region)
+        if (map.filled[p]) map.sigma[p] = sigma;
+}
+
 }  // namespace
 
 void HoleFillParams::Validate() const {
@@ -106,6 +143,7 @@ HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
     CheckLayerSize(map.inner_radius.size(), grid.size(), "inner_radius");
     CheckLayerSize(map.outer_radius.size(), grid.size(), "outer_radius");
     CheckLayerSize(map.filled.size(), grid.size(), "filled");
+    CheckLayerSize(map.sigma.size(), grid.size(), "sigma");
     const double radius = ReferenceRadius(map, params);
     if (map.filled.empty()) map.filled.assign(grid.size(), 0);
 
@@ -170,6 +208,7 @@ HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
 
     for (const int r : small_regions) {
         const auto& pixels = regions.pixels[static_cast<std::size_t>(r)];
+        if (!map.sigma.empty()) SetFilledSigma(map, pixels);
         if (std::all_of(pixels.begin(), pixels.end(),
                         [&](std::size_t p) { return std::isfinite(map.thickness[p]); })) {
             ++report.holes_filled;

@@ -52,6 +52,16 @@ std::vector<Channel> ChannelsOf(const ThicknessMap& map) {
     if (!map.hole_mask.empty()) {
         channels.push_back({"hole_mask", [&](std::size_t p) { return float(map.hole_mask[p]); }});
     }
+    if (!map.normal_thickness.empty()) {
+        channels.push_back(
+            {"normal_thickness", [&](std::size_t p) { return map.normal_thickness[p]; }});
+    }
+    if (!map.sigma.empty()) {
+        channels.push_back({"sigma", [&](std::size_t p) { return map.sigma[p]; }});
+    }
+    if (!map.provenance.empty()) {
+        channels.push_back({"provenance", [&](std::size_t p) { return float(map.provenance[p]); }});
+    }
     return channels;
 }
 
@@ -72,6 +82,15 @@ void CheckWritable(const std::string& path, const ThicknessMap& map) {
     check(map.outer_radius.size(), "outer_radius", true);
     check(map.filled.size(), "filled", true);
     check(map.hole_mask.size(), "hole_mask", true);
+    check(map.normal_thickness.size(), "normal_thickness", true);
+    check(map.sigma.size(), "sigma", true);
+    check(map.provenance.size(), "provenance", true);
+    for (std::size_t p = 0; p < map.provenance.size(); ++p) {
+        if (map.provenance[p] > static_cast<std::uint8_t>(PixelSource::kOutsideCoverage)) {
+            throw InputError(path + ": layer provenance holds " + std::to_string(map.provenance[p]) +
+                             " at pixel " + std::to_string(p) + ", expected a code 0-3");
+        }
+    }
     for (const auto& [key, value] : map.metadata) {
         if (IsGridKey(key)) {
             throw InputError(path + ": metadata key '" + key + "' is reserved for the grid");
@@ -377,6 +396,20 @@ ThicknessMap ReadThicknessExr(const std::string& path) {
     if (const int c = channel("outer_radius"); c >= 0) extract(c, map.outer_radius);
     if (const int c = channel("filled"); c >= 0) extract(c, map.filled);
     if (const int c = channel("hole_mask"); c >= 0) extract(c, map.hole_mask);
+    if (const int c = channel("normal_thickness"); c >= 0) extract(c, map.normal_thickness);
+    if (const int c = channel("sigma"); c >= 0) extract(c, map.sigma);
+    if (const int c = channel("provenance"); c >= 0) {
+        map.provenance.resize(n);
+        for (std::size_t p = 0; p < n; ++p) {
+            const float code = interleaved[p * nch + c];
+            if (!(code >= 0.0f && code <= float(PixelSource::kOutsideCoverage)) ||
+                code != std::floor(code)) {
+                throw IoError(path + ": channel 'provenance' holds " + std::to_string(code) +
+                              " at pixel " + std::to_string(p) + ", expected a code 0-3");
+            }
+            map.provenance[p] = static_cast<std::uint8_t>(code);
+        }
+    }
     return map;
 }
 

@@ -305,6 +305,17 @@ void Visit(V& v, MeasurementConfig& p) {
     v.Enum("mode", p.mode, kMeasureModes);
     v.Field("voxel_resolution", p.voxel_resolution);
     v.Enum("octree_cloud", p.octree_cloud, kOctreeClouds);
+    v.Field("normal_thickness", p.normal_thickness);
+    v.Field("sigma", p.sigma);
+}
+template <typename V>
+void Visit(V& v, MetalLossParams& p) {
+    v.Field("enabled", p.enabled);
+    v.Optional("nominal", p.nominal);
+    v.Field("threshold", p.threshold);
+    v.Field("min_area", p.min_area);
+    v.Field("block_length", p.block_length);
+    v.Field("block_degrees", p.block_degrees);
 }
 template <typename V>
 void Visit(V& v, MapConfig& p) {
@@ -454,6 +465,7 @@ json ToJson(const PipelineConfig& config) {
     w.Object("measurement", copy.measurement);
     w.Object("map", copy.map);
     w.Object("hole_filling", copy.hole_filling);
+    w.Object("metal_loss", copy.metal_loss);
     w.Object("output", copy.output);
     return root;
 }
@@ -471,6 +483,7 @@ PipelineConfig FromJson(const json& root, const std::string& source) {
     r.Object("measurement", config.measurement);
     r.Object("map", config.map);
     r.Object("hole_filling", config.hole_filling);
+    r.Object("metal_loss", config.metal_loss);
     r.Object("output", config.output);
     r.RejectUnknown();
     try {

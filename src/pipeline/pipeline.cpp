@@ -13,7 +13,11 @@
 #include "pipewall/io/file_hash.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
+#include "pipewall/map/hole_filling.h"
+#include "pipewall/map/metal_loss.h"
+#include "pipewall/measure/normal_thickness.h"
 #include "pipewall/recon/coverage.h"
+#include "pipewall/recon/uncertainty.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
@@ -52,6 +56,54 @@ json StatsJson(const MapStats& s) {
     return {{"pixels", s.pixels},       {"finite", s.finite},     {"coverage", s.coverage},
             {"min", number(s.min)},     {"mean", number(s.mean)}, {"max", number(s.max)},
             {"hole_count", s.hole_count}};
+}
+
+json ProvenanceCountsJson(const ThicknessMap& map) {
+    std::size_t counts[4] = {0, 0, 0, 0};
+    for (const std::uint8_t code : map.provenance) ++counts[code];
+    json j = json::object();
+    for (std::uint8_t code = 0; code < 4; ++code)
+        j[PixelSourceName(static_cast<PixelSource>(code))] = counts[code];
+    return j;
+}
+
+// How far the radial thickness, which a ray reads, exceeds the shortest way through the wall.
+json NormalThicknessJson(const ThicknessMap& map) {
+    double min = std::numeric_limits<double>::infinity(), max_excess = 0.0, sum_excess = 0.0;
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < map.normal_thickness.size(); ++k) {
+        const double normal = map.normal_thickness[k];
+        if (!std::isfinite(normal)) continue;
+        min = std::min(min, normal);
+        const double excess = map.thickness[k] - normal;
+        max_excess = std::max(max_excess, excess);
+        sum_excess += excess;
+        ++n;
+    }
+    if (n == 0) return {{"pixels", 0}};
+    return {{"pixels", n},
+            {"min", min},
+            {"mean_radial_minus_normal", sum_excess / n},
+            {"max_radial_minus_normal", max_excess}};
+}
+
+json MetalLossSummaryJson(const MetalLossReport& report) {
+    json j = {{"nominal", report.nominal},
+              {"nominal_estimated", report.nominal_estimated},
+              {"threshold", report.threshold},
+              {"pits", report.pits.size()}};
+    if (!report.pits.empty()) {
+        const Pit& deepest = report.pits.front();
+        j["deepest_pit"] = {{"id", deepest.id},
+                            {"x", deepest.x},
+                            {"theta_deg", deepest.theta_deg},
+                            {"max_depth", deepest.max_depth},
+                            {"min_remaining", deepest.min_remaining},
+                            {"area", deepest.area},
+                            {"volume", deepest.volume},
+                            {"side", LossSideName(deepest.side)}};
+    }
+    return j;
 }
 
 Aabb CommonAxialBounds(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
@@ -371,6 +423,7 @@ void PipelineConfig::Validate() const {
     input.Validate();
     frame.Validate();
     hole_filling.params.Validate();
+    metal_loss.Validate();
 }
 
 PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
@@ -548,6 +601,9 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                          " radial rays met an inner and then an outer wall; is the pipe axis the "
                          "x axis?");
     }
+    std::vector<std::uint8_t> measured_before_coverage(map.grid.size());
+    for (std::size_t k = 0; k < map.grid.size(); ++k)
+        measured_before_coverage[k] = std::isfinite(map.thickness[k]);
     json coverage_summary = {{"enabled", from_points && config.coverage.enabled}};
     if (from_points && config.coverage.enabled) {
         t = Clock::now();
@@ -567,6 +623,38 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                                  {"inner_uncovered", masked.inner_uncovered},
                                  {"outer_uncovered", masked.outer_uncovered}});
         stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});
+    }
+    map.provenance.assign(map.grid.size(), static_cast<std::uint8_t>(PixelSource::kNoData));
+    for (std::size_t k = 0; k < map.grid.size(); ++k) {
+        if (std::isfinite(map.thickness[k])) {
+            map.provenance[k] = static_cast<std::uint8_t>(PixelSource::kMeasured);
+        } else if (measured_before_coverage[k]) {
+            map.provenance[k] = static_cast<std::uint8_t>(PixelSource::kOutsideCoverage);
+        }
+    }
+    json sigma_summary = {{"enabled", from_points && config.measurement.sigma}};
+    if (from_points && config.measurement.sigma) {
+        t = Clock::now();
+        const double filter_scale = config.reconstruction.rimls.filter_scale;
+        UncertaintyParams params;
+        params.inner_support_radius = filter_scale * walls.reconstruction.inner_report.mean_h;
+        params.outer_support_radius = filter_scale * walls.reconstruction.outer_report.mean_h;
+        const UncertaintyReport sigma = EstimateThicknessSigma(
+            map, walls.reconstruction.inner_points, walls.reconstruction.outer_points, params);
+        const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+        sigma_summary.update({{"inner_noise", number(sigma.inner_noise)},
+                              {"outer_noise", number(sigma.outer_noise)},
+                              {"median_sigma_measured", number(sigma.median_sigma)},
+                              {"pixels", sigma.pixels}});
+        stages.push_back({{"stage", "sigma"}, {"seconds", SecondsSince(t)}});
+    }
+    const bool normal_thickness = config.measurement.normal_thickness && walls.both.empty();
+    if (normal_thickness) {
+        t = Clock::now();
+        progress("normal thickness", 0.0);
+        map.normal_thickness = NormalThickness(map, walls.outer);
+        progress("normal thickness", 1.0);
+        stages.push_back({{"stage", "normal_thickness"}, {"seconds", SecondsSince(t)}});
     }
     // Octree against exact mesh intersection, on measured pixels only (before hole filling).
     std::optional<MapComparison> octree_vs_embree;
@@ -591,6 +679,17 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         stages.push_back({{"stage", "hole_filling"}, {"seconds", SecondsSince(t)}});
     }
     const MapStats after = ComputeMapStats(map);
+    for (std::size_t k = 0; k < map.grid.size(); ++k)
+        if (map.filled[k]) map.provenance[k] = static_cast<std::uint8_t>(PixelSource::kHoleFilled);
+
+    json metal_loss_summary = {{"enabled", config.metal_loss.enabled}};
+    std::optional<MetalLossReport> metal_loss;
+    if (config.metal_loss.enabled) {
+        t = Clock::now();
+        metal_loss = AnalyseMetalLoss(map, config.metal_loss);
+        metal_loss_summary.update(MetalLossSummaryJson(*metal_loss));
+        stages.push_back({{"stage", "metal_loss"}, {"seconds", SecondsSince(t)}});
+    }
 
     const std::string config_json = PipelineConfigJson(config);
     map.metadata["units"] = "mm";
@@ -633,6 +732,42 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         outputs.Stage(report.png_path, [&](const std::string& tmp) {
             WriteMapPng(tmp, map.grid, map.thickness, map.filled, MapImageOptions{});
         });
+    }
+    if (config.output.png && normal_thickness) {
+        outputs.Stage((out / "normal_thickness.png").string(), [&](const std::string& tmp) {
+            MapImageOptions options;
+            options.label = "normal thickness [mm]";
+            WriteMapPng(tmp, map.grid, map.normal_thickness, {}, options);
+        });
+        outputs.Stage((out / "radial_minus_normal.png").string(), [&](const std::string& tmp) {
+            std::vector<float> difference(map.grid.size());
+            for (std::size_t k = 0; k < difference.size(); ++k)
+                difference[k] = map.thickness[k] - map.normal_thickness[k];
+            MapImageOptions options;
+            options.label = "radial - normal [mm]";
+            options.value_min = 0.0;
+            WriteMapPng(tmp, map.grid, difference, {}, options);
+        });
+    }
+    if (config.output.png && from_points && config.measurement.sigma) {
+        outputs.Stage((out / "sigma.png").string(), [&](const std::string& tmp) {
+            MapImageOptions options;
+            options.label = "sigma [mm]";
+            options.value_min = 0.0;
+            WriteMapPng(tmp, map.grid, map.sigma, map.filled, options);
+        });
+    }
+    json metal_loss_outputs = nullptr;
+    if (metal_loss) {
+        const std::string pits_csv = (out / "pits.csv").string(), pits_json = (out / "pits.json").string();
+        const std::string river = (out / "river_bottom.csv").string();
+        const std::string blocks = (out / "block_maxima.csv").string();
+        outputs.StageText(pits_csv, PitTableCsv(*metal_loss));
+        outputs.StageText(pits_json, PitTableJson(*metal_loss));
+        outputs.StageText(river, RiverBottomCsv(*metal_loss));
+        outputs.StageText(blocks, BlockMaximaCsv(*metal_loss));
+        metal_loss_outputs = {{"pits_csv", pits_csv}, {"pits_json", pits_json},
+                              {"river_bottom", river}, {"block_maxima", blocks}};
     }
     json octree_summary = nullptr;
     if (embree && octree) {
@@ -698,11 +833,16 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"coverage", coverage_summary},
         {"octree_vs_embree", octree_summary},
         {"hole_filling", hole_summary},
+        {"sigma", sigma_summary},
+        {"provenance_pixels", ProvenanceCountsJson(map)},
+        {"normal_thickness", normal_thickness ? NormalThicknessJson(map) : json(nullptr)},
+        {"metal_loss", metal_loss_summary},
         {"map_before_filling", StatsJson(before)},
         {"map_after_filling", StatsJson(after)},
         {"outputs",
          {{"thickness_map", report.map_path},
           {"thickness_png", report.png_path},
+          {"metal_loss", metal_loss_outputs},
           {"meshes", report.mesh_paths},
           {"wall_points", report.point_paths}}},
         {"seconds_total", SecondsSince(run_start)},

@@ -7,6 +7,7 @@
 #include <functional>
 #include <set>
 #include <utility>
+#include <vector>
 
 #include "pipewall/error.h"
 
@@ -186,6 +187,41 @@ TEST(FillHoles, FillsRadiusLayersAndTakesReferenceRadiusFromOuterLayer) {
         EXPECT_NEAR(m.inner_radius[p], 90.0f + 0.1f * 3, 1e-4);  // linear in x, one row tall
         EXPECT_NEAR(m.thickness[p], m.outer_radius[p] - m.inner_radius[p], 1e-4);
     }
+}
+
+TEST(FillHoles, FilledHoleSigmaIsTheRingsSigmaAndItsSpread) {
+    const MapGrid grid{0.0, 0.5, 10, 360};
+    ThicknessMap m = ThicknessMap::Empty(grid, true);
+    m.sigma.assign(grid.size(), 0.0f);
+    for (std::size_t p = 0; p < grid.size(); ++p) {
+        const int j = static_cast<int>(p % grid.n_theta);
+        m.outer_radius[p] = 100.0f;
+        m.thickness[p] = j % 2 ? 10.2f : 10.0f;
+        m.sigma[p] = j % 2 ? 0.03f : 0.01f;
+    }
+    // A 2 × 2 hole; its ring is 12 pixels: columns 19 and 22 (4 rows each), 20 and 21 (2 rows).
+    Punch(m, Block(4, 5, {20, 21}));
+    for (const auto& [i, j] : Block(4, 5, {20, 21})) m.sigma[grid.Index(i, j)] = NAN;
+    FillHoles(m);
+    std::vector<double> ring_t, ring_s2;
+    for (int i = 3; i <= 6; ++i)
+        for (int j = 19; j <= 22; ++j) {
+            if (i >= 4 && i <= 5 && j >= 20 && j <= 21) continue;
+            ring_t.push_back(j % 2 ? 10.2 : 10.0);
+            ring_s2.push_back(j % 2 ? 0.03 * 0.03 : 0.01 * 0.01);
+        }
+    ASSERT_EQ(ring_t.size(), 12u);
+    double mean = 0.0, s2 = 0.0, var = 0.0;
+    for (std::size_t k = 0; k < ring_t.size(); ++k) {
+        mean += ring_t[k] / 12.0;
+        s2 += ring_s2[k] / 12.0;
+    }
+    for (const double t : ring_t) var += (t - mean) * (t - mean) / 11.0;
+    for (const auto& [i, j] : Block(4, 5, {20, 21})) {
+        EXPECT_TRUE(m.filled[grid.Index(i, j)]);
+        EXPECT_NEAR(m.sigma[grid.Index(i, j)], std::sqrt(s2 + var), 1e-6);
+    }
+    EXPECT_FLOAT_EQ(m.sigma[grid.Index(0, 0)], 0.01f);
 }
 
 TEST(FillHoles, NeedsAReferenceRadius) {

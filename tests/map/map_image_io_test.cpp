@@ -49,6 +49,14 @@ ThicknessMap FullMap() {
     m.outer_radius[4] = NAN;
     m.hole_mask.assign(m.grid.size(), 0);
     m.hole_mask[3] = 1;
+    m.normal_thickness.resize(m.grid.size());
+    m.sigma.resize(m.grid.size());
+    m.provenance.resize(m.grid.size());
+    for (std::size_t p = 0; p < m.grid.size(); ++p) {
+        m.normal_thickness[p] = m.thickness[p] * (1.0f - 0.001f * static_cast<float>(p % 4));
+        m.sigma[p] = 0.01f + 0.0001f * static_cast<float>(p);
+        m.provenance[p] = static_cast<std::uint8_t>(p % 4);
+    }
     m.metadata = {{"units", "mm"},
                   {"mode", "embree"},
                   {"config_hash", "abc123"},
@@ -83,7 +91,18 @@ TEST(ThicknessExr, RoundTripIsExact) {
     ExpectSameLayer(m.outer_radius, r.outer_radius);
     EXPECT_EQ(m.filled, r.filled);
     EXPECT_EQ(m.hole_mask, r.hole_mask);
+    ExpectSameLayer(m.normal_thickness, r.normal_thickness);
+    ExpectSameLayer(m.sigma, r.sigma);
+    EXPECT_EQ(m.provenance, r.provenance);
     EXPECT_EQ(m.metadata, r.metadata);
+}
+
+TEST(ThicknessExr, ProvenanceBeyondTheCodesIsRefused) {
+    TempDir dir;
+    ThicknessMap m = FullMap();
+    m.provenance[2] = 4;
+    EXPECT_THROW(WriteThicknessExr(dir.File("map.exr"), m), InputError);
+    EXPECT_EQ(dir.EntryCount(), 0u);
 }
 
 TEST(ThicknessExr, ThicknessOnlyMapKeepsAbsentLayersEmpty) {

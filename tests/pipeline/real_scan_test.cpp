@@ -261,7 +261,7 @@ TEST_F(RealScan, NearEmptyMapIsAnErrorUnlessAllowed) {
 // arbitrary pose, objects seen from one side) are not measurable pipes, and say why.
 TEST(RealSensorData, SceneWithCylindersIsRefusedWithItsReason) {
     const std::string real = PIPEWALL_REAL_DATA_DIR;
-    for (const std::string& relative :
+    for (const char* relative :
          {"mosd-cylindric/learn33.pcd", "gpd-table-mug/table_mug.pcd",
           "pcl-mug-stereo/table_scene_mug_stereo_textured.pcd",
           "pcl-kinect-frames/milk_cartoon_all_small_clorox.pcd"}) {

@@ -32,6 +32,8 @@ struct HoleFillReport {
 /// (8-connected NaN regions, θ wraps around, rows do not): each sweep gives every hole pixel with
 /// at least one known neighbour the kernel-weighted mean of its known neighbours, until the small
 /// holes are full. Fills `thickness` (and the radius layers when present) and marks `filled`.
+/// With a `sigma` layer, a filled hole's pixels get σ² = the mean σ² of the measured ring around
+/// the hole plus the variance of the ring's thickness.
 /// Rows at the map's axial ends are never wrapped.
 HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params = {});
 

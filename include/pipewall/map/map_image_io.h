@@ -10,8 +10,8 @@
 namespace pipewall {
 
 /// Writes a map as OpenEXR, float32, one image row per map row (x ascending), atomically.
-/// Channels: `thickness` always; `inner_radius`, `outer_radius`, `filled`, `hole_mask` when the map
-/// has them. The grid (`pipewall:x_start`, `pipewall:dx`, `pipewall:n_theta`, units "mm") and every
+/// Channels: `thickness` always; `inner_radius`, `outer_radius`, `filled`, `hole_mask`,
+/// `normal_thickness`, `sigma` and `provenance` (PixelSource codes) when the map has them. The grid (`pipewall:x_start`, `pipewall:dx`, `pipewall:n_theta`, units "mm") and every
 /// `metadata` entry go into the header as `pipewall:<key>` string attributes; x_start and dx are
 /// written with 17 significant digits so they read back bit-exactly. Masks are stored as 0/1.
 /// Throws InputError for layers that do not match the grid, a metadata key named like a grid
@@ -20,7 +20,8 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map);
 
 /// Reads a map written by WriteThicknessExr (grid and metadata from the header; `metadata`
 /// always holds units = "mm"). Throws IoError naming the file when it cannot be read (missing,
-/// truncated, not EXR) or lacks the pipewall grid attributes or the thickness channel.
+/// truncated, not EXR) or lacks the pipewall grid attributes or the thickness channel, or when a
+/// provenance value is not a PixelSource code.
 ThicknessMap ReadThicknessExr(const std::string& path);
 
 /// Options for rendering a float layer as a picture.

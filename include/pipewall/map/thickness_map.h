@@ -39,8 +39,31 @@ struct MapGrid {
 /// x_max - x_min < dx.
 MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg);
 
+/// The four pixels of a grid around (x, θ) and their bilinear weights in (x, θ), θ wrapping
+/// around; weights of 0 mark taps that do not count.
+struct BilinearTaps {
+    std::size_t index[4] = {0, 0, 0, 0};
+    double weight[4] = {0.0, 0.0, 0.0, 0.0};
+};
+
+/// Fills `taps` for (x, θ) on `grid` (θ in radians, any value) and returns true, or returns false
+/// when x lies outside the rows' range [X(0), X(n_x − 1)] (x on the first or last row counts as
+/// inside, despite rounding in (x − x0)/dx).
+bool BilinearTapsAt(const MapGrid& grid, double x, double theta, BilinearTaps& taps);
+
 /// Throws ConfigError naming `where` unless the grid has positive steps and counts.
 void ValidateGrid(const MapGrid& grid, const std::string& where);
+
+/// Where a pixel's thickness comes from (the `provenance` layer; stored as these codes).
+enum class PixelSource : std::uint8_t {
+    kNoData = 0,           ///< the ray did not meet an inner and then an outer wall
+    kMeasured = 1,         ///< both walls hit where scan points support them
+    kHoleFilled = 2,       ///< interpolated by hole filling
+    kOutsideCoverage = 3,  ///< the surfaces were hit, but no scan point of a wall lies near the hit
+};
+
+/// "no data", "measured", "hole-filled" or "outside coverage".
+const char* PixelSourceName(PixelSource source);
 
 /// A 2.5D wall-thickness map: float32 layers on a MapGrid, row-major (rows x, columns θ).
 /// NaN means no data. Layers that a producer does not have are left empty.
@@ -55,6 +78,13 @@ struct ThicknessMap {
     std::vector<std::uint8_t> filled;
     /// 1 where the source has a known hole (synth ground truth); empty or grid.size().
     std::vector<std::uint8_t> hole_mask;
+    /// Normal (minimum) thickness: the distance from the inner wall point to the nearest point of
+    /// the outer wall, mm (<= `thickness`); empty or grid.size().
+    std::vector<float> normal_thickness;
+    /// One standard deviation of `thickness`, mm, estimated from the scan; empty or grid.size().
+    std::vector<float> sigma;
+    /// PixelSource codes; empty or grid.size().
+    std::vector<std::uint8_t> provenance;
     /// Free-form provenance written into file headers: units, frame, mode, config hash, version.
     std::map<std::string, std::string> metadata;
 

@@ -10,6 +10,7 @@
 #include "pipewall/map/hole_filling.h"
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/recon/coverage.h"
+#include "pipewall/map/metal_loss.h"
 #include "pipewall/recon/wall_reconstruction.h"
 
 namespace pipewall {
@@ -48,6 +49,11 @@ struct MeasurementConfig {
     /// Octree voxel resolution v, mm, > 0 (paper: 3.0 → 0.6).
     double voxel_resolution = 1.0;
     OctreeCloud octree_cloud = OctreeCloud::kUpsampled;
+    /// Also measure the normal (minimum) thickness of every pixel against the outer mesh
+    /// (needs the walls as two meshes).
+    bool normal_thickness = true;
+    /// Scan inputs: estimate each pixel's σ from the points around its hits.
+    bool sigma = true;
 };
 
 /// The coverage mask of a map made from scan points: a ray hit counts only where a scan point of
@@ -86,6 +92,9 @@ struct PipelineConfig {
     MeasurementConfig measurement;
     MapConfig map;
     HoleFillConfig hole_filling;
+    /// Pits, river bottom and block maxima of the final map (pits.csv, pits.json,
+    /// river_bottom.csv, block_maxima.csv).
+    MetalLossParams metal_loss;
     OutputConfig output;
 
     /// Voxel grid (1.2 mm, the top of the paper's 0.8–1.2 mm) and radius outliers with their
