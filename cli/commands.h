@@ -8,6 +8,10 @@ namespace pipewall::cli {
 /// Each subcommand registers its options on `app` and returns the action to run when chosen.
 using Action = std::function<int()>;
 
+/// Exit status of a command that ran but whose result failed a requested check (compare's QA
+/// limits), apart from 1 (bad input or settings) and 2 (unexpected failure).
+constexpr int kExitCheckFailed = 3;
+
 Action AddRunCommand(CLI::App& app);
 Action AddSynthCommand(CLI::App& app);
 Action AddCompareCommand(CLI::App& app);

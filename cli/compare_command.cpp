@@ -2,6 +2,9 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
+#include <string>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
@@ -17,6 +20,9 @@ Action AddCompareCommand(CLI::App& app) {
         std::string a;
         std::string b;
         std::string output_dir;
+        std::optional<double> max_rmse;
+        std::optional<double> max_abs;
+        std::optional<std::size_t> max_missing;
     };
     auto options = std::make_shared<Options>();
     CLI::App* compare = app.add_subcommand(
@@ -30,6 +36,15 @@ Action AddCompareCommand(CLI::App& app) {
         ->required()
         ->check(CLI::ExistingFile);
     compare->add_option("-o,--output", options->output_dir, "Output directory")->required();
+    compare->add_option("--max-rmse", options->max_rmse,
+                        "QA: exit 3 when the RMSE of B - A exceeds this, mm")
+        ->check(CLI::NonNegativeNumber);
+    compare->add_option("--max-abs", options->max_abs,
+                        "QA: exit 3 when the largest |B - A| exceeds this, mm")
+        ->check(CLI::NonNegativeNumber);
+    compare->add_option("--max-missing", options->max_missing,
+                        "QA: exit 3 when more pixels than this are measured in A (outside its "
+                        "holes) but missing in B");
 
     return [options]() -> int {
         const ThicknessMap a = ReadThicknessExr(options->a);
@@ -61,13 +76,33 @@ Action AddCompareCommand(CLI::App& app) {
             picture.value_max = range;
         }
 
+        // A check fails on a NaN figure too (no common pixel): nothing was shown to be in bounds.
+        nlohmann::json checks = nlohmann::json::array();
+        std::vector<std::string> failed;
+        const auto check = [&](const char* name, double value, const std::optional<double>& limit) {
+            if (!limit) return;
+            const bool pass = value <= *limit;
+            checks.push_back({{"check", name}, {"value", value}, {"limit", *limit}, {"pass", pass}});
+            if (!pass) {
+                failed.push_back(std::string(name) + " " + std::to_string(value) + " > " +
+                                 std::to_string(*limit));
+            }
+        };
+        check("max_rmse", s.rmse, options->max_rmse);
+        check("max_abs", s.max_abs, options->max_abs);
+        check("max_missing", static_cast<double>(s.missing_in_b),
+              options->max_missing ? std::optional<double>(static_cast<double>(*options->max_missing))
+                                   : std::nullopt);
+
         nlohmann::json report = {{"a", options->a},
                                  {"b", options->b},
                                  {"units", "mm"},
                                  {"difference", "B - A"},
                                  {"grid", nlohmann::json::parse(FormatMapGridJson(a.grid))},
                                  {"stats", nlohmann::json::parse(FormatCompareStatsJson(s))},
-                                 {"png_range", {-range, range}}};
+                                 {"png_range", {-range, range}},
+                                 {"checks", checks},
+                                 {"pass", failed.empty()}};
 
         OutputTransaction outputs;
         outputs.Stage(exr_path, [&](const std::string& temporary) {
@@ -89,7 +124,19 @@ Action AddCompareCommand(CLI::App& app) {
         if (!b.hole_mask.empty() || !a.hole_mask.empty()) {
             std::cout << "; B finite in A's holes: " << s.b_finite_in_a_holes;
         }
+        if (s.sigma_pixels > 0) {
+            std::cout << "\nB's sigma: |B - A| <= 3 sigma on " << s.within_3_sigma * 100.0
+                      << " % of " << s.sigma_pixels << " pixels, median sigma " << s.median_sigma
+                      << " mm";
+        }
         std::cout << "\nwritten: " << exr_path << ", " << png_path << ", " << json_path << "\n";
+        if (!failed.empty()) {
+            std::string text;
+            for (const std::string& f : failed) text += (text.empty() ? "" : "; ") + f;
+            std::cerr << "error: " << options->b << ": QA check failed against " << options->a
+                      << ": " << text << "\n";
+            return kExitCheckFailed;
+        }
         return 0;
     };
 }

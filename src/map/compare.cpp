@@ -77,6 +77,9 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
     double sum = 0.0;
     double sum_sq = 0.0;
     std::vector<double> abs_diff;
+    std::vector<double> sigmas;
+    std::size_t within_3_sigma = 0;
+    const bool has_sigma = b.sigma.size() == n;
     for (std::size_t p = 0; p < n; ++p) {
         const bool has_a = std::isfinite(a.thickness[p]);
         const bool has_b = std::isfinite(b.thickness[p]);
@@ -92,6 +95,10 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
         sum += d;
         sum_sq += d * d;
         abs_diff.push_back(std::abs(d));
+        if (has_sigma && std::isfinite(b.sigma[p])) {
+            sigmas.push_back(b.sigma[p]);
+            within_3_sigma += std::abs(d) <= 3.0 * b.sigma[p];
+        }
     }
     s.coverage_a = static_cast<double>(finite_a) / n;
     s.coverage_b = static_cast<double>(finite_b) / n;
@@ -111,6 +118,11 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
     s.max_abs = *std::max_element(abs_diff.begin(), abs_diff.end());
     s.p95_abs = Percentile(abs_diff, 0.95);
     s.p99_abs = Percentile(abs_diff, 0.99);
+    s.sigma_pixels = sigmas.size();
+    if (!sigmas.empty()) {
+        s.within_3_sigma = static_cast<double>(within_3_sigma) / sigmas.size();
+        s.median_sigma = Percentile(sigmas, 0.5);
+    }
     return result;
 }
 

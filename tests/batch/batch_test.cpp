@@ -22,6 +22,7 @@
 #include "pipewall/io/point_cloud_io.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -32,9 +33,7 @@ using nlohmann::json;
 class Batch : public ::testing::Test {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_batch_test_" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        dir_ = test::ScratchDir("pipewall_batch_test");
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }

@@ -5,12 +5,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
+#include "pipewall/map/map_image_io.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -37,9 +40,7 @@ CommandResult RunCli(const std::string& arguments) {
 class Cli : public ::testing::Test {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_cli_test_" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        dir_ = test::ScratchDir("pipewall_cli_test");
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }
@@ -190,6 +191,65 @@ TEST_F(Cli, BundledSampleMatchesItsTruth) {
     EXPECT_LT(stats.at("max_abs").get<double>(), 0.28) << stats;
     EXPECT_EQ(stats.at("missing_in_b").get<int>(), 0) << stats;
     EXPECT_GT(stats.at("coverage_both").get<double>(), 0.998) << stats;
+    // The run's σ against the truth: measured 99.84 % within 3σ, median σ 1.03 × RMSE.
+    EXPECT_EQ(stats.at("sigma_pixels").get<std::size_t>(), 172467u) << stats;
+    EXPECT_GT(stats.at("within_3_sigma").get<double>(), 0.99) << stats;
+    EXPECT_LT(stats.at("median_sigma").get<double>(), 2.0 * stats.at("rmse").get<double>());
+
+    const ThicknessMap map = ReadThicknessExr(Path("out/thickness.exr"));
+    ASSERT_EQ(map.normal_thickness.size(), map.grid.size());
+    ASSERT_EQ(map.provenance.size(), map.grid.size());
+    for (std::size_t k = 0; k < map.grid.size(); ++k) {
+        if (!std::isfinite(map.normal_thickness[k])) continue;
+        ASSERT_LE(map.normal_thickness[k], map.thickness[k] + 1e-4f) << "pixel " << k;
+    }
+
+    // The deepest pit of the sample (pipe_synth.json: outer, 3.858 mm at x 9.18, θ 249.48°).
+    std::ifstream synth_file(samples + "/pipe_synth.json");
+    const nlohmann::json synth = nlohmann::json::parse(synth_file);
+    nlohmann::json deepest;
+    for (const auto& pit : synth.at("pits"))
+        if (deepest.is_null() || pit.at("depth") > deepest.at("depth")) deepest = pit;
+    std::ifstream pits_file(Path("out/pits.json"));
+    const nlohmann::json pits = nlohmann::json::parse(pits_file).at("pits");
+    ASSERT_FALSE(pits.empty());
+    // Measured 3.900 mm at x 9.25 (a pixel centre), θ 249.5°.
+    EXPECT_NEAR(pits[0].at("max_depth_mm").get<double>(), deepest.at("depth").get<double>(), 0.08);
+    EXPECT_NEAR(pits[0].at("x_mm").get<double>(), deepest.at("x").get<double>(), 0.5);
+    EXPECT_NEAR(pits[0].at("theta_deg").get<double>(), deepest.at("theta_deg").get<double>(), 0.5);
+    EXPECT_EQ(pits[0].at("side"), "outer");
+    for (const char* name : {"pits.csv", "river_bottom.csv", "block_maxima.csv", "sigma.png",
+                             "normal_thickness.png", "radial_minus_normal.png"}) {
+        EXPECT_TRUE(fs::exists(Path("out") + "/" + name)) << name;
+    }
+}
+
+TEST_F(Cli, CompareFailsItsQaLimitsWithExitThree) {
+    const std::string samples = PIPEWALL_SAMPLES_DIR;
+    const std::string truth = samples + "/pipe_truth.exr";
+    const CommandResult same =
+        RunCli("compare " + truth + " " + truth + " -o " + Path("same") +
+               " --max-rmse 0 --max-abs 0 --max-missing 0");
+    EXPECT_EQ(same.exit_code, 0) << same.output;
+
+    ThicknessMap off = ReadThicknessExr(truth);
+    for (float& t : off.thickness) t += 0.05f;
+    off.thickness[7] = std::numeric_limits<float>::quiet_NaN();
+    const std::string shifted = Path("shifted.exr");
+    WriteThicknessExr(shifted, off);
+    const CommandResult loose = RunCli("compare " + truth + " " + shifted + " -o " + Path("loose") +
+                                       " --max-rmse 0.06 --max-abs 0.06 --max-missing 1");
+    EXPECT_EQ(loose.exit_code, 0) << loose.output;
+    const CommandResult strict = RunCli("compare " + truth + " " + shifted + " -o " +
+                                        Path("strict") + " --max-rmse 0.04 --max-missing 0");
+    EXPECT_EQ(strict.exit_code, 3) << strict.output;
+    EXPECT_NE(strict.output.find("QA check failed"), std::string::npos) << strict.output;
+    EXPECT_NE(strict.output.find("max_rmse"), std::string::npos) << strict.output;
+    EXPECT_NE(strict.output.find("max_missing 1"), std::string::npos) << strict.output;
+    std::ifstream in(Path("strict/comparison.json"));
+    const nlohmann::json report = nlohmann::json::parse(in);
+    EXPECT_FALSE(report.at("pass").get<bool>());
+    EXPECT_EQ(report.at("checks").size(), 2u);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include "pipewall/error.h"
 #include "pipewall/pipeline/pipeline.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -15,9 +16,7 @@ namespace fs = std::filesystem;
 class ConfigFile : public ::testing::Test {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_config_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-                "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        dir_ = test::ScratchDir("pipewall_config_test");
         fs::create_directories(dir_);
     }
     void TearDown() override { fs::remove_all(dir_); }

@@ -13,6 +13,7 @@
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "model_errors.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -22,9 +23,7 @@ namespace fs = std::filesystem;
 class PipelineRun : public ::testing::Test {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_pipeline_test_" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        dir_ = test::ScratchDir("pipewall_pipeline_test");
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }

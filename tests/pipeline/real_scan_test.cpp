@@ -17,6 +17,7 @@
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "model_errors.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -26,9 +27,7 @@ namespace fs = std::filesystem;
 class RealScan : public ::testing::Test {
    protected:
     void SetUp() override {
-        std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-        std::replace(name.begin(), name.end(), '/', '_');
-        dir_ = fs::temp_directory_path() / ("pipewall_real_scan_test_" + name);
+        dir_ = test::ScratchDir("pipewall_real_scan_test");
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }

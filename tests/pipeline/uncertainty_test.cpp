@@ -14,6 +14,7 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -28,8 +29,7 @@ struct Case {
 class RunSigma : public ::testing::TestWithParam<Case> {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_sigma_test_" + std::to_string(GetParam().seed));
+        dir_ = test::ScratchDir("pipewall_sigma_test");
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }

@@ -10,6 +10,7 @@
 #include "pipewall/io/point_cloud_io.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/synth/synth_pipe.h"
+#include "scratch_dir.h"
 
 namespace pipewall {
 namespace {
@@ -19,9 +20,7 @@ namespace fs = std::filesystem;
 class SynthOutput : public ::testing::Test {
    protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("pipewall_synth_test_" + std::to_string(::getpid()) + "_" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        dir_ = test::ScratchDir("pipewall_synth_test");
         fs::remove_all(dir_);
     }
     void TearDown() override { fs::remove_all(dir_); }

@@ -2,6 +2,7 @@
 
 #include <cstddef>
 #include <string>
+#include <limits>
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
@@ -27,6 +28,11 @@ struct CompareStats {
     double p95_abs = 0.0;
     double p99_abs = 0.0;
     double max_abs = 0.0;
+    /// When B carries a sigma layer (a run's map against a truth A): the common pixels with a
+    /// finite σ, the share of them with |B − A| <= 3σ, and their median σ (NaN without any).
+    std::size_t sigma_pixels = 0;
+    double within_3_sigma = std::numeric_limits<double>::quiet_NaN();
+    double median_sigma = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Result of CompareMaps.
@@ -44,7 +50,8 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
 
 /// `stats` as the text of one compact JSON object with the keys pixels, coverage_a, coverage_b,
 /// coverage_both, missing_in_a, missing_in_b, b_finite_in_a_holes, rmse, bias, mean_abs, p95_abs,
-/// p99_abs and max_abs; NaN figures (no common pixel) are null. The same object the sweep and
+/// p99_abs, max_abs, sigma_pixels, within_3_sigma and median_sigma; NaN figures (no common pixel)
+/// are null. The same object the sweep and
 /// pipeline reports embed, for callers without access to the library's JSON internals.
 std::string FormatCompareStatsJson(const CompareStats& stats);
 

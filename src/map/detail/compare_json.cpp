@@ -16,7 +16,10 @@ nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& 
             {"mean_abs", stats.mean_abs},
             {"p95_abs", stats.p95_abs},
             {"p99_abs", stats.p99_abs},
-            {"max_abs", stats.max_abs}};
+            {"max_abs", stats.max_abs},
+            {"sigma_pixels", stats.sigma_pixels},
+            {"within_3_sigma", stats.within_3_sigma},
+            {"median_sigma", stats.median_sigma}};
 }
 
 nlohmann::json MapGridToJson(const MapGrid& grid) {
