@@ -13,6 +13,7 @@
 #include "map/detail/nan_regions.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/point_grid.h"
+#include "recon/detail/wall_hits.h"
 
 namespace pipewall {
 
@@ -25,17 +26,6 @@ constexpr int kMinBalancedPoints = 3;
 constexpr double kMaxImbalance = 0.5;
 // The ends' zone, in point spacings, where the rim rule gives way.
 constexpr double kEndZoneSpacings = 2.0;
-
-detail::PointGrid MakeGrid(const PointCloud& cloud, double radius, const char* wall) {
-    for (std::size_t i = 0; i < cloud.points.size(); ++i)
-        if (!cloud.points[i].allFinite())
-            throw InputError(std::string(kWhere) + ": " + wall + " point " + std::to_string(i) +
-                             " must be finite, got a NaN or infinite coordinate");
-    const Aabb box = BoundsOf(cloud.points);
-    const Eigen::Vector3d origin =
-        box.valid() ? Eigen::Vector3d(box.min.cast<double>()) : Eigen::Vector3d::Zero();
-    return detail::PointGrid(cloud.points, radius, origin);
-}
 
 // Squared coverage radius of every point of one wall.
 std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageParams& params) {
@@ -134,18 +124,12 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                                        const CoverageParams& params) {
     params.Validate();
     ValidateGrid(map.grid, kWhere);
+    detail::RequireRadiusLayers(map, kWhere);
     const std::size_t n = map.grid.size();
-    if (map.thickness.size() != n || map.inner_radius.size() != n || map.outer_radius.size() != n) {
-        throw InputError(std::string(kWhere) +
-                         ": the map needs thickness, inner_radius and outer_radius layers of " +
-                         std::to_string(n) + " pixels, got " + std::to_string(map.thickness.size()) +
-                         ", " + std::to_string(map.inner_radius.size()) + ", " +
-                         std::to_string(map.outer_radius.size()));
-    }
     const bool has_filled = map.filled.size() == n;
     const double radius = params.Radius();
-    const detail::PointGrid inner_grid = MakeGrid(inner_points, radius, "inner");
-    const detail::PointGrid outer_grid = MakeGrid(outer_points, radius, "outer");
+    const detail::PointGrid inner_grid = detail::WallPointGrid(inner_points, radius, kWhere, "inner");
+    const detail::PointGrid outer_grid = detail::WallPointGrid(outer_points, radius, kWhere, "outer");
     const std::vector<float> inner_radii2 = CoverageRadiiSquared(inner_points, params);
     const std::vector<float> outer_radii2 = CoverageRadiiSquared(outer_points, params);
     const MapGrid& g = map.grid;

@@ -10,6 +10,7 @@
 
 #include "pipewall/error.h"
 #include "recon/detail/point_grid.h"
+#include "recon/detail/wall_hits.h"
 
 namespace pipewall {
 
@@ -44,14 +45,7 @@ double SurfaceRadius(const MapGrid& grid, const std::vector<float>& radius, doub
 // The statistics of every measured pixel's hit on one wall.
 std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<float>& radius,
                                    const PointCloud& cloud, double support, const char* wall) {
-    for (std::size_t i = 0; i < cloud.points.size(); ++i)
-        if (!cloud.points[i].allFinite())
-            throw InputError(std::string(kWhere) + ": " + wall + " point " + std::to_string(i) +
-                             " must be finite, got a NaN or infinite coordinate");
-    const Aabb box = BoundsOf(cloud.points);
-    const Eigen::Vector3d origin =
-        box.valid() ? Eigen::Vector3d(box.min.cast<double>()) : Eigen::Vector3d::Zero();
-    const detail::PointGrid grid(cloud.points, support, origin);
+    const detail::PointGrid grid = detail::WallPointGrid(cloud, support, kWhere, wall);
     const MapGrid& g = map.grid;
     // Each point's radial offset from the surface, once: every hit within a support reuses it.
     std::vector<float> offsets(cloud.points.size());
@@ -138,12 +132,8 @@ UncertaintyReport EstimateThicknessSigma(ThicknessMap& map, const PointCloud& in
                                          const UncertaintyParams& params) {
     params.Validate();
     ValidateGrid(map.grid, kWhere);
+    detail::RequireRadiusLayers(map, kWhere);
     const std::size_t n = map.grid.size();
-    if (map.thickness.size() != n || map.inner_radius.size() != n || map.outer_radius.size() != n) {
-        throw InputError(std::string(kWhere) +
-                         ": the map needs thickness, inner_radius and outer_radius layers of " +
-                         std::to_string(n) + " pixels");
-    }
     const std::vector<HitStats> inner = WallHitStats(map, map.inner_radius, inner_points,
                                                      params.inner_support_radius, "inner");
     const std::vector<HitStats> outer = WallHitStats(map, map.outer_radius, outer_points,
