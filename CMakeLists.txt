@@ -12,7 +12,8 @@ endif()
 option(PIPEWALL_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(PIPEWALL_BUILD_BENCHMARKS "Build the Google Benchmark suite" OFF)
 option(PIPEWALL_WERROR "Treat warnings as errors" OFF)
-option(PIPEWALL_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+set(PIPEWALL_SANITIZE OFF CACHE STRING "Sanitizers: ON (AddressSanitizer + UBSan), thread, or OFF")
+option(PIPEWALL_BUILD_FUZZERS "Build the libFuzzer targets (clang)" OFF)
 
 # Every dependency comes from a Debian 12 -dev package; nothing is downloaded.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -38,6 +39,10 @@ if(PIPEWALL_BUILD_TESTS)
     find_package(GTest REQUIRED)
     include(GoogleTest)
     add_subdirectory(tests)
+endif()
+
+if(PIPEWALL_BUILD_FUZZERS)
+    add_subdirectory(fuzz)
 endif()
 
 if(PIPEWALL_BUILD_BENCHMARKS)

@@ -1,4 +1,4 @@
-add_executable(pipewall_cli main.cpp run_command.cpp synth_command.cpp compare_command.cpp
+add_executable(pipewall_cli main.cpp run_command.cpp config_command.cpp synth_command.cpp compare_command.cpp
     filter_sweep_command.cpp stream_command.cpp
     sweep_command.cpp batch_command.cpp)
 set_target_properties(pipewall_cli PROPERTIES OUTPUT_NAME pipewall)

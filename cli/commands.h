@@ -13,6 +13,7 @@ using Action = std::function<int()>;
 constexpr int kExitCheckFailed = 3;
 
 Action AddRunCommand(CLI::App& app);
+Action AddConfigCommand(CLI::App& app);
 Action AddSynthCommand(CLI::App& app);
 Action AddCompareCommand(CLI::App& app);
 Action AddFilterSweepCommand(CLI::App& app);

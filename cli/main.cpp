@@ -3,6 +3,7 @@
 
 #include "commands.h"
 #include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
 #include "pipewall/version.h"
 
 int main(int argc, char** argv) {
@@ -17,6 +18,7 @@ int main(int argc, char** argv) {
         actions[app.get_subcommands({}).at(before)] = std::move(action);
     };
     add(pipewall::cli::AddRunCommand);
+    add(pipewall::cli::AddConfigCommand);
     add(pipewall::cli::AddSynthCommand);
     add(pipewall::cli::AddCompareCommand);
     add(pipewall::cli::AddFilterSweepCommand);
@@ -26,6 +28,7 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddCollectCommand);
 
     CLI11_PARSE(app, argc, argv);
+    pipewall::RemoveTemporariesOnSignals();
     try {
         for (auto& [subcommand, action] : actions) {
             if (subcommand->parsed()) return action();

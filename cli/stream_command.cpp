@@ -4,6 +4,8 @@
 #include <malloc.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
@@ -27,13 +29,28 @@ struct SendOptions {
     double yaw_deg = 0.0;  // camera pose: rotation about the vertical axis, then translation
     std::vector<double> translation = {0.0, 0.0, 0.0};
     bool pcl = false;
+    std::string curve_secret_file;
 };
 
 struct MergeOptions {
     MergerRunParams run;
     int cameras = 1;
     std::string report;
+    double max_message_mb = 16.0;
+    double max_pending_mb = 512.0;
+    std::string curve_secret_file;
+    std::string curve_allow_file;
 };
+
+// The whitespace-separated words of a key file (a key, or a list of them one a line).
+std::vector<std::string> ReadKeys(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw IoError(path + ": cannot open key file");
+    std::vector<std::string> keys;
+    for (std::string key; in >> key;) keys.push_back(key);
+    if (keys.empty()) throw ConfigError(path + ": holds no key, got an empty file");
+    return keys;
+}
 
 // A stream allocates and frees buffers of hundreds of KB (ZeroMQ messages) to tens of MB per
 // frame; glibc would hand them back to the kernel and page-fault them in again every time.
@@ -45,6 +62,9 @@ void KeepFreedMemory() {
 int RunSend(const SendOptions& options) {
     KeepFreedMemory();
     SenderParams params = options.sender;
+    if (!options.curve_secret_file.empty()) {
+        params.curve_secret_key = ReadKeys(options.curve_secret_file).front();
+    }
     for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
     params.codec.codec = ParseFrameCodec(options.codec);
     params.implementation = options.pcl ? FilterImplementation::kPcl : FilterImplementation::kPipewall;
@@ -77,6 +97,14 @@ int RunSend(const SendOptions& options) {
 
 int RunMerge(MergeOptions options) {
     KeepFreedMemory();
+    options.run.max_message_bytes = static_cast<std::size_t>(options.max_message_mb * (1 << 20));
+    options.run.merge.max_pending_bytes = options.max_pending_mb * (1 << 20);
+    if (!options.curve_secret_file.empty()) {
+        options.run.curve_secret_key = ReadKeys(options.curve_secret_file).front();
+    }
+    if (!options.curve_allow_file.empty()) {
+        options.run.curve_allowed_keys = ReadKeys(options.curve_allow_file);
+    }
     options.run.merge.cameras.clear();
     for (int i = 0; i < options.cameras; ++i) options.run.merge.cameras.push_back(i);
     std::uint64_t merged_points = 0;
@@ -94,6 +122,11 @@ int RunMerge(MergeOptions options) {
     json["instants_partial"] = report.instants_partial;
     json["malformed"] = report.malformed;
     json["unknown_camera"] = report.unknown_camera;
+    json["oversized"] = report.oversized;
+    json["out_of_memory"] = report.out_of_memory;
+    json["forced_releases"] = report.forced_releases;
+    json["peak_pending_bytes"] = report.peak_pending_bytes;
+    json["rejected_peers"] = report.rejected_peers;
     json["latency_p50_ms"] = report.LatencyPercentile(50);
     json["latency_p90_ms"] = report.LatencyPercentile(90);
     json["latency_p99_ms"] = report.LatencyPercentile(99);
@@ -114,13 +147,18 @@ int RunMerge(MergeOptions options) {
                   << c.bytes / n << std::setw(7) << ratio << std::setw(11) << c.filter_ms / n
                   << std::setw(11) << c.encode_ms / n << std::setw(11) << c.decode_ms / n << "\n";
         json["cameras"].push_back({{"camera", c.camera_id}, {"received", c.received},
-                                   {"dropped", c.dropped}, {"late", c.late}, {"fps", fps},
+                                   {"dropped", c.dropped}, {"late", c.late},
+                                   {"skewed", c.skewed},
+                                   {"skew_ms", std::isfinite(c.skew_ms) ? nlohmann::json(c.skew_ms)
+                                                                        : nlohmann::json(nullptr)},
+                                   {"fps", fps},
                                    {"bytes_per_frame", c.bytes / n}, {"ratio", ratio},
                                    {"filter_ms", c.filter_ms / n}, {"encode_ms", c.encode_ms / n},
                                    {"decode_ms", c.decode_ms / n}});
     }
     std::cout << "instants complete " << report.instants_complete << ", partial "
               << report.instants_partial << ", malformed " << report.malformed
+              << ", rejected peers " << report.rejected_peers
               << ", latency p50 " << report.LatencyPercentile(50) << " ms, p99 "
               << report.LatencyPercentile(99) << " ms, max " << report.LatencyPercentile(100)
               << " ms, assembly ms/instant "
@@ -173,6 +211,11 @@ Action AddStreamCommand(CLI::App& app) {
         ->capture_default_str();
     s->add_option("--stall-after", send->sender.stall_after, "Fault injection: stall after N frames");
     s->add_option("--stall-s", send->sender.stall_s, "Fault injection: stall length, s");
+    s->add_option("--curve-server", send->sender.curve_server_key,
+                  "CURVE encryption: the merger's public key (Z85; `stream keygen`)");
+    s->add_option("--curve-secret-file", send->curve_secret_file,
+                  "CURVE: file holding this sender's secret key")
+        ->check(CLI::ExistingFile);
 
     auto merge = std::make_shared<MergeOptions>();
     CLI::App* m = cmd->add_subcommand("merge", "Receive, decompress, transform and merge");
@@ -185,7 +228,43 @@ Action AddStreamCommand(CLI::App& app) {
     m->add_option("--idle-s", merge->run.idle_s, "Stop after this long without messages")
         ->capture_default_str();
     m->add_option("--report", merge->report, "Write the figures as JSON here");
-    return [s, send, merge] { return s->parsed() ? RunSend(*send) : RunMerge(*merge); };
+    m->add_option("--fps", merge->run.merge.fps, "The senders' rate (instant = period)")
+        ->capture_default_str();
+    m->add_option("--max-skew-ms", merge->run.merge.max_skew_ms,
+                  "Refuse frames whose instant is further ahead of this clock")
+        ->capture_default_str();
+    m->add_option("--max-message-mb", merge->max_message_mb,
+                  "Drop the connection of a peer sending a larger message")
+        ->capture_default_str();
+    m->add_option("--max-pending-mb", merge->max_pending_mb,
+                  "Decoded frames waiting for their instant, at most")
+        ->capture_default_str();
+    m->add_option("--curve-secret-file", merge->curve_secret_file,
+                  "CURVE encryption: file holding the merger's secret key")
+        ->check(CLI::ExistingFile);
+    m->add_option("--curve-allow", merge->curve_allow_file,
+                  "CURVE: file of the senders' public keys allowed, one a line")
+        ->check(CLI::ExistingFile);
+
+    auto keygen_prefix = std::make_shared<std::string>();
+    CLI::App* k = cmd->add_subcommand("keygen", "Make a CURVE key pair: PREFIX.public, PREFIX.secret");
+    k->add_option("prefix", *keygen_prefix, "Path prefix of the two key files")->required();
+    return [s, m, send, merge, keygen_prefix] {
+        if (s->parsed()) return RunSend(*send);
+        if (m->parsed()) return RunMerge(*merge);
+        const CurveKeyPair pair = MakeCurveKeyPair();
+        OutputTransaction files;
+        files.StageText(*keygen_prefix + ".public", pair.public_key + "\n");
+        files.Stage(*keygen_prefix + ".secret", [&](const std::string& temporary) {
+            std::ofstream(temporary) << pair.secret_key << "\n";
+            // Readable by its owner only, like an ssh key.
+            std::filesystem::permissions(temporary, std::filesystem::perms::owner_read |
+                                                        std::filesystem::perms::owner_write);
+        });
+        files.Commit();
+        std::cout << "public key: " << pair.public_key << "\n";
+        return 0;
+    };
 }
 
 }  // namespace pipewall::cli

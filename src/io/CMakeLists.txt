@@ -2,6 +2,7 @@ pipewall_add_module(io
     SOURCES atomic_file.cpp
             file_hash.cpp
             point_cloud_io.cpp
+            memory_limit.cpp
             mesh_io.cpp
             detail/binary.cpp
             detail/geometry_checks.cpp

@@ -17,6 +17,7 @@
 #include "map/detail/raster.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/memory_limit.h"
 
 namespace pipewall {
 namespace {
@@ -327,7 +328,7 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
                         [&](const std::string& temporary) { WriteExr(temporary, path, map); });
 }
 
-ThicknessMap ReadThicknessExr(const std::string& path) {
+ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
     auto in = OIIO::ImageInput::open(path);
     if (!in) throw IoError(path + ": cannot open as an image: " + detail::OiioError(""));
     if (std::string(in->format_name()) != "openexr") {
@@ -367,6 +368,19 @@ ThicknessMap ReadThicknessExr(const std::string& path) {
 
     const int nch = spec.nchannels;
     const std::size_t n = map.grid.size();
+    // The size comes from the header, which a damaged or hostile file can make anything: the
+    // interleaved pixels and the map's layers (five of floats, three of bytes) are allocated only
+    // within the memory limit.
+    constexpr double kLayerBytesPerPixel = 5 * sizeof(float) + 3;
+    const double bytes = double(n) * (nch * sizeof(float) + kLayerBytesPerPixel);
+    const double limit = MemoryLimitBytes(memory_limit_gib);
+    if (bytes > limit) {
+        throw IoError(path + ": a map of " + std::to_string(map.grid.n_theta) + " x " +
+                      std::to_string(map.grid.n_x) + " pixels and " + std::to_string(nch) +
+                      " channels needs about " + FormatGib(bytes) +
+                      " to read, above the memory limit of " + FormatGib(limit) +
+                      ", got that size from the file's header");
+    }
     std::vector<float> interleaved(n * nch);
     if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, interleaved.data())) {
         throw IoError(path + ": cannot read EXR pixels: " + detail::OiioError(in->geterror()));

@@ -32,7 +32,12 @@ MapGrid GridCovering(double x_min, double x_max, double dx, double dtheta_deg) {
     // Rows at the slice centres, the leftover (< dx) split evenly between both ends; for an
     // exact multiple this is x_min + dx/2.
     grid.x_start = x_min + 0.5 * (x_max - x_min - (grid.n_x - 1) * dx);
-    grid.n_theta = std::max(1, static_cast<int>(std::lround(360.0 / dtheta_deg)));
+    const double columns = std::round(360.0 / dtheta_deg);
+    if (columns > std::numeric_limits<int>::max()) {
+        throw ConfigError("map: dtheta_deg gives more than 2^31 columns (360 / dtheta_deg), got " +
+                          detail::FormatNumber(dtheta_deg));
+    }
+    grid.n_theta = std::max(1, static_cast<int>(columns));
     return grid;
 }
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -87,12 +88,12 @@ class Reader {
     void Field(const std::string& key, T& value) {
         const json* j = Find(key);
         if (!j) return;
+        CheckType(key, *j, value);
         try {
             value = j->template get<T>();
         } catch (const json::exception&) {
             throw ConfigError(Name(key) + ": wrong type, got " + j->dump());
         }
-        CheckIntegral(key, *j, value);
     }
     void Field(const std::string& key, Eigen::Vector3f& value) {
         const json* j = Find(key);
@@ -178,12 +179,31 @@ class Reader {
         const auto it = object_.find(key);
         return it == object_.end() || it->is_null() ? nullptr : &*it;
     }
-    // nlohmann converts 2.5 to an int silently; a count given as 2.5 is a mistake.
+    // nlohmann converts 2.5 and 1e12 to an int and true to a double silently; a count given as
+    // 2.5, a value the field cannot hold or a bool for a number is a mistake.
     template <typename T>
-    void CheckIntegral(const std::string& key, const json& j, const T&) const {
-        if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
-            if (!j.is_number_integer() && !j.is_number_unsigned()) {
+    void CheckType(const std::string& key, const json& j, const T&) const {
+        if constexpr (std::is_same_v<T, bool>) {
+            if (!j.is_boolean()) throw ConfigError(Name(key) + ": must be true or false, got " + j.dump());
+        } else if constexpr (std::is_integral_v<T>) {
+            const bool fits =
+                j.is_number_unsigned()
+                    ? j.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<T>::max())
+                    : j.is_number_integer() && j.get<std::int64_t>() >= std::int64_t(std::numeric_limits<T>::min()) &&
+                          (j.get<std::int64_t>() < 0 ||
+                           std::uint64_t(j.get<std::int64_t>()) <= std::uint64_t(std::numeric_limits<T>::max()));
+            if (!j.is_number_integer()) {
                 throw ConfigError(Name(key) + ": must be an integer, got " + j.dump());
+            }
+            if (!fits) {
+                throw ConfigError(Name(key) + ": must be an integer in [" +
+                                  std::to_string(std::numeric_limits<T>::min()) + ", " +
+                                  std::to_string(std::numeric_limits<T>::max()) + "], got " + j.dump());
+            }
+        } else if constexpr (std::is_floating_point_v<T>) {
+            if (!j.is_number()) throw ConfigError(Name(key) + ": must be a number, got " + j.dump());
+            if (!std::isfinite(j.get<T>())) {
+                throw ConfigError(Name(key) + ": out of range, got " + j.dump());
             }
         }
     }
@@ -358,6 +378,11 @@ void Visit(V& v, OutputConfig& p) {
     v.Field("wall_points", p.wall_points);
 }
 
+template <typename V>
+void Visit(V& v, LimitsConfig& p) {
+    v.Optional("memory_gib", p.memory_gib);
+}
+
 template <typename Struct>
 void Writer::Object(const std::string& key, Struct& value) {
     Writer child(object_[key]);
@@ -430,25 +455,37 @@ void ApplyOverride(json& root, const std::string& override_text, const std::stri
         if (part.empty()) throw ConfigError(source + ": --set " + key + ": empty key part");
         parts.push_back(part);
     }
-    if (parts.size() >= 3 && parts[0] == "filters") {
+    // Walks `parts[first..]` from `node`, creating objects on the way; a part that names a
+    // value, not an object, is the user's mistake, not nlohmann's type_error.
+    const auto set_below = [&](json* node, std::size_t first) {
+        for (std::size_t i = first; i < parts.size(); ++i) {
+            if (!node->is_object()) {
+                throw ConfigError(source + ": --set " + key + ": " +
+                                  (i > 0 ? parts[i - 1] : std::string("the config")) +
+                                  " is not an object, got " + node->dump());
+            }
+            node = &(*node)[parts[i]];
+        }
+        *node = value;
+    };
+    if (parts[0] == "filters" && parts.size() >= 2) {
         const std::string type = "filters." + parts[1];
+        if (parts.size() == 2) {
+            throw ConfigError(source + ": --set " + key + ": name a key of the stage, as in " +
+                              key + ".<key>=value, got " + raw);
+        }
         std::size_t matched = 0;
-        for (auto& stage : root["filters"]) {
-            if (stage.value("type", "") != type) continue;
-            json* node = &stage;
-            for (std::size_t i = 2; i + 1 < parts.size(); ++i) node = &(*node)[parts[i]];
-            (*node)[parts.back()] = value;
-            ++matched;
+        if (root["filters"].is_array()) {
+            for (auto& stage : root["filters"]) {
+                if (!stage.is_object() || stage.value("type", "") != type) continue;
+                set_below(&stage, 2);
+                ++matched;
+            }
         }
         if (!matched) throw ConfigError(source + ": --set " + key + ": no stage of type " + type);
         return;
     }
-    json* node = &root;
-    for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
-        if (!node->is_object()) throw ConfigError(source + ": --set " + key + ": not an object");
-        node = &(*node)[parts[i]];
-    }
-    (*node)[parts.back()] = value;
+    set_below(&root, 0);
 }
 
 }  // namespace
@@ -467,6 +504,7 @@ json ToJson(const PipelineConfig& config) {
     w.Object("hole_filling", copy.hole_filling);
     w.Object("metal_loss", copy.metal_loss);
     w.Object("output", copy.output);
+    w.Object("limits", copy.limits);
     return root;
 }
 
@@ -485,6 +523,7 @@ PipelineConfig FromJson(const json& root, const std::string& source) {
     r.Object("hole_filling", config.hole_filling);
     r.Object("metal_loss", config.metal_loss);
     r.Object("output", config.output);
+    r.Object("limits", config.limits);
     r.RejectUnknown();
     try {
         config.Validate();

@@ -8,6 +8,7 @@
 
 #include "map/detail/compare_json.h"
 #include "pipeline/detail/json_config.h"
+#include "pipeline/detail/scale_guard.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/io/file_hash.h"
@@ -21,6 +22,7 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
+#include "pipewall/memory_limit.h"
 #include "pipewall/map/compare.h"
 #include "pipewall/octree/octree_ray_caster.h"
 #include "pipewall/provenance.h"
@@ -126,6 +128,12 @@ double DefaultMapStep(const PipelineConfig& config, bool from_points) {
     }
     return 0.5;
 }
+
+// Every file a run may write: those this run does not write are an earlier run's and go.
+constexpr const char* kRunOutputNames[] = {
+    "thickness.exr",       "thickness.png",    "summary.json",     "thickness_octree.exr",
+    "octree_minus_embree.exr", "octree_minus_embree.png", "walls.ply", "inner_wall.ply",
+    "outer_wall.ply",      "inner_points.ply", "outer_points.ply"};
 
 // Water mains are tens of mm across and more; a radius of a few mm means metres were given for
 // millimetres, or the pipe axis is not the x axis.
@@ -392,17 +400,14 @@ void MapConfig::Validate() const {
 }
 
 std::vector<FilterStage> PipelineConfig::DefaultFilters() {
-    // 1.2 mm, the top of the paper's 0.8–1.2 mm: each centroid then averages more raw points, and
-    // on the 2M-point synth pipe the thickness RMSE falls from 0.026 mm (1.0 mm leaf) to
-    // 0.020 mm while reconstruction gets faster (benchmarks/results/tuning.md).
-    VoxelGridParams voxel;
-    voxel.leaf_size = 1.2;
+    // The voxel grid's default leaf, 1.2 mm: on the reconstruction issue's 2M-point synth pipe the
+    // thickness RMSE is 0.020 mm against 0.026 mm at 1.0 mm (benchmarks/results/tuning.md).
     // No statistical outlier removal by default: its threshold is global, so it takes the
     // sparse wall points beside a hole or a pipe end first, even at m = 12 (on a held-out synth
     // pipe the sliver between a hole and the end lost its points: 32 pixels unmeasured). Gross
     // outliers go to ROR, debris to the frame's end crop, the wall classification and the sheet
     // filter (benchmarks/results/tuning.md). `filters.sor` is there for the paper's chain.
-    return {MakeFilterStage(voxel), MakeFilterStage(RadiusOutlierParams{})};
+    return {MakeFilterStage(VoxelGridParams{}), MakeFilterStage(RadiusOutlierParams{})};
 }
 
 void PipelineConfig::Validate() const {
@@ -420,6 +425,10 @@ void PipelineConfig::Validate() const {
                           std::to_string(measurement.voxel_resolution));
     }
     map.Validate();
+    if (!std::isnan(limits.memory_gib) && !(limits.memory_gib > 0 && std::isfinite(limits.memory_gib))) {
+        throw ConfigError("limits.memory_gib: must be > 0 or null, got " +
+                          std::to_string(limits.memory_gib));
+    }
     input.Validate();
     frame.Validate();
     hole_filling.params.Validate();
@@ -500,6 +509,17 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     }
     walls.frame_seconds = SecondsSince(t_frame);
     if (progress) progress("frame", 1.0);
+    // The map and the meshes are sized by the settings; both are estimated here, before the
+    // filters, the reconstruction and the rays, so that a run too large for the machine stops
+    // in seconds with the estimate rather than after minutes with an out-of-memory kill.
+    std::vector<const std::vector<Eigen::Vector3f>*> placed;
+    for (const auto& cloud : clouds) placed.push_back(&cloud.cloud.points);
+    for (const TriangleMesh* mesh : meshes) placed.push_back(&mesh->vertices);
+    walls.scale.limit_bytes = MemoryLimitBytes(config.limits.memory_gib);
+    walls.scale.input_points = static_cast<double>(walls.input_points);
+    for (const TriangleMesh* mesh : meshes) walls.scale.vertices += double(mesh->vertices.size());
+    detail::CheckMapScale(config, detail::MeasureExtent(placed),
+                          DefaultMapStep(config, walls.from_points), walls.scale);
     if (!walls.from_points) return walls;
 
     if (progress) progress("filters", 0.0);
@@ -516,6 +536,9 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         filtered.push_back(std::move(result.cloud));
     }
     if (progress) progress("filters", 1.0);
+    std::vector<const std::vector<Eigen::Vector3f>*> surfaces;
+    for (const PointCloud& wall : filtered) surfaces.push_back(&wall.points);
+    detail::CheckReconstructionScale(config, detail::MeasureExtent(surfaces), walls.scale);
     const auto t_recon = Clock::now();
     if (walls.walls_given) {
         for (const PointCloud& wall : filtered) {
@@ -582,6 +605,8 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     const bool from_points = walls.from_points;
     json stages = PreparationStagesJson(walls);
     const MapGrid grid = ResolveMapGrid(config, walls);
+    ScaleEstimate scale = walls.scale;
+    detail::CheckMapGrid(config, grid, scale);
 
     auto t = Clock::now();
     progress("measure", 0.0);
@@ -829,6 +854,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
           {"n_x", grid.n_x},
           {"n_theta", grid.n_theta},
           {"dtheta_deg", grid.dtheta() * 180.0 / M_PI}}},
+        {"scale_estimate", detail::ScaleEstimateJson(scale)},
         {"stages", stages},
         {"coverage", coverage_summary},
         {"octree_vs_embree", octree_summary},
@@ -849,6 +875,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"provenance", ProvenanceJson(options.inputs, wall_start)},
     };
     outputs.StageText(report.summary_path, summary.dump(2) + "\n");
+    for (const char* name : kRunOutputNames) outputs.RemoveStale((out / name).string());
     outputs.Commit();
     report.frame = walls.frame;
     report.warnings = walls.warnings;

@@ -359,7 +359,11 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
                                            ? (organized ? (pixels + 7) / 8 : 0) +
                                                  12 * pixels  // upper bound for organized frames
                                            : 2 * pixels;
-    if (h.raw_size > expected_raw ||
+    // An organized point payload is the validity mask, then 12 bytes a valid point: the mask is
+    // read before the points are counted, so it must be there in full.
+    const std::uint64_t mask_size = organized && codec == FrameCodec::kPointsZstd ? (pixels + 7) / 8 : 0;
+    if (h.raw_size > expected_raw || h.raw_size < mask_size ||
+        (h.raw_size - mask_size) % 12 != 0 ||
         (codec != FrameCodec::kPointsZstd && h.raw_size != expected_raw) ||
         (codec == FrameCodec::kPointsZstd && !organized && h.raw_size != expected_raw)) {
         Malformed("raw size " + std::to_string(h.raw_size) + " impossible for the frame, got " +
@@ -405,7 +409,7 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
         raw.resize(h.raw_size);
         decompress(raw.data(), raw.size());
         constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-        const std::size_t mask_bytes = organized ? (pixels + 7) / 8 : 0;
+        const std::size_t mask_bytes = mask_size;
         std::size_t valid = pixels;
         if (organized) {
             valid = 0;

@@ -6,7 +6,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <optional>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -23,6 +26,10 @@ std::vector<std::uint32_t> Sorted(std::vector<std::uint32_t> ids) {
 }
 
 double MsBetween(std::int64_t from_ns, std::int64_t to_ns) { return (to_ns - from_ns) * 1e-6; }
+
+// Instant s of a rig at `fps` is the system-clock period starting at s × this, ns: senders stamp
+// it and the merger checks it against its clock with the same rounding.
+std::int64_t InstantPeriodNs(double fps) { return static_cast<std::int64_t>(std::llround(1e9 / fps)); }
 
 // Writes pose · p of the frame's finite points to `out`, in pixel order. Depth-coded frames are
 // back-projected and moved in one pass: p = z·ray with ray = ((u - cx)/fx, (v - cy)/fy, 1) as in
@@ -73,10 +80,18 @@ void MergerParams::Validate() const {
     if (std::adjacent_find(ids.begin(), ids.end()) != ids.end()) {
         throw ConfigError("stream.merge: camera ids must be distinct, got a duplicate");
     }
-    if (!(timeout_ms > 0.0) || !std::isfinite(timeout_ms)) {
+    const auto positive = [](const char* key, double value) {
+        if (value > 0.0 && std::isfinite(value)) return;
         std::ostringstream message;
-        message << "stream.merge: timeout_ms must be > 0, got " << timeout_ms;
+        message << "stream.merge: " << key << " must be > 0, got " << value;
         throw ConfigError(message.str());
+    };
+    positive("timeout_ms", timeout_ms);
+    positive("fps", fps);
+    positive("max_skew_ms", max_skew_ms);
+    positive("max_pending_bytes", max_pending_bytes);
+    if (max_pending_instants < 1) {
+        throw ConfigError("stream.merge: max_pending_instants must be >= 1, got 0");
     }
 }
 
@@ -129,12 +144,17 @@ std::vector<MergedInstant> Merger::AcceptAll(
     for (auto& frame : decoded) frame = TakeSpare();
     std::vector<char> ok(n, 0);
     std::vector<double> decode_ms(n, 0.0);
+    std::vector<char> out_of_memory(n, 0);
     const auto decode = [&](std::size_t i) {
         const auto start = std::chrono::steady_clock::now();
         try {
             DecodeFrame(messages[i].first, messages[i].second, decoded[i], false);
             ok[i] = 1;
         } catch (const IoError&) {
+        } catch (const std::bad_alloc&) {
+            // One message's failure, not the merger's: the others of the batch still merge.
+            out_of_memory[i] = 1;
+            decoded[i] = DecodedFrame{};
         }
         decode_ms[i] = std::chrono::duration<double, std::milli>(
                            std::chrono::steady_clock::now() - start)
@@ -148,12 +168,16 @@ std::vector<MergedInstant> Merger::AcceptAll(
     std::vector<MergedInstant> released;
     for (std::size_t i = 0; i < n; ++i) {
         if (!ok[i]) {
-            ++report_.malformed;
+            ++(out_of_memory[i] ? report_.out_of_memory : report_.malformed);
             GiveBack(std::move(decoded[i]));
             continue;
         }
-        for (auto& instant : File(std::move(decoded[i]), decode_ms[i], now_ns)) {
-            released.push_back(std::move(instant));
+        try {
+            for (auto& instant : File(std::move(decoded[i]), decode_ms[i], now_ns)) {
+                released.push_back(std::move(instant));
+            }
+        } catch (const std::bad_alloc&) {
+            ++report_.out_of_memory;
         }
     }
     return released;
@@ -169,10 +193,26 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
         return {};
     }
     CameraStats& stats = StatsOf(camera);
+    const std::uint64_t sequence = decoded.frame.sequence;
+    // Checked before the frame's counters count: a frame from the far future says nothing true.
+    const double skew_ms =
+        (double(sequence) * double(InstantPeriodNs(params_.fps)) - double(now_ns)) * 1e-6;
+    if (skew_ms > params_.max_skew_ms) {
+        ++stats.skewed;
+        GiveBack(std::move(decoded));
+        return {};
+    }
+    stats.skew_ms = skew_ms;
+    const double bytes = double(decoded.frame.points.size()) * sizeof(Eigen::Vector3f) +
+                         double(decoded.depth.depth_mm.size()) * sizeof(std::uint16_t);
+    if (bytes > params_.max_pending_bytes) {
+        ++report_.oversized;
+        GiveBack(std::move(decoded));
+        return {};
+    }
     if (stats.first_attempted == 0) stats.first_attempted = decoded.stamp.frames_attempted;
     stats.last_attempted = std::max(stats.last_attempted, decoded.stamp.frames_attempted);
     if (decoded.stamp.last) finished_.insert(camera);
-    const std::uint64_t sequence = decoded.frame.sequence;
     if (absent_.erase(camera)) {
         report_.events.push_back("camera " + std::to_string(camera) + " back at instant " +
                                  std::to_string(sequence));
@@ -182,13 +222,23 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
         GiveBack(std::move(decoded));
         return {};
     }
-    Pending& pending = pending_[sequence];
-    if (pending.frames.empty()) pending.first_arrival_ns = now_ns;
-    if (pending.frames.count(camera)) {
+    const auto existing = pending_.find(sequence);
+    if (existing != pending_.end() && existing->second.frames.count(camera)) {
         ++stats.late;  // a duplicate of an instant already filed
         GiveBack(std::move(decoded));
         return {};
     }
+    std::vector<MergedInstant> released = MakeRoom(bytes, existing == pending_.end(), now_ns);
+    if (released_any_ && sequence <= released_up_to_) {
+        ++stats.late;  // its own instant was among those released to make room
+        GiveBack(std::move(decoded));
+        return released;
+    }
+    Pending& pending = pending_[sequence];
+    if (pending.frames.empty()) pending.first_arrival_ns = now_ns;
+    pending.bytes += bytes;
+    pending_bytes_ += bytes;
+    report_.peak_pending_bytes = std::max(report_.peak_pending_bytes, pending_bytes_);
     ++stats.received;
     const std::int64_t capture = decoded.frame.capture_ns;
     if (stats.received == 1 || capture < stats.first_capture_ns) stats.first_capture_ns = capture;
@@ -198,8 +248,22 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
     stats.encode_ms += decoded.encode_us * 1e-3;
     stats.decode_ms += decode_ms;
     pending.frames.emplace(camera, std::move(decoded));
-    if (!IsComplete(pending)) return {};
-    return ReleaseUpTo(sequence, now_ns, false);
+    if (!IsComplete(pending)) return released;
+    for (auto& instant : ReleaseUpTo(sequence, now_ns, false)) released.push_back(std::move(instant));
+    return released;
+}
+
+std::vector<MergedInstant> Merger::MakeRoom(double bytes, bool new_instant, std::int64_t now_ns) {
+    std::vector<MergedInstant> released;
+    while (!pending_.empty() &&
+           (pending_bytes_ + bytes > params_.max_pending_bytes ||
+            (new_instant && pending_.size() >= params_.max_pending_instants))) {
+        ++report_.forced_releases;
+        for (auto& instant : ReleaseUpTo(pending_.begin()->first, now_ns, false)) {
+            released.push_back(std::move(instant));
+        }
+    }
+    return released;
 }
 
 std::vector<MergedInstant> Merger::ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
@@ -207,7 +271,15 @@ std::vector<MergedInstant> Merger::ReleaseUpTo(std::uint64_t sequence, std::int6
     std::vector<MergedInstant> released;
     while (!pending_.empty() && pending_.begin()->first <= sequence) {
         auto node = pending_.extract(pending_.begin());
-        released.push_back(Release(node.key(), node.mapped(), now_ns, mark_absent));
+        pending_bytes_ -= node.mapped().bytes;
+        try {
+            released.push_back(Release(node.key(), node.mapped(), now_ns, mark_absent));
+        } catch (const std::bad_alloc&) {
+            // The instant's cloud did not fit: it is lost, the merger and the next ones are not.
+            ++report_.out_of_memory;
+            released_any_ = true;
+            released_up_to_ = std::max(released_up_to_, node.key());
+        }
     }
     return released;
 }
@@ -315,23 +387,141 @@ void Merger::Recycle(MergedInstant&& instant) {
 
 bool Merger::AllFinished() const { return finished_.size() == params_.cameras.size(); }
 
+namespace {
+
+void CheckCurveKey(const std::string& key, const char* where) {
+    std::uint8_t binary[32];
+    if (key.size() != 40 || zmq_z85_decode(binary, key.c_str()) == nullptr) {
+        throw ConfigError(std::string(where) + " must be a Z85 CURVE key of 40 characters, got " +
+                          std::to_string(key.size()) + " characters");
+    }
+}
+
+std::string Z85(const std::uint8_t* binary) {
+    char text[41];
+    zmq_z85_encode(text, binary, 32);
+    return text;
+}
+
+// The merger's side of ZeroMQ's authentication protocol (ZAP, RFC 27): libzmq asks, for every
+// CURVE handshake, whether the peer's public key may connect.
+void AnswerZap(zmq::socket_t& zap, const std::set<std::string>& allowed) {
+    std::vector<zmq::message_t> request;
+    for (bool more = true; more;) {
+        zmq::message_t frame;
+        if (!zap.recv(frame, zmq::recv_flags::dontwait)) return;
+        more = frame.more();
+        request.push_back(std::move(frame));
+    }
+    // version, request id, domain, address, identity, mechanism, credentials...
+    const bool known = request.size() >= 7 && request[5].to_string() == "CURVE" &&
+                       request[6].size() == 32 &&
+                       allowed.count(Z85(static_cast<const std::uint8_t*>(request[6].data())));
+    const std::string id = request.size() > 1 ? request[1].to_string() : "";
+    const std::string status = known ? "200" : "400";
+    const std::string text = known ? "OK" : "key not allowed";
+    zap.send(zmq::buffer(std::string("1.0")), zmq::send_flags::sndmore);
+    zap.send(zmq::buffer(id), zmq::send_flags::sndmore);
+    zap.send(zmq::buffer(status), zmq::send_flags::sndmore);
+    zap.send(zmq::buffer(text), zmq::send_flags::sndmore);
+    zap.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);
+    zap.send(zmq::buffer(std::string()), zmq::send_flags::none);
+}
+
+// Reads the socket monitor's events; returns how many were failed handshakes.
+std::uint64_t CountFailedHandshakes(zmq::socket_t& monitor) {
+    std::uint64_t failed = 0;
+    for (;;) {
+        zmq::message_t event;
+        if (!monitor.recv(event, zmq::recv_flags::dontwait)) return failed;
+        std::uint16_t code = 0;
+        if (event.size() >= sizeof code) std::memcpy(&code, event.data(), sizeof code);
+        failed += (code & (ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
+                           ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)) != 0;
+        while (event.more() && monitor.recv(event, zmq::recv_flags::dontwait)) {
+        }
+    }
+}
+
+}  // namespace
+
+CurveKeyPair MakeCurveKeyPair() {
+    char public_key[41], secret_key[41];
+    if (zmq_curve_keypair(public_key, secret_key) != 0) {
+        throw IoError(std::string("stream: cannot make a CURVE key pair, got ") +
+                      zmq_strerror(zmq_errno()));
+    }
+    return {public_key, secret_key};
+}
+
+std::string CurvePublicKey(const std::string& secret_key) {
+    CheckCurveKey(secret_key, "stream: curve secret key");
+    char public_key[41];
+    if (zmq_curve_public(public_key, secret_key.c_str()) != 0) {
+        throw IoError(std::string("stream: cannot derive a CURVE public key, got ") +
+                      zmq_strerror(zmq_errno()));
+    }
+    return public_key;
+}
+
 MergerReport RunMerger(const MergerRunParams& params,
                        const std::function<void(const MergedInstant&)>& on_release,
                        const std::atomic<bool>* stop) {
     if (!(params.idle_s > 0.0)) {
         throw ConfigError("stream.merge: idle_s must be > 0, got " + std::to_string(params.idle_s));
     }
+    if (params.max_message_bytes == 0 ||
+        params.max_message_bytes > std::size_t(std::numeric_limits<std::int64_t>::max())) {
+        throw ConfigError("stream.merge: max_message_bytes must be > 0, got " +
+                          std::to_string(params.max_message_bytes));
+    }
+    if (params.receive_queue < 1) {
+        throw ConfigError("stream.merge: receive_queue must be >= 1, got " +
+                          std::to_string(params.receive_queue));
+    }
+    const bool curve = !params.curve_secret_key.empty();
+    if (curve) CheckCurveKey(params.curve_secret_key, "stream.merge: curve_secret_key");
+    if (!curve && !params.curve_allowed_keys.empty()) {
+        throw ConfigError("stream.merge: curve_allowed_keys needs curve_secret_key, got none");
+    }
+    std::set<std::string> allowed;
+    for (const auto& key : params.curve_allowed_keys) {
+        CheckCurveKey(key, "stream.merge: curve_allowed_keys");
+        allowed.insert(key);
+    }
     Merger merger(params.merge);
     zmq::context_t context(1);
+    // The ZAP handler must be bound before the socket it authenticates for.
+    std::optional<zmq::socket_t> zap;
+    if (!allowed.empty()) {
+        zap.emplace(context, zmq::socket_type::rep);
+        zap->set(zmq::sockopt::linger, 0);
+        zap->bind("inproc://zeromq.zap.01");
+    }
     zmq::socket_t socket(context, zmq::socket_type::pull);
     socket.set(zmq::sockopt::linger, 0);
-    socket.set(zmq::sockopt::rcvhwm, 1000);
+    socket.set(zmq::sockopt::rcvhwm, params.receive_queue);
+    socket.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(params.max_message_bytes));
+    if (curve) {
+        socket.set(zmq::sockopt::curve_server, true);
+        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
+    }
+    zmq::socket_t monitor(context, zmq::socket_type::pair);
+    if (zmq_socket_monitor(socket.handle(), "inproc://pipewall.merge.monitor",
+                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL |
+                               ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
+                               ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) != 0) {
+        throw IoError(std::string("stream.merge: cannot monitor the socket, got ") +
+                      zmq_strerror(zmq_errno()));
+    }
+    monitor.connect("inproc://pipewall.merge.monitor");
     try {
         socket.bind(params.bind);
     } catch (const zmq::error_t& e) {
         throw IoError("stream.merge: cannot bind " + params.bind + ", got " + e.what());
     }
     if (params.on_bound) params.on_bound(socket.get(zmq::sockopt::last_endpoint));
+    std::uint64_t rejected_peers = 0;
     const auto deliver = [&](std::vector<MergedInstant> instants) {
         for (auto& instant : instants) {
             if (on_release) on_release(instant);
@@ -347,8 +537,12 @@ MergerReport RunMerger(const MergerRunParams& params,
         if (merger.AllFinished()) break;
         const std::int64_t deadline = merger.NextDeadline();
         const long wait_ms = std::clamp<std::int64_t>((deadline - now) / 1'000'000 + 1, 0, 50);
-        zmq::pollitem_t item{static_cast<void*>(socket), 0, ZMQ_POLLIN, 0};
-        zmq::poll(&item, 1, std::chrono::milliseconds(wait_ms));
+        std::vector<zmq::pollitem_t> items = {{socket.handle(), 0, ZMQ_POLLIN, 0},
+                                              {monitor.handle(), 0, ZMQ_POLLIN, 0}};
+        if (zap) items.push_back({zap->handle(), 0, ZMQ_POLLIN, 0});
+        zmq::poll(items, std::chrono::milliseconds(wait_ms));
+        if (zap) AnswerZap(*zap, allowed);
+        rejected_peers += CountFailedHandshakes(monitor);
         // Drain what is queued (up to a round of frames per camera) and decode it concurrently.
         const std::size_t batch = 2 * params.merge.cameras.size();
         std::vector<zmq::message_t> messages(batch);
@@ -368,7 +562,9 @@ MergerReport RunMerger(const MergerRunParams& params,
         deliver(merger.Poll(NowNs()));
     }
     deliver(merger.Flush(NowNs()));
+    rejected_peers += CountFailedHandshakes(monitor);
     MergerReport report = merger.report();
+    report.rejected_peers = rejected_peers;
     for (auto& stats : report.cameras) {
         const std::uint64_t attempted =
             stats.last_attempted == 0 ? 0 : stats.last_attempted - stats.first_attempted + 1;
@@ -388,6 +584,14 @@ void SenderParams::Validate() const {
     if (frames == 0) fail("frames must be > 0", 0);
     if (send_queue < 1) fail("send_queue must be >= 1", send_queue);
     if (!(stall_s >= 0.0)) fail("stall_s must be >= 0", stall_s);
+    if (curve_server_key.empty() != curve_secret_key.empty()) {
+        throw ConfigError("stream.send: CURVE needs both curve_server_key and curve_secret_key, "
+                          "got one");
+    }
+    if (!curve_server_key.empty()) {
+        CheckCurveKey(curve_server_key, "stream.send: curve_server_key");
+        CheckCurveKey(curve_secret_key, "stream.send: curve_secret_key");
+    }
     codec.Validate();
 }
 
@@ -457,12 +661,17 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     zmq::socket_t socket(context, zmq::socket_type::push);
     socket.set(zmq::sockopt::sndhwm, params.send_queue);
     socket.set(zmq::sockopt::linger, 500);  // lets the last frames leave, bounded
+    if (!params.curve_server_key.empty()) {
+        socket.set(zmq::sockopt::curve_serverkey, params.curve_server_key);
+        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
+        socket.set(zmq::sockopt::curve_publickey, CurvePublicKey(params.curve_secret_key));
+    }
     try {
         socket.connect(params.connect);
     } catch (const zmq::error_t& e) {
         throw IoError("stream.send: cannot connect " + params.connect + ", got " + e.what());
     }
-    const std::int64_t period_ns = static_cast<std::int64_t>(std::llround(1e9 / params.fps));
+    const std::int64_t period_ns = InstantPeriodNs(params.fps);
     SenderReport report;
     // Reused every frame: fresh megabyte buffers would page-fault on every frame.
     Frame frame;

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
 #include <sys/wait.h>
 
 #include "pipewall/io/mesh_io.h"
@@ -129,6 +131,132 @@ TEST_F(Cli, ScanThatIsNotAPipeIsRefusedWithItsReason) {
 TEST_F(Cli, RealKinectSceneIsRefusedWithItsReason) {
     ExpectCleanFailure(std::string(PIPEWALL_REAL_DATA_DIR) + "/mosd-cylindric/learn33.pcd",
                        "not a pipe");
+}
+
+// Issue 13's reproductions on the bundled sample: each ended in "unexpected failure" (exit 2),
+// grew until it was killed, or (dtheta) exited 0 with a one-column map. Now: one error line
+// naming the key, exit 1, no output.
+TEST_F(Cli, OverridesTheSampleCannotAffordFailWithTheKeyAndNoOutput) {
+    const std::string sample = std::string(PIPEWALL_SAMPLES_DIR) + "/pipe_scan.ply";
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {"filters.voxelgrid=1", "config: --set filters.voxelgrid: name a key of the stage"},
+        {"reconstruction.grid_resolution=200000", "reconstruction.grid_resolution: marching cubes"},
+        {"map.dx=0.00001", "map.dx: a map of "},
+        {"map.dtheta_deg=1e-7", "map.dtheta_deg: a map of "},
+        {"filters.voxelgrid.leaf_size=true",
+         "config: filters[0] (filters.voxelgrid).leaf_size: must be a number, got true"},
+    };
+    for (const auto& [override_text, expected] : cases) {
+        const CommandResult r = RunCli("run " + sample + " -o " + Path("out") + " --set " + override_text);
+        EXPECT_EQ(r.exit_code, 1) << override_text << ": " << r.output;
+        EXPECT_EQ(r.output.rfind("error: " + expected, 0), 0u) << r.output;
+        EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+        EXPECT_EQ(FilesIn(Path("out")), 0u) << override_text;
+    }
+}
+
+// The README's configuration table states each default as the JSON value that
+// `pipewall config --defaults` prints; `null` is "derived from the data".
+TEST_F(Cli, ReadmeConfigurationTableMatchesTheDefaults) {
+    const CommandResult defaults_run = RunCli("config --defaults");
+    ASSERT_EQ(defaults_run.exit_code, 0) << defaults_run.output;
+    const nlohmann::json defaults = nlohmann::json::parse(defaults_run.output);
+    // Every stage type's own defaults, for the filters.<type>.<key> rows.
+    const std::string stages = WriteText(
+        "stages.json",
+        R"({"filters": [{"type": "filters.crop"}, {"type": "filters.passthrough"},
+            {"type": "filters.voxelgrid"}, {"type": "filters.ror"}, {"type": "filters.sor"}]})");
+    const CommandResult stages_run = RunCli("config --config " + stages);
+    ASSERT_EQ(stages_run.exit_code, 0) << stages_run.output;
+    const nlohmann::json stage_list = nlohmann::json::parse(stages_run.output)["filters"];
+
+    std::ifstream in(PIPEWALL_README_PATH);
+    const std::string readme((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t section = readme.find("\n## Configuration\n");
+    ASSERT_NE(section, std::string::npos);
+    const std::size_t section_end = readme.find("\n## ", section + 1);
+    std::istringstream table(readme.substr(section, section_end - section));
+    std::set<std::string> sections_named;
+    std::size_t rows = 0;
+    for (std::string line; std::getline(table, line);) {
+        if (line.rfind("| `", 0) != 0) continue;
+        // Cells split at '|' not escaped as '\|'.
+        std::vector<std::string> cells(1);
+        for (std::size_t i = 1; i < line.size(); ++i) {
+            if (line[i] == '|' && line[i - 1] != '\\') {
+                cells.emplace_back();
+            } else {
+                cells.back() += line[i];
+            }
+        }
+        ASSERT_GE(cells.size(), 3u) << line;
+        const auto trim = [](std::string text) {
+            text.erase(0, text.find_first_not_of(' '));
+            text.erase(text.find_last_not_of(' ') + 1);
+            return text;
+        };
+        std::vector<std::string> keys;
+        for (std::size_t at = cells[0].find('`'); at != std::string::npos;) {
+            const std::size_t close = cells[0].find('`', at + 1);
+            std::string key = cells[0].substr(at + 1, close - at - 1);
+            if (key.front() == '.') key = keys.back().substr(0, keys.back().rfind('.')) + key;
+            keys.push_back(key);
+            at = cells[0].find('`', close + 1);
+        }
+        const std::string default_cell = trim(cells[1]);
+        ++rows;
+        const auto resolve = [&](const std::string& key) -> nlohmann::json {
+            std::vector<std::string> parts;
+            std::istringstream dotted(key);
+            for (std::string part; std::getline(dotted, part, '.');) parts.push_back(part);
+            if (key == "filters") {
+                nlohmann::json types = nlohmann::json::array();
+                for (const auto& stage : defaults["filters"]) types.push_back(stage["type"]);
+                return types;
+            }
+            const nlohmann::json* node = &defaults;
+            std::size_t first = 0;
+            if (parts[0] == "filters") {
+                node = nullptr;
+                for (const auto& stage : stage_list) {
+                    if (stage["type"] == "filters." + parts[1]) node = &stage;
+                }
+                first = 2;
+            }
+            for (std::size_t i = first; node && i < parts.size(); ++i) {
+                if (parts[i] == "*") break;
+                node = node->is_object() && node->contains(parts[i]) ? &(*node)[parts[i]] : nullptr;
+            }
+            return node ? *node : nlohmann::json("<missing>");
+        };
+        for (const auto& key : keys) {
+            sections_named.insert(key.substr(0, key.find('.')));
+            EXPECT_NE(resolve(key), nlohmann::json("<missing>")) << "README names an unknown key " << key;
+        }
+        if (default_cell.rfind("see ", 0) == 0) {
+            for (const auto& key : keys) {
+                EXPECT_EQ(key.substr(key.size() - 2), ".*") << "only wildcard rows may say 'see': " << line;
+            }
+            continue;
+        }
+        std::vector<std::string> values;
+        for (std::size_t at = 0;;) {
+            const std::size_t slash = default_cell.find(" / ", at);
+            values.push_back(default_cell.substr(at, slash - at));
+            if (slash == std::string::npos) break;
+            at = slash + 3;
+        }
+        ASSERT_EQ(values.size(), keys.size()) << line;
+        for (std::size_t k = 0; k < keys.size(); ++k) {
+            const nlohmann::json stated = nlohmann::json::parse(values[k], nullptr, false);
+            ASSERT_FALSE(stated.is_discarded()) << "not a JSON value: " << values[k] << " in " << line;
+            EXPECT_EQ(stated, resolve(keys[k])) << keys[k] << " in the README: " << line;
+        }
+    }
+    EXPECT_GT(rows, 15u);
+    for (const auto& [name, value] : defaults.items()) {
+        EXPECT_TRUE(sections_named.count(name)) << "the README's table has no row for section " << name;
+    }
 }
 
 SynthParams SmallPipe() {

@@ -169,7 +169,9 @@ TEST(OutlierRemoval, AutoMeanKIsReportedAndRemovesArtefacts) {
     VoxelGridParams voxel;
     voxel.leaf_size = 1.0;
     const PointCloud cloud = VoxelDownsample(test::MakeNoisyPipe(120000, 9), voxel).cloud;
-    const FilterResult ours = RemoveStatisticalOutliers(cloud, StatisticalOutlierParams{});
+    StatisticalOutlierParams params;
+    params.multiplier = 2.0;  // PDAL's m, which removes the artefacts of this cloud
+    const FilterResult ours = RemoveStatisticalOutliers(cloud, params);
     const auto k_at = ours.detail.find("mean_k=");
     ASSERT_NE(k_at, std::string::npos) << ours.detail;
     const int mean_k = std::stoi(ours.detail.substr(k_at + 7));

@@ -4,6 +4,6 @@
 # the project enables the C language).
 find_library(PIPEWALL_PCL_IO_LIBRARY pcl_io REQUIRED)
 pipewall_add_tests(io
-    SOURCES point_cloud_io_test.cpp mesh_io_test.cpp
+    SOURCES atomic_file_test.cpp point_cloud_io_test.cpp mesh_io_test.cpp
     DEPS pipewall_io ${PIPEWALL_PCL_IO_LIBRARY} pcl_common)
 target_include_directories(pipewall_io_tests SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

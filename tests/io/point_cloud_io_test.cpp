@@ -598,6 +598,38 @@ TEST(PointCloudIoErrors, InconsistentPcdHeaders) {
     }
 }
 
+// Issue 13: SIZE x COUNT wrapped around 2^64, so that the record was 4 bytes and y lay 4 bytes
+// before it, in the header; the reader took its coordinates from there.
+TEST(PointCloudIoErrors, PcdRecordSizesThatOverflowAreABadHeader) {
+    TempDir dir;
+    const std::string wrapped = dir.File("wrapped.pcd");
+    std::string bytes =
+        "VERSION 0.7\nFIELDS x a y z\nSIZE 4 8 4 4\nTYPE F F F F\n"
+        "COUNT 1 2305843009213693951 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n";
+    AppendBinary(bytes, 1.0f);
+    AppendBinary(bytes, 2.0f);
+    WriteBytes(wrapped, bytes);
+    ExpectThrowWithMessage<IoError>(
+        [&] { ReadPointCloud(wrapped); }, wrapped,
+        {"field 'a': SIZE 8 x COUNT 2305843009213693951 makes a point record over 1048576 bytes",
+         "bad header"});
+
+    // The same limit holds for the sum of fields that are each small enough.
+    const std::string many = dir.File("many.pcd");
+    WriteBytes(many,
+               "VERSION 0.7\nFIELDS x a b y z\nSIZE 4 8 8 4 4\nTYPE F F F F F\n"
+               "COUNT 1 100000 100000 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 0\n");
+    ExpectThrowWithMessage<IoError>([&] { ReadPointCloud(many); }, many,
+                                    {"field 'b': SIZE 8 x COUNT 100000", "bad header"});
+
+    const std::string huge_grid = dir.File("huge_grid.pcd");
+    WriteBytes(huge_grid,
+               "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4294967296\n"
+               "HEIGHT 4294967296\nDATA ascii\n");
+    ExpectThrowWithMessage<IoError>([&] { ReadPointCloud(huge_grid); }, huge_grid,
+                                    {"WIDTH x HEIGHT overflows, got 4294967296 x 4294967296"});
+}
+
 TEST(PointCloudIoErrors, NonFiniteAndEmptyPcd) {
     TempDir dir;
     // Height 1: a NaN is not a missing return of an organized grid but bad data.

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -178,6 +179,53 @@ TEST(ThicknessExr, ForeignExrLacksGridOrThickness) {
     const std::string no_thickness = dir.File("no_thickness.exr");
     write(no_thickness, {"R", "G", "B"}, true);
     ExpectIoErrorNaming(no_thickness, "thickness");
+}
+
+// Issue 13: the reader allocated width x height x channels as the header said. This header says
+// 10^7 x 1000 pixels (240 GB to read) in a file of a few hundred KB.
+TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocating) {
+    TempDir dir;
+    const std::string path = dir.File("hostile.exr");
+    constexpr int kWidth = 10'000'000;
+    OIIO::ImageSpec spec(kWidth, 1, 1, OIIO::TypeDesc::FLOAT);
+    spec.channelnames = {"thickness"};
+    spec.attribute("compression", "zip");
+    spec.attribute("pipewall:x_start", "0");
+    spec.attribute("pipewall:dx", "1");
+    spec.attribute("pipewall:n_theta", std::to_string(kWidth));
+    {
+        std::vector<float> pixels(kWidth, 1.0f);
+        auto out = OIIO::ImageOutput::create(path);
+        ASSERT_TRUE(out && out->open(path, spec) &&
+                    out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) && out->close());
+    }
+    std::ifstream in(path, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    // dataWindow is a box2i: name, type, a 4-byte size, then xMin yMin xMax yMax.
+    const std::string window = std::string("dataWindow") + '\0' + "box2i" + '\0';
+    const std::size_t at = bytes.find(window);
+    ASSERT_NE(at, std::string::npos);
+    const std::int32_t y_max = 999;
+    std::memcpy(&bytes[at + window.size() + 4 + 12], &y_max, sizeof y_max);
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ReadThicknessExr(path);
+        ADD_FAILURE() << "read";
+    } catch (const IoError& e) {
+        const std::string what = e.what();
+        EXPECT_EQ(what.rfind(path + ": a map of 10000000 x 1000 pixels and 1 channels needs about "
+                                    "224 GiB to read, above the memory limit of ",
+                             0),
+                  0u)
+            << what;
+        EXPECT_NE(what.find(", got that size from the file's header"), std::string::npos) << what;
+    }
+    // The same limit, given explicitly, refuses an ordinary map.
+    const std::string small = dir.File("small.exr");
+    WriteThicknessExr(small, FullMap());
+    EXPECT_THROW(ReadThicknessExr(small, 1e-6), IoError);
+    EXPECT_NO_THROW(ReadThicknessExr(small, 1.0));
 }
 
 TEST(ThicknessExr, UnwritablePathIsIoErrorNamingFile) {

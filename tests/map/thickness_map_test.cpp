@@ -46,6 +46,13 @@ TEST(GridCovering, RejectsBadSteps) {
     EXPECT_THROW(GridCovering(0, 10, 1, 0), ConfigError);
     EXPECT_THROW(GridCovering(0, 0.4, 0.5, 1), ConfigError);
     EXPECT_THROW(GridCovering(0, NAN, 0.5, 1), ConfigError);
+    // Issue 13: 360 / 1e-7 = 3.6e9 columns overflowed the int cast and gave a 1-column grid.
+    try {
+        GridCovering(0, 10, 0.5, 1e-7);
+        ADD_FAILURE() << "accepted";
+    } catch (const ConfigError& e) {
+        EXPECT_STREQ(e.what(), "map: dtheta_deg gives more than 2^31 columns (360 / dtheta_deg), got 1e-07");
+    }
 }
 
 TEST(ValidateGrid, NamesTheCaller) {

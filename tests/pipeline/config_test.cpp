@@ -63,6 +63,19 @@ TEST_F(ConfigFile, FileValuesApplyAndOverridesWin) {
     EXPECT_DOUBLE_EQ(config.hole_filling.params.max_diameter, 4.0);
 }
 
+// Issue 13: a stage written without its keys got the structs' defaults (leaf 1.0, m = 2), not
+// the documented ones (leaf 1.2, m = 5).
+TEST_F(ConfigFile, AStageWithoutKeysGetsTheDocumentedDefaults) {
+    const std::string path =
+        Write(R"({"filters": [{"type": "filters.voxelgrid"}, {"type": "filters.sor"}]})");
+    const PipelineConfig config = LoadPipelineConfig(path, {});
+    ASSERT_EQ(config.filters.size(), 2u);
+    EXPECT_DOUBLE_EQ(std::get<VoxelGridParams>(config.filters[0].params).leaf_size, 1.2);
+    EXPECT_DOUBLE_EQ(std::get<StatisticalOutlierParams>(config.filters[1].params).multiplier, 5.0);
+    const PipelineConfig defaults = LoadPipelineConfig("", {});
+    EXPECT_DOUBLE_EQ(std::get<VoxelGridParams>(defaults.filters.at(0).params).leaf_size, 1.2);
+}
+
 TEST_F(ConfigFile, UnknownKeyIsAnErrorNamingFileAndKey) {
     const std::string path = Write(R"({"map": {"dxx": 1.0}})");
     const std::string message = MessageOf([&] { LoadPipelineConfig(path, {}); });
@@ -84,6 +97,52 @@ TEST(PipelineConfig, WrongTypeAndRangeNameTheKey) {
               std::string::npos);
     EXPECT_THROW(LoadPipelineConfig("", {"novalue"}), ConfigError);
     EXPECT_THROW(LoadPipelineConfig("", {"nosuchsection.key=1"}), ConfigError);
+}
+
+// Issue 13: `--set filters.voxelgrid=1` ended in nlohmann's type_error 305 (exit 2); a key
+// below a value ended the same way.
+TEST(PipelineConfig, OverridesOfAStageOrBelowAValueAreConfigErrors) {
+    const std::string stage = MessageOf([] { LoadPipelineConfig("", {"filters.voxelgrid=1"}); });
+    EXPECT_NE(stage.find("config: --set filters.voxelgrid: name a key of the stage, as in "
+                         "filters.voxelgrid.<key>=value, got 1"),
+              std::string::npos)
+        << stage;
+    const std::string below =
+        MessageOf([] { LoadPipelineConfig("", {"filters.voxelgrid.leaf_size.x=1"}); });
+    EXPECT_NE(below.find("--set filters.voxelgrid.leaf_size.x: leaf_size is not an object, got 1.2"),
+              std::string::npos)
+        << below;
+    const std::string section = MessageOf([] { LoadPipelineConfig("", {"map.dx.step=1"}); });
+    EXPECT_NE(section.find("--set map.dx.step: dx is not an object, got null"), std::string::npos)
+        << section;
+    EXPECT_THROW(LoadPipelineConfig("", {"filters.voxelgrid=1"}), ConfigError);
+}
+
+// Issue 13: integers were narrowed silently (4294967297 read as 1) and a bool passed for a number.
+TEST(PipelineConfig, IntegersOutOfRangeAndBoolsForNumbersAreRefused) {
+    const std::string narrowed =
+        MessageOf([] { LoadPipelineConfig("", {"reconstruction.grid_resolution=4294967297"}); });
+    EXPECT_NE(narrowed.find("reconstruction.grid_resolution: must be an integer in [-2147483648, "
+                            "2147483647], got 4294967297"),
+              std::string::npos)
+        << narrowed;
+    const std::string negative =
+        MessageOf([] { LoadPipelineConfig("", {"filters.ror.min_neighbors=-3000000000"}); });
+    EXPECT_NE(negative.find("min_neighbors: must be an integer in"), std::string::npos) << negative;
+    const std::string boolean =
+        MessageOf([] { LoadPipelineConfig("", {"filters.voxelgrid.leaf_size=true"}); });
+    EXPECT_NE(boolean.find("(filters.voxelgrid).leaf_size: must be a number, got true"),
+              std::string::npos)
+        << boolean;
+    const std::string number = MessageOf([] { LoadPipelineConfig("", {"output.png=1"}); });
+    EXPECT_NE(number.find("output.png: must be true or false, got 1"), std::string::npos) << number;
+    const std::string fraction =
+        MessageOf([] { LoadPipelineConfig("", {"reconstruction.grid_resolution=2.5"}); });
+    EXPECT_NE(fraction.find("grid_resolution: must be an integer, got 2.5"), std::string::npos)
+        << fraction;
+    EXPECT_EQ(LoadPipelineConfig("", {"reconstruction.grid_resolution=300"})
+                  .reconstruction.grid_resolution,
+              300);
 }
 
 TEST(PipelineConfig, DefaultedConfigRoundTripsThroughJson) {

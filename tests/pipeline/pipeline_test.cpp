@@ -200,5 +200,65 @@ TEST_F(PipelineRun, FailedRunLeavesNoOutput) {
     EXPECT_TRUE(!fs::exists(dir_ / "out") || fs::is_empty(dir_ / "out"));
 }
 
+std::string Contents(const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// Issue 13: the outputs were renamed one by one, so a rename failing after the first left a mix
+// of this run's files and the earlier run's. Here the failure comes after the folder exists and
+// an earlier run's outputs are in it: outer_wall.ply is in the way as a directory.
+TEST_F(PipelineRun, FailedCommitLeavesTheEarlierRunsOutputsUntouched) {
+    SynthParams p;
+    p.length = 20.0;
+    p.points = 20000;  // the scan is not used here
+    p.holes = 0;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const fs::path out = dir_ / "out";
+    fs::create_directories(out / "outer_wall.ply");
+    for (const char* name : {"thickness.exr", "thickness.png", "summary.json", "inner_wall.ply"}) {
+        std::ofstream(out / name) << "earlier run's " << name;
+    }
+    // Two-mesh input, so that the run writes inner_wall.ply and outer_wall.ply.
+    const std::string inner = (dir_ / "inner.ply").string();
+    const std::string outer = (dir_ / "outer.ply").string();
+    WriteMesh(inner, pipe.inner_wall);
+    WriteMesh(outer, pipe.outer_wall);
+    RunOptions options;
+    options.inputs = {inner, outer};
+    options.output_dir = out.string();
+    try {
+        RunPipeline(ConfigOnGrid(p, false), options);
+        ADD_FAILURE() << "the run succeeded";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find("outer_wall.ply: cannot replace it with an output, it "
+                                             "is not a file, got a directory"),
+                  std::string::npos)
+            << e.what();
+    }
+    for (const char* name : {"thickness.exr", "thickness.png", "summary.json", "inner_wall.ply"}) {
+        EXPECT_EQ(Contents(out / name), std::string("earlier run's ") + name) << name;
+    }
+    std::size_t entries = 0;
+    for (const auto& entry : fs::directory_iterator(out)) {
+        ++entries;
+        EXPECT_EQ(entry.path().filename().string().rfind(".", 0), std::string::npos)
+            << "temporary left: " << entry.path();
+    }
+    EXPECT_EQ(entries, 5u);
+
+    // With the obstacle gone the run replaces every file, and the earlier run's outputs it does
+    // not write (walls.ply of a one-mesh run) go.
+    fs::remove_all(out / "outer_wall.ply");
+    std::ofstream(out / "walls.ply") << "earlier run's walls.ply";
+    std::ofstream(out / "notes.txt") << "not pipewall's";
+    RunPipeline(ConfigOnGrid(p, false), options);
+    EXPECT_FALSE(fs::exists(out / "walls.ply"));
+    EXPECT_EQ(Contents(out / "notes.txt"), "not pipewall's");
+    EXPECT_NE(Contents(out / "summary.json").rfind("{", 0), std::string::npos);
+    EXPECT_NO_THROW(ReadThicknessExr((out / "thickness.exr").string()));
+    EXPECT_NO_THROW(ReadMesh((out / "outer_wall.ply").string()));
+}
+
 }  // namespace
 }  // namespace pipewall

@@ -146,6 +146,25 @@ TEST(FrameCodec, MalformedMessagesAreIoErrorsNeverCrashes) {
     EXPECT_THROW(DecodeFrame(garbage.data(), garbage.size()), IoError);
 }
 
+// Issue 13: a CRC-valid organized points-zstd header for 4096 x 4096 pixels with an empty
+// payload (148 bytes in all) made the decoder count valid points over a 2 MB mask it never had.
+TEST(FrameCodec, OrganizedPointPayloadShorterThanItsMaskIsRejected) {
+    Frame frame = MakeSyntheticFrame(SyntheticFrameParams{});
+    CodecParams points;
+    points.codec = FrameCodec::kPointsZstd;
+    const std::vector<std::uint8_t> message =
+        test::WithEmptyPayload(EncodeFrame(frame, points), 4096, 4096);
+    ASSERT_LT(message.size(), 160u);
+    try {
+        DecodeFrame(message.data(), message.size());
+        ADD_FAILURE() << "accepted";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find("raw size 0 impossible for the frame, got 4096 x 4096"),
+                  std::string::npos)
+            << e.what();
+    }
+}
+
 Frame SyntheticHeaderFrame() {
     Frame frame = MakeSyntheticFrame(SyntheticFrameParams{});
     frame.camera_id = 5;

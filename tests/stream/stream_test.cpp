@@ -2,6 +2,10 @@
 
 #include <zmq.hpp>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <fstream>
 #include <future>
 #include <variant>
 #include <thread>
@@ -9,6 +13,7 @@
 #include "pipewall/error.h"
 #include "pipewall/stream/stream.h"
 #include "pipewall/stream/synthetic_frame.h"
+#include "stream_test_support.h"
 
 namespace pipewall {
 namespace {
@@ -214,6 +219,121 @@ TEST(Merger, AcceptAllDecodesABatchWithTheResultOfAcceptingInTurn) {
     }
 }
 
+// The instant of the clock `now_ns` at 30 fps, as a sender stamps it (period llround(1e9 / 30)).
+std::uint64_t InstantAt(std::int64_t now_ns) { return std::uint64_t(now_ns / 33'333'333); }
+
+// Issue 13: a frame from the far future was filed like any other; once its instant timed out,
+// every genuine frame after it was "late".
+TEST(Merger, AFarFutureFrameIsRefusedAsSkewedAndGenuineFramesKeepMerging) {
+    MergerParams params;
+    params.cameras = {0, 1};
+    Merger merger(params);
+    const std::int64_t t0 = 1'700'000'000'000'000'000;
+    const std::uint64_t now = InstantAt(t0);
+    const auto future = Message(0, now + 30 * 3600);  // an hour ahead
+    EXPECT_TRUE(merger.Accept(future.data(), future.size(), t0).empty());
+    std::size_t complete = 0;
+    for (std::uint64_t k = 0; k < 3; ++k) {
+        const std::int64_t at = t0 + std::int64_t(k) * 33 * kMs;
+        for (std::uint32_t camera : {0u, 1u}) {
+            const auto m = Message(camera, now + k);
+            for (const auto& instant : merger.Accept(m.data(), m.size(), at)) complete += instant.complete;
+        }
+    }
+    EXPECT_TRUE(merger.Poll(t0 + 400 * kMs).empty());  // nothing pending: no timeout to release
+    for (std::uint32_t camera : {0u, 1u}) {
+        const auto m = Message(camera, now + 12);
+        for (const auto& instant : merger.Accept(m.data(), m.size(), t0 + 400 * kMs)) {
+            complete += instant.complete;
+        }
+    }
+    EXPECT_EQ(complete, 4u);
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(report.cameras[0].skewed, 1u);
+    EXPECT_EQ(report.cameras[0].late, 0u);
+    EXPECT_EQ(report.cameras[0].received, 4u);
+    EXPECT_EQ(report.instants_partial, 0u);
+    // Instant now + 12 starts less than one period before t0 + 400 ms.
+    EXPECT_GT(report.cameras[1].skew_ms, -34.0);
+    EXPECT_LT(report.cameras[1].skew_ms, 0.0);
+}
+
+TEST(Merger, PendingFramesStayWithinTheirByteAndInstantBudgets) {
+    MergerParams params;
+    params.cameras = {0, 1};  // camera 1 never sends: every instant waits
+    const double frame_bytes = 2.0 * SmallFrame().points.size();  // a depth-coded frame's codes
+    params.max_pending_bytes = 3.5 * frame_bytes;
+    params.timeout_ms = 1e6;
+    Merger merger(params);
+    const std::int64_t t0 = 1'700'000'000'000'000'000;
+    std::size_t released = 0;
+    for (std::uint64_t k = 0; k < 10; ++k) {
+        const auto m = Message(0, InstantAt(t0) + k);
+        released += merger.Accept(m.data(), m.size(), t0).size();
+    }
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(released, 7u);
+    EXPECT_EQ(report.forced_releases, 7u);
+    EXPECT_EQ(report.peak_pending_bytes, 3 * frame_bytes);
+    EXPECT_EQ(report.cameras[0].received, 10u);
+
+    params.max_pending_bytes = 1e12;
+    params.max_pending_instants = 2;
+    Merger few(params);
+    released = 0;
+    for (std::uint64_t k = 0; k < 10; ++k) {
+        const auto m = Message(0, InstantAt(t0) + k);
+        released += few.Accept(m.data(), m.size(), t0).size();
+    }
+    EXPECT_EQ(released, 8u);
+
+    params.max_pending_bytes = frame_bytes / 2;
+    params.max_pending_instants = 64;
+    Merger small(params);
+    const auto m = Message(0, InstantAt(t0));
+    EXPECT_TRUE(small.Accept(m.data(), m.size(), t0).empty());
+    EXPECT_EQ(small.report().oversized, 1u);
+    EXPECT_EQ(small.report().cameras[0].received, 0u);
+}
+
+// Issue 13: a std::bad_alloc while decoding one message ended the merger.
+TEST(MergerDeathTest, RunningOutOfMemoryForOneMessageDropsOnlyThatMessage) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+    GTEST_SKIP() << "a sanitizer's shadow memory does not fit under an address-space limit";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+    GTEST_SKIP() << "a sanitizer's shadow memory does not fit under an address-space limit";
+#endif
+#endif
+    const auto run = [] {
+        // 4096 x 2048 equal points: a message of a few hundred KB that decodes into 200 MB.
+        Frame big;
+        big.width = 4096;
+        big.height = 2048;
+        big.organized = true;
+        big.points.assign(std::size_t(big.width) * big.height, Eigen::Vector3f(1, 2, 1000));
+        big.sequence = InstantAt(NowNs());
+        CodecParams points;
+        points.codec = FrameCodec::kPointsZstd;
+        const std::vector<std::uint8_t> huge = EncodeFrame(big, points);
+        big = Frame{};
+        const std::vector<std::uint8_t> small = Message(0, InstantAt(NowNs()) + 1);
+        MergerParams params;
+        Merger merger(params);
+        std::ifstream statm("/proc/self/statm");
+        std::size_t pages = 0;
+        statm >> pages;
+        rlimit limit{};
+        limit.rlim_cur = limit.rlim_max = pages * std::size_t(::sysconf(_SC_PAGESIZE)) + (50u << 20);
+        setrlimit(RLIMIT_AS, &limit);
+        merger.Accept(huge.data(), huge.size(), NowNs());
+        const std::size_t released = merger.Accept(small.data(), small.size(), NowNs()).size();
+        // _exit: the exit handlers of libraries with threads would deadlock in a forked child.
+        _exit(merger.report().out_of_memory == 1 && released == 1 ? 0 : 1);
+    };
+    EXPECT_EXIT(run(), ::testing::ExitedWithCode(0), "");
+}
+
 // Runs a merger on an ephemeral loopback port in a thread; returns its endpoint.
 struct MergerThread {
     std::promise<std::string> bound;
@@ -363,6 +483,110 @@ TEST(StreamLoopback, DepthFastPathSendsWhatFilteringThePointsWouldFromTheStartIn
             EXPECT_GE(decoded.frame.capture_ns, params.start_ns);
         }
     }
+}
+
+// Issue 13, done-when: a merger flooded with oversized, far-future and crafted messages keeps
+// merging the genuine cameras, within its pending-memory budget.
+TEST(StreamLoopback, AFloodOfHostileMessagesDoesNotStopGenuineCameras) {
+    MergerParams merge;
+    merge.cameras = {0, 1};
+    merge.timeout_ms = 300;
+    merge.max_pending_bytes = 8.0 * 2 * 160 * 120;  // eight depth-coded frames
+    MergerRunParams run;
+    run.bind = "tcp://127.0.0.1:*";
+    run.merge = merge;
+    run.duration_s = 10.0;
+    run.idle_s = 1.0;
+    run.max_message_bytes = 256u << 10;
+    std::promise<std::string> bound;
+    run.on_bound = [&](const std::string& endpoint) { bound.set_value(endpoint); };
+    auto merger = std::async(std::launch::async, [&] { return RunMerger(run, {}); });
+    const std::string endpoint = bound.get_future().get();
+
+    std::atomic<bool> flooding{true};
+    std::uint64_t sent = 0;
+    auto attacker = std::async(std::launch::async, [&] {
+        zmq::context_t context(1);
+        zmq::socket_t push(context, zmq::socket_type::push);
+        push.set(zmq::sockopt::linger, 0);
+        push.set(zmq::sockopt::sndhwm, 64);
+        push.connect(endpoint);
+        const std::string oversized(1u << 20, 'x');
+        Frame frame = SmallFrame();
+        CodecParams points;
+        points.codec = FrameCodec::kPointsZstd;
+        for (int i = 0; flooding && i < 4000; ++i) {
+            frame.camera_id = i % 2;
+            frame.sequence = InstantAt(NowNs()) + 1'000'000 + i;  // far future, decodable
+            auto future = EncodeFrame(frame, CodecParams{});
+            auto crafted = test::WithEmptyPayload(EncodeFrame(frame, points), 4096, 4096);
+            sent += push.send(zmq::buffer(future), zmq::send_flags::dontwait).has_value();
+            sent += push.send(zmq::buffer(crafted), zmq::send_flags::dontwait).has_value();
+            if (i % 50 == 0) {
+                sent += push.send(zmq::buffer(oversized), zmq::send_flags::dontwait).has_value();
+            }
+            std::this_thread::sleep_for(std::chrono::microseconds(500));
+        }
+    });
+    const std::vector<Frame> source = {SmallFrame(1)};
+    auto a = std::async(std::launch::async, [&] { return RunSender(Sender(endpoint, 0, 30), source); });
+    auto b = std::async(std::launch::async, [&] { return RunSender(Sender(endpoint, 1, 30), source); });
+    a.get();
+    b.get();
+    flooding = false;
+    attacker.get();
+    const MergerReport report = merger.get();
+    EXPECT_GT(sent, 100u);
+    EXPECT_GE(report.instants_complete, 28u);
+    for (const auto& camera : report.cameras) {
+        EXPECT_GE(camera.received, 29u) << camera.camera_id;
+        EXPECT_GT(camera.skewed, 10u) << camera.camera_id;
+        EXPECT_LE(camera.late, 1u) << camera.camera_id;
+    }
+    EXPECT_GT(report.malformed, 10u);
+    EXPECT_LE(report.peak_pending_bytes, merge.max_pending_bytes);
+}
+
+// CURVE: the merger takes frames only from the senders whose keys it allows; an unencrypted peer
+// and one with an unknown key are refused at the handshake and counted.
+TEST(StreamLoopback, CurveAdmitsOnlyAllowedSenders) {
+    const CurveKeyPair server = MakeCurveKeyPair();
+    const CurveKeyPair allowed = MakeCurveKeyPair();
+    const CurveKeyPair stranger = MakeCurveKeyPair();
+    EXPECT_EQ(CurvePublicKey(allowed.secret_key), allowed.public_key);
+    MergerRunParams run;
+    run.bind = "tcp://127.0.0.1:*";
+    run.merge.cameras = {0};
+    run.duration_s = 10.0;
+    run.idle_s = 1.0;
+    run.curve_secret_key = server.secret_key;
+    run.curve_allowed_keys = {allowed.public_key};
+    std::promise<std::string> bound;
+    run.on_bound = [&](const std::string& endpoint) { bound.set_value(endpoint); };
+    auto merger = std::async(std::launch::async, [&] { return RunMerger(run, {}); });
+    const std::string endpoint = bound.get_future().get();
+    const std::vector<Frame> source = {SmallFrame(1)};
+    SenderParams intruder = Sender(endpoint, 0, 10);
+    intruder.curve_server_key = server.public_key;
+    intruder.curve_secret_key = stranger.secret_key;
+    auto plain = std::async(std::launch::async, [&] { return RunSender(Sender(endpoint, 0, 10), source); });
+    auto unknown = std::async(std::launch::async, [&] { return RunSender(intruder, source); });
+    plain.get();
+    unknown.get();
+    SenderParams genuine = Sender(endpoint, 0, 10);
+    genuine.curve_server_key = server.public_key;
+    genuine.curve_secret_key = allowed.secret_key;
+    EXPECT_EQ(RunSender(genuine, source).sent, 10u);
+    const MergerReport report = merger.get();
+    EXPECT_EQ(report.cameras[0].received, 10u);
+    EXPECT_EQ(report.instants_complete, 10u);
+    EXPECT_GE(report.rejected_peers, 2u);
+
+    SenderParams half = Sender(endpoint, 0, 1);
+    half.curve_server_key = server.public_key;
+    EXPECT_THROW(half.Validate(), ConfigError);
+    half.curve_secret_key = "short";
+    EXPECT_THROW(half.Validate(), ConfigError);
 }
 
 TEST(StreamLoopback, MergerStopsAfterItsDurationWithoutAnySender) {

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,20 @@ inline std::vector<std::uint32_t> KeptCompactIndices(const Frame& input, const F
         ++compact;
     }
     return kept;
+}
+
+/// `message` (a frame message) cut to its header, claiming `width` x `height` pixels and an
+/// empty payload: raw and payload size 0, and the CRC-32 of nothing (0), so that only the size
+/// checks can reject it. The last three u32 of the 148-byte header are raw size, payload size
+/// and CRC; width and height are the u32 at bytes 12 and 16.
+inline std::vector<std::uint8_t> WithEmptyPayload(std::vector<std::uint8_t> message,
+                                                  std::uint32_t width, std::uint32_t height) {
+    constexpr std::size_t kHeaderSize = 148;
+    message.resize(kHeaderSize);
+    std::memcpy(message.data() + 12, &width, 4);
+    std::memcpy(message.data() + 16, &height, 4);
+    std::memset(message.data() + kHeaderSize - 12, 0, 12);
+    return message;
 }
 
 }  // namespace pipewall::test

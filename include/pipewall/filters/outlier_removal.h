@@ -45,8 +45,9 @@ struct StatisticalOutlierParams {
     /// Auto K neighbourhood in units of the point resolution (> 0); unused when mean_k > 0.
     double radius_factor = 3.0;
     /// m: a point is an outlier when its mean K-neighbour distance exceeds mean + m·std of those
-    /// distances over the cloud (any finite value; PDAL's default 2).
-    double multiplier = 2.0;
+    /// distances over the cloud (any finite value). 5, not PDAL's 2: the threshold is global, and
+    /// at m = 2 it removes whole sparse stretches of a pipe scan (benchmarks/results/tuning.md).
+    double multiplier = 5.0;
     /// Sampling of the auto K; unused when mean_k > 0.
     PointResolutionParams resolution;
 

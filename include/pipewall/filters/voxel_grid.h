@@ -7,8 +7,9 @@ namespace pipewall {
 
 /// Voxel-grid downsampling of paper §2.2 ("filters.voxelgrid").
 struct VoxelGridParams {
-    /// Edge of the cubic voxels, mm (> 0). The paper uses 0.8–1.2 mm.
-    double leaf_size = 1.0;
+    /// Edge of the cubic voxels, mm (> 0). The paper uses 0.8–1.2 mm; the default is its top
+    /// (each centroid averages more raw points: benchmarks/results/tuning.md).
+    double leaf_size = 1.2;
 
     /// Throws ConfigError `filters.voxelgrid: leaf_size must be > 0, got -2` style messages.
     void Validate() const;

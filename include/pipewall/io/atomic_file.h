@@ -7,18 +7,25 @@
 namespace pipewall {
 
 /// Writes `path` atomically: `write` receives a temporary path in the same directory, and the
-/// temporary file is renamed onto `path` only if `write` returns normally. On any exception the
-/// temporary is removed and the exception propagates, so a failed run leaves no partial file.
-/// Throws IoError naming `path` when the rename fails or `write` produced no file.
+/// temporary file is flushed to disk and renamed onto `path` only if `write` returns normally. On
+/// any exception the temporary is removed and the exception propagates, so a failed run leaves no
+/// partial file. Throws IoError naming `path` when the rename fails, `path` is a directory or
+/// `write` produced no file.
 void WriteFileAtomically(const std::string& path,
                          const std::function<void(const std::string& temporary_path)>& write);
 
 /// Same, for content produced as a string (JSON, CSV).
 void WriteTextFileAtomically(const std::string& path, const std::string& content);
 
+/// Makes SIGINT, SIGTERM and SIGHUP remove the temporaries of the outputs being written (by the
+/// functions above and OutputTransaction, up to 128 at once) before the process dies of that
+/// signal. Call once, early in main; a program that handles these signals itself should not.
+void RemoveTemporariesOnSignals();
+
 /// A set of output files that appear together or not at all: each Stage() call writes its file
-/// under a temporary name; Commit() renames them all into place. If the object is destroyed
-/// without Commit() (an exception unwound the run), every staged temporary is removed.
+/// under a temporary name and flushes it to disk; Commit() moves them all into place. If the
+/// object is destroyed without Commit() (an exception unwound the run), every staged temporary is
+/// removed and nothing in the output folder has changed.
 class OutputTransaction {
    public:
     OutputTransaction() = default;
@@ -29,14 +36,23 @@ class OutputTransaction {
     void Stage(const std::string& path,
                const std::function<void(const std::string& temporary_path)>& write);
     void StageText(const std::string& path, const std::string& content);
+    /// At Commit, removes `path` if it exists and is not staged: an output an earlier run wrote
+    /// and this one does not, which must not pass for one of this run's.
+    void RemoveStale(const std::string& path);
+    /// Checks first that no output path is a directory (IoError naming it), then moves every
+    /// existing output aside, the staged files into place, flushes the directories and deletes
+    /// what was moved aside. A failing step puts the old files back: the folder holds all the old
+    /// outputs or all the new ones. SIGINT, SIGTERM and SIGHUP wait until it has finished.
     void Commit();
 
    private:
     struct Staged {
         std::string temporary_path;
         std::string final_path;
+        int slot = -1;  ///< in the table of temporaries removed on a signal
     };
     std::vector<Staged> staged_;
+    std::vector<std::string> stale_;
 };
 
 }  // namespace pipewall

@@ -20,9 +20,12 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map);
 
 /// Reads a map written by WriteThicknessExr (grid and metadata from the header; `metadata`
 /// always holds units = "mm"). Throws IoError naming the file when it cannot be read (missing,
-/// truncated, not EXR) or lacks the pipewall grid attributes or the thickness channel, or when a
-/// provenance value is not a PixelSource code.
-ThicknessMap ReadThicknessExr(const std::string& path);
+/// truncated, not EXR), lacks the pipewall grid attributes or the thickness channel, when a
+/// provenance value is not a PixelSource code, or when its header claims a map that would need
+/// more than `memory_limit_gib` to read (NaN: the default of MemoryLimitBytes), checked before
+/// anything is allocated.
+ThicknessMap ReadThicknessExr(const std::string& path,
+                              double memory_limit_gib = std::numeric_limits<double>::quiet_NaN());
 
 /// Options for rendering a float layer as a picture.
 struct MapImageOptions {

@@ -77,6 +77,15 @@ struct OutputConfig {
     bool wall_points = false;
 };
 
+/// What a run may use. Before its expensive stages a run estimates the map's pixels, the marching
+/// cubes' corners and vertices and its peak memory from the points, and refuses (ConfigError
+/// naming the key to change and the estimate) when that exceeds the limit.
+struct LimitsConfig {
+    /// Memory the run may plan for, GiB (> 0); NaN (JSON null) = 80 % of the machine's
+    /// physical memory (MemoryLimitBytes).
+    double memory_gib = std::numeric_limits<double>::quiet_NaN();
+};
+
 /// The whole run, every field with its default; the JSON keys equal the field names.
 struct PipelineConfig {
     /// The input's units (`input.units`, auto by default).
@@ -96,6 +105,7 @@ struct PipelineConfig {
     /// river_bottom.csv, block_maxima.csv).
     MetalLossParams metal_loss;
     OutputConfig output;
+    LimitsConfig limits;
 
     /// Voxel grid (1.2 mm, the top of the paper's 0.8–1.2 mm) and radius outliers with their
     /// radius derived from the point resolution (statistical outliers only when configured).
@@ -131,6 +141,19 @@ struct RunOptions {
     WarningCallback warn;       ///< may be empty
 };
 
+/// A run's size, estimated before its expensive stages (summary.json `scale_estimate`); the
+/// figures of the stages not reached yet are 0.
+struct ScaleEstimate {
+    double limit_bytes = 0.0;     ///< limits.memory_gib resolved, bytes
+    double input_points = 0.0;    ///< points read (0 for meshes)
+    double map_pixels = 0.0;      ///< n_x × n_theta
+    double surface_points = 0.0;  ///< filtered points reaching the reconstruction
+    double cell_size = 0.0;       ///< marching-cubes cell, mm
+    double mc_corners = 0.0;      ///< field evaluations of the marching cubes of both walls
+    double vertices = 0.0;        ///< mesh vertices of both walls
+    double peak_bytes = 0.0;      ///< the largest of the stages' memory estimates
+};
+
 /// The walls of a run before any ray is cast: read from meshes, or reconstructed from a scan.
 struct PreparedWalls {
     /// The first input file, named in errors.
@@ -159,6 +182,8 @@ struct PreparedWalls {
     WallReconstruction reconstruction;
     double read_seconds = 0.0;
     double reconstruction_seconds = 0.0;
+    /// What the run was estimated to need, so far (map and reconstruction checked).
+    ScaleEstimate scale;
 };
 
 /// Reads `inputs` (one point cloud or mesh with both walls, or the bore and the outside as two

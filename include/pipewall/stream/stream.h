@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <set>
 #include <string>
@@ -25,6 +26,19 @@ struct MergerParams {
     /// arrived, ms (> 0); the missing cameras are then treated as absent (not waited for) until
     /// they send again.
     double timeout_ms = 200.0;
+    /// The senders' acquisition rate, frames/s (> 0; SenderParams::fps): instant `sequence`
+    /// starts at sequence / fps seconds since the Unix epoch.
+    double fps = 30.0;
+    /// A frame whose instant starts more than this after the merger's clock is refused and
+    /// counted (CameraStats::skewed), ms (> 0): filed, one far-future frame would make every
+    /// genuine frame after it late.
+    double max_skew_ms = 1000.0;
+    /// Decoded frames waiting for their instant, bytes at most (> 0). A frame that would exceed
+    /// it releases the oldest pending instants early, as partial (MergerReport::forced_releases);
+    /// a frame larger than the whole budget is refused (MergerReport::oversized).
+    double max_pending_bytes = 512.0 * 1024 * 1024;
+    /// Instants waiting at most (>= 1); a new one beyond releases the oldest early, as partial.
+    std::size_t max_pending_instants = 64;
 
     /// Throws ConfigError `stream.merge: ...`.
     void Validate() const;
@@ -50,6 +64,12 @@ struct CameraStats {
     std::uint32_t camera_id = 0;
     std::uint64_t received = 0;    ///< frames merged into an instant
     std::uint64_t late = 0;        ///< frames that arrived after their instant was released
+    /// Frames refused because their instant lay more than MergerParams::max_skew_ms ahead of the
+    /// merger's clock.
+    std::uint64_t skewed = 0;
+    /// Instant start − merger clock at arrival of this camera's latest frame, ms: the transport
+    /// delay (negative) plus the offset of the sender's clock. NaN before any frame.
+    double skew_ms = std::numeric_limits<double>::quiet_NaN();
     std::uint64_t dropped = 0;     ///< frames the sender acquired that were not merged
     std::uint64_t bytes = 0;       ///< message bytes of the merged frames
     std::uint64_t points = 0;      ///< finite points of the merged frames
@@ -70,6 +90,18 @@ struct MergerReport {
     std::vector<CameraStats> cameras;     ///< one per expected camera, in MergerParams order
     std::uint64_t malformed = 0;          ///< messages that failed to decode
     std::uint64_t unknown_camera = 0;     ///< well-formed frames of unexpected cameras
+    std::uint64_t oversized = 0;          ///< frames larger than MergerParams::max_pending_bytes
+    /// Messages whose decoding or filing ran out of memory (std::bad_alloc): dropped, the
+    /// merger carries on.
+    std::uint64_t out_of_memory = 0;
+    /// Instants released before their time to keep the pending frames within
+    /// MergerParams::max_pending_bytes / max_pending_instants.
+    std::uint64_t forced_releases = 0;
+    /// Most bytes of decoded frames pending at once.
+    double peak_pending_bytes = 0.0;
+    /// Peers refused at the ZeroMQ handshake (RunMerger with CURVE): no or wrong encryption, or
+    /// a key that is not allowed.
+    std::uint64_t rejected_peers = 0;
     std::uint64_t instants_complete = 0;  ///< instants released with every camera
     std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
     std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
@@ -114,8 +146,10 @@ class Merger {
     struct Pending {
         std::int64_t first_arrival_ns = 0;
         std::map<std::uint32_t, DecodedFrame> frames;  ///< depth-coded frames not back-projected
+        double bytes = 0.0;                            ///< of the frames' buffers
     };
     std::vector<MergedInstant> File(DecodedFrame&& decoded, double decode_ms, std::int64_t now_ns);
+    std::vector<MergedInstant> MakeRoom(double bytes, bool new_instant, std::int64_t now_ns);
     DecodedFrame TakeSpare();
     void GiveBack(DecodedFrame&& frame);
     std::vector<MergedInstant> ReleaseUpTo(std::uint64_t sequence, std::int64_t now_ns,
@@ -128,6 +162,7 @@ class Merger {
     MergerParams params_;
     MergerReport report_;
     std::map<std::uint64_t, Pending> pending_;
+    double pending_bytes_ = 0.0;
     std::set<std::uint32_t> absent_;
     std::set<std::uint32_t> finished_;
     bool released_any_ = false;
@@ -145,7 +180,33 @@ struct MergerRunParams {
     double idle_s = 2.0;
     /// Called with the bound endpoint (resolves a `*` port) before the first receive.
     std::function<void(const std::string&)> on_bound;
+    /// Larger messages are never received: ZeroMQ drops the connection that sends one before
+    /// allocating it, bytes (> 0). The merger's receive memory is at most
+    /// receive_queue × max_message_bytes per connected peer.
+    std::size_t max_message_bytes = 16u << 20;
+    /// Messages ZeroMQ queues per connected peer before the peer has to wait (>= 1).
+    int receive_queue = 64;
+    /// CURVE (ZeroMQ's authenticated encryption, libsodium): the merger's Z85 secret key (40
+    /// characters, CurveKeyPair). Empty = plain TCP, anyone may send.
+    std::string curve_secret_key;
+    /// With CURVE: the Z85 public keys of the senders allowed; a peer with another key is refused
+    /// at the handshake and counted (MergerReport::rejected_peers). Empty = any peer that knows
+    /// the merger's public key.
+    std::vector<std::string> curve_allowed_keys;
 };
+
+/// A CURVE key pair, Z85 (40 characters each).
+struct CurveKeyPair {
+    std::string public_key;
+    std::string secret_key;
+};
+
+/// A fresh key pair (zmq_curve_keypair). Throws IoError when libzmq was built without CURVE.
+CurveKeyPair MakeCurveKeyPair();
+
+/// The public key of a Z85 secret key. Throws ConfigError when `secret_key` is not 40 Z85
+/// characters.
+std::string CurvePublicKey(const std::string& secret_key);
 
 /// Receives until every camera has sent its last frame, the duration or idle time has passed
 /// or `stop` is set, calling `on_release` for every instant; never blocks more than 50 ms
@@ -171,6 +232,10 @@ struct SenderParams {
     /// Fault injection: after this many frames, stop acquiring for `stall_s` (0 = never).
     std::uint64_t stall_after = 0;
     double stall_s = 0.0;  ///< length of the stall, s
+    /// CURVE: the merger's Z85 public key; empty = plain TCP. Needs `curve_secret_key` too.
+    std::string curve_server_key;
+    /// CURVE: this sender's Z85 secret key (its public key is derived from it).
+    std::string curve_secret_key;
 
     /// Throws ConfigError `stream.send: ...`.
     void Validate() const;

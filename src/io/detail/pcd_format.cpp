@@ -49,6 +49,10 @@ constexpr int kSlotCount = 6;
 constexpr std::array<std::string_view, kSlotCount> kSlotNames{"x",        "y",        "z",
                                                               "normal_x", "normal_y", "normal_z"};
 
+// PCL's widest standard point (VFH, 308 floats) is 1232 bytes; a record of a mebibyte is no real
+// point, and the bound keeps SIZE x COUNT and the record offsets far from overflowing.
+constexpr std::size_t kMaxPointSize = std::size_t(1) << 20;
+
 PcdHeader ParseHeader(const std::string& path, std::string_view file) {
     PcdHeader header;
     LineCursor lines(file);
@@ -140,12 +144,23 @@ PcdHeader ParseHeader(const std::string& path, std::string_view file) {
             Fail(path, "field '" + field.name + "' has an unsupported TYPE " + Quoted(types[f]) +
                            " with SIZE " + std::to_string(size));
         }
+        // Division, not multiplication: SIZE x COUNT itself may overflow.
+        if (field.count > (kMaxPointSize - header.point_size) / field.size) {
+            Fail(path, "field '" + field.name + "': SIZE " + std::to_string(size) + " x COUNT " +
+                           std::to_string(count) + " makes a point record over " +
+                           std::to_string(kMaxPointSize) + " bytes, got a bad header");
+        }
         field.offset = header.point_size;
         header.point_size += field.size * field.count;
         header.fields.push_back(std::move(field));
     }
     if (!have_width && !have_points) Fail(path, "the header has neither WIDTH nor POINTS");
     if (!have_width) header.width = header.points;
+    if (header.height != 0 &&
+        header.width > std::numeric_limits<std::uint64_t>::max() / header.height) {
+        Fail(path, "WIDTH x HEIGHT overflows, got " + std::to_string(header.width) + " x " +
+                       std::to_string(header.height));
+    }
     if (!have_points) header.points = header.width * header.height;
     if (header.points != header.width * header.height) {
         Fail(path, "POINTS " + std::to_string(header.points) + " does not equal WIDTH x HEIGHT = " +
@@ -325,6 +340,11 @@ class Reader {
         }
         const auto compressed = Load<std::uint32_t>(cursor, false);
         const auto uncompressed = Load<std::uint32_t>(cursor + 4, false);
+        if (header_.points > std::numeric_limits<std::uint32_t>::max() / header_.point_size) {
+            Fail(path_, "binary_compressed data holds at most 4 GiB, got " +
+                            std::to_string(header_.points) + " points of " +
+                            std::to_string(header_.point_size) + " bytes");
+        }
         const std::uint64_t expected = header_.points * header_.point_size;
         if (uncompressed != expected) {
             Fail(path_, "binary_compressed data unpacks to " + std::to_string(uncompressed) +

@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# CI, after the README commands (.ci/fresh_chroot.sh runs it in the same fresh chroot):
+#   1. the test suite under AddressSanitizer + UBSan (clang-14, -O1, build-asan/), the slowest
+#      end-to-end accuracy tests left to the Release run (SLOW_ACCURACY_TESTS below);
+#   2. every libFuzzer target of fuzz/ for FUZZ_SECONDS (default 30) from its seed corpus, in the
+#      same build; a crash, sanitizer report, leak of the RSS limit or timeout fails CI and prints
+#      the input, to be kept under fuzz/regressions/<target>/ (replayed by ctest from then on);
+#   3. the stream tests under ThreadSanitizer (build-tsan/, the stream module and its tests only).
+# Installs what it needs (clang-14, its runtimes and libFuzzer, llvm-14 for symbolized reports).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+jobs="$(nproc)"
+fuzz_seconds="${FUZZ_SECONDS:-30}"
+started=$SECONDS
+stamp() { echo "[sanitize +$((SECONDS - started)) s] $*"; }
+
+packages=(clang-14 libclang-rt-14-dev libfuzzer-14-dev llvm-14)
+missing=()
+for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+    stamp "installing: ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+export ASAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14 TSAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14
+# Leaks are not checked: Debian's OpenImageIO, PCL and TBB keep process-lifetime caches that
+# LeakSanitizer would report on every test.
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+
+# Only -O1: sanitizer builds are for finding bugs, and -O2's compile time would double theirs.
+configure() {  # configure BUILD_DIR SANITIZE [extra cmake args]
+    cmake -S "$here" -B "$1" -G Ninja -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+        -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g -DNDEBUG" \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g -DNDEBUG" -DPIPEWALL_SANITIZE="$2" \
+        -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS=OFF \
+        "${@:3}" >/dev/null
+}
+
+# End-to-end accuracy runs of whole synthetic and real-scan pipes (5-15 s each in Release, 5-10x
+# that under ASan): their code paths are all covered by the faster unit and pipeline tests that do
+# run here, and their figures are checked by the Release run.
+SLOW_ACCURACY_TESTS='^(RealScan\.|Cases/PosedScans\.|Poses/PosedScans\.|Millimetres/DebrisDistance\.|FitPipeFrame\.(RefusesWhatIsNotAMeasurablePipe|RecognisesMetresAndCentimetresAndAsksAboutInches|BoreAndOutsideAsTwoFiles)|PipelineRun\.RawScanReconstructsBothWallsAccurately|ScaleGuard\.EstimatesTrackTheRunAndTheLimitCanBeRaised)'
+
+stamp "ASan + UBSan build (build-asan)"
+asan="$here/build-asan"
+configure "$asan" ON -DPIPEWALL_BUILD_FUZZERS=ON
+cmake --build "$asan" -j "$jobs"
+stamp "ASan + UBSan test suite"
+ctest --test-dir "$asan" --output-on-failure -j "$jobs" --timeout 1800 -E "$SLOW_ACCURACY_TESTS"
+
+stamp "fuzzing: every target for $fuzz_seconds s"
+fuzz_dir="$asan/fuzz"
+run_dir="$fuzz_dir/run"
+rm -rf "$run_dir"
+fuzz_one() {  # fuzz_one TARGET
+    local target=$1 log="$run_dir/$1.log"
+    mkdir -p "$run_dir/$target/corpus" "$run_dir/$target/artifacts"
+    if "$fuzz_dir/pipewall_fuzz_$target" -max_total_time="$fuzz_seconds" -rss_limit_mb=2048 \
+        -timeout=20 -print_final_stats=1 -artifact_prefix="$run_dir/$target/artifacts/" \
+        "$run_dir/$target/corpus" "$fuzz_dir/corpus/$target" >"$log" 2>&1; then
+        echo "fuzz $target: $(grep -m1 -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$') runs, no finding"
+        return 0
+    fi
+    echo "fuzz $target: FOUND A PROBLEM"
+    tail -n 60 "$log"
+    for artifact in "$run_dir/$target/artifacts"/*; do
+        [[ -f $artifact ]] || continue
+        echo "input $(basename "$artifact") (keep it as fuzz/regressions/$target/$(basename "$artifact"); base64):"
+        base64 -w 0 "$artifact" | head -c 200000
+        echo
+    done
+    return 1
+}
+export -f fuzz_one
+export fuzz_dir run_dir fuzz_seconds
+mkdir -p "$run_dir"
+# shellcheck disable=SC2046
+printf '%s\n' $(cat "$fuzz_dir/fuzzers.txt") | xargs -P "$jobs" -I{} bash -c 'fuzz_one {}'
+
+stamp "ThreadSanitizer build of the stream tests (build-tsan)"
+tsan="$here/build-tsan"
+configure "$tsan" thread
+cmake --build "$tsan" -j "$jobs" --target pipewall_stream_tests
+stamp "ThreadSanitizer: stream tests"
+TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$here/.ci/tsan.supp" \
+    ctest --test-dir "$tsan" --output-on-failure -j "$jobs" --timeout 1800 -L '^stream$'
+stamp "sanitizers and fuzzers passed"
