@@ -6,7 +6,7 @@
 #      same build; a crash, sanitizer report, leak of the RSS limit or timeout fails CI and prints
 #      the input, to be kept under fuzz/regressions/<target>/ (replayed by ctest from then on);
 #   3. the stream tests under ThreadSanitizer (build-tsan/, the stream module and its tests only).
-# Installs what it needs (clang-14, its runtimes and libFuzzer, llvm-14 for symbolized reports).
+# Needs what scripts/dev.sh installs (clang-14, its sanitizer and libFuzzer runtimes, llvm-14).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="$(nproc)"
@@ -14,16 +14,9 @@ fuzz_seconds="${FUZZ_SECONDS:-30}"
 started=$SECONDS
 stamp() { echo "[sanitize +$((SECONDS - started)) s] $*"; }
 
-packages=(clang-14 libclang-rt-14-dev libfuzzer-14-dev llvm-14)
-missing=()
-for p in "${packages[@]}"; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
-    stamp "installing: ${missing[*]}"
-    export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
-    apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+if ! command -v clang++-14 >/dev/null || ! command -v llvm-symbolizer-14 >/dev/null; then
+    echo "sanitize.sh: clang-14 and llvm-14 are missing; run scripts/dev.sh first (it installs them)" >&2
+    exit 1
 fi
 export ASAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14 TSAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14
 # Leaks are not checked: Debian's OpenImageIO, PCL and TBB keep process-lifetime caches that

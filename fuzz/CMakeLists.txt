@@ -1,6 +1,6 @@
 # libFuzzer targets for every reader and decoder (PIPEWALL_BUILD_FUZZERS; clang-14 and
 # libclang-rt-14-dev). The project is compiled with -fsanitize=fuzzer-no-link for coverage
-# (cmake/pipewall_warnings.cmake); each target links libFuzzer's main. `.ci/fuzz.sh` runs them.
+# (cmake/pipewall_warnings.cmake); each target links libFuzzer's main. `.ci/sanitize.sh` runs them.
 set(fuzz_corpus_dir ${CMAKE_CURRENT_BINARY_DIR}/corpus)
 
 function(pipewall_add_fuzzer name source extension)

@@ -16,6 +16,8 @@ packages=(
     libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev openimageio-tools
     libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
     libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
+    # .ci/sanitize.sh: clang with its sanitizer and libFuzzer runtimes, llvm-symbolizer.
+    clang-14 libclang-rt-14-dev llvm-14
 )
 missing=()
 for p in "${packages[@]}"; do

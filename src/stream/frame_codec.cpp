@@ -361,11 +361,12 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
                                            : 2 * pixels;
     // An organized point payload is the validity mask, then 12 bytes a valid point: the mask is
     // read before the points are counted, so it must be there in full.
-    const std::uint64_t mask_size = organized && codec == FrameCodec::kPointsZstd ? (pixels + 7) / 8 : 0;
-    if (h.raw_size > expected_raw || h.raw_size < mask_size ||
-        (h.raw_size - mask_size) % 12 != 0 ||
-        (codec != FrameCodec::kPointsZstd && h.raw_size != expected_raw) ||
-        (codec == FrameCodec::kPointsZstd && !organized && h.raw_size != expected_raw)) {
+    const bool points = codec == FrameCodec::kPointsZstd;
+    const std::uint64_t mask_size = organized && points ? (pixels + 7) / 8 : 0;
+    if (h.raw_size > expected_raw ||
+        (points && (h.raw_size < mask_size || (h.raw_size - mask_size) % 12 != 0)) ||
+        (!points && h.raw_size != expected_raw) ||
+        (points && !organized && h.raw_size != expected_raw)) {
         Malformed("raw size " + std::to_string(h.raw_size) + " impossible for the frame, got " +
                   std::to_string(h.width) + " x " + std::to_string(h.height));
     }
@@ -409,19 +410,18 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
         raw.resize(h.raw_size);
         decompress(raw.data(), raw.size());
         constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-        const std::size_t mask_bytes = mask_size;
         std::size_t valid = pixels;
         if (organized) {
             valid = 0;
             for (std::size_t i = 0; i < pixels; ++i) valid += (raw[i / 8] >> (i % 8)) & 1u;
         }
-        if (raw.size() != mask_bytes + 12 * valid) {
+        if (raw.size() != mask_size + 12 * valid) {
             Malformed("point payload holds " + std::to_string(raw.size()) + " bytes for " +
                       std::to_string(valid) + " points, got a mismatch");
         }
         decoded.valid_points = valid;
         frame.points.assign(pixels, Eigen::Vector3f::Constant(kNaN));
-        const std::uint8_t* xyz = raw.data() + mask_bytes;
+        const std::uint8_t* xyz = raw.data() + mask_size;
         for (std::size_t i = 0; i < pixels; ++i) {
             if (organized && !((raw[i / 8] >> (i % 8)) & 1u)) continue;
             std::memcpy(frame.points[i].data(), xyz, 12);

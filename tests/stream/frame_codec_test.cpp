@@ -165,6 +165,24 @@ TEST(FrameCodec, OrganizedPointPayloadShorterThanItsMaskIsRejected) {
     }
 }
 
+// The mask bound above is the points codec's: a depth payload is 2 bytes a pixel, which need
+// not be a multiple of a point's 12 (7 x 5 pixels are 70 bytes).
+TEST(FrameCodec, DepthFramesOfAnySizeStillDecode) {
+    SyntheticFrameParams small;
+    small.width = 7;
+    small.height = 5;
+    small.intrinsics = CameraIntrinsics{5.0f, 5.0f, 3.0f, 2.0f};
+    const Frame frame = MakeSyntheticFrame(small);
+    for (FrameCodec codec : {FrameCodec::kDepthZstd, FrameCodec::kDepthQuantizedZstd}) {
+        CodecParams params;
+        params.codec = codec;
+        const std::vector<std::uint8_t> message = EncodeFrame(frame, params);
+        const DecodedFrame decoded = DecodeFrame(message.data(), message.size());
+        EXPECT_EQ(decoded.frame.width, 7) << FrameCodecName(codec);
+        EXPECT_EQ(decoded.frame.points.size(), 35u) << FrameCodecName(codec);
+    }
+}
+
 Frame SyntheticHeaderFrame() {
     Frame frame = MakeSyntheticFrame(SyntheticFrameParams{});
     frame.camera_id = 5;
