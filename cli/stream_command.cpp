@@ -256,10 +256,11 @@ Action AddStreamCommand(CLI::App& app) {
         OutputTransaction files;
         files.StageText(*keygen_prefix + ".public", pair.public_key + "\n");
         files.Stage(*keygen_prefix + ".secret", [&](const std::string& temporary) {
-            std::ofstream(temporary) << pair.secret_key << "\n";
-            // Readable by its owner only, like an ssh key.
+            // Readable by its owner only, like an ssh key, before the key is in it.
+            std::ofstream file(temporary);
             std::filesystem::permissions(temporary, std::filesystem::perms::owner_read |
                                                         std::filesystem::perms::owner_write);
+            file << pair.secret_key << "\n";
         });
         files.Commit();
         std::cout << "public key: " << pair.public_key << "\n";
