@@ -131,9 +131,11 @@ double DefaultMapStep(const PipelineConfig& config, bool from_points) {
 
 // Every file a run may write: those this run does not write are an earlier run's and go.
 constexpr const char* kRunOutputNames[] = {
-    "thickness.exr",       "thickness.png",    "summary.json",     "thickness_octree.exr",
-    "octree_minus_embree.exr", "octree_minus_embree.png", "walls.ply", "inner_wall.ply",
-    "outer_wall.ply",      "inner_points.ply", "outer_points.ply"};
+    "thickness.exr",    "thickness.png",          "summary.json",          "normal_thickness.png",
+    "radial_minus_normal.png", "sigma.png",       "pits.csv",              "pits.json",
+    "river_bottom.csv", "block_maxima.csv",       "thickness_octree.exr",  "octree_minus_embree.exr",
+    "octree_minus_embree.png", "walls.ply",       "inner_wall.ply",        "outer_wall.ply",
+    "inner_points.ply", "outer_points.ply"};
 
 // Water mains are tens of mm across and more; a radius of a few mm means metres were given for
 // millimetres, or the pipe axis is not the x axis.
