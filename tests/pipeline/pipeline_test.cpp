@@ -138,11 +138,14 @@ TEST_F(PipelineRun, RawScanReconstructsBothWallsAccurately) {
     const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
     const test::ModelErrors e = test::AgainstModel(map, pipe.model);
-    // Noise σ = 0.05 mm averaged by the voxel grid and the RIMLS kernel.
-    EXPECT_LT(e.rmse, 0.03);
-    EXPECT_LT(e.max, 0.5) << "an outlier cluster or the hole rim bent a wall";
-    EXPECT_LT(e.missing_outside_holes, map.grid.size() / 50);
-    EXPECT_GT(e.compared, map.grid.size() * 8 / 10);
+    // Noise σ = 0.05 mm averaged by the voxel grid and the RIMLS kernel. Bounds about 1.5 × what
+    // is measured (RMSE 0.0170, p99 0.047, max 0.086 mm; 289 pixels in the hole, none missing
+    // beside it): the 160-240 pixels the hole rim once lost would fail here.
+    EXPECT_LT(e.rmse, 0.026);
+    EXPECT_LT(e.p99, 0.07);
+    EXPECT_LT(e.max, 0.13) << "an outlier cluster or the hole rim bent a wall";
+    EXPECT_EQ(e.missing_outside_holes, 0u);
+    EXPECT_LT(map.grid.size() - e.compared, 434u) << "pixels in the hole, none measured";
     for (const auto& name : {"inner_wall.ply", "outer_wall.ply"}) {
         EXPECT_TRUE(fs::exists(dir_ / "out" / name)) << name;
     }
