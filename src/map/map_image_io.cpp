@@ -329,10 +329,14 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
 }
 
 ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) throw IoError(path + ": cannot open as an image: " + detail::OiioError(""));
-    if (std::string(in->format_name()) != "openexr") {
-        throw IoError(path + ": not an OpenEXR file, got format " + in->format_name());
+    // The OpenEXR reader only: ImageInput::open tries every other format's reader on a file the
+    // EXR reader refuses, and fuzzing found a 1 KB damaged map that one of them grew to 2 GB on.
+    auto in = OIIO::ImageInput::create("openexr");
+    if (!in) throw IoError(path + ": no OpenEXR reader: " + detail::OiioError(""));
+    OIIO::ImageSpec opened;
+    if (!in->open(path, opened)) {
+        throw IoError(path + ": cannot open as an OpenEXR image: " +
+                      detail::OiioError(in->geterror()));
     }
     const OIIO::ImageSpec& spec = in->spec();
     ThicknessMap map;

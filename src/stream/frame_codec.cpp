@@ -344,7 +344,9 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
     }
     const bool organized = (h.flags & kFlagOrganized) != 0;
     const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
-    if (pixels > kMaxPixels || (!organized && h.height != 1 && pixels != 0) ||
+    // Each side bounded too: 0 x 2^32 has no pixels but 2^32 rows to walk (found by fuzzing).
+    if (pixels > kMaxPixels || h.width > kMaxPixels || h.height > kMaxPixels ||
+        (!organized && h.height != 1 && pixels != 0) ||
         (codec != FrameCodec::kPointsZstd && !organized)) {
         Malformed("inconsistent frame size, got " + std::to_string(h.width) + " x " +
                   std::to_string(h.height));

@@ -165,13 +165,36 @@ TEST(FrameCodec, OrganizedPointPayloadShorterThanItsMaskIsRejected) {
     }
 }
 
+// Found by fuzzing DecodeFrame: a depth frame of 0 x 4294967295 pixels passed the pixel bound
+// and spent minutes walking its empty rows.
+TEST(FrameCodec, AFrameWithNoPixelsButBillionsOfRowsIsRejected) {
+    SyntheticFrameParams small;
+    small.width = 7;
+    small.height = 5;
+    small.intrinsics = CameraIntrinsics{5.0, 5.0, 3.0, 2.0};
+    CodecParams depth;
+    depth.codec = FrameCodec::kDepthZstd;
+    for (const auto& [width, height] : {std::pair<std::uint32_t, std::uint32_t>{0, 0xFFFFFFFFu},
+                                        {0xFFFFFFFFu, 0}}) {
+        const std::vector<std::uint8_t> message =
+            test::WithEmptyPayload(EncodeFrame(MakeSyntheticFrame(small), depth), width, height);
+        try {
+            DecodeFrame(message.data(), message.size());
+            ADD_FAILURE() << "accepted " << width << " x " << height;
+        } catch (const IoError& e) {
+            EXPECT_NE(std::string(e.what()).find("inconsistent frame size"), std::string::npos)
+                << e.what();
+        }
+    }
+}
+
 // The mask bound above is the points codec's: a depth payload is 2 bytes a pixel, which need
 // not be a multiple of a point's 12 (7 x 5 pixels are 70 bytes).
 TEST(FrameCodec, DepthFramesOfAnySizeStillDecode) {
     SyntheticFrameParams small;
     small.width = 7;
     small.height = 5;
-    small.intrinsics = CameraIntrinsics{5.0f, 5.0f, 3.0f, 2.0f};
+    small.intrinsics = CameraIntrinsics{5.0, 5.0, 3.0, 2.0};
     const Frame frame = MakeSyntheticFrame(small);
     for (FrameCodec codec : {FrameCodec::kDepthZstd, FrameCodec::kDepthQuantizedZstd}) {
         CodecParams params;
