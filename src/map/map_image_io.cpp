@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <type_traits>
 
@@ -328,9 +330,38 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
                         [&](const std::string& temporary) { WriteExr(temporary, path, map); });
 }
 
+namespace {
+
+// Debian's OpenEXR 3.1 allocates a string attribute at the size its header states before reading
+// it: fuzzing found a 1 KB damaged map claiming 1.8 GB. Every attribute of the (first) header
+// must fit in the file; a file too short for a header is left to the reader to refuse.
+void CheckExrAttributeSizes(const std::string& path) {
+    std::error_code error;
+    const std::uint64_t file_size = std::filesystem::file_size(path, error);
+    std::ifstream in(path, std::ios::binary);
+    char magic_and_version[8];
+    if (error || !in.read(magic_and_version, sizeof magic_and_version)) return;
+    for (;;) {
+        std::string name, type;
+        if (!std::getline(in, name, '\0') || name.empty() || !std::getline(in, type, '\0')) return;
+        std::int32_t size = 0;  // little-endian, as EXR is and as the hosts pipewall builds on
+        if (!in.read(reinterpret_cast<char*>(&size), sizeof size)) return;
+        const std::uint64_t at = static_cast<std::uint64_t>(in.tellg());
+        if (size < 0 || static_cast<std::uint64_t>(size) > file_size - at) {
+            throw IoError(path + ": EXR header attribute '" + name + "' claims " +
+                          std::to_string(size) + " bytes, got a file of " +
+                          std::to_string(file_size) + " bytes");
+        }
+        in.seekg(size, std::ios::cur);
+    }
+}
+
+}  // namespace
+
 ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
-    // The OpenEXR reader only: ImageInput::open tries every other format's reader on a file the
-    // EXR reader refuses, and fuzzing found a 1 KB damaged map that one of them grew to 2 GB on.
+    CheckExrAttributeSizes(path);
+    // The OpenEXR reader only: ImageInput::open would hand a file the EXR reader refuses to every
+    // other format's reader in turn.
     auto in = OIIO::ImageInput::create("openexr");
     if (!in) throw IoError(path + ": no OpenEXR reader: " + detail::OiioError(""));
     OIIO::ImageSpec opened;

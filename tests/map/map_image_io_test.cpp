@@ -157,6 +157,27 @@ TEST(ThicknessExr, MissingTruncatedAndCorruptFilesAreIoErrors) {
     ExpectIoErrorNaming(corrupt, "corrupt.exr");
 }
 
+// Found by fuzzing the map reader: OpenEXR allocated a string attribute at the 1.8 GB its header
+// claimed, in a 1 KB file.
+TEST(ThicknessExr, AHeaderAttributeLargerThanTheFileIsRefusedBeforeOpenExrReadsIt) {
+    TempDir dir;
+    const std::string path = dir.File("claims.exr");
+    std::string bytes("\x76\x2f\x31\x01\x02\x00\x00\x00capDate\0string\0", 23);
+    const std::int32_t size = 0x6E7A4E09;
+    bytes.append(reinterpret_cast<const char*>(&size), 4);
+    bytes += "2026:12:13";
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ReadThicknessExr(path);
+        ADD_FAILURE() << "read";
+    } catch (const IoError& e) {
+        EXPECT_NE(std::string(e.what()).find(
+                      "EXR header attribute 'capDate' claims 1853509129 bytes, got a file of 37"),
+                  std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(ThicknessExr, ForeignExrLacksGridOrThickness) {
     TempDir dir;
     const auto write = [](const std::string& path, const std::vector<std::string>& channels,
