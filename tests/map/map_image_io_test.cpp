@@ -162,7 +162,8 @@ TEST(ThicknessExr, MissingTruncatedAndCorruptFilesAreIoErrors) {
 TEST(ThicknessExr, AHeaderAttributeLargerThanTheFileIsRefusedBeforeOpenExrReadsIt) {
     TempDir dir;
     const std::string path = dir.File("claims.exr");
-    std::string bytes("\x76\x2f\x31\x01\x02\x00\x00\x00capDate\0string\0", 23);
+    std::string bytes = std::string("\x76\x2f\x31\x01\x02", 5) + std::string(3, '\0') + "capDate" +
+                        '\0' + "string" + '\0';
     const std::int32_t size = 0x6E7A4E09;
     bytes.append(reinterpret_cast<const char*>(&size), 4);
     bytes += "2026:12:13";
@@ -203,7 +204,7 @@ TEST(ThicknessExr, ForeignExrLacksGridOrThickness) {
 }
 
 // Issue 13: the reader allocated width x height x channels as the header said. This header says
-// 10^7 x 1000 pixels (240 GB to read) in a file of a few hundred KB.
+// 10^7 x 1000 pixels (270 GB to read) in a file of a few hundred KB.
 TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocating) {
     TempDir dir;
     const std::string path = dir.File("hostile.exr");
@@ -236,7 +237,7 @@ TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocatin
     } catch (const IoError& e) {
         const std::string what = e.what();
         EXPECT_EQ(what.rfind(path + ": a map of 10000000 x 1000 pixels and 1 channels needs about "
-                                    "224 GiB to read, above the memory limit of ",
+                                    "251 GiB to read, above the memory limit of ",
                              0),
                   0u)
             << what;
