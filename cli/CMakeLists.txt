@@ -1,6 +1,6 @@
 add_executable(pipewall_cli main.cpp run_command.cpp synth_command.cpp compare_command.cpp
     filter_sweep_command.cpp stream_command.cpp
-    sweep_command.cpp batch_command.cpp)
+    sweep_command.cpp batch_command.cpp report_command.cpp)
 set_target_properties(pipewall_cli PROPERTIES OUTPUT_NAME pipewall)
 target_link_libraries(pipewall_cli PRIVATE pipewall::pipewall CLI11::CLI11 nlohmann_json::nlohmann_json
     pipewall_warnings)

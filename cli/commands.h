@@ -20,5 +20,6 @@ Action AddStreamCommand(CLI::App& app);
 Action AddSweepCommand(CLI::App& app);
 Action AddBatchCommand(CLI::App& app);
 Action AddCollectCommand(CLI::App& app);
+Action AddReportCommand(CLI::App& app);
 
 }  // namespace pipewall::cli

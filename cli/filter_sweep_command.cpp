@@ -167,16 +167,22 @@ int RunSweep(const SweepOptions& options) {
             plot.width_px = 1100;
             plot.y_min = 0.0;
             plot.y_max = 105.0;
-            WriteLinePlotPng((std::filesystem::path(options.output) /
-                              (sweep.name + (chart == 0 ? "_size.png" : "_frequency.png")))
-                                 .string(),
-                             series, plot);
+            const std::string stem = sweep.name + (chart == 0 ? "_size" : "_frequency");
+            // SVG and PDF beside the PNG: these charts go into papers.
+            for (const FigureFormat format :
+                 {FigureFormat::kPng, FigureFormat::kSvg, FigureFormat::kPdf}) {
+                plot.format = format;
+                WriteLinePlot(
+                    (std::filesystem::path(options.output) / (stem + FigureExtension(format)))
+                        .string(),
+                    series, plot);
+            }
         }
     }
     csv.close();
     if (!csv) throw IoError("filter-sweep: writing " + partial_path.string() + " failed, got a short file");
     std::filesystem::rename(partial_path, csv_path);
-    std::cout << "wrote " << options.output << "/filter_sweep.csv and 12 PNG charts\n";
+    std::cout << "wrote " << options.output << "/filter_sweep.csv and 12 charts, each as PNG, SVG and PDF\n";
     return 0;
 }
 

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddSweepCommand);
     add(pipewall::cli::AddBatchCommand);
     add(pipewall::cli::AddCollectCommand);
+    add(pipewall::cli::AddReportCommand);
 
     CLI11_PARSE(app, argc, argv);
     try {

@@ -16,7 +16,14 @@ packages=(
     libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev openimageio-tools
     libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
     libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
+    # Figures: PLplot and its cairo drivers (loaded at run time), with a font for their text.
+    libplplot-dev plplot-driver-cairo fonts-dejavu-core
 )
+# Needed by the test suite only: the report is checked in a real headless browser, SVG figures
+# by an XML parser.
+if [[ "$mode" == test ]]; then
+    packages+=(chromium libxml2-utils)
+fi
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -42,9 +42,10 @@ add_subdirectory(plot)
 add_subdirectory(pipeline)
 add_subdirectory(sweep)
 add_subdirectory(stream)
+add_subdirectory(report)
 
 # Public headers must not leak third-party types (STYLE S1).
 add_test(NAME PublicHeaders.NoThirdPartyIncludes
-    COMMAND sh -c "! grep -rnE '^[[:space:]]*#[[:space:]]*include.*(pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/)' ${PROJECT_SOURCE_DIR}/include")
+    COMMAND sh -c "! grep -rnE '^[[:space:]]*#[[:space:]]*include.*(pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/|plplot)' ${PROJECT_SOURCE_DIR}/include")
 add_subdirectory(batch)
 add_subdirectory(cli)

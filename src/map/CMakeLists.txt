@@ -18,12 +18,9 @@ pipewall_add_module(map
         hole_filling.cpp
         metal_loss.cpp
         compare.cpp
+        crop_map.cpp
         map_image_io.cpp
         detail/nan_regions.cpp
-        detail/colormap.cpp
-        detail/raster.cpp
-        detail/axis_ticks.cpp
-        detail/png_writer.cpp
         detail/compare_json.cpp
-    PUBLIC_DEPS pipewall_io
+    PUBLIC_DEPS pipewall_io pipewall_plot
     PRIVATE_DEPS OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)

@@ -10,13 +10,10 @@
 #include <functional>
 #include <type_traits>
 
-#include "map/detail/axis_ticks.h"
-#include "map/detail/colormap.h"
 #include "map/detail/format.h"
-#include "map/detail/png_writer.h"
-#include "map/detail/raster.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/plot/map_figure.h"
 
 namespace pipewall {
 namespace {
@@ -27,6 +24,14 @@ constexpr const char* kGridKeys[] = {"x_start", "dx", "n_theta"};
 
 bool IsGridKey(const std::string& key) {
     return std::find(std::begin(kGridKeys), std::end(kGridKeys), key) != std::end(kGridKeys);
+}
+
+// OpenImageIO's message for a failure: the reader's or writer's own when it has one, else the
+// global one.
+std::string OiioError(const std::string& specific) {
+    std::string message = specific.empty() ? OIIO::geterror() : specific;
+    if (message.empty()) message = "unknown OpenImageIO error";
+    return message;
 }
 
 // 17 digits round-trip every double exactly, which a float attribute would not.
@@ -123,16 +128,16 @@ void WriteExr(const std::string& file, const std::string& path, const ThicknessM
         for (int c = 0; c < nch; ++c) interleaved[p * nch + c] = channels[c].value(p);
     }
     auto out = OIIO::ImageOutput::create(file);
-    if (!out) throw IoError(path + ": cannot create an EXR writer: " + detail::OiioError(""));
+    if (!out) throw IoError(path + ": cannot create an EXR writer: " + OiioError(""));
     if (!out->open(file, spec))
-        throw IoError(path + ": cannot open for writing: " + detail::OiioError(out->geterror()));
+        throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
     if (!out->write_image(OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        const std::string error = detail::OiioError(out->geterror());
+        const std::string error = OiioError(out->geterror());
         out->close();
         throw IoError(path + ": cannot write EXR pixels: " + error);
     }
     if (!out->close())
-        throw IoError(path + ": cannot finish EXR file: " + detail::OiioError(out->geterror()));
+        throw IoError(path + ": cannot finish EXR file: " + OiioError(out->geterror()));
 }
 
 std::string RequiredAttribute(const OIIO::ImageSpec& spec, const std::string& path,
@@ -155,170 +160,6 @@ double ParseDouble(const std::string& text, const std::string& path, const std::
     return value;
 }
 
-// --- PNG rendering -----------------------------------------------------------------------------
-
-constexpr int kMaxMapSide = 2000;
-constexpr int kMinMapSide = 400;
-
-// The picture of the map after block-averaging (large maps) or before pixel replication (small).
-struct Display {
-    int rows = 0;
-    int cols = 0;
-    std::vector<double> values;        // NaN = no data
-    std::vector<std::uint8_t> filled;  // majority of the block's finite values filled
-};
-
-Display Downsample(const MapGrid& grid, const std::vector<float>& values,
-                   const std::vector<std::uint8_t>& filled, int factor_x, int factor_theta) {
-    Display d;
-    d.rows = (grid.n_x + factor_x - 1) / factor_x;
-    d.cols = (grid.n_theta + factor_theta - 1) / factor_theta;
-    d.values.assign(static_cast<std::size_t>(d.rows) * d.cols, 0.0);
-    d.filled.assign(d.values.size(), 0);
-    std::vector<int> finite(d.values.size(), 0);
-    std::vector<int> finite_filled(d.values.size(), 0);
-    for (int i = 0; i < grid.n_x; ++i) {
-        for (int j = 0; j < grid.n_theta; ++j) {
-            const float v = values[grid.Index(i, j)];
-            if (!std::isfinite(v)) continue;
-            const std::size_t q =
-                static_cast<std::size_t>(i / factor_x) * d.cols + j / factor_theta;
-            d.values[q] += v;
-            ++finite[q];
-            if (!filled.empty() && filled[grid.Index(i, j)]) ++finite_filled[q];
-        }
-    }
-    for (std::size_t q = 0; q < d.values.size(); ++q) {
-        d.values[q] =
-            finite[q] > 0 ? d.values[q] / finite[q] : std::numeric_limits<double>::quiet_NaN();
-        d.filled[q] = finite[q] > 0 && 2 * finite_filled[q] >= finite[q];
-    }
-    return d;
-}
-
-std::string FormatTick(double value, double step) {
-    const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(step) - 1e-9)));
-    char buffer[64];
-    std::snprintf(buffer, sizeof buffer, "%.*f", decimals, value);
-    return buffer;
-}
-
-detail::Rgb Lighten(detail::Rgb c) {
-    for (auto& v : c) v = static_cast<std::uint8_t>((v + 255) / 2);
-    return c;
-}
-
-detail::Canvas RenderMap(const MapGrid& grid, const std::vector<float>& values,
-                         const std::vector<std::uint8_t>& filled, const MapImageOptions& options) {
-    detail::ValueRange data;
-    data.Extend(values);
-    const detail::ValueRange range = detail::ResolveColourRange(
-        data, options.diverging, options.value_min, options.value_max, "map_png");
-    const double lo = range.lo;
-    const double hi = range.hi;
-    const auto colour_of = [&](double v) {
-        const double t = (v - lo) / (hi - lo);
-        return options.diverging ? detail::Diverging(t) : detail::Viridis(t);
-    };
-
-    // θ runs across (columns), x down (rows), as in the EXR. One factor for both axes keeps map
-    // pixels square: block-average when the long side exceeds kMaxMapSide, replicate pixels
-    // when it is below kMinMapSide.
-    const int long_side = std::max(grid.n_x, grid.n_theta);
-    const int shrink = (long_side + kMaxMapSide - 1) / kMaxMapSide;
-    const int grow = std::max(1, kMinMapSide / long_side);
-    const Display d = Downsample(grid, values, filled, shrink, shrink);
-    const int map_w = d.cols * grow;
-    const int map_h = d.rows * grow;
-
-    const int text_h = detail::TextHeight(detail::kTextScale);
-    const int title_h = text_h + 10;
-    const int bar_w = 24;
-    const int bar_h = std::max(200, map_h - title_h - 3 * (text_h + 8));
-    double step = 0.0;
-    const std::vector<double> ticks = detail::LinearTicks(lo, hi, 5, step);
-    std::vector<std::string> tick_labels;
-    int label_w = 0;
-    for (const double t : ticks) {
-        tick_labels.push_back(FormatTick(t, step));
-        label_w = std::max(label_w, detail::TextWidth(tick_labels.back(), detail::kTextScale));
-    }
-    const bool any_filled =
-        std::any_of(d.filled.begin(), d.filled.end(), [](std::uint8_t f) { return f != 0; });
-    const std::string no_data = "no data";
-    const std::string filled_text = "filled";
-    const int legend_w = text_h + 6 + detail::TextWidth(no_data, detail::kTextScale);
-    const int panel_w = std::max({bar_w + detail::kTickGap + label_w,
-                                  detail::TextWidth(options.label, detail::kTextScale), legend_w});
-    char caption_x[96];
-    char caption_theta[96];
-    std::snprintf(caption_x, sizeof caption_x, "x %.6g - %.6g mm (down)", grid.X(0),
-                  grid.X(grid.n_x - 1));
-    std::snprintf(caption_theta, sizeof caption_theta, "theta 0 - %.6g deg (across)",
-                  360.0 - 360.0 / grid.n_theta);
-    const int caption_y = detail::kMargin + map_h + 10;
-    const int caption_w = std::max(detail::TextWidth(caption_x, detail::kTextScale),
-                                   detail::TextWidth(caption_theta, detail::kTextScale));
-    const int panel_x = detail::kMargin + std::max(map_w, caption_w) + 24;
-    const int bar_x = panel_x;
-    const int bar_y = detail::kMargin + title_h + text_h / 2;
-    const int legend_y = bar_y + bar_h + text_h;
-    const int width = panel_x + panel_w + detail::kMargin;
-    const int height =
-        std::max(caption_y + 2 * text_h + 6, legend_y + 2 * (text_h + 8)) + detail::kMargin;
-
-    detail::Canvas canvas(width, height, detail::kWhite);
-    for (int r = 0; r < d.rows; ++r) {
-        for (int c = 0; c < d.cols; ++c) {
-            const std::size_t q = static_cast<std::size_t>(r) * d.cols + c;
-            const detail::Rgb base =
-                std::isfinite(d.values[q]) ? colour_of(d.values[q]) : detail::kNoDataGrey;
-            for (int y = r * grow; y < (r + 1) * grow; ++y) {
-                for (int x = c * grow; x < (c + 1) * grow; ++x) {
-                    // Diagonal hatching: filled pixels keep their colour on 2 of every 4 diagonals.
-                    const bool hatch = d.filled[q] && ((x + y) % 4) < 2;
-                    canvas.Set(detail::kMargin + x, detail::kMargin + y,
-                               hatch ? Lighten(base) : base);
-                }
-            }
-        }
-    }
-
-    detail::DrawText(canvas, detail::kMargin, caption_y, caption_x, detail::kTextScale,
-                     detail::kInk);
-    detail::DrawText(canvas, detail::kMargin, caption_y + text_h + 6, caption_theta,
-                     detail::kTextScale, detail::kInk);
-    detail::DrawText(canvas, panel_x, detail::kMargin, options.label, detail::kTextScale,
-                     detail::kInk);
-    for (int y = 0; y < bar_h; ++y) {
-        const double v = hi - (hi - lo) * y / (bar_h - 1);
-        canvas.FillRect(bar_x, bar_y + y, bar_x + bar_w, bar_y + y + 1, colour_of(v));
-    }
-    for (std::size_t k = 0; k < ticks.size(); ++k) {
-        const int y =
-            bar_y + static_cast<int>(std::lround((hi - ticks[k]) / (hi - lo) * (bar_h - 1)));
-        canvas.FillRect(bar_x + bar_w, y, bar_x + bar_w + 4, y + 1, detail::kInk);
-        detail::DrawText(canvas, bar_x + bar_w + detail::kTickGap, y - text_h / 2, tick_labels[k],
-                         detail::kTextScale, detail::kInk);
-    }
-    canvas.FillRect(bar_x, legend_y, bar_x + text_h, legend_y + text_h, detail::kNoDataGrey);
-    detail::DrawText(canvas, bar_x + text_h + 6, legend_y, no_data, detail::kTextScale,
-                     detail::kInk);
-    if (any_filled) {
-        const int y0 = legend_y + text_h + 8;
-        const detail::Rgb sample =
-            options.diverging ? detail::Diverging(0.1) : detail::Viridis(0.5);
-        for (int y = 0; y < text_h; ++y) {
-            for (int x = 0; x < text_h; ++x) {
-                canvas.Set(bar_x + x, y0 + y, ((x + y) % 4) < 2 ? Lighten(sample) : sample);
-            }
-        }
-        detail::DrawText(canvas, bar_x + text_h + 6, y0, filled_text, detail::kTextScale,
-                         detail::kInk);
-    }
-    return canvas;
-}
-
 }  // namespace
 
 void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
@@ -329,7 +170,7 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
 
 ThicknessMap ReadThicknessExr(const std::string& path) {
     auto in = OIIO::ImageInput::open(path);
-    if (!in) throw IoError(path + ": cannot open as an image: " + detail::OiioError(""));
+    if (!in) throw IoError(path + ": cannot open as an image: " + OiioError(""));
     if (std::string(in->format_name()) != "openexr") {
         throw IoError(path + ": not an OpenEXR file, got format " + in->format_name());
     }
@@ -369,7 +210,7 @@ ThicknessMap ReadThicknessExr(const std::string& path) {
     const std::size_t n = map.grid.size();
     std::vector<float> interleaved(n * nch);
     if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        throw IoError(path + ": cannot read EXR pixels: " + detail::OiioError(in->geterror()));
+        throw IoError(path + ": cannot read EXR pixels: " + OiioError(in->geterror()));
     }
     in->close();
     const auto channel = [&](const std::string& name) {
@@ -425,8 +266,20 @@ void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector
                          std::to_string(grid.size()) + " entries, got " +
                          std::to_string(values.size()) + " and " + std::to_string(filled.size()));
     }
-    const detail::Canvas canvas = RenderMap(grid, values, filled, options);
-    detail::WriteCanvasPng(path, canvas);
+    MapPatch patch;
+    patch.x_start = grid.x_start;
+    patch.dx = grid.dx;
+    patch.dtheta = grid.dtheta();
+    patch.rows = grid.n_x;
+    patch.cols = grid.n_theta;
+    patch.values = values;
+    MapFigureOptions figure;
+    figure.title = options.title;
+    figure.label = options.label;
+    figure.value_min = options.value_min;
+    figure.value_max = options.value_max;
+    figure.diverging = options.diverging;
+    WriteMapFigure(path, patch, filled, figure);
 }
 
 }  // namespace pipewall

@@ -1,8 +1,17 @@
-# Line charts and map mosaics for reports (the octree sweep's figures). The raster, the 5x7 font,
-# the colour maps, the axis ticks and the PNG writer are the map module's private ones
-# (src/map/detail), hence pipewall_map.
+# Figures for reports and papers: line charts, map figures and map mosaics, drawn with PLplot's
+# cairo drivers (PNG, SVG, PDF). PLplot is private to this module; its drivers are loaded at run
+# time from Debian's plplot-driver-cairo.
+# Through pkg-config: Debian 12's plplotConfig.cmake imports every binding (Tcl, Ada, OCaml, ...)
+# and fails unless all of them are installed.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
 pipewall_add_module(plot
     SOURCES
+        colour_map.cpp
         line_plot.cpp
+        map_figure.cpp
         mosaic.cpp
-    PUBLIC_DEPS pipewall_map)
+        detail/map_drawing.cpp
+        detail/plot_stream.cpp
+    PUBLIC_DEPS pipewall_io
+    PRIVATE_DEPS PkgConfig::PLPLOT)

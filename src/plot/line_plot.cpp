@@ -1,74 +1,37 @@
 #include "pipewall/plot/line_plot.h"
 
+#include <plplot.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include "map/detail/axis_ticks.h"
-#include "map/detail/format.h"
-#include "map/detail/png_writer.h"
-#include "map/detail/raster.h"
 #include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
+#include "plot/detail/colour_range.h"
+#include "plot/detail/plot_stream.h"
 
 namespace pipewall {
 namespace {
 
-using detail::Canvas;
-using detail::Rgb;
+using detail::FormatPlotNumber;
+using detail::PlotStream;
 
-constexpr Rgb kFrame{90, 90, 90};
-constexpr Rgb kGrid{225, 225, 225};
-constexpr int kTickLength = 5;
-constexpr int kMarkerRadius = 4;
+constexpr PlotColour kInk{20, 20, 20};
+constexpr PlotColour kFrameColour{90, 90, 90};
+constexpr PlotColour kGridColour{225, 225, 225};
+constexpr PlotColour kWhite{255, 255, 255};
+constexpr double kMarkerRadius = 4.5;
 constexpr int kLegendSample = 34;
-// Dash centres run 6 px of every 14; the 2 px dots widen each dash to 8 px on, 6 px off.
-constexpr double kDashOn = 6.0;
-constexpr double kDashPeriod = 14.0;
 constexpr int kMinWidth = 320;
 constexpr int kMinHeight = 240;
+// Text metrics of the cairo drivers at the stream's character scale, px: a line of text and the
+// mean advance of a character (DejaVu Sans), used to make room for labels and the legend.
+constexpr double kTextHeight = 14.0;
+constexpr double kCharWidth = 7.5;
+// Dashes of 8 px on, 6 px off; PLplot takes them in micrometres at 72 px per inch.
+constexpr double kMicronsPerPixel = 25400.0 / 72.0;
 
 bool IsSet(double value) { return !std::isnan(value); }
-
-// A point as drawn: `pinned` marks a value <= 0 held at the bottom of a log axis.
-struct DrawPoint {
-    bool valid = false;
-    bool pinned = false;
-    double px = 0.0;
-    double py = 0.0;
-};
-
-struct Ticks {
-    std::vector<double> major;  // data values
-    std::vector<std::string> labels;
-    std::vector<double> minor;  // log axis only
-};
-
-Ticks LinearAxisTicks(double lo, double hi) {
-    Ticks ticks;
-    double step = 1.0;
-    ticks.major = detail::LinearTicks(lo, hi, 5, step);
-    for (const double t : ticks.major) ticks.labels.push_back(detail::FormatLinearTick(t, step));
-    return ticks;
-}
-
-Ticks LogAxisTicks(double lo, double hi) {
-    Ticks ticks;
-    const int first = static_cast<int>(std::ceil(std::log10(lo) - 1e-9));
-    const int last = static_cast<int>(std::floor(std::log10(hi) + 1e-9));
-    // At most about eight labelled decades; the others keep their grid line's minor ticks only.
-    const int every = std::max(1, (last - first + 8) / 8);
-    for (int e = first; e <= last; ++e) {
-        if ((e - first) % every != 0) continue;
-        ticks.major.push_back(std::pow(10.0, e));
-        ticks.labels.push_back(detail::FormatDecade(e));
-    }
-    for (int e = first - 1; e <= last; ++e) {
-        for (int m = 2; m <= 9; ++m) {
-            const double v = m * std::pow(10.0, e);
-            if (v >= lo && v <= hi) ticks.minor.push_back(v);
-        }
-    }
-    return ticks;
-}
 
 void DataRange(const std::vector<PlotSeries>& series, bool want_x, AxisScale scale, double& lo,
                double& hi) {
@@ -98,9 +61,8 @@ void ResolveXRange(const std::vector<PlotSeries>& series, const LinePlotOptions&
     f.x_min = IsSet(o.x_min) ? o.x_min : lo - pad;
     f.x_max = IsSet(o.x_max) ? o.x_max : hi + pad;
     if (!(f.x_min < f.x_max)) {
-        throw ConfigError("line_plot: x_min must be below x_max, got [" +
-                          detail::FormatNumber(f.x_min) + ", " + detail::FormatNumber(f.x_max) +
-                          "]");
+        throw ConfigError("line_plot: x_min must be below x_max, got [" + FormatPlotNumber(f.x_min) +
+                          ", " + FormatPlotNumber(f.x_max) + "]");
     }
 }
 
@@ -138,44 +100,59 @@ void ResolveYRange(const std::vector<PlotSeries>& series, const LinePlotOptions&
         f.y_max = IsSet(o.y_max) ? o.y_max : (hi == 0.0 ? 0.0 : hi + pad);
     }
     if (!(f.y_min < f.y_max)) {
-        throw ConfigError("line_plot: y_min must be below y_max, got [" +
-                          detail::FormatNumber(f.y_min) + ", " + detail::FormatNumber(f.y_max) +
-                          "]");
+        throw ConfigError("line_plot: y_min must be below y_max, got [" + FormatPlotNumber(f.y_min) +
+                          ", " + FormatPlotNumber(f.y_max) + "]");
     }
 }
 
-// Fills a w × w square whose top-left corner is at the rounded position, inside the clip box.
-void Dot(Canvas& canvas, double x, double y, int w, const PlotFrame& clip, Rgb colour) {
-    const int x0 = static_cast<int>(std::lround(x - 0.5 * (w - 1)));
-    const int y0 = static_cast<int>(std::lround(y - 0.5 * (w - 1)));
-    canvas.FillRect(std::max(x0, clip.left), std::max(y0, clip.top),
-                    std::min(x0 + w, clip.right + 1), std::min(y0 + w, clip.bottom + 1), colour);
-}
+// Draws in PlotFrame pixel positions (column c's centre is c) on the page viewport, whose world
+// coordinates are pixel edges with y up.
+struct Page {
+    const PlotStream& stream;
+    static double X(double pixel_x) { return pixel_x + 0.5; }
+    double Y(double pixel_y) const { return stream.height_px() - (pixel_y + 0.5); }
 
-void Line(Canvas& canvas, const DrawPoint& a, const DrawPoint& b, bool dashed,
-          const PlotFrame& clip, Rgb colour) {
-    const double dx = b.px - a.px;
-    const double dy = b.py - a.py;
-    const double length = std::hypot(dx, dy);
-    const int steps = std::max(1, static_cast<int>(std::ceil(length * 2.0)));
-    for (int s = 0; s <= steps; ++s) {
-        const double t = static_cast<double>(s) / steps;
-        if (dashed && std::fmod(t * length, kDashPeriod) >= kDashOn) continue;
-        Dot(canvas, a.px + t * dx, a.py + t * dy, 2, clip, colour);
-    }
-}
-
-void Disc(Canvas& canvas, double cx, double cy, bool hollow, Rgb colour) {
-    const int x0 = static_cast<int>(std::lround(cx));
-    const int y0 = static_cast<int>(std::lround(cy));
-    const double outer = kMarkerRadius + 0.5;
-    const double inner = kMarkerRadius - 1.5;
-    for (int y = -kMarkerRadius; y <= kMarkerRadius; ++y) {
-        for (int x = -kMarkerRadius; x <= kMarkerRadius; ++x) {
-            const double r = std::hypot(x, y);
-            if (r > outer) continue;
-            canvas.Set(x0 + x, y0 + y, hollow && r < inner ? detail::kWhite : colour);
+    void Polyline(const std::vector<double>& px, const std::vector<double>& py) const {
+        std::vector<PLFLT> x(px.size());
+        std::vector<PLFLT> y(py.size());
+        for (std::size_t k = 0; k < py.size(); ++k) {
+            x[k] = X(px[k]);
+            y[k] = Y(py[k]);
         }
+        plline(static_cast<PLINT>(x.size()), x.data(), y.data());
+    }
+
+    void Disc(double cx, double cy, bool hollow, PlotColour colour) const {
+        // Centred on a pixel, so that the ring of a hollow marker is solid rather than blended.
+        cx = std::round(cx);
+        cy = std::round(cy);
+        constexpr int kSides = 24;
+        std::vector<PLFLT> x(kSides + 1);
+        std::vector<PLFLT> y(kSides + 1);
+        for (int k = 0; k <= kSides; ++k) {
+            const double a = 2.0 * M_PI * k / kSides;
+            x[k] = X(cx) + kMarkerRadius * std::cos(a);
+            y[k] = Y(cy) + kMarkerRadius * std::sin(a);
+        }
+        stream.SetColour(hollow ? kWhite : colour);
+        plfill(kSides, x.data(), y.data());
+        stream.SetColour(colour);
+        plline(kSides + 1, x.data(), y.data());
+    }
+
+    void Text(double px, double py, double justification, const std::string& text) const {
+        // plptex centres the text vertically on its reference point.
+        plptex(X(px), Y(py), 1.0, 0.0, justification, text.c_str());
+    }
+};
+
+void SetDashed(bool dashed) {
+    if (dashed) {
+        PLINT mark = static_cast<PLINT>(8 * kMicronsPerPixel);
+        PLINT space = static_cast<PLINT>(6 * kMicronsPerPixel);
+        plstyl(1, &mark, &space);
+    } else {
+        plstyl(0, nullptr, nullptr);
     }
 }
 
@@ -187,21 +164,21 @@ void LinePlotOptions::Validate() const {
                           std::to_string(width_px) + " x " + std::to_string(height_px));
     }
     if (IsSet(x_min) && IsSet(x_max) && !(x_min < x_max)) {
-        throw ConfigError("line_plot: x_min must be below x_max, got [" +
-                          detail::FormatNumber(x_min) + ", " + detail::FormatNumber(x_max) + "]");
+        throw ConfigError("line_plot: x_min must be below x_max, got [" + FormatPlotNumber(x_min) +
+                          ", " + FormatPlotNumber(x_max) + "]");
     }
     if (IsSet(y_min) && IsSet(y_max) && !(y_min < y_max)) {
-        throw ConfigError("line_plot: y_min must be below y_max, got [" +
-                          detail::FormatNumber(y_min) + ", " + detail::FormatNumber(y_max) + "]");
+        throw ConfigError("line_plot: y_min must be below y_max, got [" + FormatPlotNumber(y_min) +
+                          ", " + FormatPlotNumber(y_max) + "]");
     }
     if (y_scale == AxisScale::kLog10 && IsSet(y_min) && !(y_min > 0.0)) {
         throw ConfigError("line_plot: y_min must be > 0 on a log axis, got " +
-                          detail::FormatNumber(y_min));
+                          FormatPlotNumber(y_min));
     }
     for (const double v : {x_min, x_max, y_min, y_max}) {
         if (IsSet(v) && !std::isfinite(v)) {
             throw ConfigError("line_plot: axis limits must be finite or NaN, got " +
-                              detail::FormatNumber(v));
+                              FormatPlotNumber(v));
         }
     }
 }
@@ -230,8 +207,8 @@ PlotColour SeriesColour(std::size_t k) {
     return kPalette[k % (sizeof kPalette / sizeof kPalette[0])];
 }
 
-PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries>& series,
-                           const LinePlotOptions& options) {
+PlotFrame WriteLinePlot(const std::string& path, const std::vector<PlotSeries>& series,
+                        const LinePlotOptions& options) {
     options.Validate();
     if (series.empty()) throw InputError("line_plot: " + path + ": no series to draw");
     bool any_finite = false;
@@ -255,10 +232,6 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
     ResolveXRange(series, options, frame);
     ResolveYRange(series, options, frame);
     const bool log_y = options.y_scale == AxisScale::kLog10;
-    const Ticks x_ticks = LinearAxisTicks(frame.x_min, frame.x_max);
-    const Ticks y_ticks =
-        log_y ? LogAxisTicks(frame.y_min, frame.y_max) : LinearAxisTicks(frame.y_min, frame.y_max);
-
     bool any_pinned = false;
     for (const PlotSeries& s : series) {
         for (std::size_t k = 0; k < s.x.size(); ++k) {
@@ -267,134 +240,107 @@ PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries
         }
     }
 
-    // Layout: title and y title above, tick labels and x title below, legend on the right.
-    const int text_h = detail::TextHeight(detail::kTextScale);
-    int y_label_w = 0;
-    for (const std::string& l : y_ticks.labels) {
-        y_label_w = std::max(y_label_w, detail::TextWidth(l, detail::kTextScale));
-    }
-    int legend_w = 0;
-    for (const PlotSeries& s : series) {
-        legend_w = std::max(legend_w, detail::TextWidth(s.name, detail::kTextScale));
-    }
-    legend_w += kLegendSample + 10;
-    const std::string note = "hollow: zero (or negative) values, drawn on the bottom axis";
-    frame.left = detail::kMargin + y_label_w + kTickLength + 6;
-    frame.top = detail::kMargin + (options.title.empty() ? 0 : text_h + 12) +
-                (options.y_label.empty() ? 0 : text_h + 8) + text_h / 2;
-    frame.right = options.width_px - 1 - detail::kMargin - legend_w - 20;
-    frame.bottom = options.height_px - 1 - detail::kMargin - (text_h + kTickLength + 6) -
-                   (options.x_label.empty() ? 0 : text_h + 10) - (any_pinned ? text_h + 8 : 0);
+    // Layout: title above, tick labels and the titles of the axes left and below, legend right.
+    std::size_t longest_name = 0;
+    for (const PlotSeries& s : series) longest_name = std::max(longest_name, s.name.size());
+    const int legend_w = kLegendSample + 10 + static_cast<int>(kCharWidth * longest_name);
+    frame.left = static_cast<int>(16 + 2 * kTextHeight + 7 * kCharWidth);
+    frame.top = static_cast<int>(16 + (options.title.empty() ? 0 : 2 * kTextHeight));
+    frame.right = options.width_px - 1 - 16 - legend_w - 20;
+    frame.bottom = static_cast<int>(options.height_px - 1 - 16 - 3 * kTextHeight -
+                                    (any_pinned ? 1.5 * kTextHeight : 0));
     if (frame.right - frame.left < 60 || frame.bottom - frame.top < 60) {
         throw ConfigError("line_plot: picture too small for its labels and legend, got " +
                           std::to_string(options.width_px) + " x " +
                           std::to_string(options.height_px) + " px");
     }
 
-    Canvas canvas(options.width_px, options.height_px, detail::kWhite);
-    // Grid lines, then the frame over them.
-    for (const double t : x_ticks.major) {
-        const int x = static_cast<int>(std::lround(frame.PixelX(t)));
-        canvas.FillRect(x, frame.top, x + 1, frame.bottom + 1, kGrid);
-    }
-    for (const double t : y_ticks.major) {
-        const int y = static_cast<int>(std::lround(frame.PixelY(t)));
-        canvas.FillRect(frame.left, y, frame.right + 1, y + 1, kGrid);
-    }
-    canvas.FillRect(frame.left, frame.top, frame.right + 1, frame.top + 1, kFrame);
-    canvas.FillRect(frame.left, frame.bottom, frame.right + 1, frame.bottom + 1, kFrame);
-    canvas.FillRect(frame.left, frame.top, frame.left + 1, frame.bottom + 1, kFrame);
-    canvas.FillRect(frame.right, frame.top, frame.right + 1, frame.bottom + 1, kFrame);
+    WriteFileAtomically(path, [&](const std::string& temporary) {
+        PlotStream stream(temporary, options.format, options.width_px, options.height_px);
+        const double x0 = options.reverse_x ? frame.x_max : frame.x_min;
+        const double x1 = options.reverse_x ? frame.x_min : frame.x_max;
+        const double y0 = log_y ? std::log10(frame.y_min) : frame.y_min;
+        const double y1 = log_y ? std::log10(frame.y_max) : frame.y_max;
+        // Pixel centres: column c covers [c, c + 1).
+        stream.SetPixelViewport(frame.left + 0.5, frame.top + 0.5, frame.right + 0.5,
+                                frame.bottom + 0.5, x0, x1, y0, y1);
+        const std::string log_option = log_y ? "l" : "";
+        plwidth(1.0);
+        stream.SetColour(kGridColour);
+        plbox("g", 0.0, 0, ("g" + log_option).c_str(), 0.0, 0);
+        stream.SetColour(kFrameColour);
+        plbox("bcnst", 0.0, 0, ("bcnstv" + log_option).c_str(), 0.0, 0);
+        stream.SetColour(kInk);
+        if (!options.x_label.empty()) plmtex("b", 3.0, 0.5, 0.5, options.x_label.c_str());
+        if (!options.y_label.empty()) plmtex("l", 5.2, 0.5, 0.5, options.y_label.c_str());
 
-    for (std::size_t k = 0; k < x_ticks.major.size(); ++k) {
-        const int x = static_cast<int>(std::lround(frame.PixelX(x_ticks.major[k])));
-        canvas.FillRect(x, frame.bottom + 1, x + 1, frame.bottom + 1 + kTickLength, kFrame);
-        const int w = detail::TextWidth(x_ticks.labels[k], detail::kTextScale);
-        detail::DrawText(canvas, x - w / 2, frame.bottom + kTickLength + 4, x_ticks.labels[k],
-                         detail::kTextScale, detail::kInk);
-    }
-    for (std::size_t k = 0; k < y_ticks.major.size(); ++k) {
-        const int y = static_cast<int>(std::lround(frame.PixelY(y_ticks.major[k])));
-        canvas.FillRect(frame.left - kTickLength, y, frame.left, y + 1, kFrame);
-        const int w = detail::TextWidth(y_ticks.labels[k], detail::kTextScale);
-        detail::DrawText(canvas, frame.left - kTickLength - 4 - w, y - text_h / 2,
-                         y_ticks.labels[k], detail::kTextScale, detail::kInk);
-    }
-    for (const double t : y_ticks.minor) {
-        const int y = static_cast<int>(std::lround(frame.PixelY(t)));
-        canvas.FillRect(frame.left - 3, y, frame.left, y + 1, kFrame);
-    }
-
-    // Plot area minus its frame: lines never paint over the axes.
-    PlotFrame clip = frame;
-    clip.left += 1;
-    clip.top += 1;
-    clip.right -= 1;
-    clip.bottom -= 1;
-    for (std::size_t s = 0; s < series.size(); ++s) {
-        const PlotSeries& ser = series[s];
-        const PlotColour c = SeriesColour(s);
-        const Rgb colour{c[0], c[1], c[2]};
-        std::vector<DrawPoint> points(ser.x.size());
-        for (std::size_t k = 0; k < ser.x.size(); ++k) {
-            DrawPoint& p = points[k];
-            p.valid = std::isfinite(ser.x[k]) && std::isfinite(ser.y[k]);
-            if (!p.valid) continue;
-            p.pinned = log_y && ser.y[k] <= 0.0;
-            p.px = frame.PixelX(ser.x[k]);
-            p.py = p.pinned ? frame.bottom : frame.PixelY(ser.y[k]);
+        const Page page{stream};
+        stream.SetPageViewport();
+        if (!options.title.empty()) {
+            page.Text(options.width_px / 2.0, 16 + 0.5 * kTextHeight, 0.5, options.title);
         }
-        for (std::size_t k = 1; k < points.size(); ++k) {
-            if (!points[k - 1].valid || !points[k].valid) continue;
-            const bool dashed =
-                ser.style == LineStyle::kDashed || points[k - 1].pinned || points[k].pinned;
-            Line(canvas, points[k - 1], points[k], dashed, clip, colour);
+        if (any_pinned) {
+            page.Text(16, options.height_px - 16 - 0.5 * kTextHeight, 0.0,
+                      "hollow: zero (or negative) values, drawn on the bottom axis");
         }
-        if (ser.markers) {
-            for (const DrawPoint& p : points) {
-                if (p.valid) Disc(canvas, p.px, p.py, p.pinned, colour);
+        // Clip the series to the plot area: the page viewport is the window for the lines, the
+        // PLplot clip box is the plot area.
+        const double h = options.height_px;
+        plvpor((frame.left + 1.0) / options.width_px, frame.right / double(options.width_px),
+               1.0 - frame.bottom / h, 1.0 - (frame.top + 1.0) / h);
+        plwind(frame.left + 1.0, frame.right, h - frame.bottom, h - (frame.top + 1.0));
+        plwidth(2.0);
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotSeries& ser = series[s];
+            const PlotColour colour = SeriesColour(s);
+            std::vector<double> px(ser.x.size());
+            std::vector<double> py(ser.x.size());
+            std::vector<char> valid(ser.x.size());
+            std::vector<char> pinned(ser.x.size());
+            for (std::size_t k = 0; k < ser.x.size(); ++k) {
+                valid[k] = std::isfinite(ser.x[k]) && std::isfinite(ser.y[k]);
+                if (!valid[k]) continue;
+                pinned[k] = log_y && ser.y[k] <= 0.0;
+                px[k] = frame.PixelX(ser.x[k]);
+                py[k] = pinned[k] ? frame.bottom : frame.PixelY(ser.y[k]);
+            }
+            stream.SetColour(colour);
+            for (std::size_t k = 1; k < px.size(); ++k) {
+                if (!valid[k - 1] || !valid[k]) continue;
+                SetDashed(ser.style == LineStyle::kDashed || pinned[k - 1] || pinned[k]);
+                page.Polyline({px[k - 1], px[k]}, {py[k - 1], py[k]});
+            }
+            SetDashed(false);
+        }
+        // Markers are not clipped: a zero pinned to the bottom edge shows as a whole ring.
+        stream.SetPageViewport();
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotSeries& ser = series[s];
+            if (!ser.markers) continue;
+            for (std::size_t k = 0; k < ser.x.size(); ++k) {
+                if (!std::isfinite(ser.x[k]) || !std::isfinite(ser.y[k])) continue;
+                const bool pinned = log_y && ser.y[k] <= 0.0;
+                page.Disc(frame.PixelX(ser.x[k]), pinned ? frame.bottom : frame.PixelY(ser.y[k]),
+                          pinned, SeriesColour(s));
             }
         }
-    }
 
-    // Legend: a line sample (with its dash style and marker) and the name, one row per series.
-    const int legend_x = frame.right + 20;
-    for (std::size_t s = 0; s < series.size(); ++s) {
-        const PlotColour c = SeriesColour(s);
-        const Rgb colour{c[0], c[1], c[2]};
-        const int y = frame.top + 4 + static_cast<int>(s) * (text_h + 10);
-        PlotFrame whole;
-        whole.right = options.width_px - 1;
-        whole.bottom = options.height_px - 1;
-        DrawPoint a{true, false, static_cast<double>(legend_x), y + text_h / 2.0};
-        DrawPoint b{true, false, static_cast<double>(legend_x + kLegendSample - 6), a.py};
-        Line(canvas, a, b, series[s].style == LineStyle::kDashed, whole, colour);
-        if (series[s].markers) Disc(canvas, (a.px + b.px) / 2, a.py, false, colour);
-        detail::DrawText(canvas, legend_x + kLegendSample, y, series[s].name, detail::kTextScale,
-                         detail::kInk);
-    }
-
-    if (!options.title.empty()) {
-        const int w = detail::TextWidth(options.title, detail::kTextScale);
-        detail::DrawText(canvas, std::max(detail::kMargin, (options.width_px - w) / 2),
-                         detail::kMargin, options.title, detail::kTextScale, detail::kInk);
-    }
-    if (!options.y_label.empty()) {
-        detail::DrawText(canvas, detail::kMargin, frame.top - text_h / 2 - 8 - text_h,
-                         options.y_label, detail::kTextScale, detail::kInk);
-    }
-    const int below_ticks = frame.bottom + kTickLength + 6 + text_h + 10;
-    if (!options.x_label.empty()) {
-        const int w = detail::TextWidth(options.x_label, detail::kTextScale);
-        detail::DrawText(canvas, (frame.left + frame.right - w) / 2, below_ticks, options.x_label,
-                         detail::kTextScale, detail::kInk);
-    }
-    if (any_pinned) {
-        const int y = below_ticks + (options.x_label.empty() ? 0 : text_h + 10);
-        detail::DrawText(canvas, detail::kMargin, y, note, detail::kTextScale, detail::kInk);
-    }
-
-    detail::WriteCanvasPng(path, canvas);
+        // Legend: a line sample (with its dash style and marker) and the name, one row per
+        // series.
+        const double legend_x = frame.right + 20;
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotColour colour = SeriesColour(s);
+            const double y = frame.top + 4 + (s + 0.5) * (kTextHeight + 8);
+            stream.SetColour(colour);
+            SetDashed(series[s].style == LineStyle::kDashed);
+            page.Polyline({legend_x, legend_x + kLegendSample - 6}, {y, y});
+            SetDashed(false);
+            if (series[s].markers) page.Disc(legend_x + (kLegendSample - 6) / 2.0, y, false, colour);
+            stream.SetColour(kInk);
+            page.Text(legend_x + kLegendSample, y, 0.0, series[s].name);
+        }
+        stream.Finish();
+    });
     return frame;
 }
 

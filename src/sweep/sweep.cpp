@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "pipewall/error.h"
+#include "pipewall/map/crop_map.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"

@@ -280,8 +280,7 @@ void PanelColourRange(const std::vector<std::vector<MapPatch>>& panels, double& 
     hi = at(0.99);
 }
 
-void WriteMosaic(const std::string& path, const SweepResult& result) {
-    std::vector<std::vector<MapPatch>> panels;
+MosaicOptions MosaicOf(const SweepResult& result, std::vector<std::vector<MapPatch>>& panels) {
     MosaicOptions options;
     for (const SweepCloud c : Clouds(result)) {
         std::vector<MapPatch> row;
@@ -324,7 +323,7 @@ void WriteMosaic(const std::string& path, const SweepResult& result) {
                   result.crop_x_min, result.crop_x_max, result.params.crop_theta_min_deg,
                   result.params.crop_theta_max_deg);
     options.footnote = footnote;
-    WriteMosaicPng(path, panels, options);
+    return options;
 }
 
 }  // namespace
@@ -345,25 +344,37 @@ SweepOutputs WriteSweepOutputs(const SweepResult& result, const std::string& dir
     OutputTransaction outputs;
     outputs.StageText(files.csv, SweepCsv(result));
 
+    constexpr FigureFormat kFormats[] = {FigureFormat::kPng, FigureFormat::kSvg,
+                                         FigureFormat::kPdf};
     const auto chart = [&](const std::string& name, const std::vector<PlotSeries>& series,
-                           const LinePlotOptions& options) {
-        const std::string path = file(name);
-        outputs.Stage(path, [&](const std::string& temporary) {
-            WriteLinePlotPng(temporary, series, options);
-        });
-        files.figures.push_back(path);
+                           LinePlotOptions options) {
+        for (const FigureFormat format : kFormats) {
+            const std::string path = file(name + FigureExtension(format));
+            options.format = format;
+            outputs.Stage(path, [&](const std::string& temporary) {
+                WriteLinePlot(temporary, series, options);
+            });
+            files.figures.push_back(path);
+        }
     };
-    chart("fig6_occupied_voxels.png", Fig6Series(result),
+    chart("fig6_occupied_voxels", Fig6Series(result),
           ChartOptions("Fig. 6: occupied voxels (octree leaf nodes)", "leaf count"));
-    chart("fig7_voxel2.png", CountSeries(result, &OctreeStats::voxel2_count),
+    chart("fig7_voxel2", CountSeries(result, &OctreeStats::voxel2_count),
           ChartOptions("Fig. 7: rays with exactly two intersected voxels (Voxel[2])", "rays"));
     LinePlotOptions fig8 = ChartOptions("Fig. 8: rays with zero intersected voxels", "rays");
     fig8.y_scale = AxisScale::kLog10;
-    chart("fig8_zero_intersections.png", CountSeries(result, &OctreeStats::zero_count), fig8);
-    const std::string mosaic = file("fig10_mosaic.png");
-    outputs.Stage(mosaic, [&](const std::string& temporary) { WriteMosaic(temporary, result); });
-    files.figures.push_back(mosaic);
-    chart("error_vs_v.png", ErrorSeries(result),
+    chart("fig8_zero_intersections", CountSeries(result, &OctreeStats::zero_count), fig8);
+    std::vector<std::vector<MapPatch>> panels;
+    MosaicOptions mosaic = MosaicOf(result, panels);
+    for (const FigureFormat format : kFormats) {
+        const std::string path = file("fig10_mosaic" + FigureExtension(format));
+        mosaic.format = format;
+        outputs.Stage(path, [&](const std::string& temporary) {
+            WriteMosaic(temporary, panels, mosaic);
+        });
+        files.figures.push_back(path);
+    }
+    chart("error_vs_v", ErrorSeries(result),
           ChartOptions(result.has_truth ? "Thickness error against the analytic truth"
                                         : "Octree thickness against the exact mesh map",
                        "RMSE [mm]"));

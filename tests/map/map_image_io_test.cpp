@@ -231,15 +231,17 @@ TEST(MapPng, SmallMapIsMagnifiedWithGreyNoData) {
     EXPECT_EQ(dir.EntryCount(), 1u);
     const Png png = ReadPng(path);
     EXPECT_EQ(png.channels, 3);
-    // 50 columns are magnified 8 times to 400 px, plus the colour bar panel on the right.
+    // θ runs up: 50 columns are magnified 20 times to 1000 px, the 20 rows (x, across) to
+    // 400 px, plus axes and the colour bar panel on the right.
     EXPECT_GT(png.width, 400 + 60);
     EXPECT_LT(png.width, 1000);
-    EXPECT_GE(png.height, 160);
-    // 5 NaN map pixels of 8 x 8 screen pixels each, plus the "no data" legend swatch.
-    EXPECT_GE(png.Count(0x80, 0x80, 0x80), 5u * 64u);
+    EXPECT_GT(png.height, 1000);
+    EXPECT_LT(png.height, 1200);
+    // 5 NaN map pixels of 20 x 20 screen pixels each, plus the "no data" legend swatch.
+    EXPECT_GE(png.Count(0x80, 0x80, 0x80), 5u * 400u);
 }
 
-TEST(MapPng, LargeMapIsDownsampledToAtMost2000Pixels) {
+TEST(MapPng, LargeMapIsDownsampledToAbout1000Pixels) {
     TempDir dir;
     const MapGrid grid{0.0, 0.5, 300, 4000};
     std::vector<float> values(grid.size());
@@ -250,9 +252,11 @@ TEST(MapPng, LargeMapIsDownsampledToAtMost2000Pixels) {
     options.label = "B - A [mm]";
     WriteMapPng(path, grid, values, {}, options);
     const Png png = ReadPng(path);
-    EXPECT_GT(png.width, 2000);  // 2000 px of map plus the colour bar
-    EXPECT_LT(png.width, 2400);
-    EXPECT_GE(png.height, 150);
+    // 4000 columns shown on 1000 px up, 300 rows on the narrowest map (120 px) across.
+    EXPECT_GT(png.height, 1000);
+    EXPECT_LT(png.height, 1200);
+    EXPECT_GT(png.width, 120 + 60);
+    EXPECT_LT(png.width, 700);
 }
 
 TEST(MapPng, RejectsMismatchedSizesAndBadRange) {

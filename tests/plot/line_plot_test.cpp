@@ -3,7 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <thread>
 
 #include "pipewall/error.h"
 #include "plot/plot_test_support.h"
@@ -26,6 +30,14 @@ std::array<int, 3> PixelAt(const Png& png, double x, double y) {
 
 constexpr std::array<int, 3> kWhite{255, 255, 255};
 
+// Lines are anti-aliased: along a line's centre the colour is within a few steps of the series'.
+bool Near(const std::array<int, 3>& a, const std::array<int, 3>& b, int tolerance = 16) {
+    for (int c = 0; c < 3; ++c) {
+        if (std::abs(a[c] - b[c]) > tolerance) return false;
+    }
+    return true;
+}
+
 TEST(LinePlot, WritesRequestedSizeWithEachSeriesAtItsData) {
     TempDir dir("plot");
     PlotSeries a{"raw", {0.6, 1.0, 2.0, 3.0}, {100.0, 900.0, 400.0, 250.0}};
@@ -37,7 +49,7 @@ TEST(LinePlot, WritesRequestedSizeWithEachSeriesAtItsData) {
     options.width_px = 700;
     options.height_px = 450;
     const std::string path = dir.File("plot.png");
-    const PlotFrame frame = WriteLinePlotPng(path, {a, b}, options);
+    const PlotFrame frame = WriteLinePlot(path, {a, b}, options);
     EXPECT_EQ(dir.EntryCount(), 1u);  // no temporary left behind
 
     const Png png = ReadPng(path);
@@ -56,7 +68,7 @@ TEST(LinePlot, WritesRequestedSizeWithEachSeriesAtItsData) {
     // Solid lines join the points: the middle of a segment has the series' colour.
     const double mx = frame.PixelX(0.5 * (1.0 + 2.0));
     const double my = frame.PixelY(0.5 * (900.0 + 400.0));
-    EXPECT_EQ(PixelAt(png, mx, my), Colour(0));
+    EXPECT_TRUE(Near(PixelAt(png, mx, my), Colour(0)));
     // Away from the lines the plot area is background (white or a light grid line).
     const std::array<int, 3> empty = PixelAt(png, frame.PixelX(2.5), frame.PixelY(1400.0));
     EXPECT_GE(empty[0], 220);
@@ -71,7 +83,7 @@ TEST(LinePlot, ReversedAxisPutsTheLargestAbscissaOnTheLeft) {
     LinePlotOptions options;
     options.reverse_x = true;
     const PlotFrame frame =
-        WriteLinePlotPng(dir.File("r.png"), {PlotSeries{"s", {0.6, 3.0}, {1.0, 2.0}}}, options);
+        WriteLinePlot(dir.File("r.png"), {PlotSeries{"s", {0.6, 3.0}, {1.0, 2.0}}}, options);
     EXPECT_LT(frame.PixelX(3.0), frame.PixelX(0.6));
     EXPECT_NEAR(frame.PixelX(frame.x_max), frame.left, 1e-9);
     EXPECT_NEAR(frame.PixelX(frame.x_min), frame.right, 1e-9);
@@ -83,7 +95,7 @@ TEST(LinePlot, LogAxisSpansWholeDecadesAroundThePositiveData) {
     options.y_scale = AxisScale::kLog10;
     const std::string path = dir.File("log.png");
     PlotSeries s{"zero rays", {1.0, 2.0, 3.0}, {3.0, 40.0, 4000.0}};
-    const PlotFrame frame = WriteLinePlotPng(path, {s}, options);
+    const PlotFrame frame = WriteLinePlot(path, {s}, options);
     EXPECT_DOUBLE_EQ(frame.y_min, 1.0);
     EXPECT_DOUBLE_EQ(frame.y_max, 10000.0);
     // Equal ratios are equal distances: 10 → 100 spans a quarter of the four decades.
@@ -100,7 +112,7 @@ TEST(LinePlot, LogAxisPinsZerosToTheBottomAsHollowRings) {
     options.y_scale = AxisScale::kLog10;
     const std::string path = dir.File("zeros.png");
     PlotSeries s{"zero rays", {1.0, 2.0, 3.0}, {0.0, 10.0, 1000.0}};
-    const PlotFrame frame = WriteLinePlotPng(path, {s}, options);
+    const PlotFrame frame = WriteLinePlot(path, {s}, options);
     // The zero does not pull the range down: it spans the positive values only.
     EXPECT_DOUBLE_EQ(frame.y_min, 10.0);
     EXPECT_DOUBLE_EQ(frame.y_max, 1000.0);
@@ -119,7 +131,7 @@ TEST(LinePlot, NonFiniteValuesBreakTheLine) {
     TempDir dir("plot");
     const std::string path = dir.File("gap.png");
     PlotSeries s{"gappy", {1.0, 2.0, 3.0}, {1.0, NAN, 3.0}};
-    const PlotFrame frame = WriteLinePlotPng(path, {s}, LinePlotOptions{});
+    const PlotFrame frame = WriteLinePlot(path, {s}, LinePlotOptions{});
     const Png png = ReadPng(path);
     EXPECT_EQ(PixelAt(png, frame.PixelX(1.0), frame.PixelY(1.0)), Colour(0));
     EXPECT_EQ(PixelAt(png, frame.PixelX(3.0), frame.PixelY(3.0)), Colour(0));
@@ -132,7 +144,7 @@ TEST(LinePlot, DashedSeriesLeaveGapsAlongTheLine) {
     TempDir dir("plot");
     const std::string path = dir.File("dashed.png");
     PlotSeries s{"reference", {0.0, 10.0}, {5.0, 5.0}, LineStyle::kDashed, false};
-    const PlotFrame frame = WriteLinePlotPng(path, {s}, LinePlotOptions{});
+    const PlotFrame frame = WriteLinePlot(path, {s}, LinePlotOptions{});
     const Png png = ReadPng(path);
     const int y = static_cast<int>(std::lround(frame.PixelY(5.0)));
     int on = 0;
@@ -152,7 +164,7 @@ TEST(LinePlot, ExplicitRangesAreUsedAsGiven) {
     options.y_min = -1.0;
     options.y_max = 2.0;
     const PlotFrame frame =
-        WriteLinePlotPng(dir.File("e.png"), {PlotSeries{"s", {1.0}, {1.0}}}, options);
+        WriteLinePlot(dir.File("e.png"), {PlotSeries{"s", {1.0}, {1.0}}}, options);
     EXPECT_EQ(frame.x_min, 0.0);
     EXPECT_EQ(frame.x_max, 4.0);
     EXPECT_EQ(frame.y_min, -1.0);
@@ -163,20 +175,20 @@ TEST(LinePlot, RejectsBadInputNamingTheProblem) {
     TempDir dir("plot");
     const std::string path = dir.File("bad.png");
     const PlotSeries ok{"ok", {1.0, 2.0}, {1.0, 2.0}};
-    EXPECT_THROW(WriteLinePlotPng(path, {}, LinePlotOptions{}), InputError);
+    EXPECT_THROW(WriteLinePlot(path, {}, LinePlotOptions{}), InputError);
     try {
-        WriteLinePlotPng(path, {ok, PlotSeries{"lopsided", {1.0, 2.0}, {1.0}}}, LinePlotOptions{});
+        WriteLinePlot(path, {ok, PlotSeries{"lopsided", {1.0, 2.0}, {1.0}}}, LinePlotOptions{});
         ADD_FAILURE() << "expected InputError";
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("lopsided"), std::string::npos) << e.what();
     }
-    EXPECT_THROW(WriteLinePlotPng(path, {PlotSeries{"nan", {NAN}, {1.0}}}, LinePlotOptions{}),
+    EXPECT_THROW(WriteLinePlot(path, {PlotSeries{"nan", {NAN}, {1.0}}}, LinePlotOptions{}),
                  InputError);
 
     LinePlotOptions tiny;
     tiny.width_px = 100;
     try {
-        WriteLinePlotPng(path, {ok}, tiny);
+        WriteLinePlot(path, {ok}, tiny);
         ADD_FAILURE() << "expected ConfigError";
     } catch (const ConfigError& e) {
         EXPECT_NE(std::string(e.what()).find("100 x 560"), std::string::npos) << e.what();
@@ -185,7 +197,7 @@ TEST(LinePlot, RejectsBadInputNamingTheProblem) {
     log.y_scale = AxisScale::kLog10;
     log.y_min = 0.0;
     try {
-        WriteLinePlotPng(path, {ok}, log);
+        WriteLinePlot(path, {ok}, log);
         ADD_FAILURE() << "expected ConfigError";
     } catch (const ConfigError& e) {
         EXPECT_NE(std::string(e.what()).find("y_min"), std::string::npos) << e.what();
@@ -193,17 +205,94 @@ TEST(LinePlot, RejectsBadInputNamingTheProblem) {
     LinePlotOptions inverted;
     inverted.x_min = 3.0;
     inverted.x_max = 1.0;
-    EXPECT_THROW(WriteLinePlotPng(path, {ok}, inverted), ConfigError);
+    EXPECT_THROW(WriteLinePlot(path, {ok}, inverted), ConfigError);
     EXPECT_EQ(dir.EntryCount(), 0u);
 
     const std::string unwritable = dir.File("missing_dir/plot.png");
     try {
-        WriteLinePlotPng(unwritable, {ok}, LinePlotOptions{});
+        WriteLinePlot(unwritable, {ok}, LinePlotOptions{});
         ADD_FAILURE() << "expected IoError";
     } catch (const IoError& e) {
         EXPECT_NE(std::string(e.what()).find("missing_dir"), std::string::npos) << e.what();
     }
     EXPECT_EQ(dir.EntryCount(), 0u);
+}
+
+std::string ReadText(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(LinePlot, SvgIsWellFormedXmlWithTheLabelsAsText) {
+    TempDir dir("plot");
+    LinePlotOptions options;
+    options.title = "Fig. 6: occupied voxels";
+    options.x_label = "voxel resolution v [mm]";
+    options.y_label = "leaf count";
+    options.format = FigureFormat::kSvg;
+    const std::string path = dir.File("plot.svg");
+    WriteLinePlot(path, {PlotSeries{"raw & <filtered>", {1.0, 2.0}, {3.0, 4.0}}}, options);
+    const std::string svg = ReadText(path);
+    EXPECT_EQ(svg.rfind("<?xml", 0), 0u);
+    // PLplot's SVG driver writes each character as a reference, e.g. "&#x31;" for "1".
+    std::string text;
+    for (std::size_t k = 0; k < svg.size(); ++k) {
+        if (svg.compare(k, 3, "&#x") == 0) {
+            const std::size_t end = svg.find(';', k);
+            text += static_cast<char>(std::stoi(svg.substr(k + 3, end - k - 3), nullptr, 16));
+            k = end;
+        } else {
+            text += svg[k];
+        }
+    }
+    EXPECT_NE(svg.find("<svg"), std::string::npos);
+    // Text stays text (searchable and editable in a paper).
+    for (const std::string& label :
+         {options.title, options.x_label, options.y_label, std::string("raw & <filtered>")}) {
+        EXPECT_NE(text.find(label), std::string::npos) << label;
+    }
+    // An independent XML parser accepts it (libxml2's xmllint, a test dependency).
+    ASSERT_EQ(std::system("command -v xmllint > /dev/null"), 0)
+        << "xmllint (Debian libxml2-utils) is needed by this test";
+    EXPECT_EQ(std::system(("xmllint --noout '" + path + "'").c_str()), 0);
+}
+
+TEST(LinePlot, PdfIsAPdfDocument) {
+    TempDir dir("plot");
+    LinePlotOptions options;
+    options.format = FigureFormat::kPdf;
+    const std::string path = dir.File("plot.pdf");
+    WriteLinePlot(path, {PlotSeries{"s", {1.0, 2.0}, {3.0, 4.0}}}, options);
+    const std::string pdf = ReadText(path);
+    EXPECT_EQ(pdf.rfind("%PDF-", 0), 0u);
+    EXPECT_NE(pdf.find("%%EOF", pdf.size() - 16), std::string::npos);
+}
+
+TEST(LinePlot, FiguresFromManyThreadsAreEachWhole) {
+    // PLplot keeps its current stream in a global: concurrent figures must not draw into each
+    // other.
+    TempDir dir("plot");
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t) {
+        threads.emplace_back([&, t] {
+            for (int k = 0; k < 3; ++k) {
+                LinePlotOptions options;
+                options.width_px = 400 + 100 * t;
+                options.height_px = 300 + 50 * k;
+                WriteLinePlot(dir.File(std::to_string(t) + "_" + std::to_string(k) + ".png"),
+                              {PlotSeries{"s", {1.0, 2.0}, {1.0 + t, 2.0 + k}}}, options);
+            }
+        });
+    }
+    for (std::thread& thread : threads) thread.join();
+    EXPECT_EQ(dir.EntryCount(), 12u);
+    for (int t = 0; t < 4; ++t) {
+        for (int k = 0; k < 3; ++k) {
+            const Png png = ReadPng(dir.File(std::to_string(t) + "_" + std::to_string(k) + ".png"));
+            EXPECT_EQ(png.width, 400 + 100 * t);
+            EXPECT_EQ(png.height, 300 + 50 * k);
+        }
+    }
 }
 
 }  // namespace

@@ -14,45 +14,6 @@ using test::Png;
 using test::ReadPng;
 using test::TempDir;
 
-constexpr double kDeg = M_PI / 180.0;
-
-TEST(CropMap, KeepsThePixelsWhoseCentresLieInTheWindow) {
-    const MapGrid grid{0.5, 1.0, 10, 36};  // rows at x = 0.5, 1.5, ...; columns every 10°
-    std::vector<float> values(grid.size());
-    for (std::size_t p = 0; p < values.size(); ++p) values[p] = static_cast<float>(p);
-    const MapPatch patch = CropMap(grid, values, 2.0, 5.0, 15.0 * kDeg, 45.0 * kDeg);
-    EXPECT_EQ(patch.rows, 3);  // x = 2.5, 3.5, 4.5
-    EXPECT_EQ(patch.cols, 3);  // θ = 20°, 30°, 40°
-    EXPECT_DOUBLE_EQ(patch.x_start, 2.5);
-    EXPECT_DOUBLE_EQ(patch.dx, 1.0);
-    EXPECT_NEAR(patch.theta_start, 20.0 * kDeg, 1e-12);
-    EXPECT_NEAR(patch.dtheta, 10.0 * kDeg, 1e-12);
-    ASSERT_EQ(patch.values.size(), 9u);
-    for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) {
-            EXPECT_EQ(patch.values[r * 3 + c], values[grid.Index(2 + r, 2 + c)]);
-        }
-    }
-    // A window edge exactly on a pixel centre includes that pixel.
-    EXPECT_EQ(CropMap(grid, values, 2.5, 2.5 + 1e-9, 0.0, 2.0 * M_PI).rows, 1);
-    EXPECT_EQ(CropMap(grid, values, 0.0, 100.0, 0.0, 2.0 * M_PI).cols, 36);
-}
-
-TEST(CropMap, RejectsBadWindowsAndLayers) {
-    const MapGrid grid{0.5, 1.0, 10, 36};
-    const std::vector<float> values(grid.size(), 1.0f);
-    EXPECT_THROW(CropMap(grid, std::vector<float>(5), 0.0, 5.0, 0.0, 1.0), InputError);
-    EXPECT_THROW(CropMap(grid, values, 5.0, 2.0, 0.0, 1.0), ConfigError);
-    try {
-        CropMap(grid, values, 0.0, 5.0, 1.0, 0.5);
-        ADD_FAILURE() << "expected ConfigError";
-    } catch (const ConfigError& e) {
-        EXPECT_NE(std::string(e.what()).find("theta"), std::string::npos) << e.what();
-    }
-    EXPECT_THROW(CropMap(grid, values, 0.0, 5.0, -0.1, 0.5), ConfigError);
-    EXPECT_THROW(CropMap(grid, values, 20.0, 30.0, 0.0, 1.0), InputError);  // beyond the map
-}
-
 MapPatch Constant(float value, int rows, int cols) {
     MapPatch patch;
     patch.rows = rows;
@@ -78,7 +39,7 @@ TEST(Mosaic, DrawsEveryPanelAtTheSameSizeOnOneColourScale) {
     options.panel_height_px = 40;
     options.footnote = "x down, theta across";
     const std::string path = dir.File("mosaic.png");
-    const MosaicFrame frame = WriteMosaicPng(path, panels, options);
+    const MosaicFrame frame = WriteMosaic(path, panels, options);
     EXPECT_EQ(dir.EntryCount(), 1u);
     const Png png = ReadPng(path);
     ASSERT_GT(png.width, frame.PanelX(1) + 60);
@@ -117,7 +78,7 @@ TEST(Mosaic, ExplicitRangeClampsValuesAndEmptyPatchesStayBlank) {
     options.value_max = 10.0;
     const std::string path = dir.File("m.png");
     const MosaicFrame frame =
-        WriteMosaicPng(path, {{Constant(-5.0f, 2, 2), Constant(50.0f, 2, 2), MapPatch{}}}, options);
+        WriteMosaic(path, {{Constant(-5.0f, 2, 2), Constant(50.0f, 2, 2), MapPatch{}}}, options);
     const Png png = ReadPng(path);
     const auto at = [&](int c, int dx, int dy) {
         return png.At(frame.PanelX(c) + dx, frame.PanelY(0) + dy);
@@ -137,25 +98,25 @@ TEST(Mosaic, RejectsMismatchedCaptionsAndPatches) {
     options.row_captions = {"r"};
     options.column_captions = {"a", "b"};
     try {
-        WriteMosaicPng(path, {{Constant(1.0f, 2, 2)}}, options);
+        WriteMosaic(path, {{Constant(1.0f, 2, 2)}}, options);
         ADD_FAILURE() << "expected InputError";
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("row 'r'"), std::string::npos) << e.what();
     }
     MapPatch broken = Constant(1.0f, 2, 2);
     broken.values.pop_back();
-    EXPECT_THROW(WriteMosaicPng(path, {{broken, Constant(1.0f, 2, 2)}}, options), InputError);
+    EXPECT_THROW(WriteMosaic(path, {{broken, Constant(1.0f, 2, 2)}}, options), InputError);
     options.row_captions = {"r", "extra"};
-    EXPECT_THROW(WriteMosaicPng(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
+    EXPECT_THROW(WriteMosaic(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
                  InputError);
     options.row_captions = {"r"};
     options.panel_width_px = 4;
-    EXPECT_THROW(WriteMosaicPng(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
+    EXPECT_THROW(WriteMosaic(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
                  ConfigError);
     options.panel_width_px = 240;
     options.value_min = 5.0;
     options.value_max = 1.0;
-    EXPECT_THROW(WriteMosaicPng(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
+    EXPECT_THROW(WriteMosaic(path, {{Constant(1.0f, 2, 2), Constant(1.0f, 2, 2)}}, options),
                  ConfigError);
     EXPECT_EQ(dir.EntryCount(), 0u);
 }

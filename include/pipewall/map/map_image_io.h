@@ -30,20 +30,20 @@ struct MapImageOptions {
     /// map ±max |value|). Values outside are clamped.
     double value_min = std::numeric_limits<double>::quiet_NaN();
     double value_max = std::numeric_limits<double>::quiet_NaN();
-    /// Title printed above the colour bar, e.g. "thickness [mm]".
+    /// Title of the colour bar, with its unit, e.g. "thickness [mm]".
     std::string label = "thickness [mm]";
+    /// Printed above the map; empty = none.
+    std::string title;
     /// Diverging colour map centred on 0 (for difference maps) instead of sequential viridis.
     bool diverging = false;
 };
 
-/// Renders `values` (grid layout) as an 8-bit RGB PNG: perceptually uniform colour map (viridis,
-/// or a blue-white-red diverging map), NaN shown in a distinct grey, filled pixels (when
-/// `filled` is non-empty) hatched lighter, and a colour bar with mm tick labels. θ runs across
-/// (columns) and x down (rows), as in the EXR; map pixels stay square, replicated up to about
-/// 400 px on the long side for small maps and block-averaged (finite values only) to at most
-/// 2000 px for large ones. Text uses a built-in bitmap font (no font file needed).
-/// Written atomically; throws InputError when the sizes do not match the grid, ConfigError when
-/// value_min > value_max, IoError naming the file on failure.
+/// Renders `values` (grid layout) as a PNG map figure (WriteMapFigure of the plot module): x in
+/// mm across, θ in degrees up, with ticks; viridis or the blue-white-red diverging map, NaN in a
+/// distinct grey, filled pixels (when `filled` is non-empty) hatched, and a colour bar with
+/// `label`. Map pixels stay square, about 1000 px on the long side, block-averaged (finite values
+/// only) when the map has more. Written atomically; throws InputError when the sizes do not match
+/// the grid, ConfigError when value_min > value_max, IoError naming the file on failure.
 void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector<float>& values,
                  const std::vector<std::uint8_t>& filled, const MapImageOptions& options);
 

@@ -1,16 +1,13 @@
 #pragma once
 
-#include <array>
 #include <cstddef>
-#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
 
-namespace pipewall {
+#include "pipewall/plot/figure.h"
 
-/// An 8-bit RGB colour.
-using PlotColour = std::array<std::uint8_t, 3>;
+namespace pipewall {
 
 /// How a series' line is drawn.
 enum class LineStyle {
@@ -21,13 +18,13 @@ enum class LineStyle {
 /// Scale of the y axis.
 enum class AxisScale {
     kLinear,
-    kLog10,  ///< decades labelled, minor ticks at 2..9; see WriteLinePlotPng for values <= 0
+    kLog10,  ///< decades labelled, minor ticks at 2..9; see WriteLinePlot for values <= 0
 };
 
 /// One named curve: points (x[k], y[k]) joined in the given order. Non-finite values are gaps:
 /// the point is not drawn and the line breaks there.
 struct PlotSeries {
-    /// Legend text (the built-in font has ASCII letters, digits and common punctuation).
+    /// Legend text, UTF-8.
     std::string name;
     std::vector<double> x;
     std::vector<double> y;
@@ -39,15 +36,16 @@ struct PlotSeries {
 /// Layout and axes of a line chart.
 struct LinePlotOptions {
     std::string title;
-    /// Axis titles; the y title is printed horizontally above the y axis.
+    /// Axis titles, UTF-8; the y title runs vertically beside the y axis.
     std::string x_label;
     std::string y_label;
     AxisScale y_scale = AxisScale::kLinear;
     /// Draw x decreasing from left to right (the paper plots against decreasing voxel size).
     bool reverse_x = false;
-    /// Picture size, px; at least 320 × 240.
+    /// Picture size, px (points for SVG and PDF); at least 320 × 240.
     int width_px = 900;
     int height_px = 560;
+    FigureFormat format = FigureFormat::kPng;
     /// Axis ranges. NaN = from the data: x spans the data with 3 % padding; a linear y spans the
     /// data (and 0 when `y_include_zero`) with 5 % padding; a log y spans whole decades around the
     /// positive data. Explicit ranges need min < max (and min > 0 on a log axis).
@@ -89,12 +87,12 @@ struct PlotFrame {
 /// red, purple, brown, pink, grey after Tableau 10), repeating after 8.
 PlotColour SeriesColour(std::size_t k);
 
-/// Draws the series as a line chart and writes it as an 8-bit RGB PNG of exactly width_px ×
-/// height_px, atomically: white background, light grid at the ticks, axis ticks with labels
-/// (counts of 10 000 and more shortened to k / M / G), the title at the top, the axis titles,
-/// and a legend to the right of the plot area in series order (SeriesColour(k) for series k).
-/// Lines are 2 px wide and clipped to the plot area. Text uses the map module's built-in 5×7
-/// bitmap font.
+/// Draws the series as a line chart with PLplot (cairo drivers) and writes it in
+/// `options.format`, width_px × height_px, atomically: white background, light grid at the major
+/// ticks, ticks labelled by PLplot (large values with a common ×10ⁿ factor at the axis end), the
+/// title at the top, the axis titles, and a legend to the right of the plot area in series order
+/// (SeriesColour(k) for series k). Lines are 2 px wide, anti-aliased, and clipped to the plot
+/// area.
 ///
 /// Log axis and values <= 0: they have no place on the axis, but a zero count is data (e.g. "no
 /// ray missed"), so such a point is pinned to the bottom edge of the plot area and drawn as a
@@ -104,7 +102,7 @@ PlotColour SeriesColour(std::size_t k);
 /// Returns the frame used. Throws InputError when `series` is empty, a series' x and y differ in
 /// length (naming the series) or no series has a finite point; ConfigError from Validate();
 /// IoError naming the file when it cannot be written.
-PlotFrame WriteLinePlotPng(const std::string& path, const std::vector<PlotSeries>& series,
-                           const LinePlotOptions& options);
+PlotFrame WriteLinePlot(const std::string& path, const std::vector<PlotSeries>& series,
+                        const LinePlotOptions& options);
 
 }  // namespace pipewall

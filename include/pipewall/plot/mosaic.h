@@ -4,32 +4,9 @@
 #include <string>
 #include <vector>
 
-#include "pipewall/map/thickness_map.h"
+#include "pipewall/plot/map_figure.h"
 
 namespace pipewall {
-
-/// A rectangular piece of one map layer: rows along x (ascending), columns along θ (ascending),
-/// row-major, NaN = no data. Unlike a MapGrid it need not span the full turn.
-struct MapPatch {
-    /// Axial position of row 0 and the axial step, mm.
-    double x_start = 0.0;
-    double dx = 1.0;
-    /// Angle of column 0 and the angular step, radians.
-    double theta_start = 0.0;
-    double dtheta = 1.0;
-    int rows = 0;
-    int cols = 0;
-    std::vector<float> values;
-
-    bool empty() const { return rows == 0 || cols == 0; }
-};
-
-/// The pixels of `values` (one layer on `grid`) whose centres lie in [x_min, x_max] ×
-/// [theta_min, theta_max] (mm, radians; 0 <= theta_min < theta_max <= 2π, the window does not
-/// wrap through θ = 0). Throws InputError when `values` does not match the grid or no pixel centre
-/// lies in the window, ConfigError for an empty or out-of-range window.
-MapPatch CropMap(const MapGrid& grid, const std::vector<float>& values, double x_min, double x_max,
-                 double theta_min, double theta_max);
 
 /// Captions, panel size and colour scale of a mosaic.
 struct MosaicOptions {
@@ -50,13 +27,14 @@ struct MosaicOptions {
     bool diverging = false;
     /// One line of text under the mosaic (e.g. the window and the orientation).
     std::string footnote;
+    FigureFormat format = FigureFormat::kPng;
 
     /// Throws ConfigError (`mosaic: <key> ..., got <value>`) for panels below 16 px or
     /// value_min > value_max.
     void Validate() const;
 };
 
-/// Where WriteMosaicPng put the panels, px (y grows downward).
+/// Where WriteMosaic put the panels, px (y grows downward).
 struct MosaicFrame {
     /// Top-left pixel of panel (0, 0) and the distance between neighbouring panels' corners.
     int left = 0;
@@ -69,16 +47,15 @@ struct MosaicFrame {
     int PanelY(int r) const { return top + r * pitch_y; }
 };
 
-/// Draws `panels` (rows of patches, every row as long as `column_captions`) as one 8-bit RGB PNG,
-/// atomically: each patch is resampled to the panel size by nearest neighbour (so voxel blocks,
-/// banding and missing pixels stay visible rather than being smoothed away), θ across and x down
-/// as in WriteMapPng, NaN in the map module's no-data grey, an empty patch as a blank panel with
-/// a cross, the captions, and one colour bar with tick labels for the whole mosaic (same colour
-/// maps as WriteMapPng). Throws InputError when the panel rows do not match the captions or a
-/// patch's values do not match its size, ConfigError from Validate(), IoError naming the file.
-/// Returns the panel layout.
-MosaicFrame WriteMosaicPng(const std::string& path,
-                           const std::vector<std::vector<MapPatch>>& panels,
-                           const MosaicOptions& options);
+/// Draws `panels` (rows of patches, every row as long as `column_captions`) as one figure in
+/// `options.format` with PLplot, atomically: each patch fills its panel (nearest neighbour, so
+/// voxel blocks, banding and missing pixels stay visible rather than being smoothed away), θ
+/// across and x down, NaN in kNoDataColour, an empty patch as a blank panel with a cross, the
+/// captions, and one colour bar with ticks for the whole mosaic (the colour maps of
+/// WriteMapFigure). Throws InputError when the panel rows do not match the captions or a patch's
+/// values do not match its size, ConfigError from Validate(), IoError naming the file. Returns
+/// the panel layout.
+MosaicFrame WriteMosaic(const std::string& path, const std::vector<std::vector<MapPatch>>& panels,
+                        const MosaicOptions& options);
 
 }  // namespace pipewall

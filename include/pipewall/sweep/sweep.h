@@ -9,7 +9,7 @@
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/octree/octree_ray_caster.h"
 #include "pipewall/pipeline/pipeline.h"
-#include "pipewall/plot/mosaic.h"
+#include "pipewall/plot/map_figure.h"
 #include "pipewall/recon/coverage.h"
 
 namespace pipewall {
@@ -151,6 +151,7 @@ ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid);
 struct SweepOutputs {
     std::string csv;
     std::string json;
+    /// Every figure as .png, .svg and .pdf (in that order per figure).
     std::vector<std::string> figures;
 };
 
@@ -169,6 +170,7 @@ struct SweepOutputs {
 /// - error_vs_v.png: RMSE vs v of the octree maps and of the mesh map against the truth (without
 ///   a truth map: of the octree maps against the mesh map);
 /// - sweep.json: parameters, sizes and every row.
+/// Each figure is written as PNG and, beside it under the same name, as SVG and PDF for papers.
 /// The x axis of every chart runs from coarse to fine v, as in the paper. Throws IoError naming
 /// the directory or file on failure.
 SweepOutputs WriteSweepOutputs(const SweepResult& result, const std::string& dir);

@@ -1,12 +1,11 @@
-#include "map/detail/colormap.h"
-
 #include <algorithm>
 #include <cmath>
 
-#include "map/detail/format.h"
 #include "pipewall/error.h"
+#include "pipewall/plot/figure.h"
+#include "plot/detail/colour_range.h"
 
-namespace pipewall::detail {
+namespace pipewall {
 namespace {
 
 std::uint8_t ToByte(double v) {
@@ -15,7 +14,19 @@ std::uint8_t ToByte(double v) {
 
 }  // namespace
 
-Rgb Viridis(double t) {
+std::string FigureExtension(FigureFormat format) {
+    switch (format) {
+        case FigureFormat::kSvg:
+            return ".svg";
+        case FigureFormat::kPdf:
+            return ".pdf";
+        case FigureFormat::kPng:
+            break;
+    }
+    return ".png";
+}
+
+PlotColour Viridis(double t) {
     t = std::clamp(t, 0.0, 1.0);
     // Degree-6 polynomial fit of the 256-entry viridis table per channel (off by a few 1/255
     // steps at most, e.g. #470155 instead of #440154 at t = 0), so that no table is embedded.
@@ -27,7 +38,7 @@ Rgb Viridis(double t) {
         {6.228269936347081, 14.17993336680509, 56.69055260068105},
         {4.776384997670288, -13.74514537774601, -65.35303263337234},
         {-5.435455855934631, 4.645852612178535, 26.3124352495832}};
-    Rgb rgb{};
+    PlotColour rgb{};
     for (int c = 0; c < 3; ++c) {
         double v = kC[6][c];
         for (int k = 5; k >= 0; --k) v = v * t + kC[k][c];
@@ -36,19 +47,26 @@ Rgb Viridis(double t) {
     return rgb;
 }
 
-Rgb Diverging(double t) {
+PlotColour Diverging(double t) {
     t = std::clamp(t, 0.0, 1.0);
-    // ColorBrewer RdBu anchors, blue for negative, near-white for zero, red for positive.
     static constexpr double kAnchors[5][3] = {
         {33, 102, 172}, {146, 197, 222}, {247, 247, 247}, {244, 165, 130}, {178, 24, 43}};
     const double s = t * 4.0;
     const int k = std::min(3, static_cast<int>(s));
     const double f = s - k;
-    Rgb rgb{};
+    PlotColour rgb{};
     for (int c = 0; c < 3; ++c) {
         rgb[c] = ToByte(((1.0 - f) * kAnchors[k][c] + f * kAnchors[k + 1][c]) / 255.0);
     }
     return rgb;
+}
+
+namespace detail {
+
+std::string FormatPlotNumber(double value) {
+    char buffer[40];
+    std::snprintf(buffer, sizeof buffer, "%.15g", value);
+    return buffer;
 }
 
 void ValueRange::Extend(const std::vector<float>& values) {
@@ -76,7 +94,7 @@ ValueRange ResolveColourRange(ValueRange data, bool diverging, double value_min,
     // Also when only one bound is given and the data lie beyond it.
     if (!std::isfinite(range.lo) || !std::isfinite(range.hi) || range.lo > range.hi) {
         throw ConfigError(where + ": value_min must not exceed value_max, got [" +
-                          FormatNumber(range.lo) + ", " + FormatNumber(range.hi) + "]");
+                          FormatPlotNumber(range.lo) + ", " + FormatPlotNumber(range.hi) + "]");
     }
     if (range.lo == range.hi) {  // a constant picture still gets a readable scale
         range.lo -= 0.5;
@@ -85,4 +103,5 @@ ValueRange ResolveColourRange(ValueRange data, bool diverging, double value_min,
     return range;
 }
 
-}  // namespace pipewall::detail
+}  // namespace detail
+}  // namespace pipewall

@@ -1,24 +1,13 @@
 #pragma once
 
-#include <array>
-#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
 
 namespace pipewall::detail {
 
-using Rgb = std::array<std::uint8_t, 3>;
-
-/// Grey for no-data pixels: viridis and the diverging map below never produce a neutral mid-grey
-/// (viridis is never grey, the diverging map is grey only near white at its centre).
-constexpr Rgb kNoDataGrey{0x80, 0x80, 0x80};
-
-/// Sequential viridis (van der Walt & Smith, matplotlib), t in [0, 1] (clamped).
-Rgb Viridis(double t);
-
-/// Diverging blue-white-red map, t in [0, 1] (clamped), white at 0.5.
-Rgb Diverging(double t);
+/// `value` with 15 significant digits, for error messages ("got 0.1").
+std::string FormatPlotNumber(double value);
 
 /// A range of values; lo > hi (the default) while it holds none.
 struct ValueRange {

@@ -1,0 +1,56 @@
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pipewall/map/metal_loss.h"
+#include "pipewall/map/thickness_map.h"
+
+namespace pipewall {
+
+/// Where a map's pixels came from, counted over the grid (the provenance channels of a run).
+struct PixelProvenance {
+    std::size_t measured = 0;
+    std::size_t hole_filled = 0;
+    std::size_t no_data = 0;
+    std::size_t outside_coverage = 0;
+    /// One line shown under the counts, e.g. which count a source could not tell apart; may be
+    /// empty.
+    std::string note;
+};
+
+/// What a report shows besides the thickness map itself.
+struct ReportInputs {
+    /// Heading and page title, e.g. the scan's name.
+    std::string title = "pipewall report";
+    /// A second layer on the map's grid: the normal (minimum) thickness, mm; empty = none.
+    std::vector<float> normal_thickness;
+    /// Pits, river-bottom profile and nominal wall (AnalyseMetalLoss); nullopt = not analysed.
+    std::optional<MetalLossReport> metal_loss;
+    std::optional<PixelProvenance> provenance;
+    /// The run summary and the fully defaulted config as JSON text (e.g. `json.dump()`); the
+    /// config is shown in full, pretty-printed; from the summary the report shows the input file,
+    /// total seconds and warnings where present. Empty = none.
+    std::string summary_json;
+    std::string config_json;
+};
+
+/// One self-contained HTML page for a scan: every figure embedded as a base64 PNG data URI,
+/// inline CSS, no script and nothing fetched from anywhere (a Content-Security-Policy says so to
+/// the browser). Sections: the thickness map (x in mm, θ in degrees, colour bar; hole-filled
+/// pixels hatched), the normal-thickness map when given (on the thickness map's colour scale),
+/// a histogram of the thickness, the river-bottom plot (thinnest wall against x, with the
+/// nominal wall) and the pit table when `metal_loss` is given, the map statistics, the
+/// provenance counts, the config and the pipewall version. All text is HTML-escaped. Figures
+/// are drawn with the plot module into a private temporary directory, removed afterwards.
+/// Throws InputError when the map's thickness (or the normal layer) does not match its grid or
+/// summary_json / config_json is not JSON, IoError when the figures cannot be written.
+std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs);
+
+/// RenderHtmlReport written to `path` atomically. Throws as RenderHtmlReport, and IoError naming
+/// `path` when it cannot be written.
+void WriteHtmlReport(const std::string& path, const ThicknessMap& map, const ReportInputs& inputs);
+
+}  // namespace pipewall

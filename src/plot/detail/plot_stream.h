@@ -1,0 +1,55 @@
+#pragma once
+
+#include <mutex>
+#include <string>
+
+#include "pipewall/plot/figure.h"
+
+namespace pipewall::detail {
+
+/// A PLplot stream of its own for one figure file (cairo drivers: pngcairo, svgcairo,
+/// pdfcairo). PLplot keeps its current stream and error handlers in process globals, so a
+/// PlotStream holds one process-wide lock from construction until Finish() or destruction:
+/// figures drawn from several threads are drawn one at a time. PLplot calls happen between
+/// construction and Finish() only, in the .cpp files of src/plot (the only ones that include
+/// <plplot.h>).
+class PlotStream {
+   public:
+    /// Opens `path` for a page of width_px × height_px (pixels for PNG, points for SVG/PDF) on a
+    /// white background with the figures' palette. Throws IoError naming `path` when the file
+    /// cannot be created.
+    PlotStream(const std::string& path, FigureFormat format, int width_px, int height_px);
+    PlotStream(const PlotStream&) = delete;
+    PlotStream& operator=(const PlotStream&) = delete;
+    /// Ends the stream if Finish() was not reached (an exception unwound the drawing).
+    ~PlotStream();
+
+    /// Ends the stream, which flushes the file. Throws IoError naming the file when PLplot
+    /// reported an error or the file is empty.
+    void Finish();
+
+    /// Selects `colour` for the lines, fills and text that follow.
+    void SetColour(PlotColour colour) const;
+
+    /// Makes the pixel rectangle [left, right] × [top, bottom] (y grows downward, as in the
+    /// picture) the viewport, with world coordinates x0 at its left edge, x1 at its right, y0 at
+    /// its bottom and y1 at its top.
+    void SetPixelViewport(double left, double top, double right, double bottom, double x0,
+                          double x1, double y0, double y1) const;
+
+    /// The whole page as viewport with world coordinates in pixels, y up: world (x, height_px - y)
+    /// is pixel (x, y). (Text in a y-down window would be mirrored.)
+    void SetPageViewport() const;
+
+    int width_px() const { return width_px_; }
+    int height_px() const { return height_px_; }
+
+   private:
+    std::unique_lock<std::mutex> lock_;
+    std::string path_;
+    int width_px_ = 0;
+    int height_px_ = 0;
+    bool open_ = false;
+};
+
+}  // namespace pipewall::detail
