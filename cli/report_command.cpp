@@ -21,10 +21,21 @@ std::string ReadText(const std::filesystem::path& path) {
     return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-// The EXR of a run tells measured and hole-filled pixels from the rest, but not why a pixel has
-// no data.
 PixelProvenance ProvenanceOf(const ThicknessMap& map) {
     PixelProvenance p;
+    if (!map.provenance.empty()) {
+        for (const std::uint8_t code : map.provenance) {
+            switch (static_cast<PixelSource>(code)) {
+                case PixelSource::kMeasured: ++p.measured; break;
+                case PixelSource::kHoleFilled: ++p.hole_filled; break;
+                case PixelSource::kOutsideCoverage: ++p.outside_coverage; break;
+                case PixelSource::kNoData: ++p.no_data; break;
+            }
+        }
+        return p;
+    }
+    // An EXR without the provenance layer tells measured from hole-filled pixels, not why a
+    // pixel has no data.
     for (std::size_t k = 0; k < map.thickness.size(); ++k) {
         if (!std::isfinite(map.thickness[k])) {
             ++p.no_data;
@@ -34,8 +45,7 @@ PixelProvenance ProvenanceOf(const ThicknessMap& map) {
             ++p.measured;
         }
     }
-    p.note = "From thickness.exr, which does not record coverage: pixels outside the coverage "
-             "count as no data.";
+    p.note = "This map has no provenance layer: pixels outside the coverage count as no data.";
     return p;
 }
 

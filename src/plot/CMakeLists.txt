@@ -13,5 +13,4 @@ pipewall_add_module(plot
         mosaic.cpp
         detail/map_drawing.cpp
         detail/plot_stream.cpp
-    PUBLIC_DEPS pipewall_io
-    PRIVATE_DEPS PkgConfig::PLPLOT)
+    PRIVATE_DEPS pipewall_io PkgConfig::PLPLOT)

@@ -19,7 +19,8 @@ using detail::PlotStream;
 constexpr PlotColour kInk{20, 20, 20};
 constexpr PlotColour kWhite{255, 255, 255};
 constexpr double kRadToDeg = 180.0 / M_PI;
-constexpr int kMinShortSide = 120;
+// A map many times longer than wide (a short section of a wide pipe) would be a sliver.
+constexpr int kMaxAspect = 3;
 constexpr int kMargin = 16;
 constexpr int kBarWidth = 24;
 // A line of text at the stream's character scale, px (see plot_stream.cpp).
@@ -99,8 +100,9 @@ MapFigureFrame WriteMapFigure(const std::string& path, const MapPatch& patch,
     const int factor = (long_cells + options.map_long_side_px - 1) / options.map_long_side_px;
     const Display d = Downsample(patch, filled, factor);
     const double scale = static_cast<double>(options.map_long_side_px) / long_cells;
-    const int map_w = std::max(kMinShortSide, static_cast<int>(std::lround(patch.rows * scale)));
-    const int map_h = std::max(kMinShortSide, static_cast<int>(std::lround(patch.cols * scale)));
+    const int min_side = options.map_long_side_px / kMaxAspect;
+    const int map_w = std::max(min_side, static_cast<int>(std::lround(patch.rows * scale)));
+    const int map_h = std::max(min_side, static_cast<int>(std::lround(patch.cols * scale)));
     const bool any_filled =
         std::any_of(d.filled.begin(), d.filled.end(), [](std::uint8_t f) { return f != 0; });
 

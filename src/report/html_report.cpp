@@ -183,12 +183,12 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
         throw InputError(e.what());
     }
     const std::size_t n = map.grid.size();
-    if (map.thickness.size() != n || (!inputs.normal_thickness.empty() &&
-                                      inputs.normal_thickness.size() != n)) {
+    if (map.thickness.size() != n || (!map.normal_thickness.empty() &&
+                                      map.normal_thickness.size() != n)) {
         throw InputError("report: the thickness and normal-thickness layers need n_x * n_theta = " +
                          std::to_string(n) + " values, got " +
                          std::to_string(map.thickness.size()) + " and " +
-                         std::to_string(inputs.normal_thickness.size()));
+                         std::to_string(map.normal_thickness.size()));
     }
     const json summary = ParseJson(inputs.summary_json, "summary_json");
     const json config = ParseJson(inputs.config_json, "config_json");
@@ -216,13 +216,13 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
     html << Figure(PngDataUri(scratch.File("thickness.png")), "thickness map",
                    "Radial wall thickness (outer − inner radius along each ray). Grey: no data; "
                    "hatched: hole-filled.");
-    if (!inputs.normal_thickness.empty()) {
+    if (!map.normal_thickness.empty()) {
         html << "<h2>Normal thickness map</h2>\n";
         MapFigureOptions normal_options;
         normal_options.label = "normal thickness [mm]";
         normal_options.value_min = frame.value_min;
         normal_options.value_max = frame.value_max;
-        WriteMapFigure(scratch.File("normal.png"), PatchOf(map.grid, inputs.normal_thickness),
+        WriteMapFigure(scratch.File("normal.png"), PatchOf(map.grid, map.normal_thickness),
                        map.filled, normal_options);
         html << Figure(PngDataUri(scratch.File("normal.png")), "normal thickness map",
                        "Normal (minimum) thickness: distance from the inner wall to the nearest "
@@ -233,7 +233,7 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
         html << "<h2>Thickness histogram</h2>\n";
         double lo = stats.min;
         double hi = stats.max;
-        for (const float v : inputs.normal_thickness) {
+        for (const float v : map.normal_thickness) {
             if (!std::isfinite(v)) continue;
             lo = std::min(lo, static_cast<double>(v));
             hi = std::max(hi, static_cast<double>(v));
@@ -243,8 +243,8 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
             hi += 0.5;
         }
         std::vector<PlotSeries> series{HistogramSeries("radial", map.thickness, lo, hi)};
-        if (!inputs.normal_thickness.empty()) {
-            series.push_back(HistogramSeries("normal", inputs.normal_thickness, lo, hi));
+        if (!map.normal_thickness.empty()) {
+            series.push_back(HistogramSeries("normal", map.normal_thickness, lo, hi));
         }
         if (inputs.metal_loss) {
             double top = 0.0;

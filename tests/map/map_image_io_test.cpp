@@ -252,10 +252,10 @@ TEST(MapPng, LargeMapIsDownsampledToAbout1000Pixels) {
     options.label = "B - A [mm]";
     WriteMapPng(path, grid, values, {}, options);
     const Png png = ReadPng(path);
-    // 4000 columns shown on 1000 px up, 300 rows on the narrowest map (120 px) across.
+    // 4000 columns shown on 1000 px up, 300 rows on the narrowest map (333 px) across.
     EXPECT_GT(png.height, 1000);
     EXPECT_LT(png.height, 1200);
-    EXPECT_GT(png.width, 120 + 60);
+    EXPECT_GT(png.width, 333 + 60);
     EXPECT_LT(png.width, 700);
 }
 

@@ -23,6 +23,7 @@ using test::TempDir;
 // over x 25-30 mm, θ 100-120°, a no-data patch and a hole-filled patch.
 ThicknessMap PittedMap() {
     ThicknessMap map = ThicknessMap::Empty(MapGrid{0.25, 0.5, 120, 360}, true);
+    map.normal_thickness.resize(map.grid.size());
     for (int i = 0; i < map.grid.n_x; ++i) {
         for (int j = 0; j < map.grid.n_theta; ++j) {
             const std::size_t p = map.grid.Index(i, j);
@@ -34,6 +35,7 @@ ThicknessMap PittedMap() {
                 map.thickness[p] = map.inner_radius[p] = map.outer_radius[p] = NAN;
             }
             if (i >= 10 && i < 20 && j >= 300 && j < 320) map.filled[p] = 1;
+            map.normal_thickness[p] = map.thickness[p] - 0.05f;
         }
     }
     return map;
@@ -42,8 +44,6 @@ ThicknessMap PittedMap() {
 ReportInputs InputsFor(const ThicknessMap& map) {
     ReportInputs inputs;
     inputs.title = "Scan <script>alert(1)</script> & co";
-    inputs.normal_thickness = map.thickness;
-    for (float& v : inputs.normal_thickness) v -= 0.05f;
     inputs.metal_loss = AnalyseMetalLoss(map);
     PixelProvenance provenance;
     provenance.measured = 42000;
@@ -129,7 +129,8 @@ TEST(HtmlReport, IsOneEscapedPageWithItsFiguresEmbedded) {
 }
 
 TEST(HtmlReport, LeavesOutWhatIsNotGiven) {
-    const ThicknessMap map = PittedMap();
+    ThicknessMap map = PittedMap();
+    map.normal_thickness.clear();
     ReportInputs inputs;
     const std::string html = RenderHtmlReport(map, inputs);
     // Only the thickness map and its histogram.
@@ -144,11 +145,11 @@ TEST(HtmlReport, LeavesOutWhatIsNotGiven) {
 }
 
 TEST(HtmlReport, RejectsLayersOffTheGridAndTextThatIsNotJson) {
-    const ThicknessMap map = PittedMap();
+    ThicknessMap map = PittedMap();
+    map.normal_thickness.assign(5, 1.0f);
     ReportInputs inputs;
-    inputs.normal_thickness.assign(5, 1.0f);
     EXPECT_THROW(RenderHtmlReport(map, inputs), InputError);
-    inputs = ReportInputs{};
+    map = PittedMap();
     inputs.config_json = "{not json";
     try {
         RenderHtmlReport(map, inputs);

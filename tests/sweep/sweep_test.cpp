@@ -195,11 +195,23 @@ TEST_F(ShellSweep, WritesEveryOutputTogether) {
     TempDir out("sweep_out");
     const std::string dir = out.File("sweep");
     const SweepOutputs files = WriteSweepOutputs(*result_, dir);
-    EXPECT_EQ(files.figures.size(), 5u);
-    for (const std::string& figure : files.figures) {
+    // Five figures, each as PNG, SVG and PDF.
+    ASSERT_EQ(files.figures.size(), 15u);
+    for (std::size_t k = 0; k < files.figures.size(); k += 3) {
+        const std::string& figure = files.figures[k];
+        const std::string stem = figure.substr(0, figure.size() - 4);
+        EXPECT_EQ(files.figures[k + 1], stem + ".svg");
+        EXPECT_EQ(files.figures[k + 2], stem + ".pdf");
         const test::Png png = test::ReadPng(figure);
         EXPECT_GT(png.width, 300) << figure;
         EXPECT_GT(png.height, 200) << figure;
+        std::ifstream svg(files.figures[k + 1]);
+        std::string line;
+        std::getline(svg, line);
+        EXPECT_EQ(line.rfind("<?xml", 0), 0u) << files.figures[k + 1];
+        std::ifstream pdf(files.figures[k + 2], std::ios::binary);
+        std::getline(pdf, line);
+        EXPECT_EQ(line.rfind("%PDF-", 0), 0u) << files.figures[k + 2];
     }
     std::ifstream csv(files.csv);
     std::string header;

@@ -41,9 +41,10 @@ struct MapImageOptions {
 /// Renders `values` (grid layout) as a PNG map figure (WriteMapFigure of the plot module): x in
 /// mm across, θ in degrees up, with ticks; viridis or the blue-white-red diverging map, NaN in a
 /// distinct grey, filled pixels (when `filled` is non-empty) hatched, and a colour bar with
-/// `label`. Map pixels stay square, about 1000 px on the long side, block-averaged (finite values
-/// only) when the map has more. Written atomically; throws InputError when the sizes do not match
-/// the grid, ConfigError when value_min > value_max, IoError naming the file on failure.
+/// `label`. Map pixels stay square (unless the map is over 3 times longer than wide), about 1000 px
+/// on the long side, block-averaged (finite values only) when the map has more. Written atomically;
+/// throws InputError when the sizes do not match the grid, ConfigError when value_min >
+/// value_max, IoError naming the file on failure.
 void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector<float>& values,
                  const std::vector<std::uint8_t>& filled, const MapImageOptions& options);
 

@@ -38,8 +38,8 @@ struct MapFigureOptions {
     /// Diverging blue-white-red map centred on 0 (difference maps) instead of viridis.
     bool diverging = false;
     /// Longest side of the map area, px (points for SVG/PDF), 100 to 4000; the other side
-    /// follows from the patch so that map pixels stay square (x steps against arc steps of
-    /// one pixel each), but not below 120 px.
+    /// follows from the patch so that map pixels stay square (one x step as long as one θ
+    /// step), but not below a third of the long side.
     int map_long_side_px = 1000;
     FigureFormat format = FigureFormat::kPng;
 

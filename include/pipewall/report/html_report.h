@@ -10,7 +10,7 @@
 
 namespace pipewall {
 
-/// Where a map's pixels came from, counted over the grid (the provenance channels of a run).
+/// Where a map's pixels came from, counted over the grid (PixelSource of the provenance layer).
 struct PixelProvenance {
     std::size_t measured = 0;
     std::size_t hole_filled = 0;
@@ -25,8 +25,6 @@ struct PixelProvenance {
 struct ReportInputs {
     /// Heading and page title, e.g. the scan's name.
     std::string title = "pipewall report";
-    /// A second layer on the map's grid: the normal (minimum) thickness, mm; empty = none.
-    std::vector<float> normal_thickness;
     /// Pits, river-bottom profile and nominal wall (AnalyseMetalLoss); nullopt = not analysed.
     std::optional<MetalLossReport> metal_loss;
     std::optional<PixelProvenance> provenance;
@@ -40,12 +38,13 @@ struct ReportInputs {
 /// One self-contained HTML page for a scan: every figure embedded as a base64 PNG data URI,
 /// inline CSS, no script and nothing fetched from anywhere (a Content-Security-Policy says so to
 /// the browser). Sections: the thickness map (x in mm, θ in degrees, colour bar; hole-filled
-/// pixels hatched), the normal-thickness map when given (on the thickness map's colour scale),
+/// pixels hatched), the map's normal_thickness layer when it has one (on the thickness map's
+/// colour scale),
 /// a histogram of the thickness, the river-bottom plot (thinnest wall against x, with the
 /// nominal wall) and the pit table when `metal_loss` is given, the map statistics, the
 /// provenance counts, the config and the pipewall version. All text is HTML-escaped. Figures
 /// are drawn with the plot module into a private temporary directory, removed afterwards.
-/// Throws InputError when the map's thickness (or the normal layer) does not match its grid or
+/// Throws InputError when the map's thickness (or normal_thickness) does not match its grid or
 /// summary_json / config_json is not JSON, IoError when the figures cannot be written.
 std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs);
 
