@@ -18,7 +18,14 @@ packages=(
     libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
     # .ci/sanitize.sh: clang with its sanitizer and libFuzzer runtimes, llvm-symbolizer.
     clang-14 libclang-rt-14-dev llvm-14
+    # Figures: PLplot and its cairo drivers (loaded at run time), with a font for their text.
+    libplplot-dev plplot-driver-cairo fonts-dejavu-core
 )
+# Needed by the test suite only: the report is checked in a real headless browser, SVG figures
+# by an XML parser.
+if [[ "$mode" == test ]]; then
+    packages+=(chromium libxml2-utils)
+fi
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
