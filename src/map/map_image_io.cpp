@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <functional>
 #include <type_traits>
 
@@ -175,16 +176,20 @@ namespace {
 
 // Debian's OpenEXR 3.1 allocates a string attribute at the size its header states before reading
 // it: fuzzing found a 1 KB damaged map claiming 1.8 GB. Every attribute of the (first) header
-// must fit in the file; a file too short for a header is left to the reader to refuse.
-void CheckExrAttributeSizes(const std::string& path) {
+// must fit in the file; a file too short for a header is left to the reader to refuse. OpenEXR
+// also sizes its line buffers from the data window and the channel list as it opens the file
+// (2.16 GB for another fuzzed map), so the image those describe must fit in the memory limit too.
+void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
     std::error_code error;
     const std::uint64_t file_size = std::filesystem::file_size(path, error);
     std::ifstream in(path, std::ios::binary);
     char magic_and_version[8];
     if (error || !in.read(magic_and_version, sizeof magic_and_version)) return;
+    std::optional<double> pixels;
+    double channels = 1.0;
     for (;;) {
         std::string name, type;
-        if (!std::getline(in, name, '\0') || name.empty() || !std::getline(in, type, '\0')) return;
+        if (!std::getline(in, name, '\0') || name.empty() || !std::getline(in, type, '\0')) break;
         std::int32_t size = 0;  // little-endian, as EXR is and as the hosts pipewall builds on
         if (!in.read(reinterpret_cast<char*>(&size), sizeof size)) return;
         const std::uint64_t at = static_cast<std::uint64_t>(in.tellg());
@@ -193,14 +198,42 @@ void CheckExrAttributeSizes(const std::string& path) {
                           std::to_string(size) + " bytes, got a file of " +
                           std::to_string(file_size) + " bytes");
         }
-        in.seekg(size, std::ios::cur);
+        if (name == "dataWindow" && type == "box2i" && size == 16) {
+            std::int32_t box[4];
+            if (!in.read(reinterpret_cast<char*>(box), sizeof box)) return;
+            pixels = (double(box[2]) - box[0] + 1) * (double(box[3]) - box[1] + 1);
+        } else if (name == "channels" && type == "chlist") {
+            // Entries: name\0, then 16 bytes (type, linear, reserved, x and y sampling); a
+            // lone \0 ends the list.
+            std::string channel_list(static_cast<std::size_t>(size), '\0');
+            if (!in.read(channel_list.data(), size)) return;
+            channels = 0.0;
+            for (std::size_t k = 0; k < channel_list.size() && channel_list[k] != '\0';) {
+                k = channel_list.find('\0', k);
+                if (k == std::string::npos) break;
+                k += 1 + 16;
+                ++channels;
+            }
+            channels = std::max(channels, 1.0);
+        } else {
+            in.seekg(size, std::ios::cur);
+        }
+    }
+    if (!pixels) return;
+    const double bytes = *pixels * channels * sizeof(float);
+    const double limit = MemoryLimitBytes(memory_limit_gib);
+    if (!(*pixels > 0.0) || bytes > limit) {
+        throw IoError(path + ": the EXR header's data window holds " + std::to_string(*pixels) +
+                      " pixels of " + std::to_string(int(channels)) + " channels, about " +
+                      FormatGib(bytes) + ", not a map within the memory limit of " +
+                      FormatGib(limit));
     }
 }
 
 }  // namespace
 
 ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
-    CheckExrAttributeSizes(path);
+    CheckExrHeaderSizes(path, memory_limit_gib);
     // The OpenEXR reader only: ImageInput::open would hand a file the EXR reader refuses to every
     // other format's reader in turn.
     auto in = OIIO::ImageInput::create("openexr");

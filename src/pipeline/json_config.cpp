@@ -376,6 +376,7 @@ void Visit(V& v, OutputConfig& p) {
     v.Field("png", p.png);
     v.Field("meshes", p.meshes);
     v.Field("wall_points", p.wall_points);
+    v.Field("report", p.report);
 }
 
 template <typename V>

@@ -19,6 +19,7 @@
 #include "pipewall/measure/normal_thickness.h"
 #include "pipewall/recon/coverage.h"
 #include "pipewall/recon/uncertainty.h"
+#include "pipewall/report/html_report.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
@@ -135,7 +136,7 @@ constexpr const char* kRunOutputNames[] = {
     "radial_minus_normal.png", "sigma.png",       "pits.csv",              "pits.json",
     "river_bottom.csv", "block_maxima.csv",       "thickness_octree.exr",  "octree_minus_embree.exr",
     "octree_minus_embree.png", "walls.ply",       "inner_wall.ply",        "outer_wall.ply",
-    "inner_points.ply", "outer_points.ply"};
+    "inner_points.ply", "outer_points.ply", "report.html"};
 
 // Water mains are tens of mm across and more; a radius of a few mm means metres were given for
 // millimetres, or the pipe axis is not the x axis.
@@ -876,7 +877,26 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"seconds_total", SecondsSince(run_start)},
         {"provenance", ProvenanceJson(options.inputs, wall_start)},
     };
-    outputs.StageText(report.summary_path, summary.dump(2) + "\n");
+    if (config.output.report) {
+        report.report_path = (out / "report.html").string();
+        summary["outputs"]["report"] = report.report_path;
+    }
+    const std::string summary_text = summary.dump(2) + "\n";
+    if (config.output.report) {
+        ReportInputs page;
+        page.title = fs::path(source).filename().string();
+        page.metal_loss = metal_loss;
+        const json counts = ProvenanceCountsJson(map);
+        page.provenance = PixelProvenance{counts["measured"].get<std::size_t>(),
+                                          counts["hole-filled"].get<std::size_t>(),
+                                          counts["no data"].get<std::size_t>(),
+                                          counts["outside coverage"].get<std::size_t>(), ""};
+        page.summary_json = summary_text;
+        page.config_json = config_json;
+        outputs.Stage(report.report_path,
+                      [&](const std::string& tmp) { WriteHtmlReport(tmp, map, page); });
+    }
+    outputs.StageText(report.summary_path, summary_text);
     for (const char* name : kRunOutputNames) outputs.RemoveStale((out / name).string());
     outputs.Commit();
     report.frame = walls.frame;

@@ -75,6 +75,9 @@ struct OutputConfig {
     /// Scan inputs: also write each wall's filtered, oriented points (inner_points.ply,
     /// outer_points.ply with normals), e.g. to feed another reconstruction tool the same input.
     bool wall_points = false;
+    /// Write report.html: the scan's self-contained report (maps, histogram, pits, river bottom,
+    /// statistics, provenance, config).
+    bool report = true;
 };
 
 /// What a run may use. Before its expensive stages a run estimates the map's pixels, the marching
@@ -207,6 +210,7 @@ struct RunReport {
     std::string map_path;
     std::string png_path;  ///< empty when not written
     std::string summary_path;
+    std::string report_path;  ///< output.report: report.html
     std::vector<std::string> mesh_paths;
     std::vector<std::string> point_paths;  ///< output.wall_points
     MapStats before_filling;
