@@ -1,3 +1,4 @@
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -10,10 +11,51 @@
 #include "commands.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/io/mesh_io.h"
+#include "pipewall/io/point_cloud_io.h"
 #include "pipewall/map/compare.h"
 #include "pipewall/map/map_image_io.h"
 
 namespace pipewall::cli {
+
+namespace {
+
+void CreateDirectory(const std::string& dir) {
+    std::error_code error;
+    std::filesystem::create_directories(dir, error);
+    if (error) throw IoError(dir + ": cannot create output directory: " + error.message());
+}
+
+bool HasExrExtension(const std::string& path) {
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return ext == ".exr";
+}
+
+// A truth map A and the points B, e.g. an upsampled cloud, against the truth's walls.
+int ComparePoints(const std::string& truth_path, const std::string& points_path,
+                  const std::string& output_dir) {
+    const ThicknessMap truth = ReadThicknessExr(truth_path);
+    const PointTruthStats s = ComparePointsToTruth(truth, ReadPointCloud(points_path));
+    CreateDirectory(output_dir);
+    const std::string json_path = (std::filesystem::path(output_dir) / "comparison.json").string();
+    const nlohmann::json report = {
+        {"a", truth_path},
+        {"b", points_path},
+        {"units", "mm"},
+        {"residual", "radial: point's distance from the axis - the nearer truth wall's radius"},
+        {"stats", nlohmann::json::parse(FormatPointTruthStatsJson(s))}};
+    OutputTransaction outputs;
+    outputs.StageText(json_path, report.dump(2) + "\n");
+    outputs.Commit();
+    std::cout << "compared " << s.points << " points (" << s.inner << " on the inner wall, "
+              << s.in_holes << " over holes; " << s.outside << " outside the map): radial "
+              << "residual RMSE " << s.rmse << " mm, bias " << s.bias << " mm, |residual| p99 "
+              << s.p99_abs << ", max " << s.max_abs << " mm\nwritten: " << json_path << "\n";
+    return 0;
+}
+
+}  // namespace
 
 Action AddCompareCommand(CLI::App& app) {
     struct Options {
@@ -28,11 +70,12 @@ Action AddCompareCommand(CLI::App& app) {
     CLI::App* compare = app.add_subcommand(
         "compare",
         "Two thickness maps on the same grid -> difference B - A (difference.exr/.png, "
-        "comparison.json)");
+        "comparison.json); or a truth map and a point cloud -> the points' radial distance "
+        "from the truth walls (comparison.json)");
     compare->add_option("a", options->a, "Reference map A (EXR)")
         ->required()
         ->check(CLI::ExistingFile);
-    compare->add_option("b", options->b, "Compared map B (EXR)")
+    compare->add_option("b", options->b, "Compared map B (EXR), or a point cloud (PLY, PCD, XYZ)")
         ->required()
         ->check(CLI::ExistingFile);
     compare->add_option("-o,--output", options->output_dir, "Output directory")->required();
@@ -47,6 +90,11 @@ Action AddCompareCommand(CLI::App& app) {
                         "holes) but missing in B");
 
     return [options]() -> int {
+        namespace fs = std::filesystem;
+        if (!HasExrExtension(options->b) &&
+            ProbeGeometryKind(options->b) == GeometryKind::kPointCloud) {
+            return ComparePoints(options->a, options->b, options->output_dir);
+        }
         const ThicknessMap a = ReadThicknessExr(options->a);
         const ThicknessMap b = ReadThicknessExr(options->b);
         MapComparison comparison = CompareMaps(a, b);
@@ -54,13 +102,7 @@ Action AddCompareCommand(CLI::App& app) {
         comparison.difference.metadata["a"] = options->a;
         comparison.difference.metadata["b"] = options->b;
 
-        namespace fs = std::filesystem;
-        std::error_code error;
-        fs::create_directories(options->output_dir, error);
-        if (error) {
-            throw IoError(options->output_dir +
-                          ": cannot create output directory: " + error.message());
-        }
+        CreateDirectory(options->output_dir);
         const std::string exr_path = (fs::path(options->output_dir) / "difference.exr").string();
         const std::string png_path = (fs::path(options->output_dir) / "difference.png").string();
         const std::string json_path = (fs::path(options->output_dir) / "comparison.json").string();

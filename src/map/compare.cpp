@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <string>
 
+#include "map/detail/bilinear.h"
 #include "map/detail/compare_json.h"
 #include "map/detail/format.h"
 #include "pipewall/error.h"
@@ -124,6 +126,81 @@ MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b) {
         s.median_sigma = Percentile(sigmas, 0.5);
     }
     return result;
+}
+
+PointTruthStats ComparePointsToTruth(const ThicknessMap& truth, const PointCloud& points) {
+    CheckUsable(truth, "truth");
+    const std::size_t n = truth.grid.size();
+    if (truth.inner_radius.size() != n || truth.outer_radius.size() != n) {
+        throw InputError("compare: the truth map needs inner_radius and outer_radius layers of " +
+                         std::to_string(n) + " pixels, got " +
+                         std::to_string(truth.inner_radius.size()) + " and " +
+                         std::to_string(truth.outer_radius.size()));
+    }
+    const bool holes = truth.hole_mask.size() == n;
+    const auto sample = [](const std::vector<float>& layer, const detail::BilinearTaps& taps) {
+        double value = 0.0;
+        for (int t = 0; t < 4; ++t) {
+            if (taps.weight[t] != 0.0) value += taps.weight[t] * layer[taps.index[t]];
+        }
+        return value;  // NaN when a counted tap is
+    };
+    PointTruthStats s;
+    std::vector<double> abs_residual;
+    double sum = 0.0, sum_sq = 0.0;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+        const Eigen::Vector3d p = points.points[k].cast<double>();
+        if (!p.allFinite()) {
+            throw InputError("compare: point " + std::to_string(k) + " is not finite");
+        }
+        detail::BilinearTaps taps;
+        if (!detail::BilinearTapsAt(truth.grid, p.x(), std::atan2(p.z(), p.y()), taps)) {
+            ++s.outside;
+            continue;
+        }
+        const double inner = sample(truth.inner_radius, taps);
+        const double outer = sample(truth.outer_radius, taps);
+        if (!std::isfinite(inner) || !std::isfinite(outer)) {
+            ++s.outside;
+            continue;
+        }
+        const double r = std::hypot(p.y(), p.z());
+        const bool nearer_inner = std::abs(r - inner) < std::abs(r - outer);
+        const double residual = r - (nearer_inner ? inner : outer);
+        s.inner += nearer_inner;
+        for (int t = 0; t < 4 && holes; ++t) {
+            if (taps.weight[t] != 0.0 && truth.hole_mask[taps.index[t]]) {
+                ++s.in_holes;
+                break;
+            }
+        }
+        sum += residual;
+        sum_sq += residual * residual;
+        abs_residual.push_back(std::abs(residual));
+    }
+    s.points = abs_residual.size();
+    if (abs_residual.empty()) {
+        s.rmse = s.bias = s.p99_abs = s.max_abs = std::numeric_limits<double>::quiet_NaN();
+        return s;
+    }
+    const double m = static_cast<double>(s.points);
+    s.rmse = std::sqrt(sum_sq / m);
+    s.bias = sum / m;
+    s.max_abs = *std::max_element(abs_residual.begin(), abs_residual.end());
+    s.p99_abs = Percentile(abs_residual, 0.99);
+    return s;
+}
+
+std::string FormatPointTruthStatsJson(const PointTruthStats& stats) {
+    return nlohmann::json({{"points", stats.points},
+                           {"inner", stats.inner},
+                           {"outside", stats.outside},
+                           {"in_holes", stats.in_holes},
+                           {"rmse", stats.rmse},
+                           {"bias", stats.bias},
+                           {"p99_abs", stats.p99_abs},
+                           {"max_abs", stats.max_abs}})
+        .dump();
 }
 
 std::string FormatCompareStatsJson(const CompareStats& stats) {

@@ -201,6 +201,13 @@ OctreeStats ComputeOctreeStats(const OctreeRayCaster& caster, const std::vector<
     return stats;
 }
 
+double OctreeCloudSpacing(double voxel_resolution) {
+    if (!(voxel_resolution > 0.0) || !std::isfinite(voxel_resolution)) {
+        throw ConfigError("octree: voxel_resolution must be > 0, got " + Format(voxel_resolution));
+    }
+    return voxel_resolution / 3.0;
+}
+
 MapGrid NyquistGridForVoxel(double x_min, double x_max, double voxel_resolution,
                             double outer_radius) {
     if (!(voxel_resolution > 0.0) || !std::isfinite(voxel_resolution)) {

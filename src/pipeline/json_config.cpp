@@ -291,6 +291,14 @@ void Visit(V& v, ReconstructionParams& p) {
     v.Object("cleanup", p.cleanup);
 }
 template <typename V>
+void Visit(V& v, UpsamplingParams& p) {
+    v.Optional("spacing", p.spacing);
+    v.Field("grid_resolution", p.grid_resolution);
+    v.Field("factor", p.factor);
+    v.Field("max_sample_distance", p.max_sample_distance);
+    v.Field("max_points", p.max_points);
+}
+template <typename V>
 void Visit(V& v, CoverageConfig& p) {
     v.Field("enabled", p.enabled);
     v.Field("max_distance", p.params.max_distance);
@@ -356,6 +364,7 @@ void Visit(V& v, OutputConfig& p) {
     v.Field("png", p.png);
     v.Field("meshes", p.meshes);
     v.Field("wall_points", p.wall_points);
+    v.Field("upsampled_points", p.upsampled_points);
 }
 
 template <typename Struct>
@@ -461,6 +470,7 @@ json ToJson(const PipelineConfig& config) {
     w.Object("frame", copy.frame);
     root["filters"] = FiltersToJson(copy.filters);
     w.Object("reconstruction", copy.reconstruction);
+    w.Object("upsampling", copy.upsampling);
     w.Object("coverage", copy.coverage);
     w.Object("measurement", copy.measurement);
     w.Object("map", copy.map);
@@ -479,6 +489,7 @@ PipelineConfig FromJson(const json& root, const std::string& source) {
     r.Object("frame", config.frame);
     if (const json* filters = r.Take("filters")) config.filters = FiltersFromJson(*filters, source);
     r.Object("reconstruction", config.reconstruction);
+    r.Object("upsampling", config.upsampling);
     r.Object("coverage", config.coverage);
     r.Object("measurement", config.measurement);
     r.Object("map", config.map);

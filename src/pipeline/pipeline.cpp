@@ -176,6 +176,33 @@ json WallJson(const WallReconstructionReport& r) {
                          {"removed_component_faces", r.cleanup.removed_component_faces}}}};
 }
 
+json UpsamplingReportJson(const UpsamplingReport& r) {
+    return {{"spacing", r.spacing},
+            {"dtheta_deg", r.dtheta_deg},
+            {"spacing_from", r.spacing_from},
+            {"points_in", r.points_in},
+            {"lattice_nodes", r.lattice_nodes},
+            {"seeds", r.seeds},
+            {"uncovered", r.uncovered},
+            {"projection_failures", r.projection_failures},
+            {"refined", r.refined},
+            {"points_out", r.points_out},
+            {"factor", r.factor()},
+            {"seconds", r.seconds}};
+}
+
+// Both walls' upsampling: points in and out, the factor, and each wall's report.
+json UpsamplingJson(const UpsamplingReport& inner, const UpsamplingReport& outer) {
+    const std::size_t in = inner.points_in + outer.points_in;
+    const std::size_t out = inner.points_out + outer.points_out;
+    return {{"points_in", in},
+            {"points_out", out},
+            {"factor", in > 0 ? static_cast<double>(out) / in : 0.0},
+            {"seconds", inner.seconds + outer.seconds},
+            {"inner_wall", UpsamplingReportJson(inner)},
+            {"outer_wall", UpsamplingReportJson(outer)}};
+}
+
 json ReconstructionJson(const WallReconstruction& r, double seconds) {
     return {{"stage", "reconstruction"},
             {"seconds", seconds},
@@ -212,11 +239,11 @@ json PreparationStagesJson(const PreparedWalls& walls) {
     }
     if (walls.from_points) {
         json recon = ReconstructionJson(walls.reconstruction, walls.reconstruction_seconds);
-        // The meshes were moved out of the reconstruction; the factor is theirs over its points.
-        const double points = static_cast<double>(walls.reconstruction.inner_points.size() +
-                                                  walls.reconstruction.outer_points.size());
-        recon["upsampling_factor"] =
-            points > 0 ? (walls.inner.vertices.size() + walls.outer.vertices.size()) / points : 0.0;
+        // Its seconds are part of the reconstruction's: it ran while each wall's field existed.
+        recon["upsampling"] = walls.reconstruction.upsampled
+                                  ? UpsamplingJson(walls.reconstruction.inner_report.upsampling,
+                                                   walls.reconstruction.outer_report.upsampling)
+                                  : json(nullptr);
         stages.push_back(std::move(recon));
     }
     return stages;
@@ -321,24 +348,51 @@ Measured MeasureWithEmbree(const PreparedWalls& walls, const MapGrid& grid) {
     return m;
 }
 
-// Paper §4: PCL octree voxels over the filtered scan or the upsampled cloud (the mesh vertices).
-Measured MeasureWithOctree(const MeasurementConfig& config, const PreparedWalls& walls,
+// The upsampling a run needs: none unless its points are written or the octree casts into them;
+// for the octree, its own density rule where nothing sets the spacing.
+std::optional<UpsamplingParams> RunUpsampling(const PipelineConfig& config) {
+    const bool octree = config.measurement.mode != MeasureMode::kEmbree &&
+                        config.measurement.octree_cloud == OctreeCloud::kUpsampled;
+    if (!octree && !config.output.upsampled_points) return std::nullopt;
+    UpsamplingParams params = config.upsampling;
+    if (octree && std::isnan(params.spacing) && params.grid_resolution == 0) {
+        params.spacing = OctreeCloudSpacing(config.measurement.voxel_resolution);
+    }
+    return params;
+}
+
+void Append(PointCloud& to, const PointCloud& from) {
+    to.points.insert(to.points.end(), from.points.begin(), from.points.end());
+    to.normals.insert(to.normals.end(), from.normals.begin(), from.normals.end());
+}
+
+// Paper §4: PCL octree voxels over the filtered scan or the upsampled cloud (paper §3). A scan's
+// walls were upsampled by their RIMLS fields; given meshes are the surface, sampled as they are.
+Measured MeasureWithOctree(const PipelineConfig& config, const PreparedWalls& walls,
                            const MapGrid& grid) {
     const auto start = Clock::now();
     PointCloud cloud;
-    if (config.octree_cloud == OctreeCloud::kFiltered) {
+    json upsampling = nullptr;
+    if (config.measurement.octree_cloud == OctreeCloud::kFiltered) {
         if (!walls.from_points) {
             throw ConfigError("measurement.octree_cloud: \"filtered\" needs a point-cloud input, got "
                               "meshes (" + walls.source + ")");
         }
         cloud.points = walls.filtered.points;
+    } else if (walls.from_points) {
+        Append(cloud, walls.reconstruction.inner_upsampled);
+        Append(cloud, walls.reconstruction.outer_upsampled);
     } else {
-        for (const TriangleMesh* mesh : {&walls.inner, &walls.outer, &walls.both}) {
-            cloud.points.insert(cloud.points.end(), mesh->vertices.begin(), mesh->vertices.end());
-        }
+        const UpsamplingParams params = *RunUpsampling(config);
+        const auto dense = NamingInput(walls.source, [&] {
+            return UpsampleMeshWalls(walls.inner, walls.outer, walls.both, params);
+        });
+        for (const UpsampledWall& wall : dense) Append(cloud, wall.points);
+        upsampling = UpsamplingJson(dense[0].report, dense[1].report);
     }
+    const MeasurementConfig& measurement = config.measurement;
     OctreeParams params;
-    params.voxel_resolution = config.voxel_resolution;
+    params.voxel_resolution = measurement.voxel_resolution;
     const OctreeRayCaster caster(cloud, params);
     const std::vector<RadialHit> hits = caster.CastRadial(grid);
     const OctreeStats stats = ComputeOctreeStats(caster, hits);
@@ -349,9 +403,11 @@ Measured MeasureWithOctree(const MeasurementConfig& config, const PreparedWalls&
     report.seconds = seconds;
     report.rays_per_second = seconds > 0 ? report.rays / seconds : 0.0;
     m.stage = MeasureStageJson("measure.octree", seconds, report);
-    m.stage["voxel_resolution"] = config.voxel_resolution;
-    m.stage["cloud"] = config.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
+    m.stage["voxel_resolution"] = measurement.voxel_resolution;
+    m.stage["cloud"] =
+        measurement.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
     m.stage["cloud_points"] = cloud.size();
+    if (!upsampling.is_null()) m.stage["upsampling"] = upsampling;
     m.stage["leaf_count"] = stats.leaf_count;
     m.stage["branch_count"] = stats.branch_count;
     m.stage["max_possible_intersections"] = stats.max_possible_intersections;
@@ -408,6 +464,7 @@ std::vector<FilterStage> PipelineConfig::DefaultFilters() {
 void PipelineConfig::Validate() const {
     for (const auto& stage : filters) stage.Validate();
     reconstruction.Validate();
+    upsampling.Validate();
     CoverageParams coverage_check = coverage.params;
     coverage_check.point_spacing = 1.0;  // the real spacing is known only after reconstruction
     try {
@@ -517,6 +574,8 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     }
     if (progress) progress("filters", 1.0);
     const auto t_recon = Clock::now();
+    const std::optional<UpsamplingParams> upsampling = RunUpsampling(config);
+    const UpsamplingParams* upsample = upsampling ? &*upsampling : nullptr;
     if (walls.walls_given) {
         for (const PointCloud& wall : filtered) {
             walls.filtered.points.insert(walls.filtered.points.end(), wall.points.begin(),
@@ -524,12 +583,12 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         }
         walls.reconstruction = NamingInput(InputNames(inputs), [&] {
             return ReconstructGivenWalls(std::move(filtered[0]), std::move(filtered[1]),
-                                         config.reconstruction, progress);
+                                         config.reconstruction, progress, upsample);
         });
     } else {
         walls.filtered = std::move(filtered[0]);
         walls.reconstruction = NamingInput(walls.source, [&] {
-            return ReconstructWalls(walls.filtered, config.reconstruction, progress);
+            return ReconstructWalls(walls.filtered, config.reconstruction, progress, upsample);
         });
     }
     walls.reconstruction_seconds = SecondsSince(t_recon);
@@ -588,7 +647,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     const MeasureMode mode = config.measurement.mode;
     std::optional<Measured> embree, octree;
     if (mode != MeasureMode::kOctree) embree = MeasureWithEmbree(walls, grid);
-    if (mode != MeasureMode::kEmbree) octree = MeasureWithOctree(config.measurement, walls, grid);
+    if (mode != MeasureMode::kEmbree) octree = MeasureWithOctree(config, walls, grid);
     progress("measure", 1.0);
     Measured& primary = embree ? *embree : *octree;
     ThicknessMap& map = primary.map;
@@ -806,14 +865,19 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         }
     }
 
+    const auto stage_points = [&](const std::string& name, const PointCloud& points) {
+        const std::string path = (out / name).string();
+        outputs.Stage(path, [&](const std::string& tmp) { WritePointCloud(tmp, points); });
+        report.point_paths.push_back(path);
+    };
     if (config.output.wall_points && from_points) {
-        const auto stage_points = [&](const std::string& name, const PointCloud& points) {
-            const std::string path = (out / name).string();
-            outputs.Stage(path, [&](const std::string& tmp) { WritePointCloud(tmp, points); });
-            report.point_paths.push_back(path);
-        };
         stage_points("inner_points.ply", walls.reconstruction.inner_points);
         stage_points("outer_points.ply", walls.reconstruction.outer_points);
+    }
+    if (config.output.upsampled_points && from_points) {
+        PointCloud upsampled = walls.reconstruction.inner_upsampled;
+        Append(upsampled, walls.reconstruction.outer_upsampled);
+        stage_points("upsampled_points.ply", upsampled);
     }
 
     json summary = {

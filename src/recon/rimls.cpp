@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -72,6 +73,7 @@ void RimlsParams::Validate() const {
 struct RimlsField::Impl {
     RimlsParams params;
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+    Aabb bounds;
     detail::PointGrid grid;
     std::vector<Sample> samples;  // in grid order
     double rho_max = 0.0;
@@ -122,6 +124,11 @@ struct RimlsField::Impl {
         Eigen::Vector3d g_unit = Eigen::Vector3d::Zero();
         out.min_residual_weight = 1.0;
         out.min_normal_weight = 1.0;
+        double nearest = std::numeric_limits<double>::infinity();
+        for (const Neighbour& q : nb)
+            nearest = std::min(nearest,
+                               (q.d[0] * q.d[0] + q.d[1] * q.d[1] + q.d[2] * q.d[2]) / (q.h * q.h));
+        out.nearest_sample_h = std::sqrt(nearest);
         int pass = 0;
         double sw = 0.0, swh = 0.0;
         while (pass < params.max_fitting_iterations) {
@@ -202,6 +209,7 @@ RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
         throw InputError("recon.rimls: non-finite point coordinates, got bounds min " +
                          Str(box.min.transpose()) + " max " + Str(box.max.transpose()));
     m.origin = 0.5 * (box.min.cast<double>() + box.max.cast<double>());
+    m.bounds = box;
 
     std::vector<Eigen::Vector3f> local(n);
     std::vector<Eigen::Vector3f> unit_normals(n);
@@ -316,6 +324,7 @@ std::size_t RimlsField::size() const { return impl_->samples.size(); }
 double RimlsField::mean_spacing() const { return impl_->mean_spacing; }
 double RimlsField::mean_h() const { return impl_->mean_h; }
 double RimlsField::max_support_radius() const { return impl_->rho_max; }
+const Aabb& RimlsField::sample_bounds() const { return impl_->bounds; }
 const RimlsParams& RimlsField::params() const { return impl_->params; }
 
 }  // namespace pipewall

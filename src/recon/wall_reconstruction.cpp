@@ -27,8 +27,9 @@ MarchingCubesParams ExtractorParams(const ReconstructionParams& params, double m
 }
 
 TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const ReconstructionParams& params,
-                             const std::string& stage, const ReconstructionProgress& progress,
-                             WallReconstructionReport& report) {
+                             const UpsamplingParams* upsampling, const std::string& stage,
+                             const ReconstructionProgress& progress,
+                             WallReconstructionReport& report, PointCloud& upsampled) {
     const auto report_progress = [&](double fraction) {
         if (progress) progress(stage, fraction);
     };
@@ -46,22 +47,34 @@ TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const Reconstruction
     report.mean_spacing = field.mean_spacing();
     report.mean_h = field.mean_h();
 
-    MarchingCubesResult extracted =
-        ExtractIsoSurface(field, ExtractorParams(params, field.mean_spacing()),
-                          [&](double fraction) { report_progress(0.1 + 0.85 * fraction); });
+    const double extract_share = upsampling ? 0.6 : 0.85;
+    MarchingCubesResult extracted = ExtractIsoSurface(
+        field, ExtractorParams(params, field.mean_spacing()),
+        [&](double fraction) { report_progress(0.1 + extract_share * fraction); });
     report.marching_cubes = extracted.report;
     report.cleanup = CleanMesh(extracted.mesh, params.cleanup);
+    // While the field still exists: rebuilding it later would cost as much as its first build.
+    if (upsampling && !extracted.mesh.empty()) {
+        UpsampledWall dense = UpsampleWall(extracted.mesh, &field, MaterialSide(wall), *upsampling,
+                                           [&](double f) { report_progress(0.7 + 0.3 * f); });
+        report.upsampling = dense.report;
+        upsampled = std::move(dense.points);
+    }
     report_progress(1.0);
     return std::move(extracted.mesh);
 }
 
 // The walls are processed separately so that opposite-facing samples never share a support.
 void ReconstructBothWalls(WallReconstruction& result, const ReconstructionParams& params,
-                          const ReconstructionProgress& progress) {
-    result.inner = ReconstructWall(result.inner_points, Wall::kInner, params, "inner wall",
-                                   progress, result.inner_report);
-    result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params, "outer wall",
-                                   progress, result.outer_report);
+                          const ReconstructionProgress& progress,
+                          const UpsamplingParams* upsampling) {
+    result.upsampled = upsampling != nullptr;
+    result.inner =
+        ReconstructWall(result.inner_points, Wall::kInner, params, upsampling, "inner wall",
+                        progress, result.inner_report, result.inner_upsampled);
+    result.outer =
+        ReconstructWall(result.outer_points, Wall::kOuter, params, upsampling, "outer wall",
+                        progress, result.outer_report, result.outer_upsampled);
     if (result.inner.empty() || result.outer.empty()) {
         throw InputError(std::string("reconstruction: the ") +
                          (result.inner.empty() ? "inner" : "outer") +
@@ -93,8 +106,10 @@ void ReconstructionParams::Validate() const {
 }
 
 WallReconstruction ReconstructWalls(const PointCloud& filtered, const ReconstructionParams& params,
-                                    const ReconstructionProgress& progress) {
+                                    const ReconstructionProgress& progress,
+                                    const UpsamplingParams* upsampling) {
     params.Validate();
+    if (upsampling) upsampling->Validate();
     WallReconstruction result;
     auto t = Clock::now();
     if (progress) progress("classify", 0.0);
@@ -106,20 +121,22 @@ WallReconstruction ReconstructWalls(const PointCloud& filtered, const Reconstruc
     result.classify_seconds = SecondsSince(t);
     if (progress) progress("classify", 1.0);
 
-    ReconstructBothWalls(result, params, progress);
+    ReconstructBothWalls(result, params, progress, upsampling);
     return result;
 }
 
 WallReconstruction ReconstructGivenWalls(PointCloud inner, PointCloud outer,
                                          const ReconstructionParams& params,
-                                         const ReconstructionProgress& progress) {
+                                         const ReconstructionProgress& progress,
+                                         const UpsamplingParams* upsampling) {
     params.Validate();
+    if (upsampling) upsampling->Validate();
     WallReconstruction result;
     result.labels_summary.inner_count = inner.size();
     result.labels_summary.outer_count = outer.size();
     result.inner_points = std::move(inner);
     result.outer_points = std::move(outer);
-    ReconstructBothWalls(result, params, progress);
+    ReconstructBothWalls(result, params, progress, upsampling);
     return result;
 }
 

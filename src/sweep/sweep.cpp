@@ -8,6 +8,7 @@
 #include <memory>
 #include <utility>
 
+#include "map/detail/bilinear.h"
 #include "pipewall/error.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
@@ -136,39 +137,20 @@ ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
     ThicknessMap out = ThicknessMap::Empty(grid, false);
     out.metadata = source.metadata;
     if (holes) out.hole_mask.assign(grid.size(), 0);
-    const double s_dtheta = s.dtheta();
-    // Rows exactly on the first or last source row are inside, despite rounding in (x − x0)/dx.
-    const double tolerance = 1e-9;
     for (int i = 0; i < grid.n_x; ++i) {
-        const double u = (grid.X(i) - s.x_start) / s.dx;
-        if (u < -tolerance || u > (s.n_x - 1) + tolerance) continue;
-        const int i0 = std::clamp(static_cast<int>(std::floor(u)), 0, std::max(0, s.n_x - 2));
-        const double fu = s.n_x == 1 ? 0.0 : std::clamp(u - i0, 0.0, 1.0);
         for (int j = 0; j < grid.n_theta; ++j) {
-            const double w = grid.Theta(j) / s_dtheta;
-            const double wf = std::floor(w);
-            const double fw = w - wf;
-            const int j0 = static_cast<int>(static_cast<long long>(wf) % s.n_theta);
-            const int j1 = (j0 + 1) % s.n_theta;
-            // Source pixels with a non-zero weight: (row, column, weight).
-            const struct {
-                int r;
-                int c;
-                double weight;
-            } taps[4] = {{i0, j0, (1 - fu) * (1 - fw)},
-                         {i0, j1, (1 - fu) * fw},
-                         {i0 + 1, j0, fu * (1 - fw)},
-                         {i0 + 1, j1, fu * fw}};
+            detail::BilinearTaps taps;
+            // Outside the source rows' x range the whole target row stays no data.
+            if (!detail::BilinearTapsAt(s, grid.X(i), grid.Theta(j), taps)) break;
             double value = 0.0;
             bool finite = true;
             bool in_hole = false;
-            for (const auto& tap : taps) {
-                if (tap.weight == 0.0) continue;
-                const std::size_t q = s.Index(tap.r, tap.c);
-                const float v = source.thickness[q];
+            for (int t = 0; t < 4; ++t) {
+                if (taps.weight[t] == 0.0) continue;
+                const float v = source.thickness[taps.index[t]];
                 finite = finite && std::isfinite(v);
-                value += tap.weight * v;
-                in_hole = in_hole || (holes && source.hole_mask[q]);
+                value += taps.weight[t] * v;
+                in_hole = in_hole || (holes && source.hole_mask[taps.index[t]]);
             }
             const std::size_t p = grid.Index(i, j);
             if (finite) out.thickness[p] = static_cast<float>(value);

@@ -178,8 +178,9 @@ TEST_F(Cli, BoreAndOutsideFilesInTheWrongOrderAreRefused) {
 // measured (RMSE 0.0237 mm, p99 0.0636, max 0.185, no pixel missing outside the true holes).
 TEST_F(Cli, BundledSampleMatchesItsTruth) {
     const std::string samples = PIPEWALL_SAMPLES_DIR;
-    const CommandResult run = RunCli("run " + samples + "/pipe_scan.ply -o " + Path("out") +
-                                     " --config " + samples + "/pipelines/sample.json");
+    const CommandResult run =
+        RunCli("run " + samples + "/pipe_scan.ply -o " + Path("out") + " --config " + samples +
+               "/pipelines/sample.json --set output.upsampled_points=true");
     ASSERT_EQ(run.exit_code, 0) << run.output;
     const CommandResult compare = RunCli("compare " + samples + "/pipe_truth.exr " +
                                          Path("out/thickness.exr") + " -o " + Path("cmp"));
@@ -222,6 +223,19 @@ TEST_F(Cli, BundledSampleMatchesItsTruth) {
                              "normal_thickness.png", "radial_minus_normal.png"}) {
         EXPECT_TRUE(fs::exists(Path("out") + "/" + name)) << name;
     }
+
+    // The upsampled cloud of the same run on the truth's walls (measured: radial RMSE 0.0202 mm,
+    // max 0.164; 1.4 % of the points past the truth's last row, half a map step short of the end).
+    const CommandResult points = RunCli("compare " + samples + "/pipe_truth.exr " +
+                                        Path("out/upsampled_points.ply") + " -o " + Path("cmp_up"));
+    ASSERT_EQ(points.exit_code, 0) << points.output;
+    std::ifstream up_in(Path("cmp_up/comparison.json"));
+    const nlohmann::json up = nlohmann::json::parse(up_in).at("stats");
+    EXPECT_LT(up.at("rmse").get<double>(), 0.03) << up;
+    EXPECT_LT(up.at("max_abs").get<double>(), 0.25) << up;
+    EXPECT_GT(up.at("points").get<double>(),
+              0.97 * ReadPointCloud(Path("out/upsampled_points.ply")).size())
+        << up;
 }
 
 TEST_F(Cli, CompareFailsItsQaLimitsWithExitThree) {
@@ -250,6 +264,27 @@ TEST_F(Cli, CompareFailsItsQaLimitsWithExitThree) {
     const nlohmann::json report = nlohmann::json::parse(in);
     EXPECT_FALSE(report.at("pass").get<bool>());
     EXPECT_EQ(report.at("checks").size(), 2u);
+}
+
+// `compare` with a point cloud: the scan's own points against the truth read their noise back.
+TEST_F(Cli, ComparePointsReadsTheScanNoiseBack) {
+    const CommandResult synth =
+        RunCli("synth -o " + Path("pipe") + " --length 20 --outer-radius 120 --points 200000 " +
+               "--sparse-outliers 0 --end-outlier-clusters 0 --holes 0 --noise 0.05 --seed 4");
+    ASSERT_EQ(synth.exit_code, 0) << synth.output;
+    const CommandResult compare = RunCli("compare " + Path("pipe/truth.exr") + " " +
+                                         Path("pipe/scan.ply") + " -o " + Path("cmp"));
+    ASSERT_EQ(compare.exit_code, 0) << compare.output;
+    std::ifstream in(Path("cmp/comparison.json"));
+    const nlohmann::json stats = nlohmann::json::parse(in).at("stats");
+    EXPECT_NEAR(stats.at("rmse").get<double>(), 0.05, 0.003) << stats;
+    EXPECT_NEAR(stats.at("bias").get<double>(), 0.0, 0.002) << stats;
+    EXPECT_GT(stats.at("points").get<int>(), 190000) << stats;
+    // A map file as B is still a map comparison; a missing file is refused.
+    EXPECT_NE(RunCli("compare " + Path("pipe/truth.exr") + " " + Path("nope.ply") + " -o " +
+                     Path("cmp2"))
+                  .exit_code,
+              0);
 }
 
 }  // namespace

@@ -115,5 +115,49 @@ TEST(CompareMaps, GridMismatchNamesBothGrids) {
     EXPECT_THROW(CompareMaps(ThicknessMap{}, a), InputError);
 }
 
+// Truth radii r_in = 50 + 0.1 x, r_out = 56 + cos θ on a 1 mm × 10° grid over x in [0, 10]:
+// linear in x, so bilinear sampling is off only by the cos θ chord between columns.
+ThicknessMap RadiusTruth() {
+    ThicknessMap t = ThicknessMap::Empty(MapGrid{0.0, 1.0, 11, 36}, true);
+    t.hole_mask.assign(t.grid.size(), 0);
+    for (int i = 0; i < t.grid.n_x; ++i)
+        for (int j = 0; j < t.grid.n_theta; ++j) {
+            const std::size_t k = t.grid.Index(i, j);
+            t.inner_radius[k] = static_cast<float>(50.0 + 0.1 * t.grid.X(i));
+            t.outer_radius[k] = static_cast<float>(56.0 + std::cos(t.grid.Theta(j)));
+            t.thickness[k] = t.outer_radius[k] - t.inner_radius[k];
+        }
+    t.hole_mask[t.grid.Index(5, 0)] = 1;
+    return t;
+}
+
+Eigen::Vector3f At(double x, double theta, double r) {
+    return Eigen::Vector3f(float(x), float(r * std::cos(theta)), float(r * std::sin(theta)));
+}
+
+TEST(ComparePointsToTruth, RadialResidualsAgainstTheNearerWall) {
+    const ThicknessMap truth = RadiusTruth();
+    PointCloud points;
+    points.points = {At(2.0, 0.3, 50.2 + 0.02),   // inner wall, +0.02
+                     At(7.5, 1.0, 50.75 - 0.04),  // inner wall between rows, -0.04
+                     At(5.2, 0.05, 50.52),        // inner, on a hole pixel, 0
+                     At(3.0, 2 * M_PI / 36 * 7, 56.0 + std::cos(2 * M_PI / 36 * 7) + 0.03),
+                     At(10.5, 0.0, 50.0),   // beyond the last row
+                     At(-1.0, 0.0, 50.0)};  // before the first
+    const PointTruthStats s = ComparePointsToTruth(truth, points);
+    EXPECT_EQ(s.points, 4u);
+    EXPECT_EQ(s.inner, 3u);
+    EXPECT_EQ(s.outside, 2u);
+    EXPECT_EQ(s.in_holes, 1u);
+    const double rms = std::sqrt((0.02 * 0.02 + 0.04 * 0.04 + 0.03 * 0.03) / 4.0);
+    EXPECT_NEAR(s.rmse, rms, 1e-5);
+    EXPECT_NEAR(s.bias, (0.02 - 0.04 + 0.03) / 4.0, 1e-5);
+    EXPECT_NEAR(s.max_abs, 0.04, 1e-5);
+    EXPECT_NEAR(s.p99_abs, 0.04, 1e-5);
+    const std::string json = FormatPointTruthStatsJson(ComparePointsToTruth(truth, PointCloud{}));
+    EXPECT_NE(json.find("\"rmse\":null"), std::string::npos) << json;
+    EXPECT_THROW(ComparePointsToTruth(Map({1, 2}, 1, 2), points), InputError);
+}
+
 }  // namespace
 }  // namespace pipewall

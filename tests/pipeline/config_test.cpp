@@ -86,6 +86,26 @@ TEST(PipelineConfig, WrongTypeAndRangeNameTheKey) {
     EXPECT_THROW(LoadPipelineConfig("", {"nosuchsection.key=1"}), ConfigError);
 }
 
+TEST(PipelineConfig, UpsamplingIsOffAndAbsurdSpacingsAreRefusedAtOnce) {
+    const PipelineConfig config = LoadPipelineConfig("", {});
+    EXPECT_FALSE(config.output.upsampled_points);
+    EXPECT_TRUE(std::isnan(config.upsampling.spacing));
+    const std::string tiny = MessageOf([] { LoadPipelineConfig("", {"upsampling.spacing=1e-9"}); });
+    EXPECT_NE(tiny.find("upsampling.spacing"), std::string::npos) << tiny;
+    EXPECT_NE(MessageOf([] { LoadPipelineConfig("", {"upsampling.factor=0"}); }).find("factor"),
+              std::string::npos);
+    EXPECT_NE(MessageOf([] {
+                  LoadPipelineConfig("", {"upsampling.grid_resolution=-5"});
+              }).find("upsampling.grid_resolution"),
+              std::string::npos);
+    EXPECT_NE(MessageOf([] { LoadPipelineConfig("", {"upsampling.spacingg=1"}); }).find("spacingg"),
+              std::string::npos);
+    const PipelineConfig set =
+        LoadPipelineConfig("", {"upsampling.spacing=0.3", "output.upsampled_points=true"});
+    EXPECT_DOUBLE_EQ(set.upsampling.spacing, 0.3);
+    EXPECT_TRUE(set.output.upsampled_points);
+}
+
 TEST(PipelineConfig, DefaultedConfigRoundTripsThroughJson) {
     const PipelineConfig config = LoadPipelineConfig("", {"map.dx=0.75"});
     const std::string json = PipelineConfigJson(config);

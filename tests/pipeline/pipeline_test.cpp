@@ -1,16 +1,20 @@
+#include "pipewall/pipeline/pipeline.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "pipewall/error.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
+#include "pipewall/map/compare.h"
 #include "pipewall/map/map_image_io.h"
-#include "pipewall/pipeline/pipeline.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "model_errors.h"
 #include "scratch_dir.h"
@@ -146,6 +150,49 @@ TEST_F(PipelineRun, RawScanReconstructsBothWallsAccurately) {
     for (const auto& name : {"inner_wall.ply", "outer_wall.ply"}) {
         EXPECT_TRUE(fs::exists(dir_ / "out" / name)) << name;
     }
+    // Nothing was upsampled: the run did not ask for the points.
+    EXPECT_FALSE(fs::exists(dir_ / "out" / "upsampled_points.ply"));
+    std::ifstream summary_file(report.summary_path);
+    const std::string summary((std::istreambuf_iterator<char>(summary_file)),
+                              std::istreambuf_iterator<char>());
+    EXPECT_NE(summary.find("\"upsampling\": null"), std::string::npos);
+}
+
+TEST_F(PipelineRun, UpsampledPointsLieOnTheTruthWallsAtTheAskedDensity) {
+    SynthParams p;
+    p.length = 40.0;
+    p.outer_radius = 120.0;
+    p.points = 250000;
+    p.holes = 1;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string scan_path = (dir_ / "scan.ply").string();
+    WritePointCloud(scan_path, pipe.scan.cloud);
+    RunOptions options;
+    options.inputs = {scan_path};
+    options.output_dir = (dir_ / "out").string();
+    PipelineConfig config = ConfigOnGrid(p, false);
+    config.output.upsampled_points = true;
+    const RunReport report = RunPipeline(config, options);
+
+    const PointCloud up = ReadPointCloud((dir_ / "out" / "upsampled_points.ply").string());
+    ASSERT_TRUE(up.has_normals());
+    const PointTruthStats truth = ComparePointsToTruth(pipe.truth, up);
+    // Measured: radial RMSE 0.0157 mm, max 0.090 mm; 4.99 points per filtered wall point.
+    EXPECT_LT(truth.rmse, 0.024);
+    EXPECT_LT(truth.max_abs, 0.14);
+    // The truth's last row is half a map step short of the pipe's end.
+    EXPECT_GT(truth.points, up.size() * 98 / 100);
+    std::ifstream summary_file(report.summary_path);
+    const auto summary = nlohmann::json::parse(summary_file);
+    nlohmann::json upsampling;
+    for (const auto& stage : summary["stages"])
+        if (stage["stage"] == "reconstruction") upsampling = stage["upsampling"];
+    ASSERT_TRUE(upsampling.is_object());
+    EXPECT_EQ(upsampling["points_out"].get<std::size_t>(), up.size());
+    EXPECT_GT(upsampling["factor"].get<double>(), 4.5);
+    EXPECT_LT(upsampling["factor"].get<double>(), 5.3);
+    EXPECT_NEAR(upsampling["factor"].get<double>(),
+                double(up.size()) / upsampling["points_in"].get<double>(), 1e-9);
 }
 
 TEST_F(PipelineRun, BothModesWriteOctreeMapAndItsErrorAgainstTheMesh) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
+#include "pipewall/types.h"
 
 namespace pipewall {
 
@@ -47,6 +48,33 @@ struct MapComparison {
 /// (synth ground truth), pixels inside it are excluded from the "missing" counts of B.
 /// Throws InputError when the grids differ (naming both) or a map is empty.
 MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
+
+/// How far points lie from the walls of a truth map whose inner_radius and outer_radius layers
+/// hold each wall's radius (`pipewall synth`'s truth.exr: the analytic radii, also inside holes).
+/// A point's residual is its radial one, sqrt(y² + z²) − R(x, θ), with R the nearer of the two
+/// walls' radii interpolated bilinearly at the point's (x, θ): on a pit's flank it is at least the
+/// distance along the surface normal. Percentiles are nearest-rank; NaN without a compared point.
+struct PointTruthStats {
+    /// Points compared, and of them those nearer the inner wall.
+    std::size_t points = 0;
+    std::size_t inner = 0;
+    /// Points not compared: x outside the map's rows, or a truth radius NaN around them.
+    std::size_t outside = 0;
+    /// Compared points on a pixel of the truth's hole mask (unscanned wall; included).
+    std::size_t in_holes = 0;
+    double rmse = 0.0;
+    double bias = 0.0;  ///< mean residual (positive: farther from the axis than the truth)
+    double p99_abs = 0.0;
+    double max_abs = 0.0;
+};
+
+/// Compares `points` (pipe frame, mm) with the walls of `truth` (see PointTruthStats). Throws
+/// InputError when the truth map lacks its radius layers or a point is not finite.
+PointTruthStats ComparePointsToTruth(const ThicknessMap& truth, const PointCloud& points);
+
+/// `stats` as the text of one compact JSON object with the keys points, inner, outside, in_holes,
+/// rmse, bias, p99_abs and max_abs (NaN figures as null).
+std::string FormatPointTruthStatsJson(const PointTruthStats& stats);
 
 /// `stats` as the text of one compact JSON object with the keys pixels, coverage_a, coverage_b,
 /// coverage_both, missing_in_a, missing_in_b, b_finite_in_a_holes, rmse, bias, mean_abs, p95_abs,

@@ -120,6 +120,13 @@ struct OctreeStats {
 /// `caster.CastRadial`) by `RadialHit::hit_count`.
 OctreeStats ComputeOctreeStats(const OctreeRayCaster& caster, const std::vector<RadialHit>& hits);
 
+/// Lattice spacing of an upsampled cloud (UpsampleWall) dense enough for voxels of edge v: v / 3.
+/// A radial ray meets a wall in the voxel where it crosses it; that voxel holds a lattice point
+/// unless the wall only clips one of its edges there, which at s = v/3 leaves well under 1 % of
+/// the rays without a voxel (benchmarks/results/paper_sweep.md), while each halving of s costs 4×
+/// the points. Throws ConfigError unless v > 0.
+double OctreeCloudSpacing(double voxel_resolution);
+
 /// The paper's ray pattern for voxel size v (§4.2): Δx = v/2 and an angular step whose arc on the
 /// outer wall, outer_radius·Δθ, is v/2 (Nyquist), rows covering [x_min, x_max] as GridCovering
 /// does. Throws ConfigError when v <= 0, outer_radius <= 0 or the range is shorter than v/2.

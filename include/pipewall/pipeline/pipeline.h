@@ -40,7 +40,7 @@ enum class MeasureMode {
 
 /// Which cloud the octree voxelises.
 enum class OctreeCloud {
-    kUpsampled,  ///< the wall meshes' vertices (the paper's upsampled cloud)
+    kUpsampled,  ///< the upsampled cloud (UpsampleWall on each wall, the paper's §3)
     kFiltered,   ///< the filtered scan points (scan inputs only)
 };
 
@@ -75,6 +75,10 @@ struct OutputConfig {
     /// Scan inputs: also write each wall's filtered, oriented points (inner_points.ply,
     /// outer_points.ply with normals), e.g. to feed another reconstruction tool the same input.
     bool wall_points = false;
+    /// Scan inputs: upsample the walls (`upsampling`) and write the points with their normals
+    /// (upsampled_points.ply: the inner wall's points, then the outer wall's). Upsampling runs
+    /// only when this or the octree over the upsampled cloud asks for it.
+    bool upsampled_points = false;
 };
 
 /// The whole run, every field with its default; the JSON keys equal the field names.
@@ -88,6 +92,10 @@ struct PipelineConfig {
     /// mesh inputs.
     std::vector<FilterStage> filters = DefaultFilters();
     ReconstructionParams reconstruction;
+    /// The dense point set on each wall's RIMLS surface (output.upsampled_points, the octree's
+    /// upsampled cloud). Without a spacing or R, the octree's cloud is upsampled at
+    /// OctreeCloudSpacing(measurement.voxel_resolution) instead of by `factor`.
+    UpsamplingParams upsampling;
     CoverageConfig coverage;
     MeasurementConfig measurement;
     MapConfig map;
@@ -183,7 +191,7 @@ struct RunReport {
     std::string png_path;  ///< empty when not written
     std::string summary_path;
     std::vector<std::string> mesh_paths;
-    std::vector<std::string> point_paths;  ///< output.wall_points
+    std::vector<std::string> point_paths;  ///< output.wall_points, output.upsampled_points
     MapStats before_filling;
     MapStats after_filling;
     PipeFrame frame;

@@ -53,6 +53,10 @@ struct RimlsEvaluation {
     int neighbors = 0;                                   ///< samples whose support ball contains x
     int iterations = 0;                                  ///< refitting passes run
     double local_h = 0.0;  ///< phi-weighted mean h_i of the neighbours, mm
+    /// Distance from x to the nearest neighbour, in units of that neighbour's h_i (the data's
+    /// local spacing is about 0.9 h): how far x lies from the data, where the field itself is
+    /// defined up to F·h past it.
+    double nearest_sample_h = 0.0;
     /// Smallest residual and normal weight of the last pass (1 in the first, unweighted pass).
     double min_residual_weight = 1.0;
     double min_normal_weight = 1.0;
@@ -98,6 +102,8 @@ class RimlsField : public ImplicitField {
     double mean_h() const;
     /// Largest support radius F · h_i, mm.
     double max_support_radius() const;
+    /// Bounding box of the samples, mm.
+    const Aabb& sample_bounds() const;
     /// The parameters the field was built with.
     const RimlsParams& params() const;
 

@@ -10,6 +10,7 @@
 #include "pipewall/recon/normals.h"
 #include "pipewall/recon/rimls.h"
 #include "pipewall/recon/sheet_filter.h"
+#include "pipewall/recon/upsampling.h"
 #include "pipewall/recon/wall_points.h"
 #include "pipewall/types.h"
 
@@ -51,6 +52,8 @@ struct WallReconstructionReport {
     double mean_h = 0.0;        ///< mm
     MarchingCubesReport marching_cubes;
     MeshCleanupReport cleanup;
+    /// Only when upsampling was asked for (WallReconstruction::upsampled).
+    UpsamplingReport upsampling;
     double normals_seconds = 0.0;
     double field_seconds = 0.0;
 };
@@ -67,11 +70,17 @@ struct WallReconstruction {
     WallReconstructionReport inner_report;
     WallReconstructionReport outer_report;
     double classify_seconds = 0.0;
+    /// With upsampling asked for: each wall's points on its RIMLS surface (UpsampleWall), with
+    /// normals; else empty and `upsampled` false.
+    bool upsampled = false;
+    PointCloud inner_upsampled;
+    PointCloud outer_upsampled;
 
-    /// Mesh vertices per input point of both walls: the paper's "upsampling factor".
+    /// Upsampled points per wall point of both walls (the paper's "upsampling factor"), 0 when
+    /// not upsampled.
     double upsampling_factor() const {
         const double points = static_cast<double>(inner_points.size() + outer_points.size());
-        return points > 0 ? (inner.vertices.size() + outer.vertices.size()) / points : 0.0;
+        return points > 0 ? (inner_upsampled.size() + outer_upsampled.size()) / points : 0.0;
     }
 };
 
@@ -81,15 +90,18 @@ using ReconstructionProgress = std::function<void(const std::string& stage, doub
 /// Splits `filtered` (pipe frame, mm) into the inner and outer wall by ClassifyWallPoints,
 /// estimates and orients each wall's normals by the radial prior, fits a RIMLS field per wall,
 /// extracts it with the sparse marching cubes and removes small detached components. The walls
-/// are processed separately so that opposite-facing samples never share a support. Throws
-/// InputError when a wall ends up with too few points to reconstruct.
+/// are processed separately so that opposite-facing samples never share a support. With
+/// `upsampling`, each wall is also upsampled (UpsampleWall) by the field its mesh came from.
+/// Throws InputError when a wall ends up with too few points to reconstruct.
 WallReconstruction ReconstructWalls(const PointCloud& filtered, const ReconstructionParams& params,
-                                    const ReconstructionProgress& progress = {});
+                                    const ReconstructionProgress& progress = {},
+                                    const UpsamplingParams* upsampling = nullptr);
 
 /// As ReconstructWalls for walls that were scanned apart (a bore file and an outside file): no
 /// classification, each cloud is its wall (pipe frame, mm).
 WallReconstruction ReconstructGivenWalls(PointCloud inner, PointCloud outer,
                                          const ReconstructionParams& params,
-                                         const ReconstructionProgress& progress = {});
+                                         const ReconstructionProgress& progress = {},
+                                         const UpsamplingParams* upsampling = nullptr);
 
 }  // namespace pipewall
