@@ -79,6 +79,8 @@ Action AddSweepCommand(CLI::App& app) {
         }
         params.coverage = config.coverage.params;
         params.mask_mesh_coverage = config.coverage.enabled;
+        params.upsampling = config.upsampling;
+        params.rimls = config.reconstruction.rimls;
         params.Validate();  // before the long wall preparation
 
         SweepResult result;

@@ -177,6 +177,9 @@ void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t
     Crossings crossings[W];
     CastContext context;
     rtcInitIntersectContext(&context.rtc);
+    // A packet's rays are neighbouring θ columns of one row: one origin, directions a fraction of
+    // a degree apart. Without the flag Embree treats them as incoherent and traverses ray by ray.
+    context.rtc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     context.crossings = crossings;
     alignas(64) typename Packet<W>::RayHit rh;
     alignas(64) int valid[W];

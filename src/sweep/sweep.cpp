@@ -2,10 +2,12 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <tuple>
 #include <utility>
 
 #include "map/detail/bilinear.h"
@@ -14,6 +16,8 @@
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
 #include "pipewall/recon/coverage.h"
+#include "pipewall/recon/rimls.h"
+#include "pipewall/recon/upsampling.h"
 
 namespace pipewall {
 namespace {
@@ -122,6 +126,8 @@ void SweepParams::Validate() const {
             "<= 360, got [" +
             Num(crop_theta_min_deg) + ", " + Num(crop_theta_max_deg) + "]");
     }
+    upsampling.Validate();
+    rimls.Validate();
 }
 
 ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
@@ -186,20 +192,42 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_start : params.crop_x_min;
     result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_end : params.crop_x_max;
 
-    // The upsampled cloud: every vertex of the wall meshes (paper §3).
-    PointCloud upsampled;
     for (const TriangleMesh* mesh : {&walls.both, &walls.inner, &walls.outer}) {
-        upsampled.points.insert(upsampled.points.end(), mesh->vertices.begin(),
-                                mesh->vertices.end());
         result.mesh_area += MeshArea(*mesh);
     }
     PointCloud raw;
     raw.points = walls.filtered.points;
     result.raw_points = raw.size();
-    result.upsampled_points = upsampled.size();
-    std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
-    if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
-    clouds.emplace_back(SweepCloud::kUpsampled, &upsampled);
+
+    const WallReconstruction& recon = walls.reconstruction;
+    result.upsampled_on_field = walls.from_points && !single_mesh &&
+                                recon.inner_points.has_normals() &&
+                                recon.outer_points.has_normals();
+    std::unique_ptr<const RimlsField> inner_field, outer_field;
+    if (result.upsampled_on_field) {
+        inner_field = std::make_unique<const RimlsField>(recon.inner_points, params.rimls);
+        outer_field = std::make_unique<const RimlsField>(recon.outer_points, params.rimls);
+    }
+    const bool spacing_fixed =
+        !std::isnan(params.upsampling.spacing) || params.upsampling.grid_resolution > 0;
+    // Both walls' points at the lattice spacing for v, inner wall first.
+    const auto upsample = [&](double v) {
+        UpsamplingParams up = params.upsampling;
+        if (!spacing_fixed) up.spacing = OctreeCloudSpacing(v);
+        if (!std::isnan(params.x_start)) up.x_min = params.x_start - v;
+        if (!std::isnan(params.x_end)) up.x_max = params.x_end + v;
+        std::array<UpsampledWall, 2> dense =
+            inner_field ? std::array<UpsampledWall, 2>{UpsampleWall(walls.inner, inner_field.get(),
+                                                                    MaterialSide(Wall::kInner), up),
+                                                       UpsampleWall(walls.outer, outer_field.get(),
+                                                                    MaterialSide(Wall::kOuter), up)}
+                        : UpsampleMeshWalls(walls.inner, walls.outer, walls.both, up);
+        PointCloud cloud = std::move(dense[0].points);
+        cloud.points.insert(cloud.points.end(), dense[1].points.points.begin(),
+                            dense[1].points.points.end());
+        cloud.normals.clear();  // the octree reads positions only
+        return std::make_pair(std::move(cloud), dense[0].report.spacing);
+    };
 
     ThicknessMap truth;
     result.has_truth = !params.truth_map.empty();
@@ -219,6 +247,12 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     const std::unique_ptr<RayCaster> mesh_caster =
         single_mesh ? MakeEmbreeRayCaster(walls.both, embree)
                     : MakeEmbreeRayCaster(walls.inner, walls.outer, embree);
+
+    PointCloud upsampled;
+    double upsampled_spacing = 0.0;
+    std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
+    if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
+    clouds.emplace_back(SweepCloud::kUpsampled, &upsampled);
 
     const double theta_min = params.crop_theta_min_deg * kDeg;
     const double theta_max = params.crop_theta_max_deg * kDeg;
@@ -253,11 +287,21 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
         ++done;
         report();
 
+        double upsampling_seconds = 0.0;
+        if (!spacing_fixed || upsampled_spacing == 0.0) {
+            const auto t = Clock::now();
+            std::tie(upsampled, upsampled_spacing) = upsample(v);
+            upsampling_seconds = SecondsSince(t);
+        }
         for (const auto& [kind, cloud] : clouds) {
             SweepRow row;
             row.voxel_resolution = v;
             row.cloud = kind;
             row.cloud_points = cloud->size();
+            if (kind == SweepCloud::kUpsampled) {
+                row.upsampling_spacing = upsampled_spacing;
+                row.upsampling_seconds = upsampling_seconds;
+            }
             row.grid = grid;
             OctreeParams octree_params;
             octree_params.voxel_resolution = v;

@@ -60,13 +60,13 @@ const SweepMeshRow& MeshRowFor(const SweepResult& result, double v) {
 
 std::string SweepCsv(const SweepResult& result) {
     std::ostringstream out;
-    out << "v,cloud,cloud_points,n_x,n_theta,dx,dtheta_deg,leaf_count,branch_count,"
+    out << "v,cloud,cloud_points,upsampling_spacing,n_x,n_theta,dx,dtheta_deg,leaf_count,branch_count,"
            "max_possible_intersections,rays,voxel2_count,zero_count,other_count,"
            "total_intersections,coverage,mesh_coverage,octree_vs_mesh_rmse,octree_vs_mesh_bias,"
            "octree_vs_mesh_p99,octree_vs_mesh_max,octree_vs_truth_rmse,octree_vs_truth_bias,"
            "octree_vs_truth_p99,octree_vs_truth_max,mesh_vs_truth_rmse,mesh_vs_truth_bias,"
            "mesh_vs_truth_p99,mesh_vs_truth_max,build_seconds,cast_seconds,rays_per_second,"
-           "mesh_cast_seconds\n";
+           "mesh_cast_seconds,upsampling_seconds\n";
     for (const SweepRow& row : result.rows) {
         const SweepMeshRow& mesh = MeshRowFor(result, row.voxel_resolution);
         const OctreeStats& o = row.octree;
@@ -74,7 +74,9 @@ std::string SweepCsv(const SweepResult& result) {
         const ErrorFigures vs_truth = Figures(row.vs_truth, result.has_truth);
         const ErrorFigures mesh_truth = Figures(mesh.vs_truth, result.has_truth);
         out << Cell(row.voxel_resolution) << ',' << SweepCloudName(row.cloud) << ','
-            << Cell(row.cloud_points) << ',' << row.grid.n_x << ',' << row.grid.n_theta << ','
+            << Cell(row.cloud_points) << ','
+            << (row.cloud == SweepCloud::kUpsampled ? Cell(row.upsampling_spacing) : "") << ','
+            << row.grid.n_x << ',' << row.grid.n_theta << ','
             << Cell(row.grid.dx) << ',' << Cell(360.0 / row.grid.n_theta) << ','
             << Cell(o.leaf_count) << ',' << Cell(o.branch_count) << ','
             << Cell(o.max_possible_intersections) << ',' << Cell(o.rays) << ','
@@ -86,7 +88,8 @@ std::string SweepCsv(const SweepResult& result) {
                 << Cell(f->max);
         }
         out << ',' << Cell(row.build_seconds) << ',' << Cell(row.cast_seconds) << ','
-            << Cell(row.rays_per_second) << ',' << Cell(mesh.cast_seconds) << '\n';
+            << Cell(row.rays_per_second) << ',' << Cell(mesh.cast_seconds) << ','
+            << (row.cloud == SweepCloud::kUpsampled ? Cell(row.upsampling_seconds) : "") << '\n';
     }
     return out.str();
 }
@@ -108,6 +111,8 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
         json row = {{"v", r.voxel_resolution},
                     {"cloud", SweepCloudName(r.cloud)},
                     {"cloud_points", r.cloud_points},
+                    {"upsampling_spacing", r.upsampling_spacing},
+                    {"upsampling_seconds", r.upsampling_seconds},
                     {"grid", detail::MapGridToJson(r.grid)},
                     {"octree",
                      {{"leaf_count", o.leaf_count},
@@ -143,7 +148,7 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
         {"x_end", result.x_end},
         {"outer_radius", result.outer_radius},
         {"raw_points", result.raw_points},
-        {"upsampled_points", result.upsampled_points},
+        {"upsampled_on_field", result.upsampled_on_field},
         {"mesh_area", result.mesh_area},
         {"has_truth", result.has_truth},
         {"crop", {{"x_min", result.crop_x_min}, {"x_max", result.crop_x_max}}},
@@ -184,7 +189,7 @@ std::vector<SweepCloud> Clouds(const SweepResult& result) {
 }
 
 std::string CloudLabel(SweepCloud cloud) {
-    return cloud == SweepCloud::kRaw ? "raw (filtered scan)" : "upsampled (mesh vertices)";
+    return cloud == SweepCloud::kRaw ? "raw (filtered scan)" : "upsampled (spacing v/3 or as set)";
 }
 
 LinePlotOptions ChartOptions(const std::string& title, const std::string& y_label) {
@@ -219,11 +224,12 @@ std::vector<PlotSeries> Fig6Series(const SweepResult& result) {
     }
     series.push_back(surface);
     for (const SweepCloud c : Clouds(result)) {
-        const double points = static_cast<double>(c == SweepCloud::kRaw ? result.raw_points
-                                                                        : result.upsampled_points);
         series.push_back({std::string(SweepCloudName(c)) + " points (bound)", Voxels(result),
-                          std::vector<double>(Voxels(result).size(), points), LineStyle::kDashed,
-                          false});
+                          PerVoxel(result, c,
+                                   [](const SweepRow& r) {
+                                       return static_cast<double>(r.cloud_points);
+                                   }),
+                          LineStyle::kDashed, false});
     }
     return series;
 }

@@ -43,7 +43,8 @@ PointCloud ScanOfCylinder(double radius, double density, std::mt19937& rng) {
 }
 
 // A cylinder shell "scan": raw points at 3 per mm² on each wall (the filtered cloud, also the
-// walls' labelled points) and meshes of 0.25 mm cells, whose vertices are the upsampled cloud.
+// walls' labelled points, without normals, so the meshes are the upsampled clouds' surface) and
+// meshes of 0.25 mm cells.
 PreparedWalls ShellWalls() {
     std::mt19937 rng(7);
     PreparedWalls walls;
@@ -120,7 +121,7 @@ TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
     EXPECT_LE(r.x_end, kX1);
     EXPECT_GT(r.x_end, kX1 - 0.01);
     EXPECT_EQ(r.raw_points, walls_->filtered.size());
-    EXPECT_EQ(r.upsampled_points, walls_->inner.vertices.size() + walls_->outer.vertices.size());
+    EXPECT_FALSE(r.upsampled_on_field);
     const std::vector<double> v = {2.0, 1.0, 0.5};
     for (std::size_t k = 0; k < v.size(); ++k) {
         const MapGrid grid = NyquistGridForVoxel(r.x_start, r.x_end, v[k], r.outer_radius);
@@ -128,6 +129,11 @@ TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
         // Per v: raw, then upsampled, both on the mesh row's grid.
         EXPECT_EQ(r.rows[2 * k].cloud, SweepCloud::kRaw);
         EXPECT_EQ(r.rows[2 * k + 1].cloud, SweepCloud::kUpsampled);
+        // The upsampled cloud at v/3: a lattice point per (v/3)² of wall, both walls.
+        const SweepRow& up = r.rows[2 * k + 1];
+        EXPECT_DOUBLE_EQ(up.upsampling_spacing, v[k] / 3.0);
+        const double area = 2.0 * M_PI * (kInner + kOuter) * (r.x_end - r.x_start);
+        EXPECT_NEAR(up.cloud_points, area / std::pow(v[k] / 3.0, 2), 0.02 * up.cloud_points);
         for (const SweepRow* row : {&r.rows[2 * k], &r.rows[2 * k + 1]}) {
             EXPECT_EQ(row->voxel_resolution, v[k]);
             EXPECT_EQ(row->grid, grid);
@@ -141,9 +147,13 @@ TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
 }
 
 TEST_F(ShellSweep, LeafCountsEqualADirectRecountOfOccupiedVoxels) {
-    std::vector<Eigen::Vector3f> upsampled = walls_->inner.vertices;
-    upsampled.insert(upsampled.end(), walls_->outer.vertices.begin(), walls_->outer.vertices.end());
     for (const double v : {2.0, 1.0, 0.5}) {
+        UpsamplingParams params;
+        params.spacing = v / 3.0;
+        const auto walls = UpsampleMeshWalls(walls_->inner, walls_->outer, {}, params);
+        std::vector<Eigen::Vector3f> upsampled = walls[0].points.points;
+        upsampled.insert(upsampled.end(), walls[1].points.points.begin(),
+                         walls[1].points.points.end());
         EXPECT_EQ(RowOf(*result_, v, SweepCloud::kRaw).octree.leaf_count,
                   DistinctVoxels(walls_->filtered.points, v))
             << v;

@@ -32,8 +32,10 @@ struct EmbreeRayCasterParams {
 /// Both factories take meshes in the pipe frame (axis = x, mm). Embree works in float32, so the
 /// meshes are shifted along x by the centre of their x extent before the BVH is built and ray
 /// origins are shifted by the same amount (computed in double): a scan far from its origin keeps
-/// full float precision in the rays. The BVH is built with high quality and
-/// RTC_SCENE_FLAG_ROBUST, so rays through shared edges and vertices are not lost.
+/// full float precision in the rays. The scene is RTC_SCENE_FLAG_ROBUST, so rays through shared
+/// edges and vertices are not lost; its high build quality is only a hint that Embree 3 does not
+/// follow for robust triangle scenes (issue 12). Packets are cast as coherent
+/// (RTC_INTERSECT_CONTEXT_FLAG_COHERENT): their rays share an origin and nearly a direction.
 ///
 /// Every surface crossing along the whole ray is collected (not only the first). Crossings of
 /// the same mesh closer than 1e-3 mm are one crossing: a ray through an edge or vertex meets

@@ -11,18 +11,20 @@
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/plot/mosaic.h"
 #include "pipewall/recon/coverage.h"
+#include "pipewall/recon/rimls.h"
+#include "pipewall/recon/upsampling.h"
 
 namespace pipewall {
 
 // The paper's comparison (§4–5, Figures 6–8 and 10): the octree caster run over a range of voxel
-// resolutions v on the raw (filtered) cloud and on the upsampled cloud (the reconstructed wall
-// meshes' vertices), with the exact Embree mesh map on the same grid as the reference and, for
+// resolutions v on the raw (filtered) cloud and on the upsampled cloud (UpsampleWall on each wall,
+// at a density that follows v), with the exact Embree mesh map on the same grid as the reference and, for
 // synthetic pipes, the analytic truth.
 
 /// Which point cloud the octree is built over.
 enum class SweepCloud {
     kRaw,        ///< the filtered scan (`PreparedWalls::filtered`), the paper's "Raw Laser Data"
-    kUpsampled,  ///< the vertices of the wall meshes, the paper's "MC+RIMLS Upsampled" cloud
+    kUpsampled,  ///< UpsampleWall on each wall, the paper's "MC+RIMLS Upsampled" cloud
 };
 
 /// "raw" or "upsampled".
@@ -61,6 +63,17 @@ struct SweepParams {
     /// mean point spacing (the larger of the two walls').
     bool mask_mesh_coverage = true;
     CoverageParams coverage;
+    /// The upsampled cloud (the pipeline's `upsampling` section). Without a spacing or
+    /// grid_resolution each v gets a cloud of its own at OctreeCloudSpacing(v) = v/3, the density
+    /// the octree needs (a coarser cloud leaves rays without data at fine v, a denser one only
+    /// costs time); with one, every v shares that cloud. Given x_start / x_end narrow its window
+    /// (one v past them, for the voxels at the map's ends).
+    UpsamplingParams upsampling;
+    /// The RIMLS settings the walls were reconstructed with. On scan inputs whose wall points
+    /// carry normals, the sweep rebuilds each wall's field from them (the same field, as it is
+    /// deterministic; the reconstruction's does not outlive it) and projects the upsampled cloud
+    /// onto it as `pipewall run` does; otherwise the meshes are taken as the surface.
+    RimlsParams rimls;
     /// Use TBB worker threads in the casters; results do not depend on it.
     bool parallel = true;
 
@@ -87,6 +100,10 @@ struct SweepRow {
     SweepCloud cloud = SweepCloud::kRaw;
     /// Points the octree was built over.
     std::size_t cloud_points = 0;
+    /// The upsampled cloud's lattice spacing, mm, and the time it took to make (shared between
+    /// the v that use one cloud: counted at the first); 0 for the raw cloud.
+    double upsampling_spacing = 0.0;
+    double upsampling_seconds = 0.0;
     MapGrid grid;
     /// Octree size and ray classes (Figures 6–8).
     OctreeStats octree;
@@ -112,9 +129,12 @@ struct SweepResult {
     double x_start = 0.0;
     double x_end = 0.0;
     double outer_radius = 0.0;
-    /// Sizes of the two clouds (raw is 0 for mesh inputs, which have no scan).
+    /// Size of the raw cloud (0 for mesh inputs, which have no scan); the upsampled cloud's is
+    /// per row (SweepRow::cloud_points).
     std::size_t raw_points = 0;
-    std::size_t upsampled_points = 0;
+    /// Whether the upsampled clouds were projected onto rebuilt RIMLS fields (else onto the
+    /// meshes; see SweepParams::rimls).
+    bool upsampled_on_field = false;
     /// Total triangle area of the wall meshes, mm² (for the occupied-voxel reference of Figure 6).
     double mesh_area = 0.0;
     bool has_truth = false;
@@ -129,7 +149,7 @@ struct SweepResult {
 
 /// Runs the sweep over `walls` (from PrepareWalls). For each v: the grid (see SweepParams), the
 /// exact Embree map of the wall meshes on it (coverage-masked on scan inputs, see
-/// `mask_mesh_coverage`), and for each
+/// `mask_mesh_coverage`), the upsampled cloud for v (see SweepParams::upsampling), and for each
 /// cloud an OctreeRayCaster at v cast once on the same grid, mapped by MeasureThickness and
 /// counted by ComputeOctreeStats, compared with the mesh map and the truth. The raw cloud is
 /// swept only when the walls came from a scan. `progress` (may be empty) gets stage "sweep" and
