@@ -172,14 +172,14 @@ void CastSingle(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t 
 }
 
 template <int W>
-void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t begin,
-                 std::size_t end, RadialHit* out) {
+void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, bool coherent,
+                 std::size_t begin, std::size_t end, RadialHit* out) {
     Crossings crossings[W];
     CastContext context;
     rtcInitIntersectContext(&context.rtc);
     // A packet's rays are neighbouring θ columns of one row: one origin, directions a fraction of
     // a degree apart. Without the flag Embree treats them as incoherent and traverses ray by ray.
-    context.rtc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    if (coherent) context.rtc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     context.crossings = crossings;
     alignas(64) typename Packet<W>::RayHit rh;
     alignas(64) int valid[W];
@@ -211,17 +211,18 @@ void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t
     }
 }
 
-void CastRange(RayTraversal traversal, RTCScene scene, const RayFan& fan, bool two_meshes,
-               std::size_t begin, std::size_t end, RadialHit* out) {
-    switch (traversal) {
+void CastRange(const EmbreeRayCasterParams& params, RTCScene scene, const RayFan& fan,
+               bool two_meshes, std::size_t begin, std::size_t end, RadialHit* out) {
+    const bool coherent = params.coherent_packets;
+    switch (params.traversal) {
         case RayTraversal::kSingle:
             return CastSingle(scene, fan, two_meshes, begin, end, out);
         case RayTraversal::kPacket4:
-            return CastPackets<4>(scene, fan, two_meshes, begin, end, out);
+            return CastPackets<4>(scene, fan, two_meshes, coherent, begin, end, out);
         case RayTraversal::kPacket8:
-            return CastPackets<8>(scene, fan, two_meshes, begin, end, out);
+            return CastPackets<8>(scene, fan, two_meshes, coherent, begin, end, out);
         case RayTraversal::kPacket16:
-            return CastPackets<16>(scene, fan, two_meshes, begin, end, out);
+            return CastPackets<16>(scene, fan, two_meshes, coherent, begin, end, out);
     }
 }
 
@@ -239,12 +240,12 @@ class EmbreeRayCaster final : public RayCaster {
         std::vector<RadialHit> hits(grid.size());
         RTCScene scene = scene_.scene();
         if (!params_.parallel || hits.size() < kSerialRays) {
-            CastRange(params_.traversal, scene, fan, two_meshes_, 0, hits.size(), hits.data());
+            CastRange(params_, scene, fan, two_meshes_, 0, hits.size(), hits.data());
         } else {
             tbb::parallel_for(tbb::blocked_range<std::size_t>(0, hits.size(), kGrainRays),
                               [&](const tbb::blocked_range<std::size_t>& r) {
-                                  CastRange(params_.traversal, scene, fan, two_meshes_, r.begin(),
-                                            r.end(), hits.data());
+                                  CastRange(params_, scene, fan, two_meshes_, r.begin(), r.end(),
+                                            hits.data());
                               });
         }
         scene_.ThrowOnError("ray casting");

@@ -364,3 +364,30 @@ TEST(EmbreeRayCaster, RejectsInvalidGrid) {
 
 }  // namespace
 }  // namespace pipewall
+
+namespace pipewall {
+namespace {
+
+// The coherent flag is a traversal hint: every hit and raw crossing count is the same with and
+// without it, on rays through the mesh's vertices and between them, up to the last float bits of
+// t (the coherent kernels order the intersection arithmetic differently).
+TEST(EmbreeRayCaster, CoherentPacketsFindTheSameHits) {
+    const TriangleMesh inner = test::CylinderWall(263.0, 0.0, 20.0, 40, 720);
+    const TriangleMesh outer = test::CylinderWall(275.0, 0.0, 20.0, 40, 720);
+    for (const MapGrid& grid :
+         {GridCovering(0.0, 20.0, 0.5, 0.5), GridCovering(0.1, 19.9, 0.5, 0.49)}) {
+        EmbreeRayCasterParams coherent, incoherent;
+        incoherent.coherent_packets = false;
+        const auto a = MakeEmbreeRayCaster(inner, outer, coherent)->CastRadial(grid);
+        const auto b = MakeEmbreeRayCaster(inner, outer, incoherent)->CastRadial(grid);
+        ASSERT_EQ(a.size(), b.size());
+        for (std::size_t k = 0; k < a.size(); ++k) {
+            ASSERT_NEAR(a[k].inner, b[k].inner, 1e-4) << k;
+            ASSERT_NEAR(a[k].outer, b[k].outer, 1e-4) << k;
+            ASSERT_EQ(a[k].hit_count, b[k].hit_count) << k;
+        }
+    }
+}
+
+}  // namespace
+}  // namespace pipewall

@@ -238,6 +238,50 @@ TEST_F(ShellSweep, WritesEveryOutputTogether) {
     }
 }
 
+// Wall points with normals: the sweep projects its upsampled clouds onto each wall's rebuilt RIMLS
+// field, which lie on the analytic cylinders, not on the meshes' chords (0.03 mm in), and leave
+// hardly a ray of the octree without a voxel.
+TEST(Sweep, UpsampledCloudsLieOnTheRimlsFieldsOfTheWallPoints) {
+    std::mt19937 rng(11);
+    PreparedWalls walls;
+    walls.source = "shell";
+    walls.from_points = true;
+    walls.inner = test::CylinderWall(kInner, kX0, kX1, 10, 90);
+    walls.outer = test::CylinderWall(kOuter, kX0, kX1, 10, 100);
+    for (auto [points, radius, sign] : {std::tuple{&walls.reconstruction.inner_points, kInner, -1.0f},
+                                        std::tuple{&walls.reconstruction.outer_points, kOuter, 1.0f}}) {
+        *points = ScanOfCylinder(radius, 3.0, rng);
+        for (const Eigen::Vector3f& p : points->points)
+            points->normals.push_back(sign * Eigen::Vector3f(0.0f, p.y(), p.z()).normalized());
+    }
+    walls.filtered = walls.reconstruction.inner_points;
+    SweepParams params;
+    params.voxel_resolutions = {1.5, 0.6};
+    params.mask_mesh_coverage = false;
+    const SweepResult result = RunSweep(walls, params);
+    EXPECT_TRUE(result.upsampled_on_field);
+    for (const double v : params.voxel_resolutions) {
+        const SweepRow& up = RowOf(result, v, SweepCloud::kUpsampled);
+        EXPECT_DOUBLE_EQ(up.upsampling_spacing, v / 3.0);
+        EXPECT_GT(up.upsampling_seconds, 0.0);
+        EXPECT_LE(up.octree.zero_count, up.octree.rays / 100) << v;
+        EXPECT_GT(up.coverage, 0.9) << v;
+    }
+    // The cloud itself, made as the sweep makes it, on the analytic radii.
+    RimlsField inner_field(walls.reconstruction.inner_points);
+    UpsamplingParams up;
+    up.spacing = 0.2;
+    const UpsampledWall dense =
+        UpsampleWall(walls.inner, &inner_field, MaterialSide(Wall::kInner), up);
+    double sum_sq = 0.0;
+    for (const Eigen::Vector3f& p : dense.points.points) {
+        const double e = std::hypot(double{p.y()}, double{p.z()}) - kInner;
+        sum_sq += e * e;
+    }
+    ASSERT_GT(dense.points.size(), 0u);
+    EXPECT_LT(std::sqrt(sum_sq / dense.points.size()), 0.01);
+}
+
 TEST(Sweep, MeshInputsSweepOnlyTheUpsampledCloud) {
     PreparedWalls walls;
     walls.source = "meshes";

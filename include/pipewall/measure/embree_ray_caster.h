@@ -25,6 +25,9 @@ struct EmbreeRayCasterParams {
     /// Spread rays over TBB worker threads. Small grids (under a few thousand rays) always run on
     /// the calling thread, where the task overhead would dominate.
     bool parallel = true;
+    /// Cast packets with RTC_INTERSECT_CONTEXT_FLAG_COHERENT. Off only to measure what the flag
+    /// buys (benchmarks/raycast_bench.cpp); results do not depend on it.
+    bool coherent_packets = true;
 };
 
 /// Exact ray casting against triangle meshes with Embree 3 (paper §4.2, the default mode).
