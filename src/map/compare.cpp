@@ -5,7 +5,6 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "map/detail/bilinear.h"
 #include "map/detail/compare_json.h"
 #include "map/detail/format.h"
 #include "pipewall/error.h"
@@ -138,7 +137,7 @@ PointTruthStats ComparePointsToTruth(const ThicknessMap& truth, const PointCloud
                          std::to_string(truth.outer_radius.size()));
     }
     const bool holes = truth.hole_mask.size() == n;
-    const auto sample = [](const std::vector<float>& layer, const detail::BilinearTaps& taps) {
+    const auto sample = [](const std::vector<float>& layer, const BilinearTaps& taps) {
         double value = 0.0;
         for (int t = 0; t < 4; ++t) {
             if (taps.weight[t] != 0.0) value += taps.weight[t] * layer[taps.index[t]];
@@ -153,8 +152,8 @@ PointTruthStats ComparePointsToTruth(const ThicknessMap& truth, const PointCloud
         if (!p.allFinite()) {
             throw InputError("compare: point " + std::to_string(k) + " is not finite");
         }
-        detail::BilinearTaps taps;
-        if (!detail::BilinearTapsAt(truth.grid, p.x(), std::atan2(p.z(), p.y()), taps)) {
+        BilinearTaps taps;
+        if (!BilinearTapsAt(truth.grid, p.x(), std::atan2(p.z(), p.y()), taps)) {
             ++s.outside;
             continue;
         }

@@ -10,7 +10,6 @@
 #include <tuple>
 #include <utility>
 
-#include "map/detail/bilinear.h"
 #include "pipewall/error.h"
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/measure/embree_ray_caster.h"
@@ -145,9 +144,9 @@ ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
     if (holes) out.hole_mask.assign(grid.size(), 0);
     for (int i = 0; i < grid.n_x; ++i) {
         for (int j = 0; j < grid.n_theta; ++j) {
-            detail::BilinearTaps taps;
+            BilinearTaps taps;
             // Outside the source rows' x range the whole target row stays no data.
-            if (!detail::BilinearTapsAt(s, grid.X(i), grid.Theta(j), taps)) break;
+            if (!BilinearTapsAt(s, grid.X(i), grid.Theta(j), taps)) break;
             double value = 0.0;
             bool finite = true;
             bool in_hole = false;
