@@ -311,6 +311,14 @@ void Visit(V& v, ReconstructionParams& p) {
     v.Object("cleanup", p.cleanup);
 }
 template <typename V>
+void Visit(V& v, UpsamplingParams& p) {
+    v.Optional("spacing", p.spacing);
+    v.Field("grid_resolution", p.grid_resolution);
+    v.Field("factor", p.factor);
+    v.Field("max_sample_distance", p.max_sample_distance);
+    v.Field("max_points", p.max_points);
+}
+template <typename V>
 void Visit(V& v, CoverageConfig& p) {
     v.Field("enabled", p.enabled);
     v.Field("max_distance", p.params.max_distance);
@@ -376,6 +384,7 @@ void Visit(V& v, OutputConfig& p) {
     v.Field("png", p.png);
     v.Field("meshes", p.meshes);
     v.Field("wall_points", p.wall_points);
+    v.Field("upsampled_points", p.upsampled_points);
     v.Field("report", p.report);
 }
 
@@ -499,6 +508,7 @@ json ToJson(const PipelineConfig& config) {
     w.Object("frame", copy.frame);
     root["filters"] = FiltersToJson(copy.filters);
     w.Object("reconstruction", copy.reconstruction);
+    w.Object("upsampling", copy.upsampling);
     w.Object("coverage", copy.coverage);
     w.Object("measurement", copy.measurement);
     w.Object("map", copy.map);
@@ -518,6 +528,7 @@ PipelineConfig FromJson(const json& root, const std::string& source) {
     r.Object("frame", config.frame);
     if (const json* filters = r.Take("filters")) config.filters = FiltersFromJson(*filters, source);
     r.Object("reconstruction", config.reconstruction);
+    r.Object("upsampling", config.upsampling);
     r.Object("coverage", config.coverage);
     r.Object("measurement", config.measurement);
     r.Object("map", config.map);
