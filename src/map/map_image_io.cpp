@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <utility>
 #include <functional>
 #include <type_traits>
 
@@ -185,7 +186,7 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
     std::ifstream in(path, std::ios::binary);
     char magic_and_version[8];
     if (error || !in.read(magic_and_version, sizeof magic_and_version)) return;
-    std::optional<double> pixels;
+    std::optional<std::pair<long long, long long>> window;  // width, height
     double channels = 1.0;
     for (;;) {
         std::string name, type;
@@ -201,7 +202,8 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
         if (name == "dataWindow" && type == "box2i" && size == 16) {
             std::int32_t box[4];
             if (!in.read(reinterpret_cast<char*>(box), sizeof box)) return;
-            pixels = (double(box[2]) - box[0] + 1) * (double(box[3]) - box[1] + 1);
+            window = {static_cast<long long>(box[2]) - box[0] + 1,
+                      static_cast<long long>(box[3]) - box[1] + 1};
         } else if (name == "channels" && type == "chlist") {
             // Entries: name\0, then 16 bytes (type, linear, reserved, x and y sampling); a
             // lone \0 ends the list.
@@ -219,14 +221,15 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
             in.seekg(size, std::ios::cur);
         }
     }
-    if (!pixels) return;
-    const double bytes = *pixels * channels * sizeof(float);
+    if (!window) return;
+    const auto [width, height] = *window;
+    const double bytes = double(width) * double(height) * channels * sizeof(float);
     const double limit = MemoryLimitBytes(memory_limit_gib);
-    if (!(*pixels > 0.0) || bytes > limit) {
-        throw IoError(path + ": the EXR header's data window holds " + std::to_string(*pixels) +
-                      " pixels of " + std::to_string(int(channels)) + " channels, about " +
-                      FormatGib(bytes) + ", not a map within the memory limit of " +
-                      FormatGib(limit));
+    if (width <= 0 || height <= 0 || bytes > limit) {
+        throw IoError(path + ": the EXR header's data window is " + std::to_string(width) + " x " +
+                      std::to_string(height) + " pixels of " + std::to_string(int(channels)) +
+                      " channels, about " + FormatGib(bytes) +
+                      ", not a map within the memory limit of " + FormatGib(limit));
     }
 }
 

@@ -235,9 +235,23 @@ TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocatin
         ReadThicknessExr(path);
         ADD_FAILURE() << "read";
     } catch (const IoError& e) {
+        // Refused from the header alone: OpenEXR sizes its line buffers from the data window.
+        const std::string what = e.what();
+        EXPECT_EQ(what.rfind(path + ": the EXR header's data window is 10000000 x 1000 pixels of 1 "
+                                    "channels, about 37.3 GiB, not a map within the memory limit of ",
+                             0),
+                  0u)
+            << what;
+    }
+    // Within the header check's bound (4 bytes a channel) but not the reader's, which counts the
+    // map's layers too: refused before the pixels are allocated.
+    try {
+        ReadThicknessExr(path, 40.0);
+        ADD_FAILURE() << "read";
+    } catch (const IoError& e) {
         const std::string what = e.what();
         EXPECT_EQ(what.rfind(path + ": a map of 10000000 x 1000 pixels and 1 channels needs about "
-                                    "251 GiB to read, above the memory limit of ",
+                                    "251 GiB to read, above the memory limit of 40 GiB",
                              0),
                   0u)
             << what;
