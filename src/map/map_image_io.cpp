@@ -167,6 +167,17 @@ double ParseDouble(const std::string& text, const std::string& path, const std::
 
 }  // namespace
 
+MapPatch MapPatchOf(const MapGrid& grid, const std::vector<float>& values) {
+    MapPatch patch;
+    patch.x_start = grid.x_start;
+    patch.dx = grid.dx;
+    patch.dtheta = grid.dtheta();
+    patch.rows = grid.n_x;
+    patch.cols = grid.n_theta;
+    patch.values = values;
+    return patch;
+}
+
 void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
     CheckWritable(path, map);
     WriteFileAtomically(path,
@@ -351,13 +362,7 @@ void WriteMapPng(const std::string& path, const MapGrid& grid, const std::vector
                          std::to_string(grid.size()) + " entries, got " +
                          std::to_string(values.size()) + " and " + std::to_string(filled.size()));
     }
-    MapPatch patch;
-    patch.x_start = grid.x_start;
-    patch.dx = grid.dx;
-    patch.dtheta = grid.dtheta();
-    patch.rows = grid.n_x;
-    patch.cols = grid.n_theta;
-    patch.values = values;
+    const MapPatch patch = MapPatchOf(grid, values);
     MapFigureOptions figure;
     figure.title = options.title;
     figure.label = options.label;

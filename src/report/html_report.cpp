@@ -14,6 +14,7 @@
 
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/map/map_image_io.h"
 #include "pipewall/plot/line_plot.h"
 #include "pipewall/plot/map_figure.h"
 #include "pipewall/version.h"
@@ -112,17 +113,6 @@ std::string Figure(const std::string& uri, const std::string& alt, const std::st
            Escape(caption) + "</figcaption></figure>\n";
 }
 
-MapPatch PatchOf(const MapGrid& grid, const std::vector<float>& values) {
-    MapPatch patch;
-    patch.x_start = grid.x_start;
-    patch.dx = grid.dx;
-    patch.dtheta = grid.dtheta();
-    patch.rows = grid.n_x;
-    patch.cols = grid.n_theta;
-    patch.values = values;
-    return patch;
-}
-
 // Pixel counts of `values` in kHistogramBins bins over [lo, hi], as a step line.
 PlotSeries HistogramSeries(const std::string& name, const std::vector<float>& values, double lo,
                            double hi) {
@@ -211,7 +201,7 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
     MapFigureOptions map_options;
     map_options.label = "radial thickness [mm]";
     const MapFigureFrame frame = WriteMapFigure(scratch.File("thickness.png"),
-                                                PatchOf(map.grid, map.thickness), map.filled,
+                                                MapPatchOf(map.grid, map.thickness), map.filled,
                                                 map_options);
     html << Figure(PngDataUri(scratch.File("thickness.png")), "thickness map",
                    "Radial wall thickness (outer − inner radius along each ray). Grey: no data; "
@@ -222,7 +212,7 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
         normal_options.label = "normal thickness [mm]";
         normal_options.value_min = frame.value_min;
         normal_options.value_max = frame.value_max;
-        WriteMapFigure(scratch.File("normal.png"), PatchOf(map.grid, map.normal_thickness),
+        WriteMapFigure(scratch.File("normal.png"), MapPatchOf(map.grid, map.normal_thickness),
                        map.filled, normal_options);
         html << Figure(PngDataUri(scratch.File("normal.png")), "normal thickness map",
                        "Normal (minimum) thickness: distance from the inner wall to the nearest "

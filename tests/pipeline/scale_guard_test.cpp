@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -18,7 +19,9 @@ namespace fs = std::filesystem;
 class ScaleGuard : public ::testing::Test {
    protected:
     static void SetUpTestSuite() {
-        dir_ = new fs::path(fs::temp_directory_path() / "pipewall_scale_guard_test");
+        // One folder per process: CTest runs each test in its own, in parallel.
+        dir_ = new fs::path(fs::temp_directory_path() /
+                            ("pipewall_scale_guard_test_" + std::to_string(::getpid())));
         fs::remove_all(*dir_);
         fs::create_directories(*dir_);
         SynthParams p;

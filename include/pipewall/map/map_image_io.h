@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "pipewall/map/thickness_map.h"
+#include "pipewall/plot/map_figure.h"
 
 namespace pipewall {
 
@@ -26,6 +27,9 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map);
 /// anything is allocated.
 ThicknessMap ReadThicknessExr(const std::string& path,
                               double memory_limit_gib = std::numeric_limits<double>::quiet_NaN());
+
+/// A grid-layout layer as the plot module's map patch (rows x from x_start, columns θ).
+MapPatch MapPatchOf(const MapGrid& grid, const std::vector<float>& values);
 
 /// Options for rendering a float layer as a picture.
 struct MapImageOptions {
