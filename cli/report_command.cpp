@@ -21,34 +21,6 @@ std::string ReadText(const std::filesystem::path& path) {
     return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-PixelProvenance ProvenanceOf(const ThicknessMap& map) {
-    PixelProvenance p;
-    if (!map.provenance.empty()) {
-        for (const std::uint8_t code : map.provenance) {
-            switch (static_cast<PixelSource>(code)) {
-                case PixelSource::kMeasured: ++p.measured; break;
-                case PixelSource::kHoleFilled: ++p.hole_filled; break;
-                case PixelSource::kOutsideCoverage: ++p.outside_coverage; break;
-                case PixelSource::kNoData: ++p.no_data; break;
-            }
-        }
-        return p;
-    }
-    // An EXR without the provenance layer tells measured from hole-filled pixels, not why a
-    // pixel has no data.
-    for (std::size_t k = 0; k < map.thickness.size(); ++k) {
-        if (!std::isfinite(map.thickness[k])) {
-            ++p.no_data;
-        } else if (!map.filled.empty() && map.filled[k]) {
-            ++p.hole_filled;
-        } else {
-            ++p.measured;
-        }
-    }
-    p.note = "This map has no provenance layer: pixels outside the coverage count as no data.";
-    return p;
-}
-
 }  // namespace
 
 Action AddReportCommand(CLI::App& app) {
@@ -90,7 +62,7 @@ Action AddReportCommand(CLI::App& app) {
             std::cerr << "warning: " << (dir / "thickness.exr").string()
                       << " has no radius layers: no metal-loss analysis in the report\n";
         }
-        inputs.provenance = ProvenanceOf(map);
+        inputs.provenance = CountPixelProvenance(map);
         const std::string output =
             options->output.empty() ? (dir / "report.html").string() : options->output;
         WriteHtmlReport(output, map, inputs);

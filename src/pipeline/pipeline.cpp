@@ -54,20 +54,24 @@ std::string TextHash(const std::string& text) {
     return buffer;
 }
 
+// Undefined figures (no finite pixel, no noise estimate) are null in the summary.
+json NumberOrNull(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
 json StatsJson(const MapStats& s) {
-    const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
-    return {{"pixels", s.pixels},       {"finite", s.finite},     {"coverage", s.coverage},
-            {"min", number(s.min)},     {"mean", number(s.mean)}, {"max", number(s.max)},
+    return {{"pixels", s.pixels},
+            {"finite", s.finite},
+            {"coverage", s.coverage},
+            {"min", NumberOrNull(s.min)},
+            {"mean", NumberOrNull(s.mean)},
+            {"max", NumberOrNull(s.max)},
             {"hole_count", s.hole_count}};
 }
 
-json ProvenanceCountsJson(const ThicknessMap& map) {
-    std::size_t counts[4] = {0, 0, 0, 0};
-    for (const std::uint8_t code : map.provenance) ++counts[code];
-    json j = json::object();
-    for (std::uint8_t code = 0; code < 4; ++code)
-        j[PixelSourceName(static_cast<PixelSource>(code))] = counts[code];
-    return j;
+json ProvenanceCountsJson(const PixelProvenance& counts) {
+    return {{PixelSourceName(PixelSource::kMeasured), counts.measured},
+            {PixelSourceName(PixelSource::kHoleFilled), counts.hole_filled},
+            {PixelSourceName(PixelSource::kNoData), counts.no_data},
+            {PixelSourceName(PixelSource::kOutsideCoverage), counts.outside_coverage}};
 }
 
 // How far the radial thickness, which a ray reads, exceeds the shortest way through the wall.
@@ -728,10 +732,9 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         params.outer_support_radius = filter_scale * walls.reconstruction.outer_report.mean_h;
         const UncertaintyReport sigma = EstimateThicknessSigma(
             map, walls.reconstruction.inner_points, walls.reconstruction.outer_points, params);
-        const auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
-        sigma_summary.update({{"inner_noise", number(sigma.inner_noise)},
-                              {"outer_noise", number(sigma.outer_noise)},
-                              {"median_sigma_measured", number(sigma.median_sigma)},
+        sigma_summary.update({{"inner_noise", NumberOrNull(sigma.inner_noise)},
+                              {"outer_noise", NumberOrNull(sigma.outer_noise)},
+                              {"median_sigma_measured", NumberOrNull(sigma.median_sigma)},
                               {"pixels", sigma.pixels}});
         stages.push_back({{"stage", "sigma"}, {"seconds", SecondsSince(t)}});
     }
@@ -908,6 +911,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         stage_points("upsampled_points.ply", upsampled);
     }
 
+    const PixelProvenance pixel_sources = CountPixelProvenance(map);
     json summary = {
         {"pipewall_version", kVersion},
         {"input", InputJson(walls, options.inputs)},
@@ -927,7 +931,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"octree_vs_embree", octree_summary},
         {"hole_filling", hole_summary},
         {"sigma", sigma_summary},
-        {"provenance_pixels", ProvenanceCountsJson(map)},
+        {"provenance_pixels", ProvenanceCountsJson(pixel_sources)},
         {"normal_thickness", normal_thickness ? NormalThicknessJson(map) : json(nullptr)},
         {"metal_loss", metal_loss_summary},
         {"map_before_filling", StatsJson(before)},
@@ -950,11 +954,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         ReportInputs page;
         page.title = fs::path(source).filename().string();
         page.metal_loss = metal_loss;
-        const json counts = ProvenanceCountsJson(map);
-        page.provenance = PixelProvenance{counts["measured"].get<std::size_t>(),
-                                          counts["hole-filled"].get<std::size_t>(),
-                                          counts["no data"].get<std::size_t>(),
-                                          counts["outside coverage"].get<std::size_t>(), ""};
+        page.provenance = pixel_sources;
         page.summary_json = summary_text;
         page.config_json = config_json;
         outputs.Stage(report.report_path,

@@ -166,6 +166,32 @@ pre { background: #f7f7f7; border: 1px solid #ddd; padding: 0.8em; overflow-x: a
 
 }  // namespace
 
+PixelProvenance CountPixelProvenance(const ThicknessMap& map) {
+    PixelProvenance p;
+    if (!map.provenance.empty()) {
+        for (const std::uint8_t code : map.provenance) {
+            switch (static_cast<PixelSource>(code)) {
+                case PixelSource::kMeasured: ++p.measured; break;
+                case PixelSource::kHoleFilled: ++p.hole_filled; break;
+                case PixelSource::kOutsideCoverage: ++p.outside_coverage; break;
+                case PixelSource::kNoData: ++p.no_data; break;
+            }
+        }
+        return p;
+    }
+    for (std::size_t k = 0; k < map.thickness.size(); ++k) {
+        if (!std::isfinite(map.thickness[k])) {
+            ++p.no_data;
+        } else if (!map.filled.empty() && map.filled[k]) {
+            ++p.hole_filled;
+        } else {
+            ++p.measured;
+        }
+    }
+    p.note = "This map has no provenance layer: pixels outside the coverage count as no data.";
+    return p;
+}
+
 std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs) {
     try {
         ValidateGrid(map.grid, "report");

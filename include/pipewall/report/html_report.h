@@ -21,6 +21,11 @@ struct PixelProvenance {
     std::string note;
 };
 
+/// The map's pixels counted by their PixelSource. Without a provenance layer (a map from an
+/// older run, or another tool), finite pixels are measured or, where `filled`, hole-filled, and
+/// the rest no data; `note` then says that outside-coverage pixels count as no data.
+PixelProvenance CountPixelProvenance(const ThicknessMap& map);
+
 /// What a report shows besides the thickness map itself.
 struct ReportInputs {
     /// Heading and page title, e.g. the scan's name.
