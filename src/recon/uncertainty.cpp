@@ -97,14 +97,19 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
     return stats;
 }
 
-double MedianScatter(const std::vector<HitStats>& stats) {
-    std::vector<float> values;
-    for (const HitStats& s : stats)
-        if (std::isfinite(s.scatter)) values.push_back(s.scatter);
+// The upper median (NaN when empty); reorders `values`.
+double Median(std::vector<float>& values) {
     if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
     const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
     std::nth_element(values.begin(), middle, values.end());
     return *middle;
+}
+
+double MedianScatter(const std::vector<HitStats>& stats) {
+    std::vector<float> values;
+    for (const HitStats& s : stats)
+        if (std::isfinite(s.scatter)) values.push_back(s.scatter);
+    return Median(values);
 }
 
 // Variance of one wall's hit; a hit without a point in its support has the wall noise of a
@@ -153,11 +158,7 @@ UncertaintyReport EstimateThicknessSigma(ThicknessMap& map, const PointCloud& in
         values.push_back(map.sigma[k]);
     }
     report.pixels = values.size();
-    if (!values.empty()) {
-        const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-        std::nth_element(values.begin(), middle, values.end());
-        report.median_sigma = *middle;
-    }
+    report.median_sigma = Median(values);
     return report;
 }
 
