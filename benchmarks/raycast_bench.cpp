@@ -8,11 +8,19 @@
 // column fewer per turn), as a scan's rays meet its mesh. Times are wall-clock (UseRealTime), so
 // items_per_second reads as rays/s also for the TBB-parallel variants; cpu_ns_per_ray is the
 // process's CPU time (all threads) per ray; hits_per_ray the raw crossings Embree reported.
+// Beside the product's variants, two baselines written straight on Embree's API (no pipewall
+// code in their loops), TBB-parallel like the product: two first-hit passes (one scene per wall,
+// rtcIntersect1 without a filter) and one hit-collecting pass (one scene, a filter that keeps
+// every crossing's distance). Their rays/s bound what the product's caster could reach.
 
 #include <benchmark/benchmark.h>
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <cmath>
 #include <ctime>
+#include <limits>
 #include <map>
 #include <memory>
 #include <tuple>
@@ -93,6 +101,158 @@ void RunCast(benchmark::State& state, RayTraversal traversal, bool parallel,
     state.counters["triangles"] =
         static_cast<double>(Pipe().inner.triangles.size() + Pipe().outer.triangles.size());
 }
+
+// The baselines' scenes: the walls shifted by the centre of their x extent like the product's,
+// robust like the product's (rays through shared edges are not lost).
+class BaselineScene {
+   public:
+    BaselineScene(const std::vector<const TriangleMesh*>& meshes, double x_offset,
+                  RTCFilterFunctionN filter)
+        : device_(rtcNewDevice(nullptr)), scene_(rtcNewScene(device_)) {
+        rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+        for (unsigned w = 0; w < meshes.size(); ++w) {
+            const TriangleMesh& mesh = *meshes[w];
+            RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+            auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
+                geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), mesh.vertices.size()));
+            auto* t = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+                geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), mesh.triangles.size()));
+            for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+                v[3 * i] = static_cast<float>(mesh.vertices[i].x() - x_offset);
+                v[3 * i + 1] = mesh.vertices[i].y();
+                v[3 * i + 2] = mesh.vertices[i].z();
+            }
+            for (std::size_t i = 0; i < mesh.triangles.size(); ++i)
+                for (int c = 0; c < 3; ++c) t[3 * i + c] = static_cast<unsigned>(mesh.triangles[i][c]);
+            if (filter) rtcSetGeometryIntersectFilterFunction(geom, filter);
+            rtcCommitGeometry(geom);
+            rtcAttachGeometryByID(scene_, geom, w);
+            rtcReleaseGeometry(geom);
+        }
+        rtcCommitScene(scene_);
+    }
+    BaselineScene(const BaselineScene&) = delete;
+    BaselineScene& operator=(const BaselineScene&) = delete;
+    ~BaselineScene() {
+        rtcReleaseScene(scene_);
+        rtcReleaseDevice(device_);
+    }
+    RTCScene scene() const { return scene_; }
+
+   private:
+    RTCDevice device_;
+    RTCScene scene_;
+};
+
+double PipeXOffset() {
+    const Aabb box = BoundsOf(Pipe().outer.vertices);
+    return 0.5 * (double{box.min.x()} + double{box.max.x()});
+}
+
+RTCRayHit RadialRay(float x, double theta) {
+    RTCRayHit rh{};
+    rh.ray.org_x = x;
+    rh.ray.dir_y = static_cast<float>(std::cos(theta));
+    rh.ray.dir_z = static_cast<float>(std::sin(theta));
+    rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = 0xFFFFFFFFu;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    return rh;
+}
+
+// Casts every ray of the grid with `cast(x, theta, &crossings)` on TBB, timing as RunCast does;
+// `cast` returns the ray's crossings and writes its inner and outer distances.
+template <class Cast>
+void RunBaseline(benchmark::State& state, Cast&& cast) {
+    const MapGrid grid = BenchGrid(static_cast<int>(state.range(0)));
+    const double x_offset = PipeXOffset();
+    std::vector<float> inner(grid.size()), outer(grid.size());
+    std::vector<unsigned> crossings(grid.size());
+    const auto pass = [&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, grid.n_x), [&](const tbb::blocked_range<int>& rows) {
+            for (int i = rows.begin(); i != rows.end(); ++i) {
+                const float x = static_cast<float>(grid.X(i) - x_offset);
+                for (int j = 0; j < grid.n_theta; ++j) {
+                    const std::size_t k = grid.Index(i, j);
+                    crossings[k] = cast(x, grid.Theta(j), inner[k], outer[k]);
+                }
+            }
+        });
+    };
+    pass();  // warm-up
+    const std::clock_t cpu_start = std::clock();
+    for (auto _ : state) {
+        pass();
+        benchmark::DoNotOptimize(inner.data());
+    }
+    const double cpu_seconds = double(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+    std::size_t two_walls = 0, total = 0;
+    for (std::size_t k = 0; k < grid.size(); ++k) {
+        two_walls += std::isfinite(inner[k]) && std::isfinite(outer[k]);
+        total += crossings[k];
+    }
+    const double rays = static_cast<double>(state.iterations()) * grid.size();
+    state.SetItemsProcessed(static_cast<int64_t>(rays));
+    state.counters["rays"] = static_cast<double>(grid.size());
+    state.counters["both_walls"] = static_cast<double>(two_walls) / grid.size();
+    state.counters["hits_per_ray"] = static_cast<double>(total) / grid.size();
+    state.counters["cpu_ns_per_ray"] = cpu_seconds * 1e9 / rays;
+}
+
+// Baseline 1: the inner wall is the first hit of the inner mesh, the outer wall the first hit of
+// the outer mesh; one traversal of each scene per ray, no filter.
+void BM_Raycast_BaselineTwoFirstHits(benchmark::State& state) {
+    static const BaselineScene inner({&Pipe().inner}, PipeXOffset(), nullptr);
+    static const BaselineScene outer({&Pipe().outer}, PipeXOffset(), nullptr);
+    RunBaseline(state, [](float x, double theta, float& r_in, float& r_out) {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        RTCRayHit rh = RadialRay(x, theta);
+        rtcIntersect1(inner.scene(), &context, &rh);
+        r_in = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? std::numeric_limits<float>::infinity() : rh.ray.tfar;
+        rh = RadialRay(x, theta);
+        rtcIntersect1(outer.scene(), &context, &rh);
+        r_out = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? std::numeric_limits<float>::infinity() : rh.ray.tfar;
+        return static_cast<unsigned>(std::isfinite(r_in)) + static_cast<unsigned>(std::isfinite(r_out));
+    });
+}
+BENCHMARK(BM_Raycast_BaselineTwoFirstHits)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Baseline 2: one traversal of both walls per ray; the filter rejects every hit (so traversal
+// goes on) after noting the nearest distance per wall and counting the crossings.
+struct NearestPerWall {
+    RTCIntersectContext rtc;  // first: Embree hands the filter this pointer back
+    float nearest[2];
+    unsigned count;
+};
+
+void KeepNearestPerWall(const RTCFilterFunctionNArguments* args) {
+    auto* context = reinterpret_cast<NearestPerWall*>(args->context);
+    for (unsigned lane = 0; lane < args->N; ++lane) {
+        if (args->valid[lane] != -1) continue;
+        args->valid[lane] = 0;
+        const unsigned wall = RTCHitN_geomID(args->hit, args->N, lane);
+        context->nearest[wall] = std::min(context->nearest[wall], RTCRayN_tfar(args->ray, args->N, lane));
+        ++context->count;
+    }
+}
+
+void BM_Raycast_BaselineOneCollectingPass(benchmark::State& state) {
+    static const BaselineScene walls({&Pipe().inner, &Pipe().outer}, PipeXOffset(), KeepNearestPerWall);
+    RunBaseline(state, [](float x, double theta, float& r_in, float& r_out) {
+        NearestPerWall context;
+        rtcInitIntersectContext(&context.rtc);
+        context.nearest[0] = context.nearest[1] = std::numeric_limits<float>::infinity();
+        context.count = 0;
+        RTCRayHit rh = RadialRay(x, theta);
+        rtcIntersect1(walls.scene(), &context.rtc, &rh);
+        r_in = context.nearest[0];
+        r_out = context.nearest[1];
+        return context.count;
+    });
+}
+BENCHMARK(BM_Raycast_BaselineOneCollectingPass)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_Raycast_BuildBvh(benchmark::State& state) {
     const BenchPipe& pipe = Pipe();

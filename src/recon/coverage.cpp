@@ -53,9 +53,9 @@ std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageP
 // direction from it is long: a rim), only the inner `rim_share` of a disc counts. Within a couple
 // of spacings of the scan's ends (`at_end`) every hit has its points on one side along the axis,
 // so there any covering point counts.
-bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
-             const std::vector<float>& radii2, const Eigen::Vector3d& p, double search_radius,
-             double rim_share, bool at_end) {
+// `points` holds the grid's points in cell order with their squared coverage radii.
+bool Covered(const detail::PointGrid& grid, const std::vector<Eigen::Vector4f>& points,
+             const Eigen::Vector3d& p, double search_radius, double rim_share, bool at_end) {
     bool near = false;
     Eigen::Vector3d directions = Eigen::Vector3d::Zero();
     int covering = 0;
@@ -63,11 +63,11 @@ bool Covered(const detail::PointGrid& grid, const PointCloud& cloud,
     grid.ForEachCellInBox(p.array() - search_radius, p.array() + search_radius,
                           [&](std::uint32_t begin, std::uint32_t end) {
                               for (std::uint32_t k = begin; k < end && !near; ++k) {
-                                  const std::uint32_t index = grid.order()[k];
-                                  const Eigen::Vector3d d = cloud.points[index].cast<double>() - p;
+                                  const Eigen::Vector3d d = points[k].head<3>().cast<double>() - p;
                                   const double d2 = d.squaredNorm();
-                                  if (d2 > radii2[index]) continue;
-                                  near = d2 <= rim2 * radii2[index];
+                                  const double radius2 = points[k].w();
+                                  if (d2 > radius2) continue;
+                                  near = d2 <= rim2 * radius2;
                                   directions += d / std::sqrt(std::max(d2, 1e-24));
                                   ++covering;
                               }
@@ -130,8 +130,10 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const double radius = params.Radius();
     const detail::PointGrid inner_grid = detail::WallPointGrid(inner_points, radius, kWhere, "inner");
     const detail::PointGrid outer_grid = detail::WallPointGrid(outer_points, radius, kWhere, "outer");
-    const std::vector<float> inner_radii2 = CoverageRadiiSquared(inner_points, params);
-    const std::vector<float> outer_radii2 = CoverageRadiiSquared(outer_points, params);
+    const std::vector<Eigen::Vector4f> inner_ordered = detail::PointsInCellOrder(
+        inner_grid, inner_points, CoverageRadiiSquared(inner_points, params));
+    const std::vector<Eigen::Vector4f> outer_ordered = detail::PointsInCellOrder(
+        outer_grid, outer_points, CoverageRadiiSquared(outer_points, params));
     const MapGrid& g = map.grid;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const AxialEnds inner_ends = AxialEndsOf(inner_points), outer_ends = AxialEndsOf(outer_points);
@@ -155,11 +157,11 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     const double r_out = map.outer_radius[k];
                     const bool inner_ok =
                         std::isfinite(r_in) &&
-                        Covered(inner_grid, inner_points, inner_radii2, axis + r_in * dir, radius,
+                        Covered(inner_grid, inner_ordered, axis + r_in * dir, radius,
                                 params.rim_share, inner_ends.Near(x, end_zone));
                     const bool outer_ok =
                         std::isfinite(r_out) &&
-                        Covered(outer_grid, outer_points, outer_radii2, axis + r_out * dir, radius,
+                        Covered(outer_grid, outer_ordered, axis + r_out * dir, radius,
                                 params.rim_share, outer_ends.Near(x, end_zone));
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;

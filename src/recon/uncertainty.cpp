@@ -54,6 +54,7 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
         const double surface = SurfaceRadius(g, radius, p.x(), std::atan2(p.z(), p.y()));
         offsets[q] = static_cast<float>(std::hypot(p.y(), p.z()) - surface);
     });
+    const std::vector<Eigen::Vector4f> points = detail::PointsInCellOrder(grid, cloud, offsets);
     const bool has_filled = map.filled.size() == g.size();
     const double support2 = support * support;
     std::vector<HitStats> stats(g.size());
@@ -69,10 +70,9 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
                 grid.ForEachCellInBox(hit.array() - support, hit.array() + support,
                                       [&](std::uint32_t begin, std::uint32_t end) {
                     for (std::uint32_t q = begin; q < end; ++q) {
-                        const std::uint32_t index = grid.order()[q];
-                        const double d2 = (cloud.points[index].cast<double>() - hit).squaredNorm();
+                        const double d2 = (points[q].head<3>().cast<double>() - hit).squaredNorm();
                         if (d2 >= support2) continue;
-                        const double e = offsets[index];
+                        const double e = points[q].w();
                         if (!std::isfinite(e)) continue;
                         const double u = 1.0 - d2 / support2;
                         const double w = (u * u) * (u * u);

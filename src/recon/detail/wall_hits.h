@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "pipewall/error.h"
 #include "pipewall/map/thickness_map.h"
@@ -21,6 +22,19 @@ inline PointGrid WallPointGrid(const PointCloud& cloud, double cell_size, const 
     const Eigen::Vector3d origin =
         box.valid() ? Eigen::Vector3d(box.min.cast<double>()) : Eigen::Vector3d::Zero();
     return PointGrid(cloud.points, cell_size, origin);
+}
+
+/// Each point of `cloud` with its `value`, in `grid`'s cell order (position q holds point
+/// grid.order()[q]): the per-hit loops then read one contiguous array instead of following the
+/// order through the cloud and the values.
+inline std::vector<Eigen::Vector4f> PointsInCellOrder(const PointGrid& grid, const PointCloud& cloud,
+                                                      const std::vector<float>& value) {
+    std::vector<Eigen::Vector4f> ordered(grid.order().size());
+    for (std::size_t q = 0; q < ordered.size(); ++q) {
+        const std::uint32_t index = grid.order()[q];
+        ordered[q] << cloud.points[index], value[index];
+    }
+    return ordered;
 }
 
 /// Throws InputError naming `where` unless the map has grid-sized thickness and radius layers:
