@@ -25,10 +25,12 @@ export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 
 # Only -O1: sanitizer builds are for finding bugs, and -O2's compile time would double theirs.
+# Line tables only: reports keep file:line for every frame; full debug info cost 16 % more compile
+# CPU and 68 % larger objects on src/stream/organized_filters.cpp (PCL's filters included).
 configure() {  # configure BUILD_DIR SANITIZE [extra cmake args]
     cmake -S "$here" -B "$1" -G Ninja -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-        -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g -DNDEBUG" \
-        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g -DNDEBUG" -DPIPEWALL_SANITIZE="$2" \
+        -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" -DPIPEWALL_SANITIZE="$2" \
         -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS=OFF \
         "${@:3}" >/dev/null
 }
