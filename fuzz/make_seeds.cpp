@@ -80,6 +80,7 @@ int main(int argc, char** argv) {
     p.outer_radius = 40.0;
     p.wall = 5.0;
     p.points = 400;
+    p.end_outlier_clusters = 0;  // a few hundred points cannot also carry synth's ~1,100 cluster points
     p.holes = 0;
     p.outer_pits = 0;
     p.inner_pits = 0;
