@@ -2,6 +2,8 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
+#include <vector>
 
 namespace pipewall::cli {
 
@@ -18,9 +20,15 @@ Action AddSynthCommand(CLI::App& app);
 Action AddCompareCommand(CLI::App& app);
 Action AddFilterSweepCommand(CLI::App& app);
 Action AddStreamCommand(CLI::App& app);
+/// `stream record` and `stream replay`, registered on the `stream` command.
+Action AddStreamRecordCommands(CLI::App& stream);
 Action AddSweepCommand(CLI::App& app);
 Action AddBatchCommand(CLI::App& app);
 Action AddCollectCommand(CLI::App& app);
 Action AddReportCommand(CLI::App& app);
+
+/// The whitespace-separated words of a key file (a key, or a list of them one a line). Throws
+/// IoError when it cannot be opened, ConfigError when it holds none.
+std::vector<std::string> ReadKeys(const std::string& path);
 
 }  // namespace pipewall::cli

@@ -9,10 +9,12 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "commands.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/stream/merged_sink.h"
 #include "pipewall/stream/stream.h"
 #include "pipewall/stream/synthetic_frame.h"
 
@@ -30,6 +32,7 @@ struct SendOptions {
     std::vector<double> translation = {0.0, 0.0, 0.0};
     bool pcl = false;
     std::string curve_secret_file;
+    std::string behind = "skip";
 };
 
 struct MergeOptions {
@@ -40,9 +43,13 @@ struct MergeOptions {
     double max_pending_mb = 512.0;
     std::string curve_secret_file;
     std::string curve_allow_file;
+    std::string clock = "sender";
+    MergedFileSinkParams write;
+    MergedPublisherParams publish;
 };
 
-// The whitespace-separated words of a key file (a key, or a list of them one a line).
+}  // namespace
+
 std::vector<std::string> ReadKeys(const std::string& path) {
     std::ifstream in(path);
     if (!in) throw IoError(path + ": cannot open key file");
@@ -51,6 +58,8 @@ std::vector<std::string> ReadKeys(const std::string& path) {
     if (keys.empty()) throw ConfigError(path + ": holds no key, got an empty file");
     return keys;
 }
+
+namespace {
 
 // A stream allocates and frees buffers of hundreds of KB (ZeroMQ messages) to tens of MB per
 // frame; glibc would hand them back to the kernel and page-fault them in again every time.
@@ -68,6 +77,12 @@ int RunSend(const SendOptions& options) {
     for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
     params.codec.codec = ParseFrameCodec(options.codec);
     params.implementation = options.pcl ? FilterImplementation::kPcl : FilterImplementation::kPipewall;
+    if (options.behind != "skip" && options.behind != "catch-up") {
+        throw ConfigError("stream.send: --behind must be skip or catch-up, got '" +
+                          options.behind + "'");
+    }
+    params.behind =
+        options.behind == "skip" ? BehindPolicy::kSkip : BehindPolicy::kCatchUpReduced;
     if (options.translation.size() != 3) {
         throw ConfigError("stream.send: --translation needs 3 values, got " +
                           std::to_string(options.translation.size()));
@@ -87,7 +102,7 @@ int RunSend(const SendOptions& options) {
     std::cout << "camera " << params.camera_id << ": acquired " << report.acquired << ", sent "
               << report.sent << ", dropped " << report.dropped << ", missed periods "
               << report.missed_periods << ", late start periods " << report.late_start_periods
-              << ", bytes/frame "
+              << ", caught up " << report.caught_up << ", bytes/frame "
               << (report.sent ? report.bytes / report.sent : 0) << ", filter ms/frame "
               << 1e3 * report.filter_s / std::max<std::uint64_t>(1, report.acquired)
               << ", encode ms/frame "
@@ -107,9 +122,25 @@ int RunMerge(MergeOptions options) {
     }
     options.run.merge.cameras.clear();
     for (int i = 0; i < options.cameras; ++i) options.run.merge.cameras.push_back(i);
+    if (options.clock != "sender" && options.clock != "merger") {
+        throw ConfigError("stream.merge: --clock must be sender or merger, got '" + options.clock +
+                          "'");
+    }
+    options.run.merge.clock = options.clock == "sender" ? MergeClock::kSender : MergeClock::kMerger;
+    std::optional<MergedFileSink> sink;
+    if (!options.write.directory.empty()) sink.emplace(options.write);
+    std::optional<MergedPublisher> publisher;
+    if (!options.publish.bind.empty()) {
+        options.publish.curve_secret_key = options.run.curve_secret_key;
+        publisher.emplace(options.publish);
+        options.run.merge.keep_messages = true;
+        std::cout << "publishing merged instants on " << publisher->endpoint() << "\n";
+    }
     std::uint64_t merged_points = 0;
     const MergerReport report = RunMerger(options.run, [&](const MergedInstant& instant) {
         merged_points += instant.cloud.size();
+        if (sink) sink->Offer(instant);
+        if (publisher) publisher->Publish(instant);
         if (!instant.complete) {
             std::cerr << "instant " << instant.sequence << " released after timeout, missing:";
             for (auto id : instant.cameras_missing) std::cerr << " " << id;
@@ -134,6 +165,30 @@ int RunMerge(MergeOptions options) {
     const std::uint64_t instants = report.instants_complete + report.instants_partial;
     json["assemble_ms_per_instant"] = instants ? report.assemble_ms / instants : 0.0;
     json["events"] = report.events;
+    json["clock"] = options.clock;
+    // Which degradation policy acted, and how often (README "Graceful degradation").
+    std::uint64_t reduced_frames = 0;
+    for (const auto& c : report.cameras) reduced_frames += c.reduced;
+    json["policy"] = {{"sender_catch_up_reduced_frames", reduced_frames},
+                      {"instants_complete_at_reduced_density", report.instants_reduced},
+                      {"merger_drop_oldest_forced_releases", report.forced_releases}};
+    if (sink) {
+        const MergedFileSinkReport written = sink->Finish();
+        json["file_sink"] = {{"directory", options.write.directory},
+                             {"format", options.write.format}, {"every", options.write.every},
+                             {"offered", written.offered}, {"written", written.written},
+                             {"busy", written.busy}, {"points", written.points}};
+        std::cout << "file sink: written " << written.written << " of " << written.offered
+                  << " instants (every " << options.write.every << "), not written (writer busy) "
+                  << written.busy << "\n";
+    }
+    if (publisher) {
+        json["publisher"] = {{"endpoint", publisher->endpoint()},
+                             {"published", publisher->report().published},
+                             {"dropped", publisher->report().dropped}};
+        std::cout << "published " << publisher->report().published << " instants, dropped "
+                  << publisher->report().dropped << "\n";
+    }
     std::cout << std::fixed << std::setprecision(2);
     std::cout << "camera  received  dropped  late  fps    bytes/frame  ratio  filter_ms  "
                  "encode_ms  decode_ms\n";
@@ -148,7 +203,8 @@ int RunMerge(MergeOptions options) {
                   << std::setw(11) << c.encode_ms / n << std::setw(11) << c.decode_ms / n << "\n";
         json["cameras"].push_back({{"camera", c.camera_id}, {"received", c.received},
                                    {"dropped", c.dropped}, {"late", c.late},
-                                   {"skewed", c.skewed},
+                                   {"skewed", c.skewed}, {"reduced", c.reduced},
+                                   {"clock_shift_periods", c.clock_shift_periods},
                                    {"skew_ms", std::isfinite(c.skew_ms) ? nlohmann::json(c.skew_ms)
                                                                         : nlohmann::json(nullptr)},
                                    {"fps", fps},
@@ -157,7 +213,8 @@ int RunMerge(MergeOptions options) {
                                    {"decode_ms", c.decode_ms / n}});
     }
     std::cout << "instants complete " << report.instants_complete << ", partial "
-              << report.instants_partial << ", malformed " << report.malformed
+              << report.instants_partial << " (complete at reduced density "
+              << report.instants_reduced << "), malformed " << report.malformed
               << ", rejected peers " << report.rejected_peers
               << ", latency p50 " << report.LatencyPercentile(50) << " ms, p99 "
               << report.LatencyPercentile(99) << " ms, max " << report.LatencyPercentile(100)
@@ -209,6 +266,16 @@ Action AddStreamCommand(CLI::App& app) {
         ->expected(3);
     s->add_option("--send-queue", send->sender.send_queue, "Send queue, frames")
         ->capture_default_str();
+    s->add_option("--behind", send->behind,
+                  "When processing overran: skip the missed periods, or catch-up: send the "
+                  "latest of them at once at half resolution each way")
+        ->capture_default_str();
+    s->add_option("--max-catch-up", send->sender.max_catch_up,
+                  "catch-up: missed periods sent per overrun at most")
+        ->capture_default_str();
+    s->add_option("--clock-offset-ms", send->sender.clock_offset_ms,
+                  "Fault injection: this sender's clock runs this far ahead (another host's)")
+        ->capture_default_str();
     s->add_option("--stall-after", send->sender.stall_after, "Fault injection: stall after N frames");
     s->add_option("--stall-s", send->sender.stall_s, "Fault injection: stall length, s");
     s->add_option("--curve-server", send->sender.curve_server_key,
@@ -245,13 +312,31 @@ Action AddStreamCommand(CLI::App& app) {
     m->add_option("--curve-allow", merge->curve_allow_file,
                   "CURVE: file of the senders' public keys allowed, one a line")
         ->check(CLI::ExistingFile);
+    m->add_option("--clock", merge->clock,
+                  "Whose clock decides a frame's instant: sender, or merger (per-camera offsets "
+                  "estimated and removed)")
+        ->capture_default_str();
+    m->add_option("--write-dir", merge->write.directory,
+                  "Write merged clouds here (merged_<instant>.ply|pcd, a camera field per point)");
+    m->add_option("--write-every", merge->write.every, "Write every N-th merged instant")
+        ->capture_default_str();
+    m->add_option("--write-format", merge->write.format, "ply or pcd")->capture_default_str();
+    merge->publish.bind.clear();
+    m->add_option("--publish", merge->publish.bind,
+                  "Republish merged instants on a ZeroMQ PUB socket bound here (`stream record`; "
+                  "with CURVE, encrypted with the merger's key)");
+    m->add_option("--publish-queue", merge->publish.send_queue,
+                  "Instants queued per subscriber before it misses some")
+        ->capture_default_str();
 
     auto keygen_prefix = std::make_shared<std::string>();
     CLI::App* k = cmd->add_subcommand("keygen", "Make a CURVE key pair: PREFIX.public, PREFIX.secret");
     k->add_option("prefix", *keygen_prefix, "Path prefix of the two key files")->required();
-    return [s, m, send, merge, keygen_prefix] {
+    const Action record_or_replay = AddStreamRecordCommands(*cmd);
+    return [s, m, k, send, merge, keygen_prefix, record_or_replay] {
         if (s->parsed()) return RunSend(*send);
         if (m->parsed()) return RunMerge(*merge);
+        if (!k->parsed()) return record_or_replay();
         const CurveKeyPair pair = MakeCurveKeyPair();
         OutputTransaction files;
         files.StageText(*keygen_prefix + ".public", pair.public_key + "\n");

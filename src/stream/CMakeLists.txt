@@ -9,8 +9,10 @@ find_package(nanoflann REQUIRED)
 
 pipewall_add_module(stream
     SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
+            reduced_frame.cpp merged_sink.cpp recording.cpp
     PUBLIC_DEPS pipewall_filters
-    PRIVATE_DEPS PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB nanoflann::nanoflann
+    PRIVATE_DEPS pipewall_io PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
+                 nanoflann::nanoflann
                  TBB::tbb
                  OpenImageIO::OpenImageIO pcl_common pcl_filters pcl_search pcl_kdtree
                  $<TARGET_LINKER_FILE:pcl_io>)

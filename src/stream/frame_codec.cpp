@@ -21,6 +21,7 @@ constexpr std::uint32_t kMagic = 0x31465750;  // "PWF1"
 constexpr std::uint8_t kVersion = 2;  // 2: depth payload as zigzag byte planes
 constexpr std::uint8_t kFlagOrganized = 1;
 constexpr std::uint8_t kFlagLast = 2;
+constexpr std::uint8_t kFlagReduced = 4;
 // A frame larger than this is malformed (4096 × 4096 pixels).
 constexpr std::uint64_t kMaxPixels = 4096ull * 4096ull;
 constexpr const char* kWhere = "stream.codec: ";
@@ -97,8 +98,22 @@ struct PutAdapter {
 };
 
 constexpr std::size_t kHeaderSize = 4 + 4 * 1 + 3 * 4 + 3 * 8 + 2 * 4 + 4 * 8 + 12 * 4 + 4 * 4;
+static_assert(kHeaderSize == kFrameMessageHeaderBytes);
 
 [[noreturn]] void Malformed(const std::string& what) { throw IoError(kWhere + what); }
+
+// The header of a message, its magic and version checked.
+Header ReadHeader(const std::uint8_t* data, std::size_t size) {
+    if (data == nullptr || size < kHeaderSize) {
+        Malformed("message shorter than the header, got " + std::to_string(size) + " bytes");
+    }
+    Header h;
+    Reader reader(data);
+    VisitHeader(reader, h);
+    if (h.magic != kMagic) Malformed("bad magic, got " + std::to_string(h.magic));
+    if (h.version != kVersion) Malformed("unknown version, got " + std::to_string(h.version));
+    return h;
+}
 
 std::uint32_t Crc(const std::uint8_t* data, std::size_t size) {
     return static_cast<std::uint32_t>(crc32(0L, data, static_cast<uInt>(size)));
@@ -194,7 +209,8 @@ void Compress(const void* raw, std::size_t raw_size, const Frame& frame, bool or
 
     Header h;
     h.codec = static_cast<std::uint8_t>(params.codec);
-    h.flags = (organized ? kFlagOrganized : 0) | (stamp.last ? kFlagLast : 0);
+    h.flags = (organized ? kFlagOrganized : 0) | (stamp.last ? kFlagLast : 0) |
+              (stamp.reduced ? kFlagReduced : 0);
     h.camera_id = frame.camera_id;
     h.width = static_cast<std::uint32_t>(width);
     h.height = static_cast<std::uint32_t>(height);
@@ -329,14 +345,7 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
 
 void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decoded,
                  bool back_project) {
-    if (data == nullptr || size < kHeaderSize) {
-        Malformed("message shorter than the header, got " + std::to_string(size) + " bytes");
-    }
-    Header h;
-    Reader reader(data);
-    VisitHeader(reader, h);
-    if (h.magic != kMagic) Malformed("bad magic, got " + std::to_string(h.magic));
-    if (h.version != kVersion) Malformed("unknown version, got " + std::to_string(h.version));
+    const Header h = ReadHeader(data, size);
     const auto codec = static_cast<FrameCodec>(h.codec);
     if (codec != FrameCodec::kPointsZstd && codec != FrameCodec::kDepthZstd &&
         codec != FrameCodec::kDepthQuantizedZstd) {
@@ -379,6 +388,7 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
     decoded.stamp.frames_attempted = h.frames_attempted;
     decoded.stamp.filter_us = h.filter_us;
     decoded.stamp.last = (h.flags & kFlagLast) != 0;
+    decoded.stamp.reduced = (h.flags & kFlagReduced) != 0;
     Frame& frame = decoded.frame;
     frame.camera_id = h.camera_id;
     frame.sequence = h.sequence;
@@ -467,6 +477,22 @@ void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decod
     } else {
         frame.points.clear();
     }
+}
+
+FrameMessageId PeekFrameMessage(const std::uint8_t* data, std::size_t size) {
+    const Header h = ReadHeader(data, size);
+    return {h.camera_id, h.sequence, h.capture_ns, kHeaderSize + std::size_t(h.payload_size)};
+}
+
+void RestampFrameMessage(std::vector<std::uint8_t>& message, std::uint64_t sequence,
+                         std::int64_t capture_ns, bool last) {
+    Header h = ReadHeader(message.data(), message.size());
+    h.sequence = sequence;
+    h.capture_ns = capture_ns;
+    h.flags = static_cast<std::uint8_t>((h.flags & ~kFlagLast) | (last ? kFlagLast : 0));
+    Writer writer(message.data());
+    PutAdapter put{writer};
+    VisitHeader(put, h);
 }
 
 std::string FrameCodecName(FrameCodec codec) {

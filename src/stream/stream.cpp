@@ -14,7 +14,9 @@
 #include <thread>
 
 #include "filters/detail/filter_support.h"
+#include "stream/detail/merge_transform.h"
 #include "pipewall/error.h"
+#include "pipewall/stream/reduced_frame.h"
 
 namespace pipewall {
 
@@ -31,9 +33,10 @@ double MsBetween(std::int64_t from_ns, std::int64_t to_ns) { return (to_ns - fro
 // it and the merger checks it against its clock with the same rounding.
 std::int64_t InstantPeriodNs(double fps) { return static_cast<std::int64_t>(std::llround(1e9 / fps)); }
 
-// Writes pose · p of the frame's finite points to `out`, in pixel order. Depth-coded frames are
-// back-projected and moved in one pass: p = z·ray with ray = ((u - cx)/fx, (v - cy)/fy, 1) as in
-// BackProject, and pose · p = z·(R·ray) + t where R·ray is a row term plus a column term.
+}  // namespace
+
+namespace detail {
+
 void WriteTransformed(const DecodedFrame& decoded, Eigen::Vector3f* out) {
     const Frame& frame = decoded.frame;
     if (decoded.depth.depth_mm.empty()) {
@@ -66,7 +69,7 @@ void WriteTransformed(const DecodedFrame& decoded, Eigen::Vector3f* out) {
     }
 }
 
-}  // namespace
+}  // namespace detail
 
 std::int64_t NowNs() {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -124,6 +127,26 @@ CameraStats& Merger::StatsOf(std::uint32_t camera) {
     throw InputError("stream.merge: unknown camera, got " + std::to_string(camera));
 }
 
+std::int64_t Merger::ClockShift(std::uint32_t camera, double skew_ms) {
+    // A median over recent frames: one frame queued long, or one stamped far ahead, moves it not.
+    constexpr std::size_t kWindow = 15;
+    std::vector<double>& recent = recent_skews_ms_[camera];
+    if (recent.size() == kWindow) recent.erase(recent.begin());
+    recent.push_back(skew_ms);
+    std::vector<double> sorted = recent;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double period_ms = double(InstantPeriodNs(params_.fps)) * 1e-6;
+    const auto shift = static_cast<std::int64_t>(std::llround(sorted[sorted.size() / 2] / period_ms));
+    CameraStats& stats = StatsOf(camera);
+    if (shift != stats.clock_shift_periods) {
+        report_.events.push_back("camera " + std::to_string(camera) + " clock " +
+                                 std::to_string(shift) +
+                                 " periods off the merger's: its instants shifted by as many");
+        stats.clock_shift_periods = shift;
+    }
+    return shift;
+}
+
 bool Merger::IsComplete(const Pending& pending) const {
     for (std::uint32_t id : params_.cameras) {
         if (!absent_.count(id) && !pending.frames.count(id)) return false;
@@ -173,7 +196,7 @@ std::vector<MergedInstant> Merger::AcceptAll(
             continue;
         }
         try {
-            for (auto& instant : File(std::move(decoded[i]), decode_ms[i], now_ns)) {
+            for (auto& instant : File(std::move(decoded[i]), decode_ms[i], messages[i], now_ns)) {
                 released.push_back(std::move(instant));
             }
         } catch (const std::bad_alloc&) {
@@ -183,8 +206,9 @@ std::vector<MergedInstant> Merger::AcceptAll(
     return released;
 }
 
-std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms,
-                                        std::int64_t now_ns) {
+std::vector<MergedInstant> Merger::File(
+    DecodedFrame&& decoded, double decode_ms,
+    const std::pair<const std::uint8_t*, std::size_t>& message, std::int64_t now_ns) {
     const std::uint32_t camera = decoded.frame.camera_id;
     if (std::find(params_.cameras.begin(), params_.cameras.end(), camera) ==
         params_.cameras.end()) {
@@ -193,18 +217,32 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
         return {};
     }
     CameraStats& stats = StatsOf(camera);
-    const std::uint64_t sequence = decoded.frame.sequence;
+    std::uint64_t sequence = decoded.frame.sequence;
+    const std::int64_t period_ns = InstantPeriodNs(params_.fps);
+    const double skew_ms = (double(sequence) * double(period_ns) - double(now_ns)) * 1e-6;
+    double merger_skew_ms = skew_ms;
+    if (params_.clock == MergeClock::kMerger) {
+        const std::int64_t shift = ClockShift(camera, skew_ms);
+        if (shift > 0 && std::uint64_t(shift) > sequence) {
+            ++stats.skewed;  // an instant before the epoch on the merger's clock
+            GiveBack(std::move(decoded));
+            return {};
+        }
+        sequence = std::uint64_t(std::int64_t(sequence) - shift);
+        decoded.frame.sequence = sequence;
+        decoded.frame.capture_ns -= shift * period_ns;
+        merger_skew_ms -= double(shift) * double(period_ns) * 1e-6;
+    }
     // Checked before the frame's counters count: a frame from the far future says nothing true.
-    const double skew_ms =
-        (double(sequence) * double(InstantPeriodNs(params_.fps)) - double(now_ns)) * 1e-6;
-    if (skew_ms > params_.max_skew_ms) {
+    if (merger_skew_ms > params_.max_skew_ms) {
         ++stats.skewed;
         GiveBack(std::move(decoded));
         return {};
     }
     stats.skew_ms = skew_ms;
     const double bytes = double(decoded.frame.points.size()) * sizeof(Eigen::Vector3f) +
-                         double(decoded.depth.depth_mm.size()) * sizeof(std::uint16_t);
+                         double(decoded.depth.depth_mm.size()) * sizeof(std::uint16_t) +
+                         (params_.keep_messages ? double(message.second) : 0.0);
     if (bytes > params_.max_pending_bytes) {
         ++report_.oversized;
         GiveBack(std::move(decoded));
@@ -240,6 +278,7 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
     pending_bytes_ += bytes;
     report_.peak_pending_bytes = std::max(report_.peak_pending_bytes, pending_bytes_);
     ++stats.received;
+    stats.reduced += decoded.stamp.reduced;
     const std::int64_t capture = decoded.frame.capture_ns;
     if (stats.received == 1 || capture < stats.first_capture_ns) stats.first_capture_ns = capture;
     stats.last_capture_ns = std::max(stats.last_capture_ns, capture);
@@ -248,6 +287,9 @@ std::vector<MergedInstant> Merger::File(DecodedFrame&& decoded, double decode_ms
     stats.encode_ms += decoded.encode_us * 1e-3;
     stats.decode_ms += decode_ms;
     pending.frames.emplace(camera, std::move(decoded));
+    if (params_.keep_messages) {
+        pending.messages[camera].assign(message.first, message.first + message.second);
+    }
     if (!IsComplete(pending)) return released;
     for (auto& instant : ReleaseUpTo(sequence, now_ns, false)) released.push_back(std::move(instant));
     return released;
@@ -294,6 +336,8 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
     std::size_t pixels = 0;
     for (const auto& [camera, decoded] : pending.frames) {
         instant.cameras_present.push_back(camera);
+        instant.camera_points.push_back(decoded.valid_points);
+        instant.reduced = instant.reduced || decoded.stamp.reduced;
         frames.push_back(&decoded);
         offsets.push_back(offsets.back() + decoded.valid_points);
         pixels += decoded.frame.organized ? decoded.frame.points.size() +
@@ -312,7 +356,7 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
     Eigen::Vector3f* cloud = instant.cloud.points.data();
     // One task per camera: the frames write disjoint slices.
     tbb::parallel_for(std::size_t(0), frames.size(), [&](std::size_t i) {
-        WriteTransformed(*frames[i], cloud + offsets[i]);
+        detail::WriteTransformed(*frames[i], cloud + offsets[i]);
     });
     const std::int64_t assemble_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                                          std::chrono::steady_clock::now() - start)
@@ -331,8 +375,10 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
                                      std::to_string(sequence) + ", no longer waited for");
         }
     }
+    for (auto& [camera, message] : pending.messages) instant.messages.push_back(std::move(message));
     instant.complete = instant.cameras_missing.empty();
     ++(instant.complete ? report_.instants_complete : report_.instants_partial);
+    report_.instants_reduced += instant.complete && instant.reduced;
     released_any_ = true;
     released_up_to_ = std::max(released_up_to_, sequence);
     return instant;
@@ -584,6 +630,10 @@ void SenderParams::Validate() const {
     if (frames == 0) fail("frames must be > 0", 0);
     if (send_queue < 1) fail("send_queue must be >= 1", send_queue);
     if (!(stall_s >= 0.0)) fail("stall_s must be >= 0", stall_s);
+    if (max_catch_up < 1) fail("max_catch_up must be >= 1", 0);
+    if (!std::isfinite(clock_offset_ms) || std::abs(clock_offset_ms) > 1e9) {
+        fail("clock_offset_ms must be finite and within 1e9", clock_offset_ms);
+    }
     if (curve_server_key.empty() != curve_secret_key.empty()) {
         throw ConfigError("stream.send: CURVE needs both curve_server_key and curve_secret_key, "
                           "got one");
@@ -672,43 +722,33 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
         throw IoError("stream.send: cannot connect " + params.connect + ", got " + e.what());
     }
     const std::int64_t period_ns = InstantPeriodNs(params.fps);
+    const auto offset_ns = static_cast<std::int64_t>(std::llround(params.clock_offset_ms * 1e6));
+    const auto clock_ns = [offset_ns] { return NowNs() + offset_ns; };
     SenderReport report;
     // Reused every frame: fresh megabyte buffers would page-fault on every frame.
     Frame frame;
     DepthImage depth;
     std::vector<std::uint8_t> message;
-    // Instants are periods of the shared system clock, so cameras started apart still agree.
-    std::int64_t next_instant = std::max(NowNs(), params.start_ns) / period_ns + 1;
-    // A sender ready after its rig's start has missed the periods since.
-    if (params.start_ns > 0) {
-        report.late_start_periods = std::uint64_t(next_instant - 1 - params.start_ns / period_ns);
-    }
-    for (std::uint64_t i = 0; i < params.frames && !(stop && stop->load()); ++i) {
-        if (params.stall_after > 0 && i == params.stall_after) {
-            std::this_thread::sleep_for(std::chrono::duration<double>(params.stall_s));
-            next_instant = NowNs() / period_ns + 1;
-        }
-        const std::int64_t now_instant = NowNs() / period_ns;
-        if (now_instant >= next_instant) {  // processing overran: skip to the coming period
-            report.missed_periods += now_instant - next_instant + 1;
-            next_instant = now_instant + 1;
-        }
-        std::this_thread::sleep_until(std::chrono::system_clock::time_point(
-            std::chrono::duration_cast<std::chrono::system_clock::duration>(
-                std::chrono::nanoseconds(next_instant * period_ns))));
+    std::uint64_t i = 0;
+    // Acquires source frame i for `instant`, filters, encodes and sends it.
+    const auto acquire = [&](std::int64_t instant, std::int64_t capture_ns, bool reduced) {
         const Frame& recorded = source[i % source.size()];
         const auto filter_start = std::chrono::steady_clock::now();
         if (depth_source.empty()) {
-            frame = recorded;
+            frame = reduced ? HalveFrame(recorded) : recorded;
         } else {
-            frame.intrinsics = recorded.intrinsics;
-            PassDepth(depth_source[i % source.size()], recorded, params.filters, depth);
+            frame.intrinsics = reduced ? HalveIntrinsics(recorded.intrinsics) : recorded.intrinsics;
+            if (reduced) {
+                PassDepth(HalveDepthImage(depth_source[i % source.size()]), frame, params.filters,
+                          depth);
+            } else {
+                PassDepth(depth_source[i % source.size()], recorded, params.filters, depth);
+            }
         }
         frame.camera_id = params.camera_id;
-        frame.sequence = static_cast<std::uint64_t>(next_instant);
-        frame.capture_ns = NowNs();
+        frame.sequence = static_cast<std::uint64_t>(instant);
+        frame.capture_ns = capture_ns;
         frame.pose = params.pose;
-        ++next_instant;
         ++report.acquired;
         if (depth_source.empty()) {
             for (const auto& filter : params.filters) {
@@ -722,6 +762,7 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
         stamp.frames_attempted = report.acquired;
         stamp.filter_us = static_cast<std::uint32_t>(std::lround(filter_s * 1e6));
         stamp.last = i + 1 == params.frames;
+        stamp.reduced = reduced;
         const auto encode_start = std::chrono::steady_clock::now();
         if (depth_source.empty()) {
             EncodeFrame(frame, params.codec, stamp, message);
@@ -736,6 +777,41 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
         } else {
             ++report.dropped;
         }
+        ++i;
+    };
+    // Instants are periods of the shared system clock, so cameras started apart still agree.
+    std::int64_t next_instant = std::max(clock_ns(), params.start_ns) / period_ns + 1;
+    // A sender ready after its rig's start has missed the periods since.
+    if (params.start_ns > 0) {
+        report.late_start_periods = std::uint64_t(next_instant - 1 - params.start_ns / period_ns);
+    }
+    while (i < params.frames && !(stop && stop->load())) {
+        if (params.stall_after > 0 && i == params.stall_after) {
+            std::this_thread::sleep_for(std::chrono::duration<double>(params.stall_s));
+            next_instant = clock_ns() / period_ns + 1;
+        }
+        const std::int64_t now_instant = clock_ns() / period_ns;
+        if (now_instant >= next_instant) {  // processing overran: skip to the coming period
+            std::uint64_t missed = now_instant - next_instant + 1;
+            if (params.behind == BehindPolicy::kCatchUpReduced) {
+                const std::uint64_t catch_up = std::min(missed, params.max_catch_up);
+                missed -= catch_up;
+                for (std::int64_t instant = now_instant + 1 - std::int64_t(catch_up);
+                     instant <= now_instant && i < params.frames; ++instant) {
+                    // Stamped with its period's start, when the camera would have taken it.
+                    acquire(instant, instant * period_ns, true);
+                    ++report.caught_up;
+                }
+            }
+            report.missed_periods += missed;
+            next_instant = now_instant + 1;
+            if (i == params.frames) break;
+        }
+        std::this_thread::sleep_until(std::chrono::system_clock::time_point(
+            std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                std::chrono::nanoseconds(next_instant * period_ns - offset_ns))));
+        acquire(next_instant, clock_ns(), false);
+        ++next_instant;
     }
     return report;
 }

@@ -39,6 +39,8 @@ struct SenderStamp {
     std::uint64_t frames_attempted = 0;  ///< frames this sender has acquired so far, this one included
     std::uint32_t filter_us = 0;         ///< filter time of this frame, µs
     bool last = false;                   ///< the sender stops after this frame
+    /// A catch-up frame at reduced density (SenderParams::behind): the sender fell behind.
+    bool reduced = false;
 };
 
 /// A frame as decoded from a message.
@@ -86,6 +88,29 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size);
 /// unspecified after one.
 void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& out,
                  bool back_project = true);
+
+/// The identity of a frame message, read from its header alone.
+struct FrameMessageId {
+    std::uint32_t camera_id = 0;
+    std::uint64_t sequence = 0;
+    std::int64_t capture_ns = 0;
+    std::size_t message_bytes = 0;  ///< the whole message's size its header states
+};
+
+/// Frame message header bytes: PeekFrameMessage needs this many.
+constexpr std::size_t kFrameMessageHeaderBytes = 148;
+
+/// Reads camera, instant, capture time and size of a message of EncodeFrame from its header
+/// alone (`size` may be just the header's). Throws IoError when it is shorter than a header or
+/// not a frame message.
+FrameMessageId PeekFrameMessage(const std::uint8_t* data, std::size_t size);
+
+/// Rewrites the capture instant, capture time and last-frame mark in the header of a message of
+/// EncodeFrame, in place (a replayed recording gets the instants of its replay; the CRC covers
+/// the payload only). Throws IoError when `message` is shorter than a header or not a frame
+/// message.
+void RestampFrameMessage(std::vector<std::uint8_t>& message, std::uint64_t sequence,
+                         std::int64_t capture_ns, bool last);
 
 /// "points-zstd", "depth-zstd", "depth-quantized-zstd".
 std::string FrameCodecName(FrameCodec codec);

@@ -18,6 +18,19 @@
 
 namespace pipewall {
 
+/// Whose clock places a frame in an instant.
+enum class MergeClock {
+    /// The sender's: a frame belongs to the instant it was stamped with (hosts whose clocks
+    /// agree, e.g. by PTP/NTP, or one host).
+    kSender,
+    /// The merger's: each camera's instants are shifted by the whole periods of its clock's
+    /// offset, estimated as the median of the skews (instant start − merger clock at arrival) of
+    /// its last 15 frames, rounded to periods; frames of hosts whose clocks disagree by any
+    /// amount still meet in one instant. The transport delay counts into the estimate, so it
+    /// must stay under half a period (17 ms at 30 fps) beside the offset's fraction of one.
+    kMerger,
+};
+
 /// The merge rule.
 struct MergerParams {
     /// Ids of the cameras whose frames make an instant (non-empty, distinct).
@@ -39,6 +52,11 @@ struct MergerParams {
     double max_pending_bytes = 512.0 * 1024 * 1024;
     /// Instants waiting at most (>= 1); a new one beyond releases the oldest early, as partial.
     std::size_t max_pending_instants = 64;
+    MergeClock clock = MergeClock::kSender;  ///< whose clock decides the instant
+    /// Keep every merged frame's message in MergedInstant::messages: a republisher forwards the
+    /// compressed frames (~235 KB each) instead of re-encoding a 29 MB merged cloud. Counted in
+    /// max_pending_bytes.
+    bool keep_messages = false;
 
     /// Throws ConfigError `stream.merge: ...`.
     void Validate() const;
@@ -52,8 +70,15 @@ struct MergedInstant {
     /// codes (equal to pose · BackProject within float rounding, exactly for a pure translation).
     PointCloud cloud;
     std::vector<std::uint32_t> cameras_present;  ///< cameras whose frame is in `cloud`, ascending
+    /// Points of each present camera in `cloud`, in cameras_present order (the cloud's camera
+    /// slices follow one another).
+    std::vector<std::size_t> camera_points;
+    /// The frames' messages as received, in cameras_present order; only with
+    /// MergerParams::keep_messages.
+    std::vector<std::vector<std::uint8_t>> messages;
     std::vector<std::uint32_t> cameras_missing;  ///< expected cameras without a frame, ascending
     bool complete = false;                       ///< no camera missing
+    bool reduced = false;  ///< some frame is a reduced-density catch-up frame (SenderStamp)
     /// Release time, ns since the Unix epoch: the `now_ns` of the call that released it plus the
     /// time spent assembling its cloud.
     std::int64_t release_ns = 0;
@@ -71,6 +96,12 @@ struct CameraStats {
     /// delay (negative) plus the offset of the sender's clock. NaN before any frame.
     double skew_ms = std::numeric_limits<double>::quiet_NaN();
     std::uint64_t dropped = 0;     ///< frames the sender acquired that were not merged
+    /// Merged frames the sender marked reduced: catch-up frames at reduced density
+    /// (SenderParams::behind).
+    std::uint64_t reduced = 0;
+    /// MergeClock::kMerger: the periods this camera's instants are shifted by now (its clock's
+    /// offset); 0 with kSender.
+    std::int64_t clock_shift_periods = 0;
     std::uint64_t bytes = 0;       ///< message bytes of the merged frames
     std::uint64_t points = 0;      ///< finite points of the merged frames
     double filter_ms = 0.0;        ///< sum of the senders' filter times
@@ -104,6 +135,9 @@ struct MergerReport {
     std::uint64_t rejected_peers = 0;
     std::uint64_t instants_complete = 0;  ///< instants released with every camera
     std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
+    /// Complete instants with at least one reduced (catch-up) frame: complete at reduced density
+    /// rather than partial.
+    std::uint64_t instants_reduced = 0;
     std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
     double seconds = 0.0;                 ///< wall time of the run (RunMerger)
     double assemble_ms = 0.0;             ///< sum over released instants of their cloud assembly
@@ -147,8 +181,11 @@ class Merger {
         std::int64_t first_arrival_ns = 0;
         std::map<std::uint32_t, DecodedFrame> frames;  ///< depth-coded frames not back-projected
         double bytes = 0.0;                            ///< of the frames' buffers
+        std::map<std::uint32_t, std::vector<std::uint8_t>> messages;  ///< with keep_messages
     };
-    std::vector<MergedInstant> File(DecodedFrame&& decoded, double decode_ms, std::int64_t now_ns);
+    std::vector<MergedInstant> File(DecodedFrame&& decoded, double decode_ms,
+                                    const std::pair<const std::uint8_t*, std::size_t>& message,
+                                    std::int64_t now_ns);
     std::vector<MergedInstant> MakeRoom(double bytes, bool new_instant, std::int64_t now_ns);
     DecodedFrame TakeSpare();
     void GiveBack(DecodedFrame&& frame);
@@ -158,6 +195,7 @@ class Merger {
                           bool mark_absent);
     bool IsComplete(const Pending& pending) const;
     CameraStats& StatsOf(std::uint32_t camera);
+    std::int64_t ClockShift(std::uint32_t camera, double skew_ms);
 
     MergerParams params_;
     MergerReport report_;
@@ -167,6 +205,8 @@ class Merger {
     std::set<std::uint32_t> finished_;
     bool released_any_ = false;
     std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
+    /// MergeClock::kMerger: each camera's latest skews, ms, oldest first.
+    std::map<std::uint32_t, std::vector<double>> recent_skews_ms_;
     std::vector<DecodedFrame> spare_frames_;  ///< decode buffers of released frames
     std::vector<std::vector<Eigen::Vector3f>> spare_clouds_;  ///< recycled instants' clouds
 };
@@ -215,6 +255,16 @@ MergerReport RunMerger(const MergerRunParams& params,
                        const std::function<void(const MergedInstant&)>& on_release,
                        const std::atomic<bool>* stop = nullptr);
 
+/// What a sender does when its processing overran and capture periods went by without a frame.
+enum class BehindPolicy {
+    /// Skip them: those instants lack this camera and the merger releases them partial.
+    kSkip,
+    /// Send the latest missed ones (SenderParams::max_catch_up) at once, each at half the
+    /// resolution each way (every other pixel of every other row: a quarter of the points and
+    /// about a quarter of the work) and marked reduced; their instants can still complete.
+    kCatchUpReduced,
+};
+
 /// A sender process's work: one camera.
 struct SenderParams {
     std::string connect = "tcp://127.0.0.1:5555";  ///< merger address
@@ -229,6 +279,13 @@ struct SenderParams {
     CodecParams codec;                                            ///< compression
     Eigen::Isometry3f pose = Eigen::Isometry3f::Identity();       ///< camera → common frame
     int send_queue = 4;  ///< ZeroMQ send high-water mark, frames; a full queue drops the frame
+    BehindPolicy behind = BehindPolicy::kSkip;  ///< missed capture periods
+    /// kCatchUpReduced: missed periods caught up per overrun at most (>= 1); older ones are
+    /// skipped, their instants being about to time out at the merger anyway.
+    std::uint64_t max_catch_up = 3;
+    /// Fault injection: this sender's clock runs this far ahead of the system clock, ms, as
+    /// another host's would (its instants and capture times shift with it).
+    double clock_offset_ms = 0.0;
     /// Fault injection: after this many frames, stop acquiring for `stall_s` (0 = never).
     std::uint64_t stall_after = 0;
     double stall_s = 0.0;  ///< length of the stall, s
@@ -247,6 +304,9 @@ struct SenderReport {
     std::uint64_t sent = 0;      ///< frames handed to ZeroMQ
     std::uint64_t dropped = 0;   ///< frames dropped because the send queue was full
     std::uint64_t missed_periods = 0;  ///< capture periods skipped because processing overran
+    /// Missed capture periods sent anyway at reduced density (BehindPolicy::kCatchUpReduced);
+    /// not counted in missed_periods.
+    std::uint64_t caught_up = 0;
     /// Capture periods between SenderParams::start_ns and the sender's first instant (it was
     /// ready only after its rig's start).
     std::uint64_t late_start_periods = 0;
