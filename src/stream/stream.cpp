@@ -127,23 +127,29 @@ CameraStats& Merger::StatsOf(std::uint32_t camera) {
     throw InputError("stream.merge: unknown camera, got " + std::to_string(camera));
 }
 
-std::int64_t Merger::ClockShift(std::uint32_t camera, double skew_ms) {
-    // A median over recent frames: one frame queued long, or one stamped far ahead, moves it not.
+std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew_ms) {
+    // A skew is the clock offset minus the frame's delay (processing, queueing, transport), so
+    // the least delayed frames tell the offset best: the second largest skew of the window,
+    // which one far-future frame does not move. Known from the third frame on; it changes only
+    // when the estimate leaves it by 3/4 period, so that a delay jitter around half a period
+    // does not make it flap.
     constexpr std::size_t kWindow = 15;
     std::vector<double>& recent = recent_skews_ms_[camera];
     if (recent.size() == kWindow) recent.erase(recent.begin());
     recent.push_back(skew_ms);
-    std::vector<double> sorted = recent;
-    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-    const double period_ms = double(InstantPeriodNs(params_.fps)) * 1e-6;
-    const auto shift = static_cast<std::int64_t>(std::llround(sorted[sorted.size() / 2] / period_ms));
     CameraStats& stats = StatsOf(camera);
-    if (shift != stats.clock_shift_periods) {
-        report_.events.push_back("camera " + std::to_string(camera) + " clock " +
-                                 std::to_string(shift) +
-                                 " periods off the merger's: its instants shifted by as many");
-        stats.clock_shift_periods = shift;
+    if (recent.size() < 3) return std::nullopt;
+    std::vector<double> sorted = recent;
+    std::nth_element(sorted.begin(), sorted.end() - 2, sorted.end());
+    const double periods = sorted[sorted.size() - 2] / (double(InstantPeriodNs(params_.fps)) * 1e-6);
+    if (std::abs(periods - double(stats.clock_shift_periods)) <= 0.75) {
+        return stats.clock_shift_periods;
     }
+    const auto shift = static_cast<std::int64_t>(std::llround(periods));
+    report_.events.push_back("camera " + std::to_string(camera) + " clock " +
+                             std::to_string(shift) +
+                             " periods off the merger's: its instants shifted by as many");
+    stats.clock_shift_periods = shift;
     return shift;
 }
 
@@ -222,9 +228,11 @@ std::vector<MergedInstant> Merger::File(
     const double skew_ms = (double(sequence) * double(period_ns) - double(now_ns)) * 1e-6;
     double merger_skew_ms = skew_ms;
     if (params_.clock == MergeClock::kMerger) {
-        const std::int64_t shift = ClockShift(camera, skew_ms);
-        if (shift > 0 && std::uint64_t(shift) > sequence) {
-            ++stats.skewed;  // an instant before the epoch on the merger's clock
+        const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms);
+        const std::int64_t shift = estimated.value_or(0);
+        if (!estimated || (shift > 0 && std::uint64_t(shift) > sequence)) {
+            // Before its clock is known, or an instant before the epoch on the merger's clock.
+            ++stats.skewed;
             GiveBack(std::move(decoded));
             return {};
         }

@@ -176,7 +176,7 @@ TEST(MergerClock, TheMergersClockBringsCamerasWithOffsetClocksIntoOneInstant) {
                 for (auto& instant : merger.Poll(now + camera * 1000)) released.push_back(std::move(instant));
                 for (const auto& instant : released) {
                     complete += instant.complete;
-                    if (clock == MergeClock::kMerger) {
+                    if (clock == MergeClock::kMerger && instant.complete) {
                         EXPECT_EQ(instant.sequence, first + k);
                     }
                 }
@@ -186,7 +186,9 @@ TEST(MergerClock, TheMergersClockBringsCamerasWithOffsetClocksIntoOneInstant) {
         if (clock == MergeClock::kSender) {
             EXPECT_EQ(complete, 0u);
         } else {
-            EXPECT_EQ(complete, 30u);
+            // Camera 1's first two frames only measure its clock.
+            EXPECT_EQ(complete, 28u);
+            EXPECT_EQ(report.cameras[1].skewed, 2u);
             EXPECT_EQ(report.cameras[0].clock_shift_periods, 0);
             EXPECT_EQ(report.cameras[1].clock_shift_periods, 7);
             // The raw skew keeps showing the offset: 7 periods + 1 ms ahead, 1 µs later arrival.
@@ -208,8 +210,9 @@ TEST(MergerClock, OneFarFutureFrameDoesNotMoveTheEstimate) {
         merger.Accept(m.data(), m.size(), now);
     }
     EXPECT_EQ(merger.report().cameras[0].clock_shift_periods, 0);
-    EXPECT_EQ(merger.report().cameras[0].skewed, 1u);
-    EXPECT_EQ(merger.report().instants_complete, 9u);
+    // The first two frames measure the clock; the far-future one is refused.
+    EXPECT_EQ(merger.report().cameras[0].skewed, 3u);
+    EXPECT_EQ(merger.report().instants_complete, 7u);
 }
 
 TEST(Merger, ReducedFramesCompleteTheirInstantAndAreCounted) {

@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <optional>
 #include <set>
 #include <string>
 #include <utility>
@@ -24,10 +25,12 @@ enum class MergeClock {
     /// agree, e.g. by PTP/NTP, or one host).
     kSender,
     /// The merger's: each camera's instants are shifted by the whole periods of its clock's
-    /// offset, estimated as the median of the skews (instant start − merger clock at arrival) of
-    /// its last 15 frames, rounded to periods; frames of hosts whose clocks disagree by any
-    /// amount still meet in one instant. The transport delay counts into the estimate, so it
-    /// must stay under half a period (17 ms at 30 fps) beside the offset's fraction of one.
+    /// offset, estimated from its third frame on as the second largest skew (instant start −
+    /// merger clock at arrival = offset − delay) of its last 15 frames, rounded to periods and
+    /// changed only when the estimate moves 3/4 period away; frames of hosts whose clocks
+    /// disagree by any amount still meet in one instant. The least delay counts into the
+    /// estimate, so it must stay well under half a period (17 ms at 30 fps). A camera's first
+    /// two frames only measure its clock: they are refused, counted as CameraStats::skewed.
     kMerger,
 };
 
@@ -195,7 +198,7 @@ class Merger {
                           bool mark_absent);
     bool IsComplete(const Pending& pending) const;
     CameraStats& StatsOf(std::uint32_t camera);
-    std::int64_t ClockShift(std::uint32_t camera, double skew_ms);
+    std::optional<std::int64_t> ClockShift(std::uint32_t camera, double skew_ms);
 
     MergerParams params_;
     MergerReport report_;
@@ -205,7 +208,7 @@ class Merger {
     std::set<std::uint32_t> finished_;
     bool released_any_ = false;
     std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
-    /// MergeClock::kMerger: each camera's latest skews, ms, oldest first.
+    /// MergeClock::kMerger: each camera's latest skews, ms, oldest first (ClockShift).
     std::map<std::uint32_t, std::vector<double>> recent_skews_ms_;
     std::vector<DecodedFrame> spare_frames_;  ///< decode buffers of released frames
     std::vector<std::vector<Eigen::Vector3f>> spare_clouds_;  ///< recycled instants' clouds
