@@ -129,11 +129,12 @@ CameraStats& Merger::StatsOf(std::uint32_t camera) {
 
 std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew_ms) {
     // A skew is the clock offset minus the frame's delay (processing, queueing, transport), so
-    // the least delayed frames tell the offset best: the second largest skew of the window,
-    // which one far-future frame does not move. Known from the third frame on; it changes only
-    // when the estimate leaves it by 3/4 period, so that a delay jitter around half a period
-    // does not make it flap.
-    constexpr std::size_t kWindow = 15;
+    // the least delayed frames tell the offset best: the second largest skew of the last 5 s
+    // (at 30 fps; a queue that builds up under load must not pass for a clock that slows), which
+    // one far-future frame does not move. Known from the third frame on; it changes only when
+    // the estimate leaves it by 3/4 period, so that a delay jitter around half a period does not
+    // make it flap.
+    constexpr std::size_t kWindow = 150;
     std::vector<double>& recent = recent_skews_ms_[camera];
     if (recent.size() == kWindow) recent.erase(recent.begin());
     recent.push_back(skew_ms);

@@ -26,7 +26,7 @@ enum class MergeClock {
     kSender,
     /// The merger's: each camera's instants are shifted by the whole periods of its clock's
     /// offset, estimated from its third frame on as the second largest skew (instant start −
-    /// merger clock at arrival = offset − delay) of its last 15 frames, rounded to periods and
+    /// merger clock at arrival = offset − delay) of its last 150 frames, rounded to periods and
     /// changed only when the estimate moves 3/4 period away; frames of hosts whose clocks
     /// disagree by any amount still meet in one instant. The least delay counts into the
     /// estimate, so it must stay well under half a period (17 ms at 30 fps). A camera's first
