@@ -1,3 +1,5 @@
+add_subdirectory(core)
+add_subdirectory(json)
 add_subdirectory(io)
 add_subdirectory(plot)
 add_subdirectory(map)

@@ -49,3 +49,15 @@ add_test(NAME PublicHeaders.NoThirdPartyIncludes
     COMMAND sh -c "! grep -rnE '^[[:space:]]*#[[:space:]]*include.*(pcl/|embree|OpenMesh|OpenImageIO|nlohmann|tbb/|plplot)' ${PROJECT_SOURCE_DIR}/include")
 add_subdirectory(batch)
 add_subdirectory(cli)
+
+# Module walls (docs/ARCHITECTURE.md): a module's private include root resolves its own detail/
+# headers and no other module's. The first compile is the control: io sees io/detail/.
+set(wall_probe ${CMAKE_CURRENT_BINARY_DIR}/module_wall_probe.cpp)
+file(WRITE ${wall_probe} "#include \"io/detail/binary.h\"\n")
+set(wall_flags -std=c++17 -fsyntax-only -I${PROJECT_SOURCE_DIR}/include -I${PROJECT_BINARY_DIR}/include
+    -isystem ${EIGEN3_INCLUDE_DIR})
+string(REPLACE ";" " " wall_flags "${wall_flags}")
+add_test(NAME ModuleWalls.CrossModuleDetailIncludeIsACompileError
+    COMMAND sh -c "${CMAKE_CXX_COMPILER} ${wall_flags} -I${PROJECT_BINARY_DIR}/private_include/io \
+${wall_probe} && ! ${CMAKE_CXX_COMPILER} ${wall_flags} -I${PROJECT_BINARY_DIR}/private_include/recon \
+-I${PROJECT_BINARY_DIR}/private_include/core ${wall_probe} 2>/dev/null")

@@ -5,6 +5,7 @@
 #include <sstream>
 #include <string>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 
 namespace pipewall::detail {
@@ -52,33 +53,6 @@ FilterResult MakeSelectionResult(const PointCloud& cloud, std::vector<std::uint3
     result.points_out = result.cloud.size();
     result.seconds = SecondsSince(start);
     return result;
-}
-
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-std::string FormatNumber(double value) {
-    std::ostringstream out;
-    out.precision(6);
-    out << value;
-    return out.str();
-}
-
-double PassThroughFieldValue(const Eigen::Vector3f& p, PassThroughField field) {
-    switch (field) {
-        case PassThroughField::kX: return p.x();
-        case PassThroughField::kY: return p.y();
-        case PassThroughField::kZ: return p.z();
-        case PassThroughField::kRadius: return std::hypot(double(p.y()), double(p.z()));
-    }
-    return 0.0;
-}
-
-double SorThreshold::Threshold(double multiplier) const {
-    const double count = static_cast<double>(count_);
-    const double variance = (squared_sum_ - sum_ * sum_ / count) / (count - 1.0);
-    return sum_ / count + multiplier * std::sqrt(variance);
 }
 
 }  // namespace pipewall::detail

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/format.h"
+#include "core/sor_threshold.h"
 #include "filters/detail/filter_support.h"
 #include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"

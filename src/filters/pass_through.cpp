@@ -37,14 +37,24 @@ void PassThroughParams::Validate() const {
     }
 }
 
+double PassThroughFieldValue(const Eigen::Vector3f& p, PassThroughField field) {
+    switch (field) {
+        case PassThroughField::kX: return p.x();
+        case PassThroughField::kY: return p.y();
+        case PassThroughField::kZ: return p.z();
+        case PassThroughField::kRadius: return std::hypot(double(p.y()), double(p.z()));
+    }
+    return 0.0;
+}
+
 FilterResult PassThrough(const PointCloud& cloud, const PassThroughParams& params) {
     const auto start = std::chrono::steady_clock::now();
     params.Validate();
     detail::CheckFilterInput(cloud, kWhere);
     std::vector<std::uint32_t> kept;
     for (std::size_t i = 0; i < cloud.size(); ++i) {
-        const double v = detail::PassThroughFieldValue(cloud.points[i], params.field);
-        if (detail::PassThroughKeeps(params, v)) kept.push_back(static_cast<std::uint32_t>(i));
+        const double v = PassThroughFieldValue(cloud.points[i], params.field);
+        if (PassThroughKeeps(params, v)) kept.push_back(static_cast<std::uint32_t>(i));
     }
     FilterResult result = detail::MakeSelectionResult(cloud, std::move(kept), start);
     std::ostringstream summary;

@@ -9,6 +9,7 @@
 #include <numeric>
 #include <random>
 
+#include "core/format.h"
 #include "filters/detail/filter_support.h"
 #include "filters/detail/kd_tree.h"
 #include "pipewall/error.h"

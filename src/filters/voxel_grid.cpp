@@ -10,6 +10,8 @@
 #include <sstream>
 #include <utility>
 
+#include "core/format.h"
+#include "core/timing.h"
 #include "filters/detail/filter_support.h"
 #include "pipewall/error.h"
 

@@ -481,7 +481,6 @@ double DensityEdge(const std::vector<float>& axial, double lo, double hi, bool a
     int middle_bin = 0;
     for (double below = counts[0]; below < 0.5 * double(axial.size()); below += counts[++middle_bin]) {
     }
-    const double middle = lo + (middle_bin + 0.5) * coarse;
     const int step = at_start ? -1 : 1;
     const auto dense = [&](int bin) {
         return bin >= 0 && bin < kCoarse && counts[bin] >= 0.25 * typical;

@@ -20,7 +20,6 @@ pipewall_add_module(map
         compare.cpp
         crop_map.cpp
         map_image_io.cpp
-        detail/nan_regions.cpp
-        detail/compare_json.cpp
+        map_regions.cpp
     PUBLIC_DEPS pipewall_io pipewall_plot
-    PRIVATE_DEPS OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)
+    PRIVATE_DEPS OpenImageIO::OpenImageIO pipewall_json)

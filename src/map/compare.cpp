@@ -5,8 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "map/detail/compare_json.h"
-#include "map/detail/format.h"
+#include "core/format.h"
+#include "json/report_json.h"
 #include "pipewall/error.h"
 
 namespace pipewall {

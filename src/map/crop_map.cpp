@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "map/detail/format.h"
+#include "core/format.h"
 #include "pipewall/error.h"
 
 namespace pipewall {

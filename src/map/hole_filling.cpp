@@ -5,8 +5,8 @@
 #include <limits>
 #include <vector>
 
-#include "map/detail/format.h"
-#include "map/detail/nan_regions.h"
+#include "core/format.h"
+#include "pipewall/map/map_regions.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -68,7 +68,7 @@ double RegionDiameter(const MapGrid& grid, const std::vector<std::size_t>& pixel
 float NeighbourMean(const MapGrid& grid, const std::vector<float>& layer, std::size_t p) {
     double weighted = 0.0;
     double weights = 0.0;
-    detail::ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
+    ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
                              static_cast<int>(p % grid.n_theta), [&](std::size_t q, double k) {
                                  if (std::isfinite(layer[q])) {
                                      weighted += k * layer[q];
@@ -88,7 +88,7 @@ void SetFilledSigma(ThicknessMap& map, const std::vector<std::size_t>& region) {
     std::size_t ring = 0;
     std::vector<std::size_t> seen;
     for (const std::size_t p : region) {
-        detail::ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
+        ForEachNeighbour(grid, static_cast<int>(p / grid.n_theta),
                                  static_cast<int>(p % grid.n_theta), [&](std::size_t q, double) {
             if (map.filled[q] || !std::isfinite(map.thickness[q]) || !std::isfinite(map.sigma[q]))
                 return;
@@ -147,7 +147,7 @@ HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
     const double radius = ReferenceRadius(map, params);
     if (map.filled.empty()) map.filled.assign(grid.size(), 0);
 
-    const detail::NanRegions regions = detail::LabelNanRegions(grid, map.thickness);
+    const MapRegions regions = LabelNanRegions(grid, map.thickness);
     HoleFillReport report;
     report.holes_total = regions.pixels.size();
 

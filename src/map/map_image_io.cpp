@@ -14,7 +14,7 @@
 #include <functional>
 #include <type_traits>
 
-#include "map/detail/format.h"
+#include "core/format.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/memory_limit.h"

@@ -7,7 +7,7 @@
 #include <set>
 #include <sstream>
 
-#include "map/detail/nan_regions.h"
+#include "pipewall/map/map_regions.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -124,7 +124,7 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
         if (std::isnan(outer_typical[j])) outer_typical[j] = outer_overall;
     }
     const auto loss = [&](std::size_t k) { return report.nominal - double(map.thickness[k]); };
-    const detail::NanRegions regions = detail::LabelRegions(g, [&](std::size_t k) {
+    const MapRegions regions = LabelRegions(g, [&](std::size_t k) {
         return std::isfinite(map.thickness[k]) && loss(k) > params.threshold;
     });
     for (const std::vector<std::size_t>& pixels : regions.pixels) {

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <string>
 
-#include "map/detail/format.h"
-#include "map/detail/nan_regions.h"
+#include "core/format.h"
+#include "pipewall/map/map_regions.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -131,7 +131,7 @@ MapStats ComputeMapStats(const ThicknessMap& map) {
         stats.mean = sum / static_cast<double>(stats.finite);
         stats.max = hi;
     }
-    stats.hole_count = detail::LabelNanRegions(map.grid, map.thickness).pixels.size();
+    stats.hole_count = LabelNanRegions(map.grid, map.thickness).pixels.size();
     return stats;
 }
 

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "io/detail/geometry_checks.h"
+#include "core/finite_check.h"
 #include "pipewall/error.h"
 
 namespace pipewall {

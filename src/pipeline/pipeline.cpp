@@ -6,7 +6,8 @@
 #include <optional>
 #include <nlohmann/json.hpp>
 
-#include "map/detail/compare_json.h"
+#include "core/timing.h"
+#include "json/report_json.h"
 #include "pipeline/detail/json_config.h"
 #include "pipeline/detail/scale_guard.h"
 #include "pipewall/error.h"
@@ -18,6 +19,7 @@
 #include "pipewall/map/metal_loss.h"
 #include "pipewall/measure/normal_thickness.h"
 #include "pipewall/recon/coverage.h"
+#include "pipewall/recon/mesh_cleanup.h"
 #include "pipewall/recon/uncertainty.h"
 #include "pipewall/report/html_report.h"
 #include "pipewall/map/map_image_io.h"
@@ -36,10 +38,6 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-    return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // FNV-1a: stable across compilers and runs, unlike std::hash, so the hash in a map's header
 // identifies the config that made it.
@@ -65,6 +63,21 @@ json StatsJson(const MapStats& s) {
             {"mean", NumberOrNull(s.mean)},
             {"max", NumberOrNull(s.max)},
             {"hole_count", s.hole_count}};
+}
+
+// A wall mesh's size and shape: boundary_loops counts its holes (plus its two open ends) as the
+// half-edge structure sees them; non_manifold_triangles, those it cannot hold.
+json MeshTopologyJson(const TriangleMesh& mesh) {
+    const auto start = Clock::now();
+    const MeshTopology topology = AnalyzeTopology(mesh);
+    return {{"seconds", detail::SecondsSince(start)},
+            {"vertices", mesh.vertices.size()},
+            {"triangles", mesh.triangles.size()},
+            {"components", topology.components},
+            {"boundary_loops", topology.boundary_loops},
+            {"boundary_edges", topology.boundary_edges},
+            {"non_manifold_edges", topology.non_manifold_edges},
+            {"non_manifold_triangles", topology.non_manifold_triangles}};
 }
 
 json ProvenanceCountsJson(const PixelProvenance& counts) {
@@ -359,7 +372,7 @@ Measured MeasureWithEmbree(const PreparedWalls& walls, const MapGrid& grid) {
     MeasureReport report;
     Measured m;
     m.map = MeasureThickness(*caster, grid, &report);
-    m.stage = MeasureStageJson("measure.embree", SecondsSince(start), report);
+    m.stage = MeasureStageJson("measure.embree", detail::SecondsSince(start), report);
     return m;
 }
 
@@ -414,7 +427,7 @@ Measured MeasureWithOctree(const PipelineConfig& config, const PreparedWalls& wa
     MeasureReport report;
     Measured m;
     m.map = ThicknessFromHits(grid, hits, caster.name(), &report);
-    const double seconds = SecondsSince(start);
+    const double seconds = detail::SecondsSince(start);
     report.seconds = seconds;
     report.rays_per_second = seconds > 0 ? report.rays / seconds : 0.0;
     m.stage = MeasureStageJson("measure.octree", seconds, report);
@@ -423,12 +436,7 @@ Measured MeasureWithOctree(const PipelineConfig& config, const PreparedWalls& wa
         measurement.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
     m.stage["cloud_points"] = cloud.size();
     if (!upsampling.is_null()) m.stage["upsampling"] = upsampling;
-    m.stage["leaf_count"] = stats.leaf_count;
-    m.stage["branch_count"] = stats.branch_count;
-    m.stage["max_possible_intersections"] = stats.max_possible_intersections;
-    m.stage["voxel2_count"] = stats.voxel2_count;
-    m.stage["zero_count"] = stats.zero_count;
-    m.stage["other_count"] = stats.other_count;
+    m.stage.update(detail::OctreeStatsToJson(stats));
     return m;
 }
 
@@ -540,7 +548,7 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         read_mesh(inputs[0], walls.inner);
         read_mesh(inputs[1], walls.outer);
     }
-    walls.read_seconds = SecondsSince(t);
+    walls.read_seconds = detail::SecondsSince(t);
 
     if (progress) progress("frame", 0.0);
     const auto t_frame = Clock::now();
@@ -571,7 +579,7 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     for (std::size_t i = 0; i < meshes.size(); ++i) {
         meshes[i]->vertices = ToPipeFrame(meshes[i]->vertices, mesh_origins[i], walls.frame);
     }
-    walls.frame_seconds = SecondsSince(t_frame);
+    walls.frame_seconds = detail::SecondsSince(t_frame);
     if (progress) progress("frame", 1.0);
     // The map and the meshes are sized by the settings; both are estimated here, before the
     // filters, the reconstruction and the rays, so that a run too large for the machine stops
@@ -621,7 +629,7 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
             return ReconstructWalls(walls.filtered, config.reconstruction, progress, upsample);
         });
     }
-    walls.reconstruction_seconds = SecondsSince(t_recon);
+    walls.reconstruction_seconds = detail::SecondsSince(t_recon);
     walls.inner = std::move(walls.reconstruction.inner);
     walls.outer = std::move(walls.reconstruction.outer);
     return walls;
@@ -713,7 +721,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                                  {"kept_small_gaps", masked.kept_small_gaps},
                                  {"inner_uncovered", masked.inner_uncovered},
                                  {"outer_uncovered", masked.outer_uncovered}});
-        stages.push_back({{"stage", "coverage"}, {"seconds", SecondsSince(t)}, {"masked", masked.masked}});
+        stages.push_back({{"stage", "coverage"}, {"seconds", detail::SecondsSince(t)}, {"masked", masked.masked}});
     }
     map.provenance.assign(map.grid.size(), static_cast<std::uint8_t>(PixelSource::kNoData));
     for (std::size_t k = 0; k < map.grid.size(); ++k) {
@@ -736,7 +744,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                               {"outer_noise", NumberOrNull(sigma.outer_noise)},
                               {"median_sigma_measured", NumberOrNull(sigma.median_sigma)},
                               {"pixels", sigma.pixels}});
-        stages.push_back({{"stage", "sigma"}, {"seconds", SecondsSince(t)}});
+        stages.push_back({{"stage", "sigma"}, {"seconds", detail::SecondsSince(t)}});
     }
     const bool normal_thickness = config.measurement.normal_thickness && walls.both.empty();
     if (normal_thickness) {
@@ -744,7 +752,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         progress("normal thickness", 0.0);
         map.normal_thickness = NormalThickness(map, walls.outer);
         progress("normal thickness", 1.0);
-        stages.push_back({{"stage", "normal_thickness"}, {"seconds", SecondsSince(t)}});
+        stages.push_back({{"stage", "normal_thickness"}, {"seconds", detail::SecondsSince(t)}});
     }
     // Octree against exact mesh intersection, on measured pixels only (before hole filling).
     std::optional<MapComparison> octree_vs_embree;
@@ -766,7 +774,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                              {"holes_filled", fill.holes_filled},
                              {"pixels_filled", fill.pixels_filled},
                              {"iterations", fill.iterations}});
-        stages.push_back({{"stage", "hole_filling"}, {"seconds", SecondsSince(t)}});
+        stages.push_back({{"stage", "hole_filling"}, {"seconds", detail::SecondsSince(t)}});
     }
     const MapStats after = ComputeMapStats(map);
     for (std::size_t k = 0; k < map.grid.size(); ++k)
@@ -778,7 +786,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         t = Clock::now();
         metal_loss = AnalyseMetalLoss(map, config.metal_loss);
         metal_loss_summary.update(MetalLossSummaryJson(*metal_loss));
-        stages.push_back({{"stage", "metal_loss"}, {"seconds", SecondsSince(t)}});
+        stages.push_back({{"stage", "metal_loss"}, {"seconds", detail::SecondsSince(t)}});
     }
 
     const std::string config_json = PipelineConfigJson(config);
@@ -882,18 +890,19 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         octree_summary["thickness_octree"] = octree_path;
         octree_summary["difference"] = difference_path;
     }
-    if (config.output.meshes) {
-        const auto stage_mesh = [&](const std::string& name, const TriangleMesh& mesh) {
-            const std::string path = (out / name).string();
-            outputs.Stage(path, [&](const std::string& tmp) { WriteMesh(tmp, mesh); });
-            report.mesh_paths.push_back(path);
-        };
-        if (!walls.both.empty()) {
-            stage_mesh("walls.ply", walls.both);
-        } else {
-            stage_mesh("inner_wall.ply", walls.inner);
-            stage_mesh("outer_wall.ply", walls.outer);
-        }
+    json wall_meshes = json::object();
+    const auto describe_mesh = [&](const std::string& name, const TriangleMesh& mesh) {
+        wall_meshes[name] = MeshTopologyJson(mesh);
+        if (!config.output.meshes) return;
+        const std::string path = (out / (name + ".ply")).string();
+        outputs.Stage(path, [&](const std::string& tmp) { WriteMesh(tmp, mesh); });
+        report.mesh_paths.push_back(path);
+    };
+    if (!walls.both.empty()) {
+        describe_mesh("walls", walls.both);
+    } else {
+        describe_mesh("inner_wall", walls.inner);
+        describe_mesh("outer_wall", walls.outer);
     }
 
     const auto stage_points = [&](const std::string& name, const PointCloud& points) {
@@ -919,12 +928,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"warnings", walls.warnings},
         {"config", json::parse(config_json)},
         {"config_hash", map.metadata["config_hash"]},
-        {"grid",
-         {{"x_start", grid.x_start},
-          {"dx", grid.dx},
-          {"n_x", grid.n_x},
-          {"n_theta", grid.n_theta},
-          {"dtheta_deg", grid.dtheta() * 180.0 / M_PI}}},
+        {"grid", detail::MapGridToJson(grid)},
         {"scale_estimate", detail::ScaleEstimateJson(scale)},
         {"stages", stages},
         {"coverage", coverage_summary},
@@ -936,13 +940,14 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         {"metal_loss", metal_loss_summary},
         {"map_before_filling", StatsJson(before)},
         {"map_after_filling", StatsJson(after)},
+        {"wall_meshes", wall_meshes},
         {"outputs",
          {{"thickness_map", report.map_path},
           {"thickness_png", report.png_path},
           {"metal_loss", metal_loss_outputs},
           {"meshes", report.mesh_paths},
           {"wall_points", report.point_paths}}},
-        {"seconds_total", SecondsSince(run_start)},
+        {"seconds_total", detail::SecondsSince(run_start)},
         {"provenance", ProvenanceJson(options.inputs, wall_start)},
     };
     if (config.output.report) {

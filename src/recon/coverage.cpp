@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "pipewall/error.h"
-#include "map/detail/nan_regions.h"
+#include "pipewall/map/map_regions.h"
 #include "recon/detail/knn.h"
 #include "recon/detail/point_grid.h"
 #include "recon/detail/wall_hits.h"
@@ -192,7 +192,7 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     }
     const double pixel_area =
         g.dx * g.dtheta() * (radius_count ? radius_sum / radius_count : 0.0);
-    const detail::NanRegions regions = detail::LabelNanRegions(g, candidate);
+    const MapRegions regions = LabelNanRegions(g, candidate);
     std::size_t masked = 0, kept = 0;
     for (const auto& region : regions.pixels) {
         const bool is_hole = region.size() * pixel_area >= min_area;

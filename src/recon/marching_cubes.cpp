@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "recon/detail/mc_tables.h"
 #include "recon/detail/str.h"
@@ -417,10 +418,6 @@ class BlockPolygoniser {
     BlockOutput* out_ = nullptr;
 };
 
-double SecondsSince(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 }  // namespace
 
 void MarchingCubesParams::Validate() const {
@@ -513,7 +510,7 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field, const Marching
         report.extrapolated_corners += outputs[b].extrapolated;
         report.non_finite_values += outputs[b].non_finite;
     }
-    report.extract_seconds = SecondsSince(t_start);
+    report.extract_seconds = detail::SecondsSince(t_start);
 
     // Welding: a grid edge always yields the same bits, so equal keys are equal vertices.
     const auto t_weld = std::chrono::steady_clock::now();
@@ -555,7 +552,7 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field, const Marching
     });
     outputs.clear();
     outputs.shrink_to_fit();
-    report.weld_seconds = SecondsSince(t_weld);
+    report.weld_seconds = detail::SecondsSince(t_weld);
 
     // Projection onto the zero set; a failed or runaway projection keeps the grid position.
     const auto t_project = std::chrono::steady_clock::now();
@@ -581,10 +578,10 @@ MarchingCubesResult ExtractIsoSurface(const ImplicitField& field, const Marching
             failures += local_failures;
         });
     report.projection_failures = failures;
-    report.project_seconds = SecondsSince(t_project);
+    report.project_seconds = detail::SecondsSince(t_project);
     report.vertices = result.mesh.vertices.size();
     report.triangles = result.mesh.triangles.size();
-    report.seconds = SecondsSince(t_start);
+    report.seconds = detail::SecondsSince(t_start);
     return result;
 }
 

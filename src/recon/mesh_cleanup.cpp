@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pipewall/error.h"
+#include "recon/detail/half_edge_mesh.h"
 
 namespace pipewall {
 
@@ -198,6 +199,9 @@ MeshTopology AnalyzeTopology(const TriangleMesh& mesh) {
     }
     std::vector<std::uint32_t> label;
     topo.components = LabelComponents(mesh, label);
+    const detail::HalfEdgeImport half_edges = detail::ToHalfEdgeMesh(mesh);
+    topo.boundary_loops = detail::CountBoundaryLoops(half_edges.mesh);
+    topo.non_manifold_triangles = half_edges.refused_triangles;
     return topo;
 }
 

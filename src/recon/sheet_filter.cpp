@@ -12,6 +12,7 @@
 #include <limits>
 #include <vector>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "recon/detail/str.h"
 
@@ -329,8 +330,7 @@ SheetFilterReport RemoveOffSheetPoints(PointCloud& wall_points, Wall wall,
     report.removed = n - kept;
     wall_points.points.resize(kept);
     if (normals) wall_points.normals.resize(kept);
-    report.seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    report.seconds = detail::SecondsSince(start);
     return report;
 }
 

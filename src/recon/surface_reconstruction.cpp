@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <nanoflann.hpp>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -50,18 +49,14 @@ std::vector<float> LocalSpacings(const detail::KNearest& knn) {
 // returns how many. Vertices stay (CleanMesh drops the unreferenced ones).
 std::size_t TrimFarTriangles(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& samples,
                              const std::vector<float>& spacing, double factor) {
-    using Tree = nanoflann::KDTreeSingleIndexAdaptor<
-        nanoflann::L2_Simple_Adaptor<float, detail::PointsAdaptor, float, std::uint32_t>,
-        detail::PointsAdaptor, 3, std::uint32_t>;
-    detail::PointsAdaptor adaptor{samples};
-    Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+    const detail::PointTree tree(samples, detail::kKnnLeafSize);
     std::vector<char> keep(mesh.vertices.size(), 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh.vertices.size(), 1024),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                           for (std::size_t i = r.begin(); i != r.end(); ++i) {
                               std::uint32_t j = 0;
                               float sq = 0.0f;
-                              tree.knnSearch(mesh.vertices[i].data(), 1, &j, &sq);
+                              tree.Nearest(mesh.vertices[i], 1, &j, &sq);
                               const double limit = factor * spacing[j];
                               keep[i] = static_cast<double>(sq) <= limit * limit;
                           }

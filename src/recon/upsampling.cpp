@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "recon/detail/str.h"
 
@@ -38,10 +39,6 @@ constexpr double kMaxTriangleTheta = M_PI / 4.0;
 
 void Require(bool ok, const char* key, const char* what, double got) {
     if (!ok) throw ConfigError(Str(kWhere, ".", key, ": ", what, ", got ", got));
-}
-
-double SecondsSince(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 // Angle difference wrapped into (−π, π].
@@ -354,7 +351,7 @@ UpsampledWall UpsampleWall(const TriangleMesh& wall_mesh, const RimlsField* fiel
     report.projection_failures = failures;
     report.refined = refined;
     report.points_out = out.points.size();
-    report.seconds = SecondsSince(t_start);
+    report.seconds = detail::SecondsSince(t_start);
     return out;
 }
 

@@ -3,16 +3,13 @@
 #include <chrono>
 #include <cmath>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-    return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 MarchingCubesParams ExtractorParams(const ReconstructionParams& params, double mean_spacing) {
     MarchingCubesParams mc = params.marching_cubes;
@@ -38,12 +35,12 @@ TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const Reconstruction
     report.points = points.size();
     auto t = Clock::now();
     report.normals = EstimateWallNormals(points, wall, params.normals);
-    report.normals_seconds = SecondsSince(t);
+    report.normals_seconds = detail::SecondsSince(t);
     report_progress(0.1);
 
     t = Clock::now();
     const RimlsField field(points, params.rimls);
-    report.field_seconds = SecondsSince(t);
+    report.field_seconds = detail::SecondsSince(t);
     report.mean_spacing = field.mean_spacing();
     report.mean_h = field.mean_h();
 
@@ -118,7 +115,7 @@ WallReconstruction ReconstructWalls(const PointCloud& filtered, const Reconstruc
     labels.labels.clear();
     labels.labels.shrink_to_fit();
     result.labels_summary = std::move(labels);
-    result.classify_seconds = SecondsSince(t);
+    result.classify_seconds = detail::SecondsSince(t);
     if (progress) progress("classify", 1.0);
 
     ReconstructBothWalls(result, params, progress, upsampling);

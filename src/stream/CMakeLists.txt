@@ -5,12 +5,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(PIPEWALL_ZMQ REQUIRED IMPORTED_TARGET GLOBAL libzmq)
 pkg_check_modules(PIPEWALL_ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(PIPEWALL_ZLIB REQUIRED IMPORTED_TARGET zlib)
-find_package(nanoflann REQUIRED)
 
 pipewall_add_module(stream
     SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
     PUBLIC_DEPS pipewall_filters
-    PRIVATE_DEPS PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB nanoflann::nanoflann
+    PRIVATE_DEPS PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
                  TBB::tbb
                  OpenImageIO::OpenImageIO pcl_common pcl_filters pcl_search pcl_kdtree
                  $<TARGET_LINKER_FILE:pcl_io>)

@@ -22,8 +22,9 @@
 #include <immintrin.h>
 #endif
 
-#include "filters/detail/filter_support.h"
-#include "filters/detail/kd_tree.h"
+#include "core/kd_tree.h"
+#include "core/sor_threshold.h"
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "stream/detail/window_kernels.h"
 
@@ -1169,8 +1170,8 @@ FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& param
         RunPcl(frame, params, result);
     } else if (const auto* pass = std::get_if<PassThroughParams>(&params)) {
         MaskFrame(frame, result, [&](std::size_t pixel) {
-            return detail::PassThroughKeeps(
-                *pass, detail::PassThroughFieldValue(frame.points[pixel], pass->field));
+            return PassThroughKeeps(
+                *pass, PassThroughFieldValue(frame.points[pixel], pass->field));
         });
     } else if (const auto* voxel = std::get_if<VoxelGridParams>(&params)) {
         RunVoxelGrid(frame, *voxel, result);

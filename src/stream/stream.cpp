@@ -13,7 +13,6 @@
 #include <sstream>
 #include <thread>
 
-#include "filters/detail/filter_support.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -639,7 +638,7 @@ void PassDepth(const DepthImage& in, const Frame& header,
         for (std::size_t i = 0; i < out.depth_mm.size(); ++i) {
             const std::uint16_t d = from[i];
             valid += d != 0;
-            out.depth_mm[i] = d != 0 && detail::PassThroughKeeps(pass, d) ? d : 0;
+            out.depth_mm[i] = d != 0 && PassThroughKeeps(pass, d) ? d : 0;
         }
         if (valid == 0) {
             // FilterFrame's error for a frame without points.

@@ -10,6 +10,7 @@
 #include <tuple>
 #include <utility>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "pipewall/map/crop_map.h"
 #include "pipewall/map/map_image_io.h"
@@ -23,10 +24,6 @@ namespace pipewall {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-    return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 std::string Num(double value) {
     char buffer[40];
@@ -291,7 +288,7 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
         if (!spacing_fixed || upsampled_spacing == 0.0) {
             const auto t = Clock::now();
             std::tie(upsampled, upsampled_spacing) = upsample(v);
-            upsampling_seconds = SecondsSince(t);
+            upsampling_seconds = detail::SecondsSince(t);
         }
         for (const auto& [kind, cloud] : clouds) {
             SweepRow row;
@@ -308,10 +305,10 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
             octree_params.parallel = params.parallel;
             auto t = Clock::now();
             const OctreeRayCaster caster(*cloud, octree_params);
-            row.build_seconds = SecondsSince(t);
+            row.build_seconds = detail::SecondsSince(t);
             t = Clock::now();
             std::vector<RadialHit> hits = caster.CastRadial(grid);
-            row.cast_seconds = SecondsSince(t);
+            row.cast_seconds = detail::SecondsSince(t);
             row.rays_per_second =
                 row.cast_seconds > 0.0 ? static_cast<double>(hits.size()) / row.cast_seconds : 0.0;
             row.octree = ComputeOctreeStats(caster, hits);

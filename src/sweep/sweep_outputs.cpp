@@ -5,7 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "map/detail/compare_json.h"
+#include "json/report_json.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/plot/line_plot.h"
@@ -107,22 +107,13 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
     }
     json rows = json::array();
     for (const SweepRow& r : result.rows) {
-        const OctreeStats& o = r.octree;
         json row = {{"v", r.voxel_resolution},
                     {"cloud", SweepCloudName(r.cloud)},
                     {"cloud_points", r.cloud_points},
                     {"upsampling_spacing", r.upsampling_spacing},
                     {"upsampling_seconds", r.upsampling_seconds},
                     {"grid", detail::MapGridToJson(r.grid)},
-                    {"octree",
-                     {{"leaf_count", o.leaf_count},
-                      {"branch_count", o.branch_count},
-                      {"max_possible_intersections", o.max_possible_intersections},
-                      {"rays", o.rays},
-                      {"voxel2_count", o.voxel2_count},
-                      {"zero_count", o.zero_count},
-                      {"other_count", o.other_count},
-                      {"total_intersections", o.total_intersections}}},
+                    {"octree", detail::OctreeStatsToJson(r.octree)},
                     {"coverage", r.coverage},
                     {"vs_mesh", detail::CompareStatsToJson(r.vs_mesh)},
                     {"build_seconds", r.build_seconds},

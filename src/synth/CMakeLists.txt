@@ -2,4 +2,4 @@ pipewall_add_module(synth
     SOURCES pipe_model.cpp sample_scan.cpp tessellate.cpp synth_pipe.cpp synth_report.cpp
         synth_output.cpp
     PUBLIC_DEPS pipewall_map
-    PRIVATE_DEPS pipewall_io TBB::tbb nlohmann_json::nlohmann_json)
+    PRIVATE_DEPS pipewall_io TBB::tbb pipewall_json)

@@ -1,6 +1,7 @@
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
+#include "json/report_json.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "pipewall/version.h"
 
@@ -104,9 +105,13 @@ std::string SynthReportJson(const SynthPipe& pipe) {
     }
     const SynthScan& scan = pipe.scan;
     const MapStats stats = ComputeMapStats(pipe.truth);
-    const MapGrid& grid = pipe.truth.grid;
     std::size_t hole_pixels = 0;
     for (std::uint8_t h : pipe.truth.hole_mask) hole_pixels += h;
+    json truth = detail::MapGridToJson(pipe.truth.grid);
+    truth["thickness_min"] = stats.min;
+    truth["thickness_mean"] = stats.mean;
+    truth["thickness_max"] = stats.max;
+    truth["hole_pixels"] = hole_pixels;
     const json report = {
         {"pipewall_version", kVersion},
         {"units", "mm"},
@@ -135,16 +140,7 @@ std::string SynthReportJson(const SynthPipe& pipe) {
           {"note", "scan.ply (and bore.ply, outside.ply) = pipe_to_scan * pipe frame; walls.ply, "
                    "truth.exr and every length here are in the pipe frame, mm"}}},
         {"sparse_box", {{"min", Vec(scan.sparse_box.min)}, {"max", Vec(scan.sparse_box.max)}}},
-        {"truth",
-         {{"x_start", grid.x_start},
-          {"dx", grid.dx},
-          {"n_x", grid.n_x},
-          {"n_theta", grid.n_theta},
-          {"dtheta_deg", grid.dtheta() * 180.0 / M_PI},
-          {"thickness_min", stats.min},
-          {"thickness_mean", stats.mean},
-          {"thickness_max", stats.max},
-          {"hole_pixels", hole_pixels}}}};
+        {"truth", truth}};
     return report.dump(2) + "\n";
 }
 

@@ -75,6 +75,33 @@ TEST_F(PipelineRun, ExactMeshReproducesAnalyticThicknessWithinTessellationError)
     for (const auto& path : {report.png_path, report.summary_path}) EXPECT_TRUE(fs::exists(path));
 }
 
+TEST_F(PipelineRun, SummaryCountsEachWallMeshsHolesAsBoundaryLoops) {
+    SynthParams p;
+    p.length = 60.0;
+    p.points = 20000;
+    p.holes = 3;  // outer, inner, outer
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const std::string inner = (dir_ / "inner.ply").string();
+    const std::string outer = (dir_ / "outer.ply").string();
+    WriteMesh(inner, pipe.inner_wall);
+    WriteMesh(outer, pipe.outer_wall);
+    RunOptions options;
+    options.inputs = {inner, outer};
+    options.output_dir = (dir_ / "out").string();
+    const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
+    std::ifstream in(report.summary_path);
+    const nlohmann::json meshes = nlohmann::json::parse(in)["wall_meshes"];
+    // Two open ends per wall, plus the wall's own holes.
+    EXPECT_EQ(meshes["inner_wall"]["boundary_loops"], 2 + 1);
+    EXPECT_EQ(meshes["outer_wall"]["boundary_loops"], 2 + 2);
+    for (const char* wall : {"inner_wall", "outer_wall"}) {
+        EXPECT_EQ(meshes[wall]["components"], 1) << wall;
+        EXPECT_EQ(meshes[wall]["non_manifold_triangles"], 0) << wall;
+        EXPECT_EQ(meshes[wall]["non_manifold_edges"], 0) << wall;
+    }
+    EXPECT_EQ(meshes["inner_wall"]["triangles"], pipe.inner_wall.triangles.size());
+}
+
 TEST_F(PipelineRun, HoleFillingFillsOnlySmallHolesAndMarksThem) {
     SynthParams p;
     p.length = 60.0;

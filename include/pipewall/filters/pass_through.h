@@ -28,6 +28,16 @@ struct PassThroughParams {
     void Validate() const;
 };
 
+/// The value a pass-through tests at `p`: one coordinate, or the distance from the x axis, in
+/// double.
+double PassThroughFieldValue(const Eigen::Vector3f& p, PassThroughField field);
+
+/// Whether a pass-through keeps a point whose field value is `value`: inside [min, max], or
+/// outside it when `negative`.
+inline bool PassThroughKeeps(const PassThroughParams& params, double value) {
+    return (value >= params.min && value <= params.max) != params.negative;
+}
+
 /// Keeps the points whose field value lies in [min, max] (or outside it when `negative`), in
 /// input order. The value is evaluated in double. Throws ConfigError on invalid params,
 /// InputError on an empty cloud or a non-finite point. An empty result is not an error.

@@ -67,14 +67,21 @@ struct MeshTopology {
     std::size_t misoriented_edges = 0;
     /// Connected components of triangles (sharing vertices).
     std::size_t components = 0;
+    /// Closed loops of boundary edges in the half-edge structure: one per hole of the surface,
+    /// plus one per open end (an open tube has 2).
+    std::size_t boundary_loops = 0;
+    /// Triangles the half-edge structure cannot hold (a third face on an edge, or two fans
+    /// meeting at a vertex); boundary_loops counts the surface without them.
+    std::size_t non_manifold_triangles = 0;
 
     /// Closed, manifold and consistently oriented.
     bool watertight() const {
-        return boundary_edges == 0 && non_manifold_edges == 0 && misoriented_edges == 0;
+        return boundary_edges == 0 && non_manifold_edges == 0 && misoriented_edges == 0 &&
+               non_manifold_triangles == 0;
     }
 };
 
-/// Counts edges by use and components. Throws InputError for an index out of range.
+/// Counts edges by use, components and boundary loops. Throws InputError for an index out of range.
 MeshTopology AnalyzeTopology(const TriangleMesh& mesh);
 
 }  // namespace pipewall

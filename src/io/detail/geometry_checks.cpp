@@ -16,21 +16,6 @@ std::string Describe(const Eigen::Vector3f& v) {
 
 }  // namespace
 
-InputError NonFiniteError(const std::string& path, const char* what, std::size_t index,
-                          const Eigen::Vector3f& point) {
-    return InputError(path + ": " + what + " " + std::to_string(index) +
-                      " has a non-finite coordinate " + Describe(point));
-}
-
-void CheckFinite(const std::string& path, const std::vector<Eigen::Vector3f>& points,
-                 const char* what) {
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        if (!points[i].allFinite()) {
-            throw NonFiniteError(path, what, i, points[i]);
-        }
-    }
-}
-
 void NormalizeNormals(const std::string& path, std::vector<Eigen::Vector3f>& normals) {
     // Files store normals rounded to float; only renormalise the ones visibly off unit length
     // so that a write/read round trip keeps the exact values.

@@ -5,18 +5,9 @@
 #include <string>
 #include <vector>
 
-#include "pipewall/error.h"
+#include "core/finite_check.h"
 
 namespace pipewall::detail {
-
-/// The InputError for point `index` of `path` holding a non-finite coordinate.
-InputError NonFiniteError(const std::string& path, const char* what, std::size_t index,
-                          const Eigen::Vector3f& point);
-
-/// Throws InputError "<path>: <what> <i> has a non-finite coordinate (x y z)" for the first
-/// point with a NaN or Inf coordinate.
-void CheckFinite(const std::string& path, const std::vector<Eigen::Vector3f>& points,
-                 const char* what);
 
 /// Makes `normals` unit length. Throws InputError naming the point for a normal that is
 /// non-finite or zero, since PointCloud promises one unit vector per point.

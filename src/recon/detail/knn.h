@@ -6,8 +6,9 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cstdint>
-#include <nanoflann.hpp>
 #include <vector>
+
+#include "core/kd_tree.h"
 
 namespace pipewall::detail {
 
@@ -23,36 +24,23 @@ struct KNearest {
     const std::uint32_t* Row(std::size_t i) const { return indices.data() + i * k; }
 };
 
-/// nanoflann's view of a point vector.
-struct PointsAdaptor {
-    const std::vector<Eigen::Vector3f>& pts;
-    std::size_t kdtree_get_point_count() const { return pts.size(); }
-    float kdtree_get_pt(std::uint32_t i, std::size_t d) const { return pts[i][d]; }
-    template <class Box>
-    bool kdtree_get_bbox(Box&) const {
-        return false;
-    }
-};
+/// Leaf size of the reconstruction's trees, which answer all-points k-NN batches.
+inline constexpr std::size_t kKnnLeafSize = 16;
 
 /// Finds the k nearest neighbours (self included) of every point with a nanoflann kd-tree, in
 /// parallel; results do not depend on the thread count.
 inline KNearest FindKNearest(const std::vector<Eigen::Vector3f>& points, int k) {
-    using Tree = nanoflann::KDTreeSingleIndexAdaptor<
-        nanoflann::L2_Simple_Adaptor<float, PointsAdaptor, float, std::uint32_t>, PointsAdaptor, 3,
-        std::uint32_t>;
-
     KNearest out;
     out.k = static_cast<int>(std::min<std::size_t>(k, points.size()));
     if (out.k == 0) return out;
-    PointsAdaptor adaptor{points};
-    Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+    const PointTree tree(points, kKnnLeafSize);
     out.indices.resize(points.size() * out.k);
     out.sq_dists.resize(points.size() * out.k);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                           for (std::size_t i = range.begin(); i != range.end(); ++i)
-                              tree.knnSearch(points[i].data(), out.k, &out.indices[i * out.k],
-                                             &out.sq_dists[i * out.k]);
+                              tree.Nearest(points[i], out.k, &out.indices[i * out.k],
+                                         &out.sq_dists[i * out.k]);
                       });
     return out;
 }

@@ -4,7 +4,10 @@
 #include <string>
 
 #include "pipewall/map/compare.h"
+#include "pipewall/octree/octree_ray_caster.h"
 
+// The JSON form of the public report structs that several modules write (map, pipeline, sweep,
+// synth): one ToJson per struct, so a key is spelled once.
 namespace pipewall::detail {
 
 /// `stats` as one JSON object, for every report that carries a comparison (compare command,
@@ -17,5 +20,8 @@ nlohmann::json CompareStatsToJson(const CompareStats& stats, const std::string& 
 
 /// `grid` as one JSON object: x_start, dx, n_x, n_theta, dtheta_deg.
 nlohmann::json MapGridToJson(const MapGrid& grid);
+
+/// `stats` as one JSON object, keyed by the field names (leaf_count, branch_count, ...).
+nlohmann::json OctreeStatsToJson(const OctreeStats& stats);
 
 }  // namespace pipewall::detail

@@ -1,12 +1,12 @@
-#include "map/detail/nan_regions.h"
+#include "pipewall/map/map_regions.h"
 
 #include <algorithm>
 #include <cmath>
 
-namespace pipewall::detail {
+namespace pipewall {
 
-NanRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member) {
-    NanRegions regions;
+MapRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member) {
+    MapRegions regions;
     regions.label.assign(grid.size(), -1);
     std::vector<bool> seen(grid.size(), false);
     std::vector<std::size_t> stack;
@@ -35,8 +35,8 @@ NanRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_
     return regions;
 }
 
-NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values) {
+MapRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values) {
     return LabelRegions(grid, [&](std::size_t k) { return !std::isfinite(values[k]); });
 }
 
-}  // namespace pipewall::detail
+}  // namespace pipewall

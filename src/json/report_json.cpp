@@ -1,4 +1,4 @@
-#include "map/detail/compare_json.h"
+#include "json/report_json.h"
 
 namespace pipewall::detail {
 
@@ -28,6 +28,17 @@ nlohmann::json MapGridToJson(const MapGrid& grid) {
             {"n_x", grid.n_x},
             {"n_theta", grid.n_theta},
             {"dtheta_deg", 360.0 / grid.n_theta}};
+}
+
+nlohmann::json OctreeStatsToJson(const OctreeStats& stats) {
+    return {{"leaf_count", stats.leaf_count},
+            {"branch_count", stats.branch_count},
+            {"max_possible_intersections", stats.max_possible_intersections},
+            {"rays", stats.rays},
+            {"voxel2_count", stats.voxel2_count},
+            {"zero_count", stats.zero_count},
+            {"other_count", stats.other_count},
+            {"total_intersections", stats.total_intersections}};
 }
 
 }  // namespace pipewall::detail

@@ -6,11 +6,11 @@
 
 #include "pipewall/map/thickness_map.h"
 
-namespace pipewall::detail {
+namespace pipewall {
 
-/// 8-connected regions of pixels (of no data, or of metal loss): θ (columns) wraps around, x
+/// 8-connected regions of map pixels (of no data, or of metal loss): θ (columns) wraps around, x
 /// (rows) does not, because the pipe is closed circumferentially but has two open ends.
-struct NanRegions {
+struct MapRegions {
     /// Region index of each pixel, -1 for pixels in no region; grid.size() entries.
     std::vector<int> label;
     /// Pixel indices of each region, in increasing index order.
@@ -18,10 +18,10 @@ struct NanRegions {
 };
 
 /// Labels the 8-connected regions (θ wrapping) of the pixels for which `member(index)` is true.
-NanRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member);
+MapRegions LabelRegions(const MapGrid& grid, const std::function<bool(std::size_t)>& member);
 
 /// Labels the NaN regions of `values` (grid layout, grid.size() entries).
-NanRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values);
+MapRegions LabelNanRegions(const MapGrid& grid, const std::vector<float>& values);
 
 /// Calls `visit(neighbour_index, kernel_weight)` for each in-map 8-neighbour of pixel (i, j),
 /// wrapping θ: weight 2 for the edge neighbours and 1 for the corners (paper §5.1 kernel
@@ -39,4 +39,4 @@ void ForEachNeighbour(const MapGrid& grid, int i, int j, Visit&& visit) {
     }
 }
 
-}  // namespace pipewall::detail
+}  // namespace pipewall
