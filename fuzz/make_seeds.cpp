@@ -6,7 +6,9 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "pipewall/io/mesh_io.h"
@@ -89,7 +91,7 @@ int main(int argc, char** argv) {
     with_normals.normals.assign(with_normals.size(), Eigen::Vector3f::UnitY());
     const fs::path scratch = out / "scratch";
     fs::create_directories(scratch);
-    for (const char* extension : {".ply", ".pcd", ".xyz", ".csv"}) {
+    for (const char* extension : {".ply", ".pcd"}) {
         const std::string base = (scratch / "cloud").string() + extension;
         WritePointCloud(base, pipe.scan.cloud);
         const std::string normals = (scratch / "normals").string() + extension;
@@ -97,6 +99,23 @@ int main(int argc, char** argv) {
         for (const auto& target : targets_of.at(extension)) {
             WriteBytes(out / target / (std::string("cloud") + extension), Contents(base));
             WriteBytes(out / target / (std::string("normals") + extension), Contents(normals));
+        }
+    }
+    // The text formats have no writer: the reader's two layouts, with a header line for CSV.
+    for (const auto& [extension, separator, header] :
+         {std::tuple<const char*, const char*, const char*>{".xyz", " ", ""},
+          {".csv", ",", "x,y,z\n"}}) {
+        std::ostringstream base, normals;
+        base << header;
+        for (std::size_t i = 0; i < pipe.scan.cloud.size(); ++i) {
+            const Eigen::Vector3f& q = pipe.scan.cloud.points[i];
+            base << q.x() << separator << q.y() << separator << q.z() << '\n';
+            normals << q.x() << separator << q.y() << separator << q.z() << separator << 0 << separator
+                    << 1 << separator << 0 << '\n';
+        }
+        for (const auto& target : targets_of.at(extension)) {
+            WriteBytes(out / target / (std::string("cloud") + extension), base.str());
+            WriteBytes(out / target / (std::string("normals") + extension), normals.str());
         }
     }
     TriangleMesh mesh;

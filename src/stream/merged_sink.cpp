@@ -14,6 +14,7 @@
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "stream/detail/merge_transform.h"
+#include "stream/detail/zmq_client.h"
 
 namespace pipewall {
 
@@ -295,17 +296,9 @@ MergedSubscriber::MergedSubscriber(const MergedSubscriberParams& params)
     socket.set(zmq::sockopt::linger, 0);
     socket.set(zmq::sockopt::rcvhwm, params.receive_queue * 64);
     socket.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(params.max_message_bytes));
-    if (!params.curve_server_key.empty()) {
-        socket.set(zmq::sockopt::curve_serverkey, params.curve_server_key);
-        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
-        socket.set(zmq::sockopt::curve_publickey, CurvePublicKey(params.curve_secret_key));
-    }
     socket.set(zmq::sockopt::subscribe, "");
-    try {
-        socket.connect(params.connect);
-    } catch (const zmq::error_t& e) {
-        throw IoError("stream.subscribe: cannot connect " + params.connect + ", got " + e.what());
-    }
+    detail::ConnectClient(socket, params.connect, params.curve_server_key, params.curve_secret_key,
+                          "stream.subscribe");
 }
 
 MergedSubscriber::~MergedSubscriber() = default;

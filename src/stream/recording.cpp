@@ -16,6 +16,7 @@
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/stream/stream.h"
+#include "stream/detail/zmq_client.h"
 
 namespace fs = std::filesystem;
 
@@ -254,16 +255,8 @@ ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop
     zmq::socket_t socket(context, zmq::socket_type::push);
     socket.set(zmq::sockopt::sndhwm, params.send_queue);
     socket.set(zmq::sockopt::linger, 2000);  // lets the last frames leave, bounded
-    if (!params.curve_server_key.empty()) {
-        socket.set(zmq::sockopt::curve_serverkey, params.curve_server_key);
-        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
-        socket.set(zmq::sockopt::curve_publickey, CurvePublicKey(params.curve_secret_key));
-    }
-    try {
-        socket.connect(params.connect);
-    } catch (const zmq::error_t& e) {
-        throw IoError("stream.replay: cannot connect " + params.connect + ", got " + e.what());
-    }
+    detail::ConnectClient(socket, params.connect, params.curve_server_key, params.curve_secret_key,
+                          "stream.replay");
     const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / params.fps));
     ReplayReport report;
     report.frames = entries.size();

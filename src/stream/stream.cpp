@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "stream/detail/merge_transform.h"
+#include "stream/detail/zmq_client.h"
 #include "pipewall/error.h"
 #include "pipewall/stream/reduced_frame.h"
 
@@ -719,16 +720,8 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     zmq::socket_t socket(context, zmq::socket_type::push);
     socket.set(zmq::sockopt::sndhwm, params.send_queue);
     socket.set(zmq::sockopt::linger, 500);  // lets the last frames leave, bounded
-    if (!params.curve_server_key.empty()) {
-        socket.set(zmq::sockopt::curve_serverkey, params.curve_server_key);
-        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
-        socket.set(zmq::sockopt::curve_publickey, CurvePublicKey(params.curve_secret_key));
-    }
-    try {
-        socket.connect(params.connect);
-    } catch (const zmq::error_t& e) {
-        throw IoError("stream.send: cannot connect " + params.connect + ", got " + e.what());
-    }
+    detail::ConnectClient(socket, params.connect, params.curve_server_key, params.curve_secret_key,
+                          "stream.send");
     const std::int64_t period_ns = InstantPeriodNs(params.fps);
     const auto offset_ns = static_cast<std::int64_t>(std::llround(params.clock_offset_ms * 1e6));
     const auto clock_ns = [offset_ns] { return NowNs() + offset_ns; };

@@ -20,15 +20,7 @@ namespace {
 
 constexpr std::int64_t kMs = 1'000'000;
 
-// A small synthetic frame keeps the loopback tests fast.
-Frame SmallFrame(std::uint32_t seed = 1) {
-    SyntheticFrameParams params;
-    params.width = 160;
-    params.height = 120;
-    params.intrinsics = CameraIntrinsics{131.25, 131.25, 80.0, 60.0};
-    params.seed = seed;
-    return MakeSyntheticFrame(params);
-}
+using test::SmallFrame;
 
 std::vector<std::uint8_t> Message(std::uint32_t camera, std::uint64_t sequence,
                                   std::int64_t capture_ns = 0, bool last = false) {

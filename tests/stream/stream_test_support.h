@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "pipewall/stream/frame.h"
+#include "pipewall/stream/synthetic_frame.h"
 
 namespace pipewall::test {
 
@@ -14,6 +15,16 @@ inline std::string KinectDir() { return std::string(PIPEWALL_REAL_DATA_DIR) + "/
 inline std::string KinectPcd() { return KinectDir() + "/frame_20121214T142255.814212.pcd"; }
 inline std::string KinectDepth() { return KinectDir() + "/frame_20121214T142255.814212_depth.tiff"; }
 inline std::string MilkPcd() { return KinectDir() + "/milk_cartoon_all_small_clorox.pcd"; }
+
+/// A small synthetic frame (160 x 120) keeps the loopback tests fast.
+inline Frame SmallFrame(std::uint32_t seed = 1) {
+    SyntheticFrameParams params;
+    params.width = 160;
+    params.height = 120;
+    params.intrinsics = CameraIntrinsics{131.25, 131.25, 80.0, 60.0};
+    params.seed = seed;
+    return MakeSyntheticFrame(params);
+}
 
 /// Indices, among the finite points of `input` in pixel order, of the pixels still finite in
 /// `output` (an organized filter result): comparable with FilterResult::kept_indices.
