@@ -220,12 +220,22 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
             // lone \0 ends the list.
             std::string channel_list(static_cast<std::size_t>(size), '\0');
             if (!in.read(channel_list.data(), size)) return;
+            // OpenEXR reads the entries up to the lone \0 whatever the stated size, so a list
+            // that ends elsewhere would shift every later attribute between this check and
+            // OpenEXR (fuzzing found a data window hidden that way, 2.16 GB again).
             channels = 0.0;
-            for (std::size_t k = 0; k < channel_list.size() && channel_list[k] != '\0';) {
+            std::size_t k = 0;
+            while (k < channel_list.size() && channel_list[k] != '\0') {
                 k = channel_list.find('\0', k);
                 if (k == std::string::npos) break;
                 k += 1 + 16;
                 ++channels;
+            }
+            if (k + 1 != channel_list.size()) {
+                throw IoError(path + ": EXR header attribute 'channels' states " +
+                              std::to_string(size) + " bytes, but its channel list " +
+                              (k < channel_list.size() ? "ends after byte " + std::to_string(k + 1)
+                                                       : std::string("has no end within them")));
             }
             channels = std::max(channels, 1.0);
         } else {

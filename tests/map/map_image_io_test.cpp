@@ -264,6 +264,38 @@ TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocatin
     EXPECT_NO_THROW(ReadThicknessExr(small, 1.0));
 }
 
+// Found by fuzzing the map reader: OpenEXR reads a channel list up to its closing \0, whatever
+// size the attribute states; one stated a byte short hid the data window behind it from the
+// header check, and OpenEXR sized its buffers from that window (2.16 GB).
+TEST(ThicknessExr, AChannelListEndingElsewhereThanItsSizeIsRefused) {
+    TempDir dir;
+    ThicknessMap map = ThicknessMap::Empty(MapGrid{0.0, 1.0, 4, 8}, false);
+    map.thickness.assign(map.grid.size(), 10.0f);
+    const std::string path = dir.File("short_list.exr");
+    WriteThicknessExr(path, map);
+    std::ifstream in(path, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    const std::string channels = std::string("channels") + '\0' + "chlist" + '\0';
+    const std::size_t at = bytes.find(channels);
+    ASSERT_NE(at, std::string::npos);
+    std::int32_t size = 0;
+    std::memcpy(&size, &bytes[at + channels.size()], sizeof size);
+    ASSERT_EQ(bytes[at + channels.size() + 4 + size - 1], '\0');  // the list's own end
+    const std::int32_t short_size = size - 1;
+    std::memcpy(&bytes[at + channels.size()], &short_size, sizeof short_size);
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ReadThicknessExr(path);
+        ADD_FAILURE() << "read";
+    } catch (const IoError& e) {
+        EXPECT_EQ(std::string(e.what()),
+                  path + ": EXR header attribute 'channels' states " + std::to_string(short_size) +
+                      " bytes, but its channel list has no end within them")
+            << e.what();
+    }
+}
+
 TEST(ThicknessExr, UnwritablePathIsIoErrorNamingFile) {
     TempDir dir;
     const std::string path = dir.File("missing_dir/map.exr");
