@@ -76,14 +76,14 @@ MapGrid BenchGrid(int which) {
     return grid;
 }
 
-void RunCast(benchmark::State& state, RayTraversal traversal, bool parallel,
-             bool coherent = true) {
-    const RayCaster& caster = Caster(traversal, parallel, coherent);
-    const MapGrid grid = BenchGrid(static_cast<int>(state.range(0)));
-    std::vector<RadialHit> hits = caster.CastRadial(grid);  // warm-up
+// Times `cast_grid()` (every ray of `grid`, after one warm-up) and reports rays/s, CPU-ns per ray
+// and what the hits held: the one measurement every variant and baseline goes through.
+template <class CastGrid>
+void TimeCasts(benchmark::State& state, const MapGrid& grid, CastGrid&& cast_grid) {
+    std::vector<RadialHit> hits = cast_grid();  // warm-up
     const std::clock_t cpu_start = std::clock();
     for (auto _ : state) {
-        hits = caster.CastRadial(grid);
+        hits = cast_grid();
         benchmark::DoNotOptimize(hits.data());
     }
     const double cpu_seconds = double(std::clock() - cpu_start) / CLOCKS_PER_SEC;
@@ -100,6 +100,13 @@ void RunCast(benchmark::State& state, RayTraversal traversal, bool parallel,
     state.counters["cpu_ns_per_ray"] = cpu_seconds * 1e9 / rays;
     state.counters["triangles"] =
         static_cast<double>(Pipe().inner.triangles.size() + Pipe().outer.triangles.size());
+}
+
+void RunCast(benchmark::State& state, RayTraversal traversal, bool parallel,
+             bool coherent = true) {
+    const RayCaster& caster = Caster(traversal, parallel, coherent);
+    const MapGrid grid = BenchGrid(static_cast<int>(state.range(0)));
+    TimeCasts(state, grid, [&] { return caster.CastRadial(grid); });
 }
 
 // The baselines' scenes: the walls shifted by the centre of their x extent like the product's,
@@ -161,43 +168,21 @@ RTCRayHit RadialRay(float x, double theta) {
     return rh;
 }
 
-// Casts every ray of the grid with `cast(x, theta, &crossings)` on TBB, timing as RunCast does;
-// `cast` returns the ray's crossings and writes its inner and outer distances.
+// Casts every ray of the grid with `cast(x, theta)` (x in the baselines' shifted frame) on TBB.
 template <class Cast>
 void RunBaseline(benchmark::State& state, Cast&& cast) {
     const MapGrid grid = BenchGrid(static_cast<int>(state.range(0)));
     const double x_offset = PipeXOffset();
-    std::vector<float> inner(grid.size()), outer(grid.size());
-    std::vector<unsigned> crossings(grid.size());
-    const auto pass = [&] {
+    TimeCasts(state, grid, [&] {
+        std::vector<RadialHit> hits(grid.size());
         tbb::parallel_for(tbb::blocked_range<int>(0, grid.n_x), [&](const tbb::blocked_range<int>& rows) {
             for (int i = rows.begin(); i != rows.end(); ++i) {
                 const float x = static_cast<float>(grid.X(i) - x_offset);
-                for (int j = 0; j < grid.n_theta; ++j) {
-                    const std::size_t k = grid.Index(i, j);
-                    crossings[k] = cast(x, grid.Theta(j), inner[k], outer[k]);
-                }
+                for (int j = 0; j < grid.n_theta; ++j) hits[grid.Index(i, j)] = cast(x, grid.Theta(j));
             }
         });
-    };
-    pass();  // warm-up
-    const std::clock_t cpu_start = std::clock();
-    for (auto _ : state) {
-        pass();
-        benchmark::DoNotOptimize(inner.data());
-    }
-    const double cpu_seconds = double(std::clock() - cpu_start) / CLOCKS_PER_SEC;
-    std::size_t two_walls = 0, total = 0;
-    for (std::size_t k = 0; k < grid.size(); ++k) {
-        two_walls += std::isfinite(inner[k]) && std::isfinite(outer[k]);
-        total += crossings[k];
-    }
-    const double rays = static_cast<double>(state.iterations()) * grid.size();
-    state.SetItemsProcessed(static_cast<int64_t>(rays));
-    state.counters["rays"] = static_cast<double>(grid.size());
-    state.counters["both_walls"] = static_cast<double>(two_walls) / grid.size();
-    state.counters["hits_per_ray"] = static_cast<double>(total) / grid.size();
-    state.counters["cpu_ns_per_ray"] = cpu_seconds * 1e9 / rays;
+        return hits;
+    });
 }
 
 // Baseline 1: the inner wall is the first hit of the inner mesh, the outer wall the first hit of
@@ -205,16 +190,18 @@ void RunBaseline(benchmark::State& state, Cast&& cast) {
 void BM_Raycast_BaselineTwoFirstHits(benchmark::State& state) {
     static const BaselineScene inner({&Pipe().inner}, PipeXOffset(), nullptr);
     static const BaselineScene outer({&Pipe().outer}, PipeXOffset(), nullptr);
-    RunBaseline(state, [](float x, double theta, float& r_in, float& r_out) {
+    RunBaseline(state, [](float x, double theta) {
         RTCIntersectContext context;
         rtcInitIntersectContext(&context);
-        RTCRayHit rh = RadialRay(x, theta);
-        rtcIntersect1(inner.scene(), &context, &rh);
-        r_in = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? std::numeric_limits<float>::infinity() : rh.ray.tfar;
-        rh = RadialRay(x, theta);
-        rtcIntersect1(outer.scene(), &context, &rh);
-        r_out = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? std::numeric_limits<float>::infinity() : rh.ray.tfar;
-        return static_cast<unsigned>(std::isfinite(r_in)) + static_cast<unsigned>(std::isfinite(r_out));
+        RadialHit hit;
+        for (const BaselineScene* wall : {&inner, &outer}) {
+            RTCRayHit rh = RadialRay(x, theta);
+            rtcIntersect1(wall->scene(), &context, &rh);
+            if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+            (wall == &inner ? hit.inner : hit.outer) = rh.ray.tfar;
+            ++hit.hit_count;
+        }
+        return hit;
     });
 }
 BENCHMARK(BM_Raycast_BaselineTwoFirstHits)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -240,16 +227,18 @@ void KeepNearestPerWall(const RTCFilterFunctionNArguments* args) {
 
 void BM_Raycast_BaselineOneCollectingPass(benchmark::State& state) {
     static const BaselineScene walls({&Pipe().inner, &Pipe().outer}, PipeXOffset(), KeepNearestPerWall);
-    RunBaseline(state, [](float x, double theta, float& r_in, float& r_out) {
+    RunBaseline(state, [](float x, double theta) {
         NearestPerWall context;
         rtcInitIntersectContext(&context.rtc);
         context.nearest[0] = context.nearest[1] = std::numeric_limits<float>::infinity();
         context.count = 0;
         RTCRayHit rh = RadialRay(x, theta);
         rtcIntersect1(walls.scene(), &context.rtc, &rh);
-        r_in = context.nearest[0];
-        r_out = context.nearest[1];
-        return context.count;
+        RadialHit hit;
+        hit.inner = context.nearest[0];
+        hit.outer = context.nearest[1];
+        hit.hit_count = context.count;
+        return hit;
     });
 }
 BENCHMARK(BM_Raycast_BaselineOneCollectingPass)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
