@@ -165,6 +165,7 @@ int RunMerge(MergeOptions options) {
     const std::uint64_t instants = report.instants_complete + report.instants_partial;
     json["assemble_ms_per_instant"] = instants ? report.assemble_ms / instants : 0.0;
     json["events"] = report.events;
+    json["events_not_kept"] = report.events_not_kept;
     json["clock"] = options.clock;
     // Which degradation policy acted, and how often (README "Graceful degradation").
     std::uint64_t reduced_frames = 0;
@@ -225,6 +226,10 @@ int RunMerge(MergeOptions options) {
                       : 0)
               << "\n";
     for (const auto& event : report.events) std::cout << "event: " << event << "\n";
+    if (report.events_not_kept > 0) {
+        std::cout << "events not kept (after the first " << Merger::kMaxEventsKept
+                  << "): " << report.events_not_kept << "\n";
+    }
     if (!options.report.empty()) WriteTextFileAtomically(options.report, json.dump(2) + "\n");
     return 0;
 }

@@ -127,19 +127,25 @@ CameraStats& Merger::StatsOf(std::uint32_t camera) {
     throw InputError("stream.merge: unknown camera, got " + std::to_string(camera));
 }
 
-std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew_ms) {
+std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew_ms,
+                                               bool caught_up) {
     // A skew is the clock offset minus the frame's delay (processing, queueing, transport), so
     // the least delayed frames tell the offset best: the second largest skew of the last 5 s
     // (at 30 fps; a queue that builds up under load must not pass for a clock that slows), which
     // one far-future frame does not move. Known from the third frame on; it changes only when
     // the estimate leaves it by 3/4 period, so that a delay jitter around half a period does not
-    // make it flap.
+    // make it flap. A caught-up frame is stamped with the period it missed, so its delay holds
+    // the sender's lateness: a sender that starts late sends those first, and three of them
+    // would set the estimate periods off; they are filed by the estimate, not measured.
     constexpr std::size_t kWindow = 150;
     std::vector<double>& recent = recent_skews_ms_[camera];
-    if (recent.size() == kWindow) recent.erase(recent.begin());
-    recent.push_back(skew_ms);
     CameraStats& stats = StatsOf(camera);
+    if (!caught_up) {
+        if (recent.size() == kWindow) recent.erase(recent.begin());
+        recent.push_back(skew_ms);
+    }
     if (recent.size() < 3) return std::nullopt;
+    if (caught_up) return stats.clock_shift_periods;
     std::vector<double> sorted = recent;
     std::nth_element(sorted.begin(), sorted.end() - 2, sorted.end());
     const double periods = sorted[sorted.size() - 2] / (double(InstantPeriodNs(params_.fps)) * 1e-6);
@@ -147,11 +153,18 @@ std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew
         return stats.clock_shift_periods;
     }
     const auto shift = static_cast<std::int64_t>(std::llround(periods));
-    report_.events.push_back("camera " + std::to_string(camera) + " clock " +
-                             std::to_string(shift) +
-                             " periods off the merger's: its instants shifted by as many");
+    Note("camera " + std::to_string(camera) + " clock " + std::to_string(shift) +
+         " periods off the merger's: its instants shifted by as many");
     stats.clock_shift_periods = shift;
     return shift;
+}
+
+void Merger::Note(std::string event) {
+    if (report_.events.size() < kMaxEventsKept) {
+        report_.events.push_back(std::move(event));
+    } else {
+        ++report_.events_not_kept;
+    }
 }
 
 bool Merger::IsComplete(const Pending& pending) const {
@@ -229,7 +242,7 @@ std::vector<MergedInstant> Merger::File(
     const double skew_ms = (double(sequence) * double(period_ns) - double(now_ns)) * 1e-6;
     double merger_skew_ms = skew_ms;
     if (params_.clock == MergeClock::kMerger) {
-        const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms);
+        const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms, decoded.stamp.reduced);
         const std::int64_t shift = estimated.value_or(0);
         if (!estimated || (shift > 0 && std::uint64_t(shift) > sequence)) {
             // Before its clock is known, or an instant before the epoch on the merger's clock.
@@ -261,8 +274,7 @@ std::vector<MergedInstant> Merger::File(
     stats.last_attempted = std::max(stats.last_attempted, decoded.stamp.frames_attempted);
     if (decoded.stamp.last) finished_.insert(camera);
     if (absent_.erase(camera)) {
-        report_.events.push_back("camera " + std::to_string(camera) + " back at instant " +
-                                 std::to_string(sequence));
+        Note("camera " + std::to_string(camera) + " back at instant " + std::to_string(sequence));
     }
     if (released_any_ && sequence <= released_up_to_) {
         ++stats.late;
@@ -380,8 +392,8 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
         if (pending.frames.count(id)) continue;
         instant.cameras_missing.push_back(id);
         if (mark_absent && absent_.insert(id).second) {
-            report_.events.push_back("camera " + std::to_string(id) + " missing from instant " +
-                                     std::to_string(sequence) + ", no longer waited for");
+            Note("camera " + std::to_string(id) + " missing from instant " +
+                 std::to_string(sequence) + ", no longer waited for");
         }
     }
     for (auto& [camera, message] : pending.messages) instant.messages.push_back(std::move(message));

@@ -208,6 +208,69 @@ TEST(MergerClock, OneFarFutureFrameDoesNotMoveTheEstimate) {
     EXPECT_EQ(merger.report().instants_complete, 7u);
 }
 
+TEST(MergerClock, ALateSendersCaughtUpFramesDoNotSetItsClock) {
+    // Both clocks agree. Camera 1 starts 4 periods late and first sends the 4 periods it missed
+    // (reduced, stamped with their own periods, so 1-4 periods old on arrival), then keeps time.
+    // Measured, those frames would put its clock 2 periods behind, then 1, then right.
+    MergerParams params;
+    params.cameras = {0, 1};
+    params.clock = MergeClock::kMerger;
+    params.timeout_ms = 100.0;
+    Merger merger(params);
+    const std::uint64_t first = std::uint64_t(1'700'000'000'000'000'000 / kPeriodNs);
+    std::uint64_t complete = 0;
+    const auto file = [&](std::uint32_t camera, std::uint64_t s, std::int64_t now, bool reduced) {
+        const auto m = Message(camera, s, std::int64_t(s) * kPeriodNs, reduced);
+        std::vector<MergedInstant> released = merger.Accept(m.data(), m.size(), now);
+        for (auto& instant : merger.Poll(now)) released.push_back(std::move(instant));
+        for (const auto& instant : released) {
+            complete += instant.complete;
+            if (instant.complete) {
+                EXPECT_EQ(instant.cameras_present, (std::vector<std::uint32_t>{0, 1}));
+            }
+        }
+    };
+    for (std::uint64_t k = 0; k < 40; ++k) {
+        const std::int64_t now = std::int64_t(first + k) * kPeriodNs + 3'000'000;
+        if (k == 4) {
+            for (std::uint64_t s = first; s < first + 4; ++s) file(1, s, now, true);
+        }
+        if (k >= 4) file(1, first + k, now + 1000, false);
+        file(0, first + k, now + 2000, false);
+    }
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(report.cameras[1].clock_shift_periods, 0);
+    for (const auto& event : report.events) {
+        EXPECT_EQ(event.find("clock"), std::string::npos) << event;
+    }
+    // Camera 1's 4 caught-up frames and its first 2 timely ones come before its clock is known.
+    EXPECT_EQ(report.cameras[1].skewed, 6u);
+    EXPECT_EQ(report.cameras[1].late, 0u);
+    EXPECT_EQ(complete, 40u - 6u);
+}
+
+TEST(Merger, KeepsTheFirstThousandEventsAndCountsTheRest) {
+    // Camera 1 sends every other instant only: each gap is a "missing" and a "back" event.
+    MergerParams params;
+    params.cameras = {0, 1};
+    params.timeout_ms = 10.0;
+    Merger merger(params);
+    for (std::uint64_t s = 1; s <= 1200; ++s) {
+        const std::int64_t now = std::int64_t(s) * 100'000'000;
+        for (std::uint32_t camera : {1u, 0u}) {
+            if (camera == 1 && s % 2 == 0) continue;
+            const auto m = Message(camera, s, now);
+            merger.Accept(m.data(), m.size(), now);
+        }
+        merger.Poll(now + 50'000'000);
+    }
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(report.instants_partial, 600u);
+    ASSERT_EQ(report.events.size(), Merger::kMaxEventsKept);
+    EXPECT_EQ(report.events.size() + report.events_not_kept, 2u * 600u - 1u);
+    EXPECT_EQ(report.events.front(), "camera 1 missing from instant 2, no longer waited for");
+}
+
 TEST(Merger, ReducedFramesCompleteTheirInstantAndAreCounted) {
     MergerParams params;
     params.cameras = {0, 1};

@@ -144,7 +144,10 @@ struct MergerReport {
     std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
     double seconds = 0.0;                 ///< wall time of the run (RunMerger)
     double assemble_ms = 0.0;             ///< sum over released instants of their cloud assembly
-    std::vector<std::string> events;      ///< camera lost / back, in order
+    /// Camera lost / back and clock shifts, in order: the first Merger::kMaxEventsKept of them
+    /// (a merger that keeps falling behind would otherwise grow the list without bound).
+    std::vector<std::string> events;
+    std::uint64_t events_not_kept = 0;  ///< events after the first kMaxEventsKept, counted only
 
     /// Latency percentile (p in [0, 100], nearest rank), ms; NaN without frames.
     double LatencyPercentile(double p) const;
@@ -153,6 +156,8 @@ struct MergerReport {
 /// The merge logic without sockets: feed messages and the clock, collect released instants.
 class Merger {
    public:
+    static constexpr std::size_t kMaxEventsKept = 1000;
+
     explicit Merger(MergerParams params);
 
     /// Decodes and files one message received at `now_ns`; returns the instants it releases
@@ -198,7 +203,8 @@ class Merger {
                           bool mark_absent);
     bool IsComplete(const Pending& pending) const;
     CameraStats& StatsOf(std::uint32_t camera);
-    std::optional<std::int64_t> ClockShift(std::uint32_t camera, double skew_ms);
+    std::optional<std::int64_t> ClockShift(std::uint32_t camera, double skew_ms, bool caught_up);
+    void Note(std::string event);
 
     MergerParams params_;
     MergerReport report_;
