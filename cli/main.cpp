@@ -28,7 +28,14 @@ int main(int argc, char** argv) {
     add(pipewall::cli::AddCollectCommand);
     add(pipewall::cli::AddReportCommand);
 
-    CLI11_PARSE(app, argc, argv);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        // CLI11 prints the message; a usage error is bad input like any other (exit 1), not one
+        // of CLI11's own codes (105-109), which scripts checking for 1 would take for success
+        // of another kind. --help and --version stay 0.
+        return app.exit(e) == 0 ? 0 : 1;
+    }
     pipewall::RemoveTemporariesOnSignals();
     try {
         for (auto& [subcommand, action] : actions) {

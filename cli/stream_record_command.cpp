@@ -1,4 +1,5 @@
-// `pipewall stream record|replay`: store a merger's published instants, play a recording back.
+// `pipewall stream record|replay`: store a merger's published instants or the cameras' own
+// streams, play a recording back.
 #include <nlohmann/json.hpp>
 
 #include <iostream>
@@ -14,7 +15,9 @@ namespace {
 
 struct RecordOptions {
     RecorderParams recorder;
+    std::string bind;
     std::string curve_secret_file;
+    std::string curve_allow_file;
     std::string report;
 };
 
@@ -26,20 +29,32 @@ struct ReplayOptions {
 };
 
 int RunRecord(RecordOptions options) {
-    if (!options.curve_secret_file.empty()) {
-        options.recorder.subscribe.curve_secret_key = ReadKeys(options.curve_secret_file).front();
+    const std::string secret_key =
+        options.curve_secret_file.empty() ? "" : ReadKeys(options.curve_secret_file).front();
+    if (!options.bind.empty()) {
+        FrameIngestParams& senders = options.recorder.senders.emplace();
+        senders.bind = options.bind;
+        senders.curve_secret_key = secret_key;
+        if (!options.curve_allow_file.empty()) {
+            senders.curve_allowed_keys = ReadKeys(options.curve_allow_file);
+        }
+    } else {
+        options.recorder.subscribe.curve_secret_key = secret_key;
     }
     const RecorderReport report = RunRecorder(options.recorder);
     std::cout << "recorded " << report.instants << " instants (" << report.instants_complete
               << " complete), " << report.frames << " frames, " << report.bytes
-              << " bytes, gaps " << report.gaps << ", malformed " << report.malformed << " in "
-              << report.seconds << " s to " << options.recorder.out << "\n";
+              << " bytes, gaps " << report.gaps << ", malformed " << report.malformed
+              << ", rejected peers " << report.rejected_peers << " in " << report.seconds
+              << " s to " << options.recorder.out << "\n";
     if (!options.report.empty()) {
         const nlohmann::json json = {{"out", options.recorder.out},
                                      {"instants", report.instants},
                                      {"instants_complete", report.instants_complete},
                                      {"frames", report.frames}, {"bytes", report.bytes},
                                      {"gaps", report.gaps}, {"malformed", report.malformed},
+                                     {"rejected_peers", report.rejected_peers},
+                                     {"per_camera", options.recorder.senders.has_value()},
                                      {"seconds", report.seconds}};
         WriteTextFileAtomically(options.report, json.dump(2) + "\n");
     }
@@ -72,9 +87,15 @@ int RunReplayCommand(ReplayOptions options) {
 Action AddStreamRecordCommands(CLI::App& stream) {
     auto record = std::make_shared<RecordOptions>();
     CLI::App* r = stream.add_subcommand(
-        "record", "Store a merger's published instants (`stream merge --publish`) as a recording");
-    r->add_option("--connect", record->recorder.subscribe.connect, "The merger's --publish address")
-        ->capture_default_str();
+        "record", "Store a merger's published instants (`stream merge --publish`), or with "
+                  "--bind the cameras' own streams, as a recording");
+    CLI::Option* connect =
+        r->add_option("--connect", record->recorder.subscribe.connect,
+                      "The merger's --publish address")
+            ->capture_default_str();
+    r->add_option("--bind", record->bind,
+                  "Per camera, no merger: bind this address, where the senders --connect")
+        ->excludes(connect);
     r->add_option("--out", record->recorder.out, "Recording folder (must not exist)")->required();
     r->add_option("--instants", record->recorder.instants, "Stop after N instants (0 = no limit)")
         ->capture_default_str();
@@ -88,7 +109,11 @@ Action AddStreamRecordCommands(CLI::App& stream) {
     r->add_option("--curve-server", record->recorder.subscribe.curve_server_key,
                   "CURVE: the merger's public key");
     r->add_option("--curve-secret-file", record->curve_secret_file,
-                  "CURVE: file holding this subscriber's secret key")
+                  "CURVE: file holding this subscriber's secret key (with --bind: this "
+                  "recorder's, as the merger's --curve-secret-file)")
+        ->check(CLI::ExistingFile);
+    r->add_option("--curve-allow", record->curve_allow_file,
+                  "With --bind and CURVE: file of the senders' public keys allowed")
         ->check(CLI::ExistingFile);
 
     auto replay = std::make_shared<ReplayOptions>();

@@ -8,6 +8,7 @@ pkg_check_modules(PIPEWALL_ZLIB REQUIRED IMPORTED_TARGET zlib)
 
 pipewall_add_module(stream
     SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
+            detail/frame_server.cpp
             reduced_frame.cpp merged_sink.cpp recording.cpp
     PUBLIC_DEPS pipewall_filters
     PRIVATE_DEPS pipewall_io PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB

@@ -8,7 +8,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -16,6 +18,7 @@
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/stream/stream.h"
+#include "stream/detail/frame_server.h"
 #include "stream/detail/zmq_client.h"
 
 namespace fs = std::filesystem;
@@ -143,56 +146,111 @@ RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>
         }
     } cleanup{partial};
 
-    MergedSubscriber subscriber(params.subscribe);
     RecorderReport report;
     std::vector<RecordingEntry> entries;
-    const auto start = std::chrono::steady_clock::now();
-    auto last_instant = start;
+    // Stores one frame message as it came.
+    const auto store = [&](std::uint64_t instant, std::int64_t capture_ns, std::uint32_t camera,
+                           const void* data, std::size_t size) {
+        const std::string name = std::to_string(instant) + "_" + std::to_string(camera) + ".pwf";
+        std::ofstream file(partial / name, std::ios::binary);
+        file.write(static_cast<const char*>(data), std::streamsize(size));
+        if (!file) throw IoError((partial / name).string() + ": write failed");
+        entries.push_back({instant, capture_ns, camera, name});
+        ++report.frames;
+        report.bytes += size;
+    };
+    // Receives for up to 50 ms and stores what came; true if anything did.
+    std::function<bool()> receive;
+    std::optional<MergedSubscriber> subscriber;
+    std::optional<detail::FrameServer> server;
     bool have_previous = false;
     std::uint64_t previous = 0;
     std::vector<std::vector<std::uint8_t>> parts;
+    std::map<std::uint64_t, std::set<std::uint32_t>> cameras_of_instant;
+    std::map<std::uint32_t, std::uint64_t> last_instant_of_camera;
+    std::vector<zmq::message_t> messages(64);
+    if (!params.senders) {
+        subscriber.emplace(params.subscribe);
+        receive = [&] {
+            if (!subscriber->Receive(parts, 50)) return false;
+            ReceivedInstant received;
+            try {
+                received = ParseMergedMessage(std::move(parts));
+            } catch (const IoError&) {
+                ++report.malformed;
+                return false;
+            }
+            if (have_previous && received.sequence > previous + 1) {
+                report.gaps += received.sequence - previous - 1;
+            }
+            have_previous = true;
+            previous = received.sequence;
+            ++report.instants;
+            report.instants_complete += received.complete;
+            for (std::size_t i = 0; i < received.messages.size(); ++i) {
+                store(received.sequence, received.capture_ns[i], received.cameras_present[i],
+                      received.messages[i].data(), received.messages[i].size());
+            }
+            return true;
+        };
+    } else {
+        server.emplace(*params.senders, "stream.record");
+        receive = [&] {
+            server->Wait(std::chrono::milliseconds(50));
+            const std::size_t received = server->Drain(messages);
+            bool stored = false;
+            for (std::size_t i = 0; i < received; ++i) {
+                const auto* data = static_cast<const std::uint8_t*>(messages[i].data());
+                FrameMessageId id;
+                try {
+                    id = PeekFrameMessage(data, messages[i].size());
+                } catch (const IoError&) {
+                    ++report.malformed;
+                    continue;
+                }
+                // Replay checks the same: a stored message is exactly as long as it says.
+                if (id.message_bytes != messages[i].size() ||
+                    !cameras_of_instant[id.sequence].insert(id.camera_id).second) {
+                    ++report.malformed;
+                    continue;
+                }
+                const auto last = last_instant_of_camera.find(id.camera_id);
+                if (last == last_instant_of_camera.end()) {
+                    last_instant_of_camera[id.camera_id] = id.sequence;
+                } else {
+                    if (id.sequence > last->second + 1) report.gaps += id.sequence - last->second - 1;
+                    last->second = std::max(last->second, id.sequence);
+                }
+                store(id.sequence, id.capture_ns, id.camera_id, data, messages[i].size());
+                stored = true;
+            }
+            report.instants = cameras_of_instant.size();
+            return stored;
+        };
+    }
+    const auto start = std::chrono::steady_clock::now();
+    auto last_arrival = start;
     const auto elapsed_s = [](std::chrono::steady_clock::time_point since) {
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
     };
+    const std::string source = params.senders ? params.senders->bind : params.subscribe.connect;
     while (!(stop && stop->load())) {
         if (params.instants > 0 && report.instants >= params.instants) break;
         if (params.duration_s > 0.0 && elapsed_s(start) >= params.duration_s) break;
-        if (report.instants > 0 && elapsed_s(last_instant) >= params.idle_s) break;
-        if (report.instants == 0 && elapsed_s(start) >= params.wait_s) {
-            throw IoError("stream.record: no instant from " + params.subscribe.connect +
-                          " within " + std::to_string(params.wait_s) + " s");
+        if (report.frames > 0 && elapsed_s(last_arrival) >= params.idle_s) break;
+        if (report.frames == 0 && elapsed_s(start) >= params.wait_s) {
+            throw IoError("stream.record: nothing from " + source + " within " +
+                          std::to_string(params.wait_s) + " s");
         }
-        if (!subscriber.Receive(parts, 50)) continue;
-        ReceivedInstant received;
-        try {
-            received = ParseMergedMessage(std::move(parts));
-        } catch (const IoError&) {
-            ++report.malformed;
-            continue;
-        }
-        last_instant = std::chrono::steady_clock::now();
-        if (have_previous && received.sequence > previous + 1) {
-            report.gaps += received.sequence - previous - 1;
-        }
-        have_previous = true;
-        previous = received.sequence;
-        ++report.instants;
-        report.instants_complete += received.complete;
-        for (std::size_t i = 0; i < received.messages.size(); ++i) {
-            const std::string name = std::to_string(received.sequence) + "_" +
-                                     std::to_string(received.cameras_present[i]) + ".pwf";
-            std::ofstream file(partial / name, std::ios::binary);
-            const auto& message = received.messages[i];
-            file.write(reinterpret_cast<const char*>(message.data()),
-                       std::streamsize(message.size()));
-            if (!file) throw IoError((partial / name).string() + ": write failed");
-            entries.push_back(
-                {received.sequence, received.capture_ns[i], received.cameras_present[i], name});
-            ++report.frames;
-            report.bytes += message.size();
+        if (receive()) last_arrival = std::chrono::steady_clock::now();
+    }
+    if (server) {
+        report.rejected_peers = server->RejectedPeers();
+        for (const auto& [instant, cameras] : cameras_of_instant) {
+            report.instants_complete += cameras.size() == last_instant_of_camera.size();
         }
     }
-    if (report.instants == 0) throw IoError("stream.record: stopped before any instant came");
+    if (report.frames == 0) throw IoError("stream.record: stopped before any frame came");
     // Instants arrive in order; the capture times of one instant's cameras need not.
     std::stable_sort(entries.begin(), entries.end(),
                      [](const RecordingEntry& a, const RecordingEntry& b) {

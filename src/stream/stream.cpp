@@ -13,6 +13,7 @@
 #include <sstream>
 #include <thread>
 
+#include "stream/detail/frame_server.h"
 #include "stream/detail/merge_transform.h"
 #include "stream/detail/zmq_client.h"
 #include "pipewall/error.h"
@@ -27,7 +28,11 @@ std::vector<std::uint32_t> Sorted(std::vector<std::uint32_t> ids) {
     return ids;
 }
 
-double MsBetween(std::int64_t from_ns, std::int64_t to_ns) { return (to_ns - from_ns) * 1e-6; }
+// In double: a frame's capture time is the sender's word, and int64 differences of two such
+// could overflow.
+double MsBetween(std::int64_t from_ns, std::int64_t to_ns) {
+    return (double(to_ns) - double(from_ns)) * 1e-6;
+}
 
 // Instant s of a rig at `fps` is the system-clock period starting at s × this, ns: senders stamp
 // it and the merger checks it against its clock with the same rounding.
@@ -108,7 +113,7 @@ double MergerReport::LatencyPercentile(double p) const {
 
 double CameraStats::Fps() const {
     if (received < 2 || last_capture_ns <= first_capture_ns) return 0.0;
-    return (received - 1) * 1e9 / double(last_capture_ns - first_capture_ns);
+    return (received - 1) * 1e9 / (double(last_capture_ns) - double(first_capture_ns));
 }
 
 Merger::Merger(MergerParams params) : params_(std::move(params)) {
@@ -239,6 +244,15 @@ std::vector<MergedInstant> Merger::File(
     CameraStats& stats = StatsOf(camera);
     std::uint64_t sequence = decoded.frame.sequence;
     const std::int64_t period_ns = InstantPeriodNs(params_.fps);
+    // No sender stamps a time past 2^62 ns (the year 2116) or before the epoch; refused before
+    // the clock shift's int64 arithmetic on them could overflow (found by fuzzing).
+    constexpr std::int64_t kLatestStampNs = std::int64_t(1) << 62;
+    if (decoded.frame.capture_ns < 0 || decoded.frame.capture_ns >= kLatestStampNs ||
+        sequence >= std::uint64_t(kLatestStampNs / period_ns)) {
+        ++stats.skewed;
+        GiveBack(std::move(decoded));
+        return {};
+    }
     const double skew_ms = (double(sequence) * double(period_ns) - double(now_ns)) * 1e-6;
     double merger_skew_ms = skew_ms;
     if (params_.clock == MergeClock::kMerger) {
@@ -454,64 +468,6 @@ void Merger::Recycle(MergedInstant&& instant) {
 
 bool Merger::AllFinished() const { return finished_.size() == params_.cameras.size(); }
 
-namespace {
-
-void CheckCurveKey(const std::string& key, const char* where) {
-    std::uint8_t binary[32];
-    if (key.size() != 40 || zmq_z85_decode(binary, key.c_str()) == nullptr) {
-        throw ConfigError(std::string(where) + " must be a Z85 CURVE key of 40 characters, got " +
-                          std::to_string(key.size()) + " characters");
-    }
-}
-
-std::string Z85(const std::uint8_t* binary) {
-    char text[41];
-    zmq_z85_encode(text, binary, 32);
-    return text;
-}
-
-// The merger's side of ZeroMQ's authentication protocol (ZAP, RFC 27): libzmq asks, for every
-// CURVE handshake, whether the peer's public key may connect.
-void AnswerZap(zmq::socket_t& zap, const std::set<std::string>& allowed) {
-    std::vector<zmq::message_t> request;
-    for (bool more = true; more;) {
-        zmq::message_t frame;
-        if (!zap.recv(frame, zmq::recv_flags::dontwait)) return;
-        more = frame.more();
-        request.push_back(std::move(frame));
-    }
-    // version, request id, domain, address, identity, mechanism, credentials...
-    const bool known = request.size() >= 7 && request[5].to_string() == "CURVE" &&
-                       request[6].size() == 32 &&
-                       allowed.count(Z85(static_cast<const std::uint8_t*>(request[6].data())));
-    const std::string id = request.size() > 1 ? request[1].to_string() : "";
-    const std::string status = known ? "200" : "400";
-    const std::string text = known ? "OK" : "key not allowed";
-    zap.send(zmq::buffer(std::string("1.0")), zmq::send_flags::sndmore);
-    zap.send(zmq::buffer(id), zmq::send_flags::sndmore);
-    zap.send(zmq::buffer(status), zmq::send_flags::sndmore);
-    zap.send(zmq::buffer(text), zmq::send_flags::sndmore);
-    zap.send(zmq::buffer(std::string()), zmq::send_flags::sndmore);
-    zap.send(zmq::buffer(std::string()), zmq::send_flags::none);
-}
-
-// Reads the socket monitor's events; returns how many were failed handshakes.
-std::uint64_t CountFailedHandshakes(zmq::socket_t& monitor) {
-    std::uint64_t failed = 0;
-    for (;;) {
-        zmq::message_t event;
-        if (!monitor.recv(event, zmq::recv_flags::dontwait)) return failed;
-        std::uint16_t code = 0;
-        if (event.size() >= sizeof code) std::memcpy(&code, event.data(), sizeof code);
-        failed += (code & (ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
-                           ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)) != 0;
-        while (event.more() && monitor.recv(event, zmq::recv_flags::dontwait)) {
-        }
-    }
-}
-
-}  // namespace
-
 CurveKeyPair MakeCurveKeyPair() {
     char public_key[41], secret_key[41];
     if (zmq_curve_keypair(public_key, secret_key) != 0) {
@@ -522,7 +478,7 @@ CurveKeyPair MakeCurveKeyPair() {
 }
 
 std::string CurvePublicKey(const std::string& secret_key) {
-    CheckCurveKey(secret_key, "stream: curve secret key");
+    detail::CheckCurveKey(secret_key, "stream: curve secret key");
     char public_key[41];
     if (zmq_curve_public(public_key, secret_key.c_str()) != 0) {
         throw IoError(std::string("stream: cannot derive a CURVE public key, got ") +
@@ -537,58 +493,8 @@ MergerReport RunMerger(const MergerRunParams& params,
     if (!(params.idle_s > 0.0)) {
         throw ConfigError("stream.merge: idle_s must be > 0, got " + std::to_string(params.idle_s));
     }
-    if (params.max_message_bytes == 0 ||
-        params.max_message_bytes > std::size_t(std::numeric_limits<std::int64_t>::max())) {
-        throw ConfigError("stream.merge: max_message_bytes must be > 0, got " +
-                          std::to_string(params.max_message_bytes));
-    }
-    if (params.receive_queue < 1) {
-        throw ConfigError("stream.merge: receive_queue must be >= 1, got " +
-                          std::to_string(params.receive_queue));
-    }
-    const bool curve = !params.curve_secret_key.empty();
-    if (curve) CheckCurveKey(params.curve_secret_key, "stream.merge: curve_secret_key");
-    if (!curve && !params.curve_allowed_keys.empty()) {
-        throw ConfigError("stream.merge: curve_allowed_keys needs curve_secret_key, got none");
-    }
-    std::set<std::string> allowed;
-    for (const auto& key : params.curve_allowed_keys) {
-        CheckCurveKey(key, "stream.merge: curve_allowed_keys");
-        allowed.insert(key);
-    }
     Merger merger(params.merge);
-    zmq::context_t context(1);
-    // The ZAP handler must be bound before the socket it authenticates for.
-    std::optional<zmq::socket_t> zap;
-    if (!allowed.empty()) {
-        zap.emplace(context, zmq::socket_type::rep);
-        zap->set(zmq::sockopt::linger, 0);
-        zap->bind("inproc://zeromq.zap.01");
-    }
-    zmq::socket_t socket(context, zmq::socket_type::pull);
-    socket.set(zmq::sockopt::linger, 0);
-    socket.set(zmq::sockopt::rcvhwm, params.receive_queue);
-    socket.set(zmq::sockopt::maxmsgsize, static_cast<std::int64_t>(params.max_message_bytes));
-    if (curve) {
-        socket.set(zmq::sockopt::curve_server, true);
-        socket.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
-    }
-    zmq::socket_t monitor(context, zmq::socket_type::pair);
-    if (zmq_socket_monitor(socket.handle(), "inproc://pipewall.merge.monitor",
-                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL |
-                               ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
-                               ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) != 0) {
-        throw IoError(std::string("stream.merge: cannot monitor the socket, got ") +
-                      zmq_strerror(zmq_errno()));
-    }
-    monitor.connect("inproc://pipewall.merge.monitor");
-    try {
-        socket.bind(params.bind);
-    } catch (const zmq::error_t& e) {
-        throw IoError("stream.merge: cannot bind " + params.bind + ", got " + e.what());
-    }
-    if (params.on_bound) params.on_bound(socket.get(zmq::sockopt::last_endpoint));
-    std::uint64_t rejected_peers = 0;
+    detail::FrameServer server(params, "stream.merge");
     const auto deliver = [&](std::vector<MergedInstant> instants) {
         for (auto& instant : instants) {
             if (on_release) on_release(instant);
@@ -604,19 +510,10 @@ MergerReport RunMerger(const MergerRunParams& params,
         if (merger.AllFinished()) break;
         const std::int64_t deadline = merger.NextDeadline();
         const long wait_ms = std::clamp<std::int64_t>((deadline - now) / 1'000'000 + 1, 0, 50);
-        std::vector<zmq::pollitem_t> items = {{socket.handle(), 0, ZMQ_POLLIN, 0},
-                                              {monitor.handle(), 0, ZMQ_POLLIN, 0}};
-        if (zap) items.push_back({zap->handle(), 0, ZMQ_POLLIN, 0});
-        zmq::poll(items, std::chrono::milliseconds(wait_ms));
-        if (zap) AnswerZap(*zap, allowed);
-        rejected_peers += CountFailedHandshakes(monitor);
+        server.Wait(std::chrono::milliseconds(wait_ms));
         // Drain what is queued (up to a round of frames per camera) and decode it concurrently.
-        const std::size_t batch = 2 * params.merge.cameras.size();
-        std::vector<zmq::message_t> messages(batch);
-        std::size_t received = 0;
-        while (received < batch && socket.recv(messages[received], zmq::recv_flags::dontwait)) {
-            ++received;
-        }
+        std::vector<zmq::message_t> messages(2 * params.merge.cameras.size());
+        const std::size_t received = server.Drain(messages);
         if (received > 0) {
             last_message_ns = NowNs();
             std::vector<std::pair<const std::uint8_t*, std::size_t>> views;
@@ -629,9 +526,8 @@ MergerReport RunMerger(const MergerRunParams& params,
         deliver(merger.Poll(NowNs()));
     }
     deliver(merger.Flush(NowNs()));
-    rejected_peers += CountFailedHandshakes(monitor);
     MergerReport report = merger.report();
-    report.rejected_peers = rejected_peers;
+    report.rejected_peers = server.RejectedPeers();
     for (auto& stats : report.cameras) {
         const std::uint64_t attempted =
             stats.last_attempted == 0 ? 0 : stats.last_attempted - stats.first_attempted + 1;
@@ -660,8 +556,8 @@ void SenderParams::Validate() const {
                           "got one");
     }
     if (!curve_server_key.empty()) {
-        CheckCurveKey(curve_server_key, "stream.send: curve_server_key");
-        CheckCurveKey(curve_secret_key, "stream.send: curve_secret_key");
+        detail::CheckCurveKey(curve_server_key, "stream.send: curve_server_key");
+        detail::CheckCurveKey(curve_secret_key, "stream.send: curve_secret_key");
     }
     codec.Validate();
 }

@@ -5,11 +5,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <sys/wait.h>
+#include <thread>
 
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
@@ -413,6 +415,136 @@ TEST_F(Cli, ComparePointsReadsTheScanNoiseBack) {
                      Path("cmp2"))
                   .exit_code,
               0);
+}
+
+nlohmann::json ReadJson(const std::string& path) {
+    std::ifstream in(path);
+    return nlohmann::json::parse(in);
+}
+
+std::int64_t NowNs() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(
+               std::chrono::system_clock::now().time_since_epoch())
+        .count();
+}
+
+// The streaming commands as a user runs them: keys from `stream keygen`, a CURVE merger that
+// republishes, a recorder of its instants, two senders; then the recording replayed to a second
+// merger; and the cameras recorded without a merger.
+TEST_F(Cli, StreamRecordAndReplayOverCurve) {
+    for (const char* name : {"merger", "camera", "recorder"}) {
+        ASSERT_EQ(RunCli("stream keygen " + Path(name)).exit_code, 0);
+    }
+    // Quoted for the shell: Z85 keys hold & < > ( ) $ and the like.
+    std::string merger_key;
+    std::ifstream(Path("merger.public")) >> merger_key;
+    merger_key = "'" + merger_key + "'";
+    const std::string in = "ipc://" + Path("in"), pub = "ipc://" + Path("pub");
+    auto merger = std::async(std::launch::async, [&] {
+        return RunCli("stream merge --bind " + in + " --cameras 2 --idle-s 3 --duration-s 30 --publish " + pub +
+                      " --curve-secret-file " + Path("merger.secret") + " --report " +
+                      Path("merge.json"));
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    auto recorder = std::async(std::launch::async, [&] {
+        return RunCli("stream record --connect " + pub + " --curve-server " + merger_key +
+                      " --curve-secret-file " + Path("recorder.secret") + " --out " +
+                      Path("rec") + " --idle-s 2 --wait-s 30 --report " + Path("rec.json"));
+    });
+    // Without the publisher's key a subscriber gets nothing.
+    auto plain = std::async(std::launch::async, [&] {
+        return RunCli("stream record --connect " + pub + " --out " + Path("plain") +
+                      " --wait-s 4");
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    // Late enough for both senders to have started (a pipewall process takes ~1 s of CPU to
+    // load its libraries, and five start at once here on as few as 2 cores), rendered their
+    // frames and shaken hands.
+    const std::string start = std::to_string(NowNs() + 6'000'000'000);
+    const auto send = [&](int camera, const std::string& to) {
+        return RunCli("stream send --connect " + to + " --camera " + std::to_string(camera) +
+                      " --frames 10 --start-ns " + start + " --curve-server " + merger_key +
+                      " --curve-secret-file " + Path("camera.secret"));
+    };
+    auto camera0 = std::async(std::launch::async, send, 0, in);
+    auto camera1 = std::async(std::launch::async, send, 1, in);
+    for (auto* camera : {&camera0, &camera1}) {
+        const CommandResult sent = camera->get();
+        ASSERT_EQ(sent.exit_code, 0) << sent.output;
+        EXPECT_NE(sent.output.find("sent 10, dropped 0, missed periods 0, late start periods 0"),
+                  std::string::npos)
+            << sent.output;
+    }
+    const CommandResult merged = merger.get();
+    ASSERT_EQ(merged.exit_code, 0) << merged.output;
+    const CommandResult recorded = recorder.get();
+    ASSERT_EQ(recorded.exit_code, 0) << recorded.output;
+    const CommandResult refused = plain.get();
+    EXPECT_EQ(refused.exit_code, 1) << refused.output;
+    EXPECT_NE(refused.output.find("nothing from " + pub), std::string::npos) << refused.output;
+    EXPECT_FALSE(fs::exists(Path("plain")));
+    EXPECT_FALSE(fs::exists(Path("plain.partial")));
+    EXPECT_EQ(ReadJson(Path("merge.json"))["instants_complete"], 10) << merged.output;
+    const nlohmann::json rec = ReadJson(Path("rec.json"));
+    EXPECT_EQ(rec["instants"], 10);
+    EXPECT_EQ(rec["instants_complete"], 10);
+    EXPECT_EQ(rec["frames"], 20);
+    EXPECT_EQ(rec["gaps"], 0);
+
+    // Replayed to a plain merger: the same 10 complete instants, a period apart.
+    const std::string in2 = "ipc://" + Path("in2");
+    auto remerger = std::async(std::launch::async, [&] {
+        return RunCli("stream merge --bind " + in2 + " --cameras 2 --idle-s 2 --duration-s 30 --report " +
+                      Path("merge2.json"));
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const CommandResult replayed =
+        RunCli("stream replay " + Path("rec") + " --connect " + in2 + " --report " +
+               Path("replay.json"));
+    ASSERT_EQ(replayed.exit_code, 0) << replayed.output;
+    ASSERT_EQ(remerger.get().exit_code, 0);
+    EXPECT_EQ(ReadJson(Path("merge2.json"))["instants_complete"], 10);
+    const nlohmann::json replay = ReadJson(Path("replay.json"));
+    EXPECT_EQ(replay["sent"], 20);
+    EXPECT_NEAR(replay["span_s"].get<double>(), 9 / 30.0, 0.01);
+
+    // Per camera, no merger: the recorder is where the senders connect, and only the allowed
+    // camera key gets in.
+    std::ofstream(Path("allowed")) << [&] {
+        std::string key;
+        std::ifstream(Path("camera.public")) >> key;
+        return key;
+    }() << "\n";
+    const std::string direct = "ipc://" + Path("direct");
+    auto per_camera = std::async(std::launch::async, [&] {
+        return RunCli("stream record --bind " + direct + " --curve-secret-file " +
+                      Path("merger.secret") + " --curve-allow " + Path("allowed") + " --out " +
+                      Path("cams") + " --idle-s 2 --wait-s 30 --report " + Path("cams.json"));
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    // A PUSH socket drops what it sends before the handshake: the rig starts after it.
+    ASSERT_EQ(RunCli("stream send --connect " + direct + " --camera 3 --frames 5 --start-ns " +
+                     std::to_string(NowNs() + 3'000'000'000) + " --curve-server " + merger_key +
+                     " --curve-secret-file " + Path("camera.secret"))
+                  .exit_code,
+              0);
+    const CommandResult cams = per_camera.get();
+    ASSERT_EQ(cams.exit_code, 0) << cams.output;
+    const nlohmann::json cams_report = ReadJson(Path("cams.json"));
+    EXPECT_EQ(cams_report["frames"], 5);
+    EXPECT_EQ(cams_report["per_camera"], true);
+    std::ifstream index(Path("cams") + "/index.csv");
+    std::string line;
+    std::getline(index, line);
+    EXPECT_EQ(line, "instant,capture_ns,camera,file");
+    int frames = 0;
+    while (std::getline(index, line)) frames += line.find(",3,") != std::string::npos;
+    EXPECT_EQ(frames, 5);
+    // Both sources at once is a usage error.
+    const CommandResult both =
+        RunCli("stream record --bind " + direct + " --connect " + pub + " --out " + Path("both"));
+    EXPECT_EQ(both.exit_code, 1);
+    EXPECT_NE(both.output.find("excludes"), std::string::npos) << both.output;
 }
 
 }  // namespace

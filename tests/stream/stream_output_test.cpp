@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <limits>
 #include <map>
 #include <thread>
 
@@ -269,6 +270,45 @@ TEST(Merger, KeepsTheFirstThousandEventsAndCountsTheRest) {
     ASSERT_EQ(report.events.size(), Merger::kMaxEventsKept);
     EXPECT_EQ(report.events.size() + report.events_not_kept, 2u * 600u - 1u);
     EXPECT_EQ(report.events.front(), "camera 1 missing from instant 2, no longer waited for");
+}
+
+TEST(Merger, TimeStampsNoSenderMakesAreRefusedForEitherClock) {
+    // Found by fuzzing: capture time INT64_MIN overflowed the latency's int64 difference.
+    for (const MergeClock clock : {MergeClock::kSender, MergeClock::kMerger}) {
+        MergerParams params;
+        params.cameras = {0};
+        params.clock = clock;
+        Merger merger(params);
+        const std::uint64_t first = std::uint64_t(1'700'000'000'000'000'000 / kPeriodNs);
+        const std::int64_t latest = std::int64_t(1) << 62;
+        const std::vector<std::pair<std::uint64_t, std::int64_t>> absurd = {
+            {first, std::numeric_limits<std::int64_t>::min()},
+            {first, -1},
+            {first, latest},
+            {std::uint64_t(latest / kPeriodNs), std::int64_t(first) * kPeriodNs},
+            {std::numeric_limits<std::uint64_t>::max(), std::int64_t(first) * kPeriodNs}};
+        std::uint64_t released = 0;
+        for (std::uint64_t k = 0; k < 8; ++k) {
+            const std::int64_t now = std::int64_t(first + k) * kPeriodNs + 2'000'000;
+            if (k < absurd.size()) {
+                const auto m = Message(0, absurd[k].first, absurd[k].second);
+                released += merger.Accept(m.data(), m.size(), now).size();
+            }
+            const auto m = Message(0, first + k, std::int64_t(first + k) * kPeriodNs);
+            released += merger.Accept(m.data(), m.size(), now).size();
+        }
+        released += merger.Flush(std::int64_t(first + 9) * kPeriodNs).size();
+        const MergerReport& report = merger.report();
+        // The merger's clock also refuses the camera's first two genuine frames (measuring).
+        const std::uint64_t measuring = clock == MergeClock::kMerger ? 2 : 0;
+        EXPECT_EQ(report.cameras[0].skewed, absurd.size() + measuring);
+        EXPECT_EQ(released, 8u - measuring);
+        // Capture to release: the 2 ms arrival delay plus the assembly.
+        for (double latency : report.latency_ms) {
+            EXPECT_GE(latency, 2.0 - 1e-6);
+            EXPECT_LT(latency, 50.0);
+        }
+    }
 }
 
 TEST(Merger, ReducedFramesCompleteTheirInstantAndAreCounted) {
@@ -616,10 +656,91 @@ TEST(Recording, TheRecorderLeavesNoPartialFolder) {
         RunRecorder(params);
         ADD_FAILURE() << "no error";
     } catch (const IoError& e) {
-        EXPECT_NE(std::string(e.what()).find("no instant"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("nothing from"), std::string::npos) << e.what();
     }
     EXPECT_FALSE(fs::exists(dir / "new"));
     EXPECT_FALSE(fs::exists(dir / "new.partial"));
+    fs::remove_all(dir);
+}
+
+TEST(Recording, PerCameraTheRecorderStoresTheSendersFramesAsSentWithoutAMerger) {
+    const fs::path dir = test::ScratchDir("recorder_per_camera");
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const CurveKeyPair recorder_keys = MakeCurveKeyPair();
+    const CurveKeyPair camera_keys = MakeCurveKeyPair();
+    const CurveKeyPair stranger_keys = MakeCurveKeyPair();
+    RecorderParams params;
+    params.out = (dir / "rec").string();
+    params.idle_s = 1.0;
+    FrameIngestParams& senders = params.senders.emplace();
+    senders.bind = "tcp://127.0.0.1:*";
+    senders.curve_secret_key = recorder_keys.secret_key;
+    senders.curve_allowed_keys = {camera_keys.public_key};
+    std::promise<std::string> bound;
+    senders.on_bound = [&](const std::string& endpoint) { bound.set_value(endpoint); };
+    auto recording = std::async(std::launch::async, [&] { return RunRecorder(params); });
+    const std::string endpoint = bound.get_future().get();
+    zmq::context_t context(1);
+    const auto client = [&](const CurveKeyPair& keys) {
+        zmq::socket_t push(context, zmq::socket_type::push);
+        push.set(zmq::sockopt::linger, 2000);
+        push.set(zmq::sockopt::curve_serverkey, recorder_keys.public_key);
+        push.set(zmq::sockopt::curve_secretkey, keys.secret_key);
+        push.set(zmq::sockopt::curve_publickey, keys.public_key);
+        push.connect(endpoint);
+        return push;
+    };
+    zmq::socket_t cameras = client(camera_keys);
+    zmq::socket_t stranger = client(stranger_keys);
+    std::map<std::string, std::vector<std::uint8_t>> sent;  // by the file name it gets
+    for (std::uint64_t s = 101; s <= 106; ++s) {
+        for (std::uint32_t camera : {0u, 1u}) {
+            if (camera == 1 && s == 104) continue;  // a gap in camera 1's stream
+            const auto message = Message(camera, s, std::int64_t(s) * kPeriodNs + camera * 1000);
+            cameras.send(zmq::buffer(message));
+            sent[std::to_string(s) + "_" + std::to_string(camera) + ".pwf"] = message;
+        }
+    }
+    // Refused at the handshake: the frame is queued at most, never delivered, and a blocking
+    // send could wait for ever.
+    (void)stranger.send(zmq::buffer(Message(2, 101, 0)), zmq::send_flags::dontwait);
+    cameras.send(zmq::buffer(std::string("not a frame")));
+    cameras.send(zmq::buffer(Message(0, 102, 0)));  // camera 0's instant 102 again
+    const RecorderReport report = recording.get();
+    EXPECT_EQ(report.frames, 11u);
+    EXPECT_EQ(report.instants, 6u);
+    EXPECT_EQ(report.instants_complete, 5u);
+    EXPECT_EQ(report.gaps, 1u);
+    EXPECT_EQ(report.malformed, 2u);
+    EXPECT_GE(report.rejected_peers, 1u);
+
+    const std::vector<RecordingEntry> entries = ReadRecordingIndex(params.out);
+    ASSERT_EQ(entries.size(), 11u);
+    for (const auto& entry : entries) {
+        ASSERT_TRUE(sent.count(entry.file)) << entry.file;
+        std::ifstream in(fs::path(params.out) / entry.file, std::ios::binary);
+        const std::vector<std::uint8_t> stored((std::istreambuf_iterator<char>(in)),
+                                               std::istreambuf_iterator<char>());
+        EXPECT_EQ(stored, sent[entry.file]) << entry.file;
+        const FrameMessageId id = PeekFrameMessage(stored.data(), stored.size());
+        EXPECT_EQ(entry.instant, id.sequence);
+        EXPECT_EQ(entry.camera, id.camera_id);
+        EXPECT_EQ(entry.capture_ns, id.capture_ns);
+    }
+    // It replays like a merger's recording.
+    zmq::socket_t pull(context, zmq::socket_type::pull);
+    pull.bind("tcp://127.0.0.1:*");
+    ReplayParams replay;
+    replay.folder = params.out;
+    replay.connect = pull.get(zmq::sockopt::last_endpoint);
+    replay.lead_s = 0.05;
+    EXPECT_EQ(RunReplay(replay).sent, 11u);
+    for (std::size_t i = 0; i < entries.size(); ++i) {
+        zmq::message_t message;
+        ASSERT_TRUE(pull.recv(message));
+        EXPECT_NO_THROW(DecodeFrame(static_cast<const std::uint8_t*>(message.data()), message.size()));
+    }
     fs::remove_all(dir);
 }
 

@@ -2,11 +2,13 @@
 
 #include <atomic>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "pipewall/stream/frame_codec.h"
 #include "pipewall/stream/merged_sink.h"
+#include "pipewall/stream/stream.h"
 
 namespace pipewall {
 
@@ -26,9 +28,13 @@ struct RecordingEntry {
 /// out of order, a camera repeated within an instant, or no frame at all.
 std::vector<RecordingEntry> ReadRecordingIndex(const std::string& folder);
 
-/// `stream record`: subscribes to a merger's published instants and stores their frames.
+/// `stream record`: stores the frames of a merger's published instants, or, without a merger,
+/// every camera's stream as its sender pushes it.
 struct RecorderParams {
     MergedSubscriberParams subscribe;  ///< the merger's publisher
+    /// Per camera: bind where the senders connect (instead of a merger) and store every frame
+    /// message as it came, under the instant its sender stamped; `subscribe` is then not used.
+    std::optional<FrameIngestParams> senders;
     /// The recording's folder; it must not exist yet. Written as `<out>.partial` and renamed
     /// when the recording ends, so a failed run leaves no recording.
     std::string out;
@@ -42,19 +48,23 @@ struct RecorderParams {
 
 struct RecorderReport {
     std::uint64_t instants = 0;        ///< instants recorded
-    std::uint64_t instants_complete = 0;  ///< of them, with every camera
+    /// Of them, with every camera: of the merger's, or, per camera, of those recorded.
+    std::uint64_t instants_complete = 0;
     std::uint64_t frames = 0;          ///< frame files written
     std::uint64_t bytes = 0;           ///< their bytes
     /// Instants between consecutive recorded ones that never came (the merger released none,
-    /// or this subscriber's queue overflowed).
+    /// or this subscriber's queue overflowed); per camera, summed over the cameras.
     std::uint64_t gaps = 0;
-    std::uint64_t malformed = 0;  ///< published messages that failed to parse (skipped)
+    /// Messages that failed to parse, or per camera a camera's instant that came twice
+    /// (skipped).
+    std::uint64_t malformed = 0;
+    std::uint64_t rejected_peers = 0;  ///< per camera: peers refused at the CURVE handshake
     double seconds = 0.0;
 };
 
 /// Records until the limits say stop or `stop` is set. Throws ConfigError on bad params or an
-/// existing `out`, IoError when a file cannot be written (the partial folder is removed) or
-/// when no instant came within wait_s.
+/// existing `out`, IoError when a file cannot be written or the senders' address cannot be
+/// bound (the partial folder is removed) or when no instant came within wait_s.
 RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>* stop = nullptr);
 
 /// `stream replay`: sends a recording's frames to a merger at their own timing.

@@ -92,8 +92,9 @@ struct CameraStats {
     std::uint32_t camera_id = 0;
     std::uint64_t received = 0;    ///< frames merged into an instant
     std::uint64_t late = 0;        ///< frames that arrived after their instant was released
-    /// Frames refused because their instant lay more than MergerParams::max_skew_ms ahead of the
-    /// merger's clock.
+    /// Frames refused for their time: their instant lay more than MergerParams::max_skew_ms
+    /// ahead of the merger's clock, came before the camera's clock was known (MergeClock::
+    /// kMerger), or a time stamp lay before the epoch or past 2^62 ns.
     std::uint64_t skewed = 0;
     /// Instant start − merger clock at arrival of this camera's latest frame, ms: the transport
     /// delay (negative) plus the offset of the sender's clock. NaN before any frame.
@@ -221,27 +222,32 @@ class Merger {
 };
 
 /// A merger on a ZeroMQ PULL socket.
-struct MergerRunParams {
+/// Where senders' frames come in (RunMerger, and RunRecorder recording the cameras directly):
+/// the bound address, its limits and its security.
+struct FrameIngestParams {
     std::string bind = "tcp://127.0.0.1:5555";  ///< address to bind (tcp://host:*, ipc:// work too)
-    MergerParams merge;                          ///< the merge rule
-    double duration_s = 0.0;  ///< stop after this long (0 = no limit)
-    /// Stop after this long without any message once something was received (> 0).
-    double idle_s = 2.0;
     /// Called with the bound endpoint (resolves a `*` port) before the first receive.
     std::function<void(const std::string&)> on_bound;
     /// Larger messages are never received: ZeroMQ drops the connection that sends one before
-    /// allocating it, bytes (> 0). The merger's receive memory is at most
-    /// receive_queue × max_message_bytes per connected peer.
+    /// allocating it, bytes (> 0). The receive memory is at most receive_queue ×
+    /// max_message_bytes per connected peer.
     std::size_t max_message_bytes = 16u << 20;
     /// Messages ZeroMQ queues per connected peer before the peer has to wait (>= 1).
     int receive_queue = 64;
-    /// CURVE (ZeroMQ's authenticated encryption, libsodium): the merger's Z85 secret key (40
+    /// CURVE (ZeroMQ's authenticated encryption, libsodium): this end's Z85 secret key (40
     /// characters, CurveKeyPair). Empty = plain TCP, anyone may send.
     std::string curve_secret_key;
     /// With CURVE: the Z85 public keys of the senders allowed; a peer with another key is refused
     /// at the handshake and counted (MergerReport::rejected_peers). Empty = any peer that knows
-    /// the merger's public key.
+    /// this end's public key.
     std::vector<std::string> curve_allowed_keys;
+};
+
+struct MergerRunParams : FrameIngestParams {
+    MergerParams merge;       ///< the merge rule
+    double duration_s = 0.0;  ///< stop after this long (0 = no limit)
+    /// Stop after this long without any message once something was received (> 0).
+    double idle_s = 2.0;
 };
 
 /// A CURVE key pair, Z85 (40 characters each).
