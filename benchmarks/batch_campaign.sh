@@ -25,7 +25,7 @@ for k in $(seq 1 17); do
     [[ -f "$d/scan.ply" ]] || "$pipewall" synth -o "$d" --length $((40 + 5 * (k % 5))) --points $((150000 + 20000 * (k % 4))) \
         --seed "$k" --ovality 0.002 --map-dtheta-deg 0.5 > /dev/null
     len=$((40 + 5 * (k % 5)))
-    echo "pipe$k,$d/scan.ply,$d/truth.exr,\"map.x_start=0;map.x_end=$len;map.dx=0.5;map.dtheta_deg=0.5\"" >> "$manifest"
+    echo "pipe$k,$d/scan.ply,$d/truth.exr,\"map.x_min=0;map.x_max=$len;map.dx=0.5;map.dtheta_deg=0.5\"" >> "$manifest"
 done
 head -c 5000 scans/pipe1/scan.ply > scans/truncated.ply
 printf 'ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\nnan 1 1\n' > scans/nan.ply

@@ -84,7 +84,7 @@ meshlab_wall() {
 run_benchmark() {
     local grid_sets status=0 inner_pid outer_pid
     # The truth's grid, hole filling off: every figure is "before hole filling".
-    grid_sets=(--set hole_filling.enabled=false --set map.x_start=0 --set "map.x_end=$length"
+    grid_sets=(--set hole_filling.enabled=false --set map.x_min=0 --set "map.x_max=$length"
                --set map.dx=0.5 --set map.dtheta_deg=0.25)
 
     log "synth: length $length mm, $points points, density ratio $density_ratio"

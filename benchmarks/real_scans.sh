@@ -70,7 +70,7 @@ PY
         rm -rf "$run" "$cmp"
         start=$(date +%s.%N)
         # shellcheck disable=SC2086
-        "$pipewall" run $files -o "$run" --set map.x_start=0 --set map.x_end=200 \
+        "$pipewall" run $files -o "$run" --set map.x_min=0 --set map.x_max=200 \
             --set map.dx=0.5 --set map.dtheta_deg=0.25 --set hole_filling.enabled=false \
             --set output.meshes=false --set "frame.x_direction=$x_direction" \
             --set "frame.theta_zero=$theta_zero" $run_args > /dev/null 2> "$run.log"

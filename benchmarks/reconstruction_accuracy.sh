@@ -41,7 +41,7 @@ for seed in $seeds; do
         rm -rf "$run" "$cmp"
         start=$(date +%s.%N)
         # shellcheck disable=SC2086
-        "$pipewall" run "$synth/scan.ply" -o "$run" --set map.x_start=0 --set map.x_end=200 \
+        "$pipewall" run "$synth/scan.ply" -o "$run" --set map.x_min=0 --set map.x_max=200 \
             --set map.dx=0.5 --set map.dtheta_deg=0.25 --set hole_filling.enabled=false \
             --set output.meshes=false ${sets[$k]} > /dev/null
         end=$(date +%s.%N)

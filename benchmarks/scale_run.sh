@@ -24,8 +24,8 @@ synth="$work/synth_${length}_${points}"
 [[ -f "$synth/scan.ply" ]] || "$pipewall" synth -o "$synth" --length "$length" --points "$points" \
     --density-ratio 5 --outer-pits 40 --inner-pits 30 --holes 12 > /dev/null
 rm -rf "$work/run" "$work/cmp"
-/usr/bin/time -v "$pipewall" run "$synth/scan.ply" -o "$work/run" --set map.x_start=0 \
-    --set "map.x_end=$length" --set map.dx=0.5 --set map.dtheta_deg=0.25 \
+/usr/bin/time -v "$pipewall" run "$synth/scan.ply" -o "$work/run" --set map.x_min=0 \
+    --set "map.x_max=$length" --set map.dx=0.5 --set map.dtheta_deg=0.25 \
     --set hole_filling.enabled=false --set "reconstruction.grid_resolution=$resolution" \
     > "$work/run.log" 2> "$work/time.log"
 "$pipewall" compare "$synth/truth.exr" "$work/run/thickness.exr" -o "$work/cmp" > /dev/null

@@ -207,10 +207,10 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
     for (int b = 0; b < block_rows; ++b) {
         for (int s = 0; s < sectors; ++s) {
             BlockMaximum& block = blocks[std::size_t(b) * sectors + s];
-            block.x_start = x0 + b * params.block_length;
-            block.x_end = std::min(x0 + (b + 1) * params.block_length, x0 + g.n_x * g.dx);
-            block.theta_start = 360.0 * s / sectors;
-            block.theta_end = 360.0 * (s + 1) / sectors;
+            block.x_min = x0 + b * params.block_length;
+            block.x_max = std::min(x0 + (b + 1) * params.block_length, x0 + g.n_x * g.dx);
+            block.theta_min = 360.0 * s / sectors;
+            block.theta_max = 360.0 * (s + 1) / sectors;
         }
     }
     for (int i = 0; i < g.n_x; ++i) {
@@ -281,12 +281,12 @@ std::string RiverBottomCsv(const MetalLossReport& report) {
 
 std::string BlockMaximaCsv(const MetalLossReport& report) {
     std::ostringstream out;
-    out << "x_start_mm,x_end_mm,theta_start_deg,theta_end_deg,max_depth_mm,x_mm,theta_deg,"
+    out << "x_min_mm,x_max_mm,theta_min_deg,theta_max_deg,max_depth_mm,x_mm,theta_deg,"
            "measured_share\n";
     for (const BlockMaximum& b : report.blocks) {
         const bool data = std::isfinite(b.max_depth);
-        out << Number(b.x_start) << ',' << Number(b.x_end) << ',' << Number(b.theta_start) << ','
-            << Number(b.theta_end) << ',' << Number(b.max_depth) << ',' << (data ? Number(b.x) : "")
+        out << Number(b.x_min) << ',' << Number(b.x_max) << ',' << Number(b.theta_min) << ','
+            << Number(b.theta_max) << ',' << Number(b.max_depth) << ',' << (data ? Number(b.x) : "")
             << ',' << (data ? Number(b.theta_deg) : "") << ',' << Number(b.measured_share, 4) << '\n';
     }
     return out.str();

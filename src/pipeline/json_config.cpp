@@ -347,8 +347,8 @@ void Visit(V& v, MetalLossParams& p) {
 }
 template <typename V>
 void Visit(V& v, MapConfig& p) {
-    v.Optional("x_start", p.x_start);
-    v.Optional("x_end", p.x_end);
+    v.Optional("x_min", p.x_min);
+    v.Optional("x_max", p.x_max);
     v.Optional("dx", p.dx);
     v.Optional("dtheta_deg", p.dtheta_deg);
     v.Field("min_coverage", p.min_coverage);
@@ -447,6 +447,34 @@ std::vector<FilterStage> FiltersFromJson(const json& list, const std::string& so
     return stages;
 }
 
+// Keys that were renamed (`section.key`), refused with what they became: read as unknown keys
+// they would not say why. map.x_start, the slices' lower bound, read like the x_start of the EXR
+// header and summary.json, which is the first row's centre.
+struct RenamedKey {
+    const char* old_key;
+    const char* new_key;
+    const char* meaning;
+};
+const RenamedKey kRenamedKeys[] = {
+    {"map.x_start", "map.x_min",
+     "the lower x bound of the slices, mm; pipewall:x_start in the EXR header and grid.x_start in "
+     "summary.json are the first row's centre"},
+    {"map.x_end", "map.x_max", "the upper x bound of the slices, mm"},
+};
+
+void RejectRenamedKeys(const json& root, const std::string& source) {
+    for (const RenamedKey& renamed : kRenamedKeys) {
+        const std::string old_key = renamed.old_key;
+        const std::size_t dot = old_key.find('.');
+        const auto section = root.find(old_key.substr(0, dot));
+        if (section != root.end() && section->is_object() &&
+            section->contains(old_key.substr(dot + 1))) {
+            throw ConfigError(source + ": " + old_key + " was renamed " + renamed.new_key + " (" +
+                              renamed.meaning + ")");
+        }
+    }
+}
+
 // Applies `a.b.c=value` to a JSON tree. A key under `filters.<type>.` applies to every stage of
 // that type in the filter list (PDAL substitutions), so one flag retunes the whole chain.
 void ApplyOverride(json& root, const std::string& override_text, const std::string& source) {
@@ -520,6 +548,7 @@ json ToJson(const PipelineConfig& config) {
 }
 
 PipelineConfig FromJson(const json& root, const std::string& source) {
+    RejectRenamedKeys(root, source);
     PipelineConfig config;
     Reader r(root, source);
     config.filters.clear();

@@ -464,9 +464,9 @@ void MapConfig::Validate() const {
     if (!(min_coverage >= 0.0 && min_coverage <= 1.0)) {
         throw ConfigError("map.min_coverage: must be in [0, 1], got " + std::to_string(min_coverage));
     }
-    if (!std::isnan(x_start) && !std::isnan(x_end) && !(x_end > x_start)) {
-        throw ConfigError("map.x_end: must be > map.x_start (" + std::to_string(x_start) + "), got " +
-                          std::to_string(x_end));
+    if (!std::isnan(x_min) && !std::isnan(x_max) && !(x_max > x_min)) {
+        throw ConfigError("map.x_max: must be > map.x_min (" + std::to_string(x_min) + "), got " +
+                          std::to_string(x_max));
     }
 }
 
@@ -650,8 +650,8 @@ MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls)
     if (!bounds.valid()) {
         throw InputError(walls.source + ": the walls do not overlap along the pipe axis (x)");
     }
-    const double x_start = std::isnan(map.x_start) ? bounds.min.x() : map.x_start;
-    const double x_end = std::isnan(map.x_end) ? bounds.max.x() : map.x_end;
+    const double x_min = std::isnan(map.x_min) ? bounds.min.x() : map.x_min;
+    const double x_max = std::isnan(map.x_max) ? bounds.max.x() : map.x_max;
     const double dx = std::isnan(map.dx) ? DefaultMapStep(config, walls.from_points) : map.dx;
     const double r_outer = MedianRadius(walls.both.empty() ? walls.outer : walls.both);
     if (!(r_outer >= kMinPlausibleRadius)) {
@@ -663,7 +663,7 @@ MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls)
     // Paper §4.2: Δx and the outer arc step r_outer·Δθ are equal.
     const double dtheta_deg =
         std::isnan(map.dtheta_deg) ? dx / r_outer * 180.0 / M_PI : map.dtheta_deg;
-    return GridCovering(x_start, x_end, dx, dtheta_deg);
+    return GridCovering(x_min, x_max, dx, dtheta_deg);
 }
 
 RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {

@@ -126,13 +126,13 @@ nlohmann::json ScaleEstimateJson(const ScaleEstimate& e) {
 void CheckMapScale(const PipelineConfig& config, const PipeExtent& extent, double default_dx,
                    ScaleEstimate& estimate) {
     const MapConfig& map = config.map;
-    const double x_start = std::isnan(map.x_start) ? extent.x_min : map.x_start;
-    const double x_end = std::isnan(map.x_end) ? extent.x_max : map.x_end;
+    const double x_min = std::isnan(map.x_min) ? extent.x_min : map.x_min;
+    const double x_max = std::isnan(map.x_max) ? extent.x_max : map.x_max;
     const double dx = std::isnan(map.dx) ? default_dx : map.dx;
     const double radius = std::max(extent.outer_radius, 1e-9);
     const double dtheta_deg = std::isnan(map.dtheta_deg) ? dx / radius * 180.0 / M_PI
                                                          : map.dtheta_deg;
-    CheckMapBytes(config, std::max(1.0, std::floor((x_end - x_start) / dx)),
+    CheckMapBytes(config, std::max(1.0, std::floor((x_max - x_min) / dx)),
                   std::max(1.0, std::round(360.0 / dtheta_deg)), estimate);
 }
 

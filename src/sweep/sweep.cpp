@@ -100,14 +100,14 @@ void SweepParams::Validate() const {
                 Num(map_dtheta_deg));
         }
     }
-    for (const double x : {x_start, x_end, crop_x_min, crop_x_max}) {
+    for (const double x : {x_min, x_max, crop_x_min, crop_x_max}) {
         if (!std::isnan(x) && !std::isfinite(x)) {
             throw ConfigError("sweep: x limits must be finite or NaN, got " + Num(x));
         }
     }
-    if (!std::isnan(x_start) && !std::isnan(x_end) && !(x_start < x_end)) {
-        throw ConfigError("sweep: x_start must be below x_end, got [" + Num(x_start) + ", " +
-                          Num(x_end) + "]");
+    if (!std::isnan(x_min) && !std::isnan(x_max) && !(x_min < x_max)) {
+        throw ConfigError("sweep: x_min must be below x_max, got [" + Num(x_min) + ", " +
+                          Num(x_max) + "]");
     }
     if (!std::isnan(outer_radius) && !(outer_radius > 0.0 && std::isfinite(outer_radius))) {
         throw ConfigError("sweep: outer_radius must be > 0, got " + Num(outer_radius));
@@ -176,18 +176,18 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     result.source = walls.source;
 
     const Aabb bounds = WallAxialBounds(walls);
-    result.x_start = std::isnan(params.x_start) ? double(bounds.min.x()) : params.x_start;
-    result.x_end = std::isnan(params.x_end) ? double(bounds.max.x()) : params.x_end;
-    if (!(result.x_start < result.x_end)) {
+    result.x_min = std::isnan(params.x_min) ? double(bounds.min.x()) : params.x_min;
+    result.x_max = std::isnan(params.x_max) ? double(bounds.max.x()) : params.x_max;
+    if (!(result.x_min < result.x_max)) {
         throw InputError("sweep: " + walls.source +
                          ": the walls do not overlap along the pipe axis (x), got x range [" +
-                         Num(result.x_start) + ", " + Num(result.x_end) + "]");
+                         Num(result.x_min) + ", " + Num(result.x_max) + "]");
     }
     result.outer_radius = std::isnan(params.outer_radius)
                               ? MedianRadius(single_mesh ? walls.both : walls.outer)
                               : params.outer_radius;
-    result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_start : params.crop_x_min;
-    result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_end : params.crop_x_max;
+    result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_min : params.crop_x_min;
+    result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_max : params.crop_x_max;
 
     for (const TriangleMesh* mesh : {&walls.both, &walls.inner, &walls.outer}) {
         result.mesh_area += MeshArea(*mesh);
@@ -211,8 +211,8 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     const auto upsample = [&](double v) {
         UpsamplingParams up = params.upsampling;
         if (!spacing_fixed) up.spacing = OctreeCloudSpacing(v);
-        if (!std::isnan(params.x_start)) up.x_min = params.x_start - v;
-        if (!std::isnan(params.x_end)) up.x_max = params.x_end + v;
+        if (!std::isnan(params.x_min)) up.x_min = params.x_min - v;
+        if (!std::isnan(params.x_max)) up.x_max = params.x_max + v;
         std::array<UpsampledWall, 2> dense =
             inner_field ? std::array<UpsampledWall, 2>{UpsampleWall(walls.inner, inner_field.get(),
                                                                     MaterialSide(Wall::kInner), up),
@@ -262,8 +262,8 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     for (const double v : params.voxel_resolutions) {
         const MapGrid grid =
             params.nyquist_grid
-                ? NyquistGridForVoxel(result.x_start, result.x_end, v, result.outer_radius)
-                : GridCovering(result.x_start, result.x_end, params.map_dx, params.map_dtheta_deg);
+                ? NyquistGridForVoxel(result.x_min, result.x_max, v, result.outer_radius)
+                : GridCovering(result.x_min, result.x_max, params.map_dx, params.map_dtheta_deg);
         ThicknessMap truth_here;
         if (result.has_truth) truth_here = TruthOnGrid(truth, grid);
 

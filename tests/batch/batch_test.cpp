@@ -63,7 +63,7 @@ class Batch : public ::testing::Test {
                 WriteThicknessExr(Path(truth), pipe.truth);
             }
             csv += "p" + std::to_string(k) + "," + scan + "," + truth + "," +
-                   (k <= 2 ? "\"map.x_start=0;map.x_end=20;map.dx=0.5;map.dtheta_deg=0.5\"" : "") +
+                   (k <= 2 ? "\"map.x_min=0;map.x_max=20;map.dx=0.5;map.dtheta_deg=0.5\"" : "") +
                    "\n";
         }
         Write("truncated.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000\n"
@@ -110,14 +110,14 @@ std::vector<std::string> Leftovers(const fs::path& out) {
 TEST_F(Batch, ReadsCsvAndJsonManifestsRelativeToThemselves) {
     Write("a.ply", "");
     const std::string csv = Write(
-        "m.csv", "id,scan,outside,truth,set\nbore-1,a.ply,b.ply,t.exr,\"map.dx=0.5; map.x_start=0\"\n"
+        "m.csv", "id,scan,outside,truth,set\nbore-1,a.ply,b.ply,t.exr,\"map.dx=0.5; map.x_min=0\"\n"
                  "only,/abs/c.ply,,,\n\n");
     const BatchManifest m = ReadBatchManifest(csv);
     ASSERT_EQ(m.scans.size(), 2u);
     EXPECT_EQ(m.scans[0].id, "bore-1");
     EXPECT_EQ(m.scans[0].inputs, (std::vector<std::string>{Path("a.ply"), Path("b.ply")}));
     EXPECT_EQ(m.scans[0].truth, Path("t.exr"));
-    EXPECT_EQ(m.scans[0].overrides, (std::vector<std::string>{"map.dx=0.5", "map.x_start=0"}));
+    EXPECT_EQ(m.scans[0].overrides, (std::vector<std::string>{"map.dx=0.5", "map.x_min=0"}));
     EXPECT_EQ(m.scans[1].inputs, (std::vector<std::string>{"/abs/c.ply"}));
     const BatchManifest j = ReadBatchManifest(Write(
         "m.json", R"({"scans": [{"id": "x", "inputs": ["a.ply"], "set": ["hole_filling.enabled=false"]}]})"));

@@ -164,8 +164,8 @@ TEST(MetalLoss, BlockMaximaHoldTheDeepestLossOfEachBlock) {
     const ThicknessMap map = PipeMap({kOuterPit, kInnerPit});
     const MetalLossReport rows = AnalyseMetalLoss(map, params);
     ASSERT_EQ(rows.blocks.size(), 3u * 4u);  // 60 mm in 20 mm rows, four quadrants
-    EXPECT_DOUBLE_EQ(rows.blocks.back().x_end, 60.0);
-    EXPECT_DOUBLE_EQ(rows.blocks.back().theta_start, 270.0);
+    EXPECT_DOUBLE_EQ(rows.blocks.back().x_max, 60.0);
+    EXPECT_DOUBLE_EQ(rows.blocks.back().theta_min, 270.0);
     // One row of quadrants: each pit lies wholly inside one.
     params.block_length = 60.0;
     const MetalLossReport report = AnalyseMetalLoss(map, params);
@@ -176,12 +176,12 @@ TEST(MetalLoss, BlockMaximaHoldTheDeepestLossOfEachBlock) {
         const double depth[] = {kOuterPit.depth, kInnerPit.depth};
         double expected = 0.0;
         for (int n = 0; n < 2; ++n) {
-            if (centre_x[n] >= b.x_start && centre_x[n] < b.x_end && centre_deg[n] >= b.theta_start &&
-                centre_deg[n] < b.theta_end) {
+            if (centre_x[n] >= b.x_min && centre_x[n] < b.x_max && centre_deg[n] >= b.theta_min &&
+                centre_deg[n] < b.theta_max) {
                 expected = depth[n];
             }
         }
-        EXPECT_NEAR(b.max_depth, expected, 1e-5) << b.x_start << " " << b.theta_start;
+        EXPECT_NEAR(b.max_depth, expected, 1e-5) << b.x_min << " " << b.theta_min;
         EXPECT_DOUBLE_EQ(b.measured_share, 1.0);
     }
 }

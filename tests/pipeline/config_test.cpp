@@ -56,10 +56,10 @@ TEST(PipelineConfig, OverridesSetNestedKeysWithJsonValues) {
 }
 
 TEST_F(ConfigFile, FileValuesApplyAndOverridesWin) {
-    const std::string path = Write(R"({"map": {"dx": 1.0, "x_start": 5}, "hole_filling": {"max_diameter": 4}})");
+    const std::string path = Write(R"({"map": {"dx": 1.0, "x_min": 5}, "hole_filling": {"max_diameter": 4}})");
     const PipelineConfig config = LoadPipelineConfig(path, {"map.dx=2"});
     EXPECT_DOUBLE_EQ(config.map.dx, 2.0);
-    EXPECT_DOUBLE_EQ(config.map.x_start, 5.0);
+    EXPECT_DOUBLE_EQ(config.map.x_min, 5.0);
     EXPECT_DOUBLE_EQ(config.hole_filling.params.max_diameter, 4.0);
 }
 
@@ -81,6 +81,33 @@ TEST_F(ConfigFile, UnknownKeyIsAnErrorNamingFileAndKey) {
     const std::string message = MessageOf([&] { LoadPipelineConfig(path, {}); });
     EXPECT_NE(message.find(path), std::string::npos) << message;
     EXPECT_NE(message.find("dxx"), std::string::npos) << message;
+}
+
+// Issue 16: map.x_start was the slices' lower bound while the EXR header's and summary.json's
+// x_start is the first row's centre, dx/2 apart; the bounds are map.x_min / map.x_max now, and an
+// old key is refused with what it became, not read as an unknown key or under its old meaning.
+TEST_F(ConfigFile, TheRenamedMapBoundsAreRefusedWithTheirNewNames) {
+    const std::string start =
+        " map.x_start was renamed map.x_min (the lower x bound of the slices, mm; pipewall:x_start "
+        "in the EXR header and grid.x_start in summary.json are the first row's centre)";
+    const std::string end =
+        " map.x_end was renamed map.x_max (the upper x bound of the slices, mm)";
+    const std::string path = Write(R"({"map": {"x_start": 0, "x_end": 60}})");
+    EXPECT_THROW(LoadPipelineConfig(path, {}), ConfigError);
+    EXPECT_EQ(MessageOf([&] { LoadPipelineConfig(path, {}); }), path + ":" + start);
+    EXPECT_EQ(MessageOf([] { LoadPipelineConfig("", {"map.x_start=0"}); }), "config:" + start);
+    EXPECT_EQ(MessageOf([] { LoadPipelineConfig("", {"map.x_end=60"}); }), "config:" + end);
+    // Even set to null (derive from the data), which would mean the same under either name.
+    EXPECT_EQ(MessageOf([] { LoadPipelineConfig("", {"map.x_end=null"}); }), "config:" + end);
+    const std::string renamed = Write(R"({"map": {"x_min": 0, "x_max": 60}})");
+    const PipelineConfig config = LoadPipelineConfig(renamed, {"map.x_max=50"});
+    EXPECT_DOUBLE_EQ(config.map.x_min, 0.0);
+    EXPECT_DOUBLE_EQ(config.map.x_max, 50.0);
+    EXPECT_EQ(MessageOf([] { LoadPipelineConfig("", {"map.x_min=5", "map.x_max=5"}); }),
+              "config: map.x_max: must be > map.x_min (5.000000), got 5.000000");
+    const std::string printed = PipelineConfigJson(LoadPipelineConfig("", {}));
+    EXPECT_NE(printed.find("\"x_min\": null"), std::string::npos) << printed;
+    EXPECT_EQ(printed.find("x_start"), std::string::npos) << printed;
 }
 
 TEST_F(ConfigFile, MalformedJsonIsAnError) {

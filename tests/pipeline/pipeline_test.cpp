@@ -36,7 +36,7 @@ class PipelineRun : public ::testing::Test {
     // The run's map grid is the truth's, so pixels compare one to one.
     static PipelineConfig ConfigOnGrid(const SynthParams& p, bool fill_holes) {
         return LoadPipelineConfig(
-            "", {"map.x_start=0", "map.x_end=" + std::to_string(p.length),
+            "", {"map.x_min=0", "map.x_max=" + std::to_string(p.length),
                  "map.dx=" + std::to_string(p.map_dx),
                  "map.dtheta_deg=" + std::to_string(p.map_dtheta_deg),
                  "hole_filling.enabled=" + std::string(fill_holes ? "true" : "false")});

@@ -65,7 +65,7 @@ std::vector<std::string> OnTruthGrid(const SynthParams& p) {
         std::snprintf(text, sizeof text, "[%.15g,%.15g,%.15g]", v.x(), v.y(), v.z());
         return std::string(text);
     };
-    return {"map.x_start=0", "map.x_end=" + std::to_string(p.length),
+    return {"map.x_min=0", "map.x_max=" + std::to_string(p.length),
             "map.dx=" + std::to_string(p.map_dx), "map.dtheta_deg=" + std::to_string(p.map_dtheta_deg),
             "hole_filling.enabled=false", "output.meshes=false", "output.png=false",
             "frame.x_direction=" + vector(r.col(0)), "frame.theta_zero=" + vector(r.col(1))};
@@ -241,7 +241,7 @@ TEST_F(RealScan, NearEmptyMapIsAnErrorUnlessAllowed) {
     options.inputs = {Path("scan.ply")};
     options.output_dir = Path("out");
     // The map asked for runs 3 pipe lengths: a third of it can be measured.
-    const std::vector<std::string> long_map = {"map.x_start=0", "map.x_end=180"};
+    const std::vector<std::string> long_map = {"map.x_min=0", "map.x_max=180"};
     try {
         RunPipeline(LoadPipelineConfig("", long_map), options);
         ADD_FAILURE() << "a map two-thirds empty was written";

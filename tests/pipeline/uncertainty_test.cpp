@@ -58,7 +58,7 @@ TEST_P(RunSigma, ErrorsStayWithinThreeSigmaAndSigmaIsNotWide) {
     options.inputs = {scan};
     options.output_dir = (dir_ / "out").string();
     const PipelineConfig config = LoadPipelineConfig(
-        "", {"map.x_start=0", "map.x_end=40", "map.dx=0.5", "map.dtheta_deg=0.25"});
+        "", {"map.x_min=0", "map.x_max=40", "map.dx=0.5", "map.dtheta_deg=0.25"});
     const RunReport report = RunPipeline(config, options);
     const ThicknessMap map = ReadThicknessExr(report.map_path);
     ASSERT_EQ(map.sigma.size(), map.grid.size());

@@ -116,15 +116,15 @@ TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
     ASSERT_EQ(r.mesh.size(), 3u);
     EXPECT_NEAR(r.outer_radius, kOuter, 1e-3);
     // The axial range is the wall points' common extent.
-    EXPECT_GE(r.x_start, kX0);
-    EXPECT_LT(r.x_start, kX0 + 0.01);
-    EXPECT_LE(r.x_end, kX1);
-    EXPECT_GT(r.x_end, kX1 - 0.01);
+    EXPECT_GE(r.x_min, kX0);
+    EXPECT_LT(r.x_min, kX0 + 0.01);
+    EXPECT_LE(r.x_max, kX1);
+    EXPECT_GT(r.x_max, kX1 - 0.01);
     EXPECT_EQ(r.raw_points, walls_->filtered.size());
     EXPECT_FALSE(r.upsampled_on_field);
     const std::vector<double> v = {2.0, 1.0, 0.5};
     for (std::size_t k = 0; k < v.size(); ++k) {
-        const MapGrid grid = NyquistGridForVoxel(r.x_start, r.x_end, v[k], r.outer_radius);
+        const MapGrid grid = NyquistGridForVoxel(r.x_min, r.x_max, v[k], r.outer_radius);
         EXPECT_EQ(r.mesh[k].grid, grid);
         // Per v: raw, then upsampled, both on the mesh row's grid.
         EXPECT_EQ(r.rows[2 * k].cloud, SweepCloud::kRaw);
@@ -132,7 +132,7 @@ TEST_F(ShellSweep, OneRowPerVoxelAndCloudOnTheNyquistGrid) {
         // The upsampled cloud at v/3: a lattice point per (v/3)² of wall, both walls.
         const SweepRow& up = r.rows[2 * k + 1];
         EXPECT_DOUBLE_EQ(up.upsampling_spacing, v[k] / 3.0);
-        const double area = 2.0 * M_PI * (kInner + kOuter) * (r.x_end - r.x_start);
+        const double area = 2.0 * M_PI * (kInner + kOuter) * (r.x_max - r.x_min);
         EXPECT_NEAR(up.cloud_points, area / std::pow(v[k] / 3.0, 2), 0.02 * up.cloud_points);
         for (const SweepRow* row : {&r.rows[2 * k], &r.rows[2 * k + 1]}) {
             EXPECT_EQ(row->voxel_resolution, v[k]);
@@ -307,8 +307,8 @@ TEST(Sweep, MeshInputsSweepOnlyTheUpsampledCloud) {
     EXPECT_EQ(result.raw_points, 0u);
     EXPECT_FALSE(result.has_truth);
     // Mesh extent on x, median outer radius (vertices on the circle).
-    EXPECT_NEAR(result.x_start, kX0, 1e-5);
-    EXPECT_NEAR(result.x_end, kX1, 1e-5);
+    EXPECT_NEAR(result.x_min, kX0, 1e-5);
+    EXPECT_NEAR(result.x_max, kX1, 1e-5);
     EXPECT_NEAR(result.outer_radius, kOuter, 1e-4);
     EXPECT_GT(result.rows[0].coverage, 0.9);
     // Outputs without a truth map leave the truth cells empty.
@@ -367,9 +367,9 @@ TEST(Sweep, RejectsInvalidParamsNamingTheKey) {
     p.crop_theta_max_deg = 100.0;
     expect_config_error(p, "crop_theta_min_deg");
     p = SweepParams{};
-    p.x_start = 10.0;
-    p.x_end = 5.0;
-    expect_config_error(p, "x_start");
+    p.x_min = 10.0;
+    p.x_max = 5.0;
+    expect_config_error(p, "x_min");
 
     PreparedWalls nothing;
     nothing.source = "empty.ply";

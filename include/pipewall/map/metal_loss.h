@@ -59,8 +59,8 @@ struct RiverBottomPoint {
 
 /// The deepest loss of one block of the map, for extreme-value statistics (block maxima).
 struct BlockMaximum {
-    double x_start = 0.0, x_end = 0.0;          ///< mm
-    double theta_start = 0.0, theta_end = 0.0;  ///< degrees
+    double x_min = 0.0, x_max = 0.0;          ///< mm, the block's edges
+    double theta_min = 0.0, theta_max = 0.0;  ///< degrees, the block's edges
     double max_depth = std::numeric_limits<double>::quiet_NaN();  ///< mm; NaN: no data
     double x = 0.0, theta_deg = 0.0;  ///< where
     double measured_share = 0.0;      ///< of the block's pixels
@@ -89,7 +89,7 @@ std::string PitTableCsv(const MetalLossReport& report);
 std::string PitTableJson(const MetalLossReport& report);
 /// x_mm, min_thickness_mm, theta_deg, loss_mm per row (empty fields where a row has no data).
 std::string RiverBottomCsv(const MetalLossReport& report);
-/// The blocks: x_start_mm, x_end_mm, theta_start_deg, theta_end_deg, max_depth_mm, x_mm,
+/// The blocks: x_min_mm, x_max_mm, theta_min_deg, theta_max_deg, max_depth_mm, x_mm,
 /// theta_deg, measured_share.
 std::string BlockMaximaCsv(const MetalLossReport& report);
 

@@ -13,7 +13,7 @@ namespace pipewall {
 /// at θ_j = j·dtheta (radians, θ = atan2(z, y)); n_theta·dtheta covers the full turn, so column
 /// n_theta wraps to column 0.
 struct MapGrid {
-    /// Axial position of row 0, mm.
+    /// Axial position of row 0, mm: the centre of the first slice, not its lower edge.
     double x_start = 0.0;
     /// Axial step, mm, > 0.
     double dx = 0.5;

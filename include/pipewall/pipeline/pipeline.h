@@ -15,12 +15,13 @@
 
 namespace pipewall {
 
-/// The (x, θ) grid of the output map. NaN fields are derived from the data (paper §4.2): x_start
-/// and x_end from the walls' axial extent, dx = half the voxel-grid leaf (0.5 mm without one),
-/// dtheta_deg such that r_outer·Δθ = dx.
+/// The (x, θ) grid of the output map. NaN fields are derived from the data (paper §4.2): x_min
+/// and x_max from the walls' axial extent, dx = half the voxel-grid leaf (0.5 mm without one),
+/// dtheta_deg such that r_outer·Δθ = dx. x_min and x_max bound the dx-wide slices (GridCovering);
+/// the map's MapGrid::x_start is the first slice's centre.
 struct MapConfig {
-    double x_start = std::numeric_limits<double>::quiet_NaN();  ///< mm
-    double x_end = std::numeric_limits<double>::quiet_NaN();    ///< mm, > x_start
+    double x_min = std::numeric_limits<double>::quiet_NaN();    ///< mm
+    double x_max = std::numeric_limits<double>::quiet_NaN();    ///< mm, > x_min
     double dx = std::numeric_limits<double>::quiet_NaN();       ///< mm, > 0
     double dtheta_deg = std::numeric_limits<double>::quiet_NaN();  ///< degrees, (0, 90]
     /// A run whose map measures less than this share of its pixels (after the coverage mask,

@@ -41,10 +41,10 @@ struct SweepParams {
     /// Fixed map steps (mm, degrees), required (> 0) when nyquist_grid is false and NaN otherwise.
     double map_dx = std::numeric_limits<double>::quiet_NaN();
     double map_dtheta_deg = std::numeric_limits<double>::quiet_NaN();
-    /// Axial range of the maps, mm; NaN = the walls' common axial extent (from the wall points of
-    /// a scan, else from the meshes), as `pipewall run` derives it.
-    double x_start = std::numeric_limits<double>::quiet_NaN();
-    double x_end = std::numeric_limits<double>::quiet_NaN();
+    /// Axial bounds of the maps' slices, mm; NaN = the walls' common axial extent (from the wall
+    /// points of a scan, else from the meshes), as `pipewall run` derives it.
+    double x_min = std::numeric_limits<double>::quiet_NaN();
+    double x_max = std::numeric_limits<double>::quiet_NaN();
     /// Outer wall radius for the Nyquist angular step, mm; NaN = MedianRadius of the outer mesh
     /// (of the single mesh when the walls are one mesh), as `pipewall run` does.
     double outer_radius = std::numeric_limits<double>::quiet_NaN();
@@ -66,7 +66,7 @@ struct SweepParams {
     /// The upsampled cloud (the pipeline's `upsampling` section). Without a spacing or
     /// grid_resolution each v gets a cloud of its own at OctreeCloudSpacing(v) = v/3, the density
     /// the octree needs (a coarser cloud leaves rays without data at fine v, a denser one only
-    /// costs time); with one, every v shares that cloud. Given x_start / x_end narrow its window
+    /// costs time); with one, every v shares that cloud. Given x_min / x_max narrow its window
     /// (one v past them, for the voxels at the map's ends).
     UpsamplingParams upsampling;
     /// The RIMLS settings the walls were reconstructed with. On scan inputs whose wall points
@@ -125,9 +125,9 @@ struct SweepResult {
     SweepParams params;
     /// The walls' first input file.
     std::string source;
-    /// Map x range and outer radius used, mm.
-    double x_start = 0.0;
-    double x_end = 0.0;
+    /// Map x bounds (of the slices) and outer radius used, mm.
+    double x_min = 0.0;
+    double x_max = 0.0;
     double outer_radius = 0.0;
     /// Size of the raw cloud (0 for mesh inputs, which have no scan); the upsampled cloud's is
     /// per row (SweepRow::cloud_points).

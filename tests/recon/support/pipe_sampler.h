@@ -27,7 +27,7 @@ struct Pit {
 struct PipeSpec {
     double r_inner = 263.0;
     double r_outer = 275.0;
-    double x_start = 0.0;
+    double x_min = 0.0;  // the pipe spans [x_min, x_min + length]
     double length = 200.0;
     double spacing = 1.0;  // lattice step, mm
     double noise = 0.0;    // radial Gaussian sigma, mm
@@ -94,8 +94,7 @@ inline SampledPipe SamplePipe(const PipeSpec& s) {
             while (theta < 2.0 * kPi) {
                 const double factor = 1.0 + s.density_variation * std::sin(theta);
                 const double step = s.spacing / factor / r0;
-                const double x =
-                    s.x_start + std::clamp((i + jitter(rng)) * s.spacing, 0.0, s.length);
+                const double x = s.x_min + std::clamp((i + jitter(rng)) * s.spacing, 0.0, s.length);
                 const double t = theta + jitter(rng) * step;
                 theta += step;
                 if (wall == Wall::kOuter && t > s.hole_theta_lo && t < s.hole_theta_hi &&
@@ -112,7 +111,7 @@ inline SampledPipe SamplePipe(const PipeSpec& s) {
         }
     }
     const auto outliers = static_cast<std::size_t>(s.outlier_fraction * double(out.truth.size()));
-    std::uniform_real_distribution<double> ux(s.x_start, s.x_start + s.length), ut(0.0, 2.0 * kPi),
+    std::uniform_real_distribution<double> ux(s.x_min, s.x_min + s.length), ut(0.0, 2.0 * kPi),
         uoff(8.0, 30.0);
     for (std::size_t k = 0; k < outliers; ++k) {
         const double x = ux(rng), t = ut(rng), off = uoff(rng);
