@@ -77,6 +77,8 @@ Action AddSweepCommand(CLI::App& app) {
             params.map_dx = options->map_dx;
             params.map_dtheta_deg = options->map_dtheta_deg;
         }
+        params.x_min = config.map.x_min;
+        params.x_max = config.map.x_max;
         params.coverage = config.coverage.params;
         params.mask_mesh_coverage = config.coverage.enabled;
         params.upsampling = config.upsampling;

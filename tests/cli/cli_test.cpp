@@ -428,6 +428,21 @@ std::int64_t NowNs() {
         .count();
 }
 
+// `sweep` takes the map's slice bounds from the config as `run` does.
+TEST_F(Cli, SweepKeepsToTheConfiguredSliceBounds) {
+    const CommandResult synth =
+        RunCli("synth -o " + Path("pipe") + " --length 40 --outer-radius 60 --wall 8 --points 20000 " +
+               "--sparse-outliers 0 --end-outlier-clusters 0 --holes 0 --seed 5");
+    ASSERT_EQ(synth.exit_code, 0) << synth.output;
+    const CommandResult sweep =
+        RunCli("sweep " + Path("pipe/walls.ply") + " -o " + Path("sweep") +
+               " --voxels 3 --set map.x_min=12 --set map.x_max=28");
+    ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+    const nlohmann::json result = ReadJson(Path("sweep/sweep.json"));
+    EXPECT_EQ(result.at("x_min"), 12.0);
+    EXPECT_EQ(result.at("x_max"), 28.0);
+}
+
 // The streaming commands as a user runs them: keys from `stream keygen`, a CURVE merger that
 // republishes, a recorder of its instants, two senders; then the recording replayed to a second
 // merger; and the cameras recorded without a merger.
