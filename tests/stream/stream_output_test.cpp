@@ -406,6 +406,19 @@ struct PublishingMerger {
     }
 };
 
+// A PULL socket on a free loopback port, and a replay of `folder` aimed at it.
+struct ReplayTarget {
+    zmq::context_t context{1};
+    zmq::socket_t pull{context, zmq::socket_type::pull};
+    ReplayParams replay;
+
+    explicit ReplayTarget(const std::string& folder) {
+        pull.bind("tcp://127.0.0.1:*");
+        replay.folder = folder;
+        replay.connect = pull.get(zmq::sockopt::last_endpoint);
+    }
+};
+
 SenderParams Sender(const std::string& endpoint, std::uint32_t camera, std::uint64_t frames,
                     std::int64_t start_ns) {
     SenderParams params;
@@ -482,12 +495,9 @@ TEST(StreamOutput, ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt) {
 
     // Replayed: same frames, instants moved by one offset, capture differences kept exactly,
     // the last frame of each camera marked, and paced (not faster than recorded).
-    zmq::context_t context(1);
-    zmq::socket_t pull(context, zmq::socket_type::pull);
-    pull.bind("tcp://127.0.0.1:*");
-    ReplayParams replay;
-    replay.folder = recorder.out;
-    replay.connect = pull.get(zmq::sockopt::last_endpoint);
+    ReplayTarget target(recorder.out);
+    ReplayParams& replay = target.replay;
+    zmq::socket_t& pull = target.pull;
     replay.lead_s = 0.1;
     const auto replay_start = std::chrono::steady_clock::now();
     const ReplayReport replayed = RunReplay(replay);
@@ -536,12 +546,9 @@ fs::path KinectRecording(const fs::path& dir) {
 
 TEST(StreamReplay, ARealKinectSequenceReplaysWithItsOriginalTiming) {
     const fs::path dir = KinectRecording(test::ScratchDir("kinect_recording"));
-    zmq::context_t context(1);
-    zmq::socket_t pull(context, zmq::socket_type::pull);
-    pull.bind("tcp://127.0.0.1:*");
-    ReplayParams replay;
-    replay.folder = dir.string();
-    replay.connect = pull.get(zmq::sockopt::last_endpoint);
+    ReplayTarget target(dir.string());
+    ReplayParams& replay = target.replay;
+    zmq::socket_t& pull = target.pull;
     replay.fps = 4.0;
     replay.lead_s = 0.0;
     replay.codec.codec = FrameCodec::kPointsZstd;  // lossless for off-grid PCD points
@@ -622,12 +629,9 @@ TEST(Recording, ATruncatedFrameFailsTheReplayBeforeAnythingIsSent) {
     const auto message = Message(0, 2, 0);
     std::ofstream(dir / "b.pwf", std::ios::binary)
         .write(reinterpret_cast<const char*>(message.data()), std::streamsize(message.size() - 9));
-    zmq::context_t context(1);
-    zmq::socket_t pull(context, zmq::socket_type::pull);
-    pull.bind("tcp://127.0.0.1:*");
-    ReplayParams replay;
-    replay.folder = dir.string();
-    replay.connect = pull.get(zmq::sockopt::last_endpoint);
+    ReplayTarget target(dir.string());
+    ReplayParams& replay = target.replay;
+    zmq::socket_t& pull = target.pull;
     try {
         RunReplay(replay);
         ADD_FAILURE() << "no error";
@@ -729,16 +733,12 @@ TEST(Recording, PerCameraTheRecorderStoresTheSendersFramesAsSentWithoutAMerger) 
         EXPECT_EQ(entry.capture_ns, id.capture_ns);
     }
     // It replays like a merger's recording.
-    zmq::socket_t pull(context, zmq::socket_type::pull);
-    pull.bind("tcp://127.0.0.1:*");
-    ReplayParams replay;
-    replay.folder = params.out;
-    replay.connect = pull.get(zmq::sockopt::last_endpoint);
-    replay.lead_s = 0.05;
-    EXPECT_EQ(RunReplay(replay).sent, 11u);
+    ReplayTarget target(params.out);
+    target.replay.lead_s = 0.05;
+    EXPECT_EQ(RunReplay(target.replay).sent, 11u);
     for (std::size_t i = 0; i < entries.size(); ++i) {
         zmq::message_t message;
-        ASSERT_TRUE(pull.recv(message));
+        ASSERT_TRUE(target.pull.recv(message));
         EXPECT_NO_THROW(DecodeFrame(static_cast<const std::uint8_t*>(message.data()), message.size()));
     }
     fs::remove_all(dir);
