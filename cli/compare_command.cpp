@@ -9,7 +9,6 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
-#include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
@@ -19,12 +18,6 @@
 namespace pipewall::cli {
 
 namespace {
-
-void CreateDirectory(const std::string& dir) {
-    std::error_code error;
-    std::filesystem::create_directories(dir, error);
-    if (error) throw IoError(dir + ": cannot create output directory: " + error.message());
-}
 
 bool HasExrExtension(const std::string& path) {
     std::string ext = std::filesystem::path(path).extension().string();
@@ -37,7 +30,7 @@ int ComparePoints(const std::string& truth_path, const std::string& points_path,
                   const std::string& output_dir) {
     const ThicknessMap truth = ReadThicknessExr(truth_path);
     const PointTruthStats s = ComparePointsToTruth(truth, ReadPointCloud(points_path));
-    CreateDirectory(output_dir);
+    CreateOutputDirectory(output_dir);
     const std::string json_path = (std::filesystem::path(output_dir) / "comparison.json").string();
     const nlohmann::json report = {
         {"a", truth_path},
@@ -102,17 +95,15 @@ Action AddCompareCommand(CLI::App& app) {
         comparison.difference.metadata["a"] = options->a;
         comparison.difference.metadata["b"] = options->b;
 
-        CreateDirectory(options->output_dir);
+        CreateOutputDirectory(options->output_dir);
         const std::string exr_path = (fs::path(options->output_dir) / "difference.exr").string();
         const std::string png_path = (fs::path(options->output_dir) / "difference.png").string();
         const std::string json_path = (fs::path(options->output_dir) / "comparison.json").string();
 
-        // A symmetric ±p99 range keeps a few outliers from washing out the picture.
         MapImageOptions picture;
         picture.diverging = true;
         picture.label = "B - A [mm]";
-        double range = s.p99_abs;
-        if (!(range > 0.0)) range = s.max_abs;
+        const double range = DifferenceColourRange(s);
         if (range > 0.0) {
             picture.value_min = -range;
             picture.value_max = range;

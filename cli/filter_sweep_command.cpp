@@ -11,6 +11,7 @@
 
 #include "commands.h"
 #include "pipewall/error.h"
+#include "pipewall/io/atomic_file.h"
 #include "pipewall/plot/line_plot.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
@@ -93,7 +94,7 @@ int RunSweep(const SweepOptions& options) {
         frames.emplace_back("synthetic_" + std::to_string(i), MakeSyntheticFrame(params));
     }
     if (frames.empty()) throw ConfigError("filter-sweep: no frames, got 0 (use --frame or --synthetic)");
-    std::filesystem::create_directories(options.output);
+    CreateOutputDirectory(options.output);
     // Rows are flushed as they come so that a long run can be followed (and is not lost);
     // the complete file is renamed into place at the end.
     const std::filesystem::path csv_path =

@@ -355,9 +355,8 @@ BatchReport RunBatch(const BatchManifest& manifest, const BatchOptions& options)
     const fs::path staging_root = out / ".staging" / ShardTag(options.shard);
     std::error_code ec;
     fs::remove_all(staging_root, ec);
-    fs::create_directories(scans_dir, ec);
-    fs::create_directories(staging_root, ec);
-    if (ec) throw IoError(options.output_dir + ": cannot create the batch folders: " + ec.message());
+    CreateOutputDirectory(scans_dir.string());
+    CreateOutputDirectory(staging_root.string());
 
     std::vector<Planned> plan;
     for (std::size_t p = 0; p < manifest.scans.size(); ++p) {

@@ -139,6 +139,12 @@ void WriteString(const std::string& path, const std::string& content) {
 
 }  // namespace
 
+void CreateOutputDirectory(const std::string& dir) {
+    std::error_code error;
+    fs::create_directories(dir, error);
+    if (error) throw IoError(dir + ": cannot create output directory: " + error.message());
+}
+
 void WriteFileAtomically(const std::string& path,
                          const std::function<void(const std::string&)>& write) {
     OutputTransaction transaction;

@@ -202,6 +202,10 @@ std::string FormatPointTruthStatsJson(const PointTruthStats& stats) {
         .dump();
 }
 
+double DifferenceColourRange(const CompareStats& stats) {
+    return stats.p99_abs > 0.0 ? stats.p99_abs : stats.max_abs;
+}
+
 std::string FormatCompareStatsJson(const CompareStats& stats) {
     return detail::CompareStatsToJson(stats).dump();
 }

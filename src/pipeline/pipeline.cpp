@@ -811,11 +811,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     map.metadata["config_hash"] = TextHash(config_json);
     map.metadata["version"] = kVersion;
 
-    std::error_code dir_error;
-    fs::create_directories(options.output_dir, dir_error);
-    if (dir_error) {
-        throw IoError(options.output_dir + ": cannot create output directory: " + dir_error.message());
-    }
+    CreateOutputDirectory(options.output_dir);
     const fs::path out(options.output_dir);
     RunReport report;
     report.before_filling = before;
@@ -880,9 +876,11 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                 MapImageOptions options;
                 options.diverging = true;
                 options.label = "octree - embree [mm]";
-                const double range = std::max(octree_vs_embree->stats.p99_abs, 1e-6);
-                options.value_min = -range;
-                options.value_max = range;
+                const double range = DifferenceColourRange(octree_vs_embree->stats);
+                if (range > 0.0) {
+                    options.value_min = -range;
+                    options.value_max = range;
+                }
                 WriteMapPng(tmp, grid, octree_vs_embree->difference.thickness, {}, options);
             });
         }

@@ -154,9 +154,7 @@ struct MergedFileSink::Impl {
 
 MergedFileSink::MergedFileSink(MergedFileSinkParams params) : impl_(std::make_unique<Impl>()) {
     params.Validate();
-    std::error_code code;
-    std::filesystem::create_directories(params.directory, code);
-    if (code) throw IoError(params.directory + ": cannot create the folder, got " + code.message());
+    CreateOutputDirectory(params.directory);
     impl_->params = std::move(params);
     impl_->writer = std::thread([this] { impl_->Write(); });
 }

@@ -134,8 +134,7 @@ RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>
     const fs::path partial = params.out + ".partial";
     std::error_code code;
     fs::remove_all(partial, code);
-    fs::create_directories(partial, code);
-    if (code) throw IoError(partial.string() + ": cannot create the folder, got " + code.message());
+    CreateOutputDirectory(partial.string());
     // Removes the partial folder unless the recording was moved into place.
     struct Cleanup {
         fs::path folder;

@@ -330,9 +330,7 @@ SweepOutputs WriteSweepOutputs(const SweepResult& result, const std::string& dir
     if (result.rows.empty() || result.mesh.empty()) {
         throw InputError("sweep: nothing to write to " + dir + ": the sweep has no rows");
     }
-    std::error_code error;
-    fs::create_directories(dir, error);
-    if (error) throw IoError(dir + ": cannot create output directory: " + error.message());
+    CreateOutputDirectory(dir);
     const auto file = [&](const std::string& name) { return (fs::path(dir) / name).string(); };
 
     SweepOutputs files;

@@ -1,7 +1,6 @@
 #include <cmath>
 #include <filesystem>
 
-#include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
@@ -52,9 +51,7 @@ PlacedPointCloud PosedScan(const SynthPipe& pipe, ScanPart part) {
 }
 
 void WriteSynthOutputs(const SynthPipe& pipe, const std::string& out_dir) {
-    std::error_code error;
-    std::filesystem::create_directories(out_dir, error);
-    if (error) throw IoError(out_dir + ": cannot create output directory: " + error.message());
+    CreateOutputDirectory(out_dir);
     const auto path = [&](const char* name) {
         return (std::filesystem::path(out_dir) / name).string();
     };

@@ -29,6 +29,26 @@ std::vector<std::string> Names(const fs::path& dir) {
 
 void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
+TEST(CreateOutputDirectory, CreatesParentsAcceptsAnExistingFolderAndRefusesAFileNamingIt) {
+    TempDir dir;
+    const std::string nested = dir.File("a/b/out");
+    CreateOutputDirectory(nested);
+    EXPECT_TRUE(fs::is_directory(nested));
+    CreateOutputDirectory(nested);
+
+    Write(dir.File("file"), "not a folder");
+    for (const std::string& blocked : {dir.File("file"), dir.File("file/out")}) {
+        try {
+            CreateOutputDirectory(blocked);
+            ADD_FAILURE() << "created " << blocked;
+        } catch (const IoError& e) {
+            EXPECT_EQ(std::string(e.what()).rfind(blocked + ": cannot create output directory: ", 0),
+                      0u)
+                << e.what();
+        }
+    }
+}
+
 // Issue 13: a rename failing after others had happened left a mix of old and new files.
 TEST(OutputTransaction, AnOutputPathThatIsADirectoryFailsTheCommitBeforeAnythingMoves) {
     TempDir dir;

@@ -98,6 +98,27 @@ TEST(CompareMaps, ReportJsonCarriesTheGridAndNullForUndefinedErrors) {
     EXPECT_NE(stats.find(R"("coverage_both":0.0)"), std::string::npos) << stats;
 }
 
+TEST(DifferenceColourRange, P99OfAbsDifferenceOrTheMaximumWhenThatIsZero) {
+    // 200 common pixels: 198 differ by -0.25 or +0.25, two border spikes by 5 and -5. Nearest
+    // rank: the 198th smallest |B - A| is 0.25, so the spikes saturate instead of setting ±5.
+    const std::vector<float> a(200, 10.0f);
+    std::vector<float> b(200);
+    for (int k = 0; k < 200; ++k) b[k] = k % 2 ? 9.75f : 10.25f;
+    b[0] = 15.0f;
+    b[199] = 5.0f;
+    EXPECT_DOUBLE_EQ(DifferenceColourRange(CompareMaps(Map(a, 20, 10), Map(b, 20, 10)).stats), 0.25);
+
+    // One pixel in 200 differs: p99 is 0, the maximum shows it.
+    std::vector<float> edited = a;
+    edited[57] = 10.5f;
+    EXPECT_DOUBLE_EQ(
+        DifferenceColourRange(CompareMaps(Map(a, 20, 10), Map(edited, 20, 10)).stats), 0.5);
+
+    EXPECT_EQ(DifferenceColourRange(CompareMaps(Map(a, 20, 10), Map(a, 20, 10)).stats), 0.0);
+    EXPECT_TRUE(std::isnan(DifferenceColourRange(
+        CompareMaps(Map({1, NAN}, 1, 2), Map({NAN, 1}, 1, 2)).stats)));
+}
+
 TEST(CompareMaps, GridMismatchNamesBothGrids) {
     ThicknessMap a = Map({1, 2, 3, 4}, 2, 2);
     ThicknessMap b = Map({1, 2, 3, 4}, 1, 4);

@@ -6,6 +6,11 @@
 
 namespace pipewall {
 
+/// Creates `dir`, the folder outputs go to, and its missing parents; a folder there already is
+/// fine. Throws IoError "<dir>: cannot create output directory: <reason>" when it cannot, also
+/// when `dir` or a parent is a file, where the first output staged would fail naming itself.
+void CreateOutputDirectory(const std::string& dir);
+
 /// Writes `path` atomically: `write` receives a temporary path in the same directory, and the
 /// temporary file is flushed to disk and renamed onto `path` only if `write` returns normally. On
 /// any exception the temporary is removed and the exception propagates, so a failed run leaves no

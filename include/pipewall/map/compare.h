@@ -49,6 +49,15 @@ struct MapComparison {
 /// Throws InputError when the grids differ (naming both) or a map is empty.
 MapComparison CompareMaps(const ThicknessMap& a, const ThicknessMap& b);
 
+/// Half-width of the symmetric colour scale of a B − A picture (compare's difference.png, run's
+/// octree_minus_embree.png): the p99 of |B − A|, or its maximum when that is 0. A few pixels at
+/// hole edges and map borders, where both maps are least sure, can differ by far more than the
+/// rest; a scale stretched to them shows a tenth of a millimetre of wall loss as agreement, while
+/// past ±p99 they saturate at the ends and stay visible. When over 99 % of the common pixels
+/// agree exactly (B an edit of A), the maximum shows the few that differ at their size. 0 when the
+/// maps agree on every common pixel and NaN without one: no range to set.
+double DifferenceColourRange(const CompareStats& stats);
+
 /// How far points lie from the walls of a truth map whose inner_radius and outer_radius layers
 /// hold each wall's radius (`pipewall synth`'s truth.exr: the analytic radii, also inside holes).
 /// A point's residual is its radial one, sqrt(y² + z²) − R(x, θ), with R the nearer of the two
