@@ -503,6 +503,8 @@ MergerReport RunMerger(const MergerRunParams& params,
     };
     const std::int64_t start_ns = NowNs();
     std::int64_t last_message_ns = 0;
+    // Reused every round: a drain fills up to a round of frames per camera.
+    std::vector<zmq::message_t> messages(2 * params.merge.cameras.size());
     while (!(stop && stop->load())) {
         const std::int64_t now = NowNs();
         if (params.duration_s > 0.0 && now - start_ns >= params.duration_s * 1e9) break;
@@ -511,8 +513,7 @@ MergerReport RunMerger(const MergerRunParams& params,
         const std::int64_t deadline = merger.NextDeadline();
         const long wait_ms = std::clamp<std::int64_t>((deadline - now) / 1'000'000 + 1, 0, 50);
         server.Wait(std::chrono::milliseconds(wait_ms));
-        // Drain what is queued (up to a round of frames per camera) and decode it concurrently.
-        std::vector<zmq::message_t> messages(2 * params.merge.cameras.size());
+        // Drain what is queued and decode it concurrently.
         const std::size_t received = server.Drain(messages);
         if (received > 0) {
             last_message_ns = NowNs();

@@ -17,6 +17,11 @@ void CheckCurveKey(const std::string& key, const std::string& where) {
 
 namespace {
 
+// The monitor events of a refused peer: wrong or no encryption, or a key not allowed.
+constexpr int kFailedHandshakeEvents = ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL |
+                                       ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
+                                       ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
+
 std::string Z85(const std::uint8_t* binary) {
     char text[41];
     zmq_z85_encode(text, binary, 32);
@@ -56,8 +61,7 @@ std::uint64_t CountFailedHandshakes(zmq::socket_t& monitor) {
         if (!monitor.recv(event, zmq::recv_flags::dontwait)) return failed;
         std::uint16_t code = 0;
         if (event.size() >= sizeof code) std::memcpy(&code, event.data(), sizeof code);
-        failed += (code & (ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
-                           ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)) != 0;
+        failed += (code & kFailedHandshakeEvents) != 0;
         while (event.more() && monitor.recv(event, zmq::recv_flags::dontwait)) {
         }
     }
@@ -99,9 +103,7 @@ FrameServer::FrameServer(const FrameIngestParams& params, const std::string& whe
         socket_.set(zmq::sockopt::curve_secretkey, params.curve_secret_key);
     }
     if (zmq_socket_monitor(socket_.handle(), "inproc://pipewall.frames.monitor",
-                           ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL |
-                               ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL |
-                               ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) != 0) {
+                           kFailedHandshakeEvents) != 0) {
         throw IoError(where + ": cannot monitor the socket, got " + zmq_strerror(zmq_errno()));
     }
     monitor_.connect("inproc://pipewall.frames.monitor");
