@@ -93,9 +93,10 @@ Action AddStreamRecordCommands(CLI::App& stream) {
         r->add_option("--connect", record->recorder.subscribe.connect,
                       "The merger's --publish address")
             ->capture_default_str();
-    r->add_option("--bind", record->bind,
-                  "Per camera, no merger: bind this address, where the senders --connect")
-        ->excludes(connect);
+    CLI::Option* bind =
+        r->add_option("--bind", record->bind,
+                      "Per camera, no merger: bind this address, where the senders --connect")
+            ->excludes(connect);
     r->add_option("--out", record->recorder.out, "Recording folder (must not exist)")->required();
     r->add_option("--instants", record->recorder.instants, "Stop after N instants (0 = no limit)")
         ->capture_default_str();
@@ -107,14 +108,16 @@ Action AddStreamRecordCommands(CLI::App& stream) {
         ->capture_default_str();
     r->add_option("--report", record->report, "Write the figures as JSON here");
     r->add_option("--curve-server", record->recorder.subscribe.curve_server_key,
-                  "CURVE: the merger's public key");
+                  "CURVE: the merger's public key")
+        ->excludes(bind);
     r->add_option("--curve-secret-file", record->curve_secret_file,
                   "CURVE: file holding this subscriber's secret key (with --bind: this "
                   "recorder's, as the merger's --curve-secret-file)")
         ->check(CLI::ExistingFile);
     r->add_option("--curve-allow", record->curve_allow_file,
                   "With --bind and CURVE: file of the senders' public keys allowed")
-        ->check(CLI::ExistingFile);
+        ->check(CLI::ExistingFile)
+        ->needs(bind);
 
     auto replay = std::make_shared<ReplayOptions>();
     CLI::App* p = stream.add_subcommand(

@@ -560,6 +560,22 @@ TEST_F(Cli, StreamRecordAndReplayOverCurve) {
         RunCli("stream record --bind " + direct + " --connect " + pub + " --out " + Path("both"));
     EXPECT_EQ(both.exit_code, 1);
     EXPECT_NE(both.output.find("excludes"), std::string::npos) << both.output;
+    // So are the other side's CURVE options: a subscriber has no allow list, a recorder bound
+    // for senders no publisher key.
+    const CommandResult allow_without_bind =
+        RunCli("stream record --connect " + pub + " --curve-allow " + Path("allowed") +
+               " --out " + Path("subscriber"));
+    EXPECT_EQ(allow_without_bind.exit_code, 1);
+    EXPECT_NE(allow_without_bind.output.find("requires --bind"), std::string::npos)
+        << allow_without_bind.output;
+    const CommandResult server_key_with_bind =
+        RunCli("stream record --bind " + direct + " --curve-server " + merger_key + " --out " +
+               Path("bound"));
+    EXPECT_EQ(server_key_with_bind.exit_code, 1);
+    EXPECT_NE(server_key_with_bind.output.find("excludes"), std::string::npos)
+        << server_key_with_bind.output;
+    EXPECT_FALSE(fs::exists(Path("subscriber")));
+    EXPECT_FALSE(fs::exists(Path("bound")));
 }
 
 }  // namespace
