@@ -42,6 +42,18 @@ class PipelineRun : public ::testing::Test {
                  "hole_filling.enabled=" + std::string(fill_holes ? "true" : "false")});
     }
 
+    // Writes the pipe's two wall meshes and returns a run of them into `output_dir`.
+    RunOptions TwoMeshRun(const SynthPipe& pipe, const fs::path& output_dir) const {
+        const std::string inner = (dir_ / "inner.ply").string();
+        const std::string outer = (dir_ / "outer.ply").string();
+        WriteMesh(inner, pipe.inner_wall);
+        WriteMesh(outer, pipe.outer_wall);
+        RunOptions options;
+        options.inputs = {inner, outer};
+        options.output_dir = output_dir.string();
+        return options;
+    }
+
     fs::path dir_;
 };
 
@@ -81,13 +93,7 @@ TEST_F(PipelineRun, SummaryCountsEachWallMeshsHolesAsBoundaryLoops) {
     p.points = 20000;
     p.holes = 3;  // outer, inner, outer
     const SynthPipe pipe = GenerateSynthPipe(p);
-    const std::string inner = (dir_ / "inner.ply").string();
-    const std::string outer = (dir_ / "outer.ply").string();
-    WriteMesh(inner, pipe.inner_wall);
-    WriteMesh(outer, pipe.outer_wall);
-    RunOptions options;
-    options.inputs = {inner, outer};
-    options.output_dir = (dir_ / "out").string();
+    const RunOptions options = TwoMeshRun(pipe, dir_ / "out");
     const RunReport report = RunPipeline(ConfigOnGrid(p, false), options);
     std::ifstream in(report.summary_path);
     const nlohmann::json meshes = nlohmann::json::parse(in)["wall_meshes"];
@@ -297,13 +303,7 @@ TEST_F(PipelineRun, FailedCommitLeavesTheEarlierRunsOutputsUntouched) {
         std::ofstream(out / name) << "earlier run's " << name;
     }
     // Two-mesh input, so that the run writes inner_wall.ply and outer_wall.ply.
-    const std::string inner = (dir_ / "inner.ply").string();
-    const std::string outer = (dir_ / "outer.ply").string();
-    WriteMesh(inner, pipe.inner_wall);
-    WriteMesh(outer, pipe.outer_wall);
-    RunOptions options;
-    options.inputs = {inner, outer};
-    options.output_dir = out.string();
+    const RunOptions options = TwoMeshRun(pipe, out);
     try {
         RunPipeline(ConfigOnGrid(p, false), options);
         ADD_FAILURE() << "the run succeeded";
