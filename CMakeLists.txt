@@ -14,6 +14,9 @@ option(PIPEWALL_BUILD_BENCHMARKS "Build the Google Benchmark suite" OFF)
 option(PIPEWALL_WERROR "Treat warnings as errors" OFF)
 set(PIPEWALL_SANITIZE OFF CACHE STRING "Sanitizers: ON (AddressSanitizer + UBSan), thread, or OFF")
 option(PIPEWALL_BUILD_FUZZERS "Build the libFuzzer targets (clang)" OFF)
+# A live Kinect v1 source for `stream send --source kinect` (Debian libfreenect-dev); its tests
+# play a recording through libfreenect's own fakenect library.
+option(PIPEWALL_WITH_FREENECT "Build the Kinect v1 depth source (libfreenect)" OFF)
 
 # Every dependency comes from a Debian 12 -dev package; nothing is downloaded.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

@@ -14,6 +14,7 @@
 #include "commands.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/stream/depth_camera.h"
 #include "pipewall/stream/merged_sink.h"
 #include "pipewall/stream/stream.h"
 #include "pipewall/stream/synthetic_frame.h"
@@ -27,6 +28,8 @@ struct SendOptions {
     std::vector<std::string> filters;
     std::string codec = "depth-zstd";
     std::vector<std::string> frames;  // files; empty = synthetic
+    std::optional<int> kinect;        // live source: this Kinect's index
+    std::vector<double> kinect_intrinsics;  // fx fy cx cy; empty = KinectParams' default
     int synthetic_frames = 4;
     double yaw_deg = 0.0;  // camera pose: rotation about the vertical axis, then translation
     std::vector<double> translation = {0.0, 0.0, 0.0};
@@ -68,6 +71,18 @@ void KeepFreedMemory() {
     mallopt(M_TRIM_THRESHOLD, 512 << 20);
 }
 
+// The replayed camera's frames: the files given, or synthetic frames rendered before streaming.
+std::vector<Frame> ReplayedFrames(const SendOptions& options, std::uint32_t camera_id) {
+    std::vector<Frame> source;
+    for (const auto& path : options.frames) source.push_back(ReadFrame(path));
+    for (int i = 0; source.empty() || (options.frames.empty() && i < options.synthetic_frames); ++i) {
+        SyntheticFrameParams synthetic;
+        synthetic.seed = 1000 * camera_id + static_cast<std::uint32_t>(i) + 1;
+        source.push_back(MakeSyntheticFrame(synthetic));
+    }
+    return source;
+}
+
 int RunSend(const SendOptions& options) {
     KeepFreedMemory();
     SenderParams params = options.sender;
@@ -90,19 +105,24 @@ int RunSend(const SendOptions& options) {
     params.pose = Eigen::Translation3f(Eigen::Vector3d(options.translation.data()).cast<float>()) *
                   Eigen::AngleAxisf(static_cast<float>(options.yaw_deg * M_PI / 180.0),
                                     Eigen::Vector3f::UnitY());
-    std::vector<Frame> source;
-    for (const auto& path : options.frames) source.push_back(ReadFrame(path));
-    for (int i = 0; source.empty() || (options.frames.empty() && i < options.synthetic_frames); ++i) {
-        // Recorded before streaming: acquisition replays them at the camera rate.
-        SyntheticFrameParams synthetic;
-        synthetic.seed = 1000 * params.camera_id + static_cast<std::uint32_t>(i) + 1;
-        source.push_back(MakeSyntheticFrame(synthetic));
+    params.Validate();  // before a device is opened for nothing
+    SenderReport report;
+    if (options.kinect) {
+        KinectParams kinect;
+        kinect.device = *options.kinect;
+        if (!options.kinect_intrinsics.empty()) {
+            const auto& k = options.kinect_intrinsics;
+            kinect.intrinsics = CameraIntrinsics{k[0], k[1], k[2], k[3]};
+        }
+        report = RunSender(params, *OpenKinect(kinect));
+    } else {
+        report = RunSender(params, ReplayedFrames(options, params.camera_id));
     }
-    const SenderReport report = RunSender(params, source);
     std::cout << "camera " << params.camera_id << ": acquired " << report.acquired << ", sent "
               << report.sent << ", dropped " << report.dropped << ", missed periods "
               << report.missed_periods << ", late start periods " << report.late_start_periods
-              << ", caught up " << report.caught_up << ", bytes/frame "
+              << ", caught up " << report.caught_up << ", surplus " << report.surplus
+              << ", bytes/frame "
               << (report.sent ? report.bytes / report.sent : 0) << ", filter ms/frame "
               << 1e3 * report.filter_s / std::max<std::uint64_t>(1, report.acquired)
               << ", encode ms/frame "
@@ -263,6 +283,15 @@ Action AddStreamCommand(CLI::App& app) {
         ->capture_default_str();
     s->add_option("--frame", send->frames, "Frame file (organized .pcd or 16-bit depth image), "
                                            "repeatable; default: synthetic frames");
+    s->add_option("--kinect", send->kinect,
+                  "Live source instead: Kinect v1 number N through libfreenect (a build with "
+                  "PIPEWALL_WITH_FREENECT; its fakenect playback of a recording works too)")
+        ->excludes("--frame");
+    s->add_option("--kinect-intrinsics", send->kinect_intrinsics,
+                  "The Kinect's depth intrinsics fx fy cx cy, pixels (default: a published "
+                  "Kinect v1 calibration)")
+        ->expected(4)
+        ->needs("--kinect");
     s->add_option("--synthetic-frames", send->synthetic_frames, "Synthetic frames to replay")
         ->capture_default_str();
     s->add_option("--yaw-deg", send->yaw_deg, "Camera pose: yaw about the vertical axis")

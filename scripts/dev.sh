@@ -16,6 +16,8 @@ packages=(
     libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev openimageio-tools
     libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
     libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
+    # `stream send --kinect`: a live Kinect v1; its tests play recordings through fakenect.
+    libfreenect-dev
     # .ci/sanitize.sh: clang with its sanitizer and libFuzzer runtimes, llvm-symbolizer.
     clang-14 libclang-rt-14-dev llvm-14
     # Figures: PLplot and its cairo drivers (loaded at run time), with a font for their text.
@@ -41,7 +43,8 @@ jobs="$(nproc)"
 benchmarks=OFF
 [[ "$mode" == test ]] && benchmarks=ON
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-    -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS="$benchmarks" >/dev/null
+    -DPIPEWALL_BUILD_TESTS=ON -DPIPEWALL_BUILD_BENCHMARKS="$benchmarks" -DPIPEWALL_WITH_FREENECT=ON \
+    >/dev/null
 
 if [[ "$mode" == sample ]]; then
     # The sample needs the command-line tool only, not the test suite.

@@ -30,6 +30,18 @@ target_compile_definitions(pipewall_test_support INTERFACE
     PIPEWALL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     PIPEWALL_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 
+# libfreenect's fakenect playback library takes the place of libfreenect.so.0.5 when its folder
+# comes first on LD_LIBRARY_PATH: the Kinect source's tests play recordings through it.
+if(PIPEWALL_WITH_FREENECT)
+    pkg_get_variable(freenect_libdir libfreenect libdir)
+    set(FAKENECT_LIBRARY_DIR ${freenect_libdir}/fakenect)
+    if(NOT EXISTS ${FAKENECT_LIBRARY_DIR})
+        message(FATAL_ERROR "PIPEWALL_WITH_FREENECT: libfreenect's ${FAKENECT_LIBRARY_DIR} is missing")
+    endif()
+    target_compile_definitions(pipewall_test_support INTERFACE
+        PIPEWALL_FAKENECT_DIR="${FAKENECT_LIBRARY_DIR}")
+endif()
+
 add_subdirectory(map)
 add_subdirectory(io)
 add_subdirectory(frame)

@@ -9,7 +9,7 @@ pkg_check_modules(PIPEWALL_ZLIB REQUIRED IMPORTED_TARGET zlib)
 pipewall_add_module(stream
     SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
             detail/frame_server.cpp
-            reduced_frame.cpp merged_sink.cpp recording.cpp
+            reduced_frame.cpp merged_sink.cpp recording.cpp depth_camera.cpp
     PUBLIC_DEPS pipewall_filters
     PRIVATE_DEPS pipewall_io PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
                  TBB::tbb
@@ -23,4 +23,12 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
     target_sources(pipewall_stream PRIVATE window_kernels_avx2.cpp)
     set_source_files_properties(window_kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS
                                 "-mavx2;-ffp-contract=off")
+endif()
+if(PIPEWALL_WITH_FREENECT)
+    pkg_check_modules(PIPEWALL_FREENECT REQUIRED IMPORTED_TARGET GLOBAL libfreenect)
+    target_sources(pipewall_stream PRIVATE kinect_camera.cpp)
+    target_link_libraries(pipewall_stream PRIVATE PkgConfig::PIPEWALL_FREENECT)
+    set_source_files_properties(depth_camera.cpp PROPERTIES COMPILE_DEFINITIONS PIPEWALL_WITH_FREENECT=1)
+else()
+    set_source_files_properties(depth_camera.cpp PROPERTIES COMPILE_DEFINITIONS PIPEWALL_WITH_FREENECT=0)
 endif()

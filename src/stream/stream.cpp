@@ -17,6 +17,7 @@
 #include "stream/detail/merge_transform.h"
 #include "stream/detail/zmq_client.h"
 #include "pipewall/error.h"
+#include "pipewall/stream/depth_camera.h"
 #include "pipewall/stream/reduced_frame.h"
 
 namespace pipewall {
@@ -242,7 +243,7 @@ std::vector<MergedInstant> Merger::File(
         return {};
     }
     CameraStats& stats = StatsOf(camera);
-    std::uint64_t sequence = decoded.frame.sequence;
+    const std::uint64_t sequence = decoded.frame.sequence;
     const std::int64_t period_ns = InstantPeriodNs(params_.fps);
     // No sender stamps a time past 2^62 ns (the year 2116) or before the epoch; refused before
     // the clock shift's int64 arithmetic on them could overflow (found by fuzzing).
@@ -254,21 +255,54 @@ std::vector<MergedInstant> Merger::File(
         return {};
     }
     const double skew_ms = (double(sequence) * double(period_ns) - double(now_ns)) * 1e-6;
-    double merger_skew_ms = skew_ms;
-    if (params_.clock == MergeClock::kMerger) {
-        const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms, decoded.stamp.reduced);
-        const std::int64_t shift = estimated.value_or(0);
-        if (!estimated || (shift > 0 && std::uint64_t(shift) > sequence)) {
-            // Before its clock is known, or an instant before the epoch on the merger's clock.
+    if (params_.clock == MergeClock::kSender) {
+        return FileShifted(std::move(decoded), decode_ms, message, skew_ms, 0, now_ns);
+    }
+    const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms, decoded.stamp.reduced);
+    std::vector<Held>& held = held_[camera];
+    if (!estimated) {
+        if (held.size() == kMaxHeldBeforeClock) {
             ++stats.skewed;
             GiveBack(std::move(decoded));
-            return {};
+        } else {
+            std::vector<std::uint8_t> kept;
+            if (params_.keep_messages) kept.assign(message.first, message.first + message.second);
+            held.push_back({std::move(decoded), decode_ms, skew_ms, std::move(kept)});
         }
-        sequence = std::uint64_t(std::int64_t(sequence) - shift);
-        decoded.frame.sequence = sequence;
-        decoded.frame.capture_ns -= shift * period_ns;
-        merger_skew_ms -= double(shift) * double(period_ns) * 1e-6;
+        return {};
     }
+    std::vector<MergedInstant> released;
+    for (Held& frame : held) {
+        for (auto& instant : FileShifted(std::move(frame.decoded), frame.decode_ms,
+                                         {frame.message.data(), frame.message.size()},
+                                         frame.skew_ms, *estimated, now_ns)) {
+            released.push_back(std::move(instant));
+        }
+    }
+    held.clear();
+    for (auto& instant :
+         FileShifted(std::move(decoded), decode_ms, message, skew_ms, *estimated, now_ns)) {
+        released.push_back(std::move(instant));
+    }
+    return released;
+}
+
+std::vector<MergedInstant> Merger::FileShifted(
+    DecodedFrame&& decoded, double decode_ms,
+    const std::pair<const std::uint8_t*, std::size_t>& message, double skew_ms,
+    std::int64_t shift, std::int64_t now_ns) {
+    const std::uint32_t camera = decoded.frame.camera_id;
+    CameraStats& stats = StatsOf(camera);
+    const std::int64_t period_ns = InstantPeriodNs(params_.fps);
+    if (shift > 0 && std::uint64_t(shift) > decoded.frame.sequence) {
+        ++stats.skewed;  // an instant before the epoch on the merger's clock
+        GiveBack(std::move(decoded));
+        return {};
+    }
+    const std::uint64_t sequence = std::uint64_t(std::int64_t(decoded.frame.sequence) - shift);
+    decoded.frame.sequence = sequence;
+    decoded.frame.capture_ns -= shift * period_ns;
+    const double merger_skew_ms = skew_ms - double(shift) * double(period_ns) * 1e-6;
     // Checked before the frame's counters count: a frame from the far future says nothing true.
     if (merger_skew_ms > params_.max_skew_ms) {
         ++stats.skewed;
@@ -434,6 +468,10 @@ std::vector<MergedInstant> Merger::Poll(std::int64_t now_ns) {
 }
 
 std::vector<MergedInstant> Merger::Flush(std::int64_t now_ns) {
+    for (auto& [camera, held] : held_) {
+        StatsOf(camera).skewed += held.size();  // their camera's clock never became known
+        held.clear();
+    }
     if (pending_.empty()) return {};
     return ReleaseUpTo(pending_.rbegin()->first, now_ns, false);
 }
@@ -577,15 +615,21 @@ bool OnDepthGrid(const Frame& frame) {
     return true;
 }
 
-// The source as depth images when every frame is on the depth grid and every filter is a z
-// pass-through (a pixel's z is its depth exactly), so that the depth path gives FilterFrame's
-// result; empty otherwise.
-std::vector<DepthImage> DepthSource(const SenderParams& params, const std::vector<Frame>& source) {
-    if (params.codec.codec == FrameCodec::kPointsZstd) return {};
+// Whether depth images can go out as depth: every filter is a z pass-through (a pixel's z is its
+// depth exactly, so the depth path gives FilterFrame's result) and the codec a depth codec.
+bool SendsDepth(const SenderParams& params) {
+    if (params.codec.codec == FrameCodec::kPointsZstd) return false;
     for (const auto& filter : params.filters) {
         const auto* pass = std::get_if<PassThroughParams>(&filter);
-        if (!pass || pass->field != PassThroughField::kZ) return {};
+        if (!pass || pass->field != PassThroughField::kZ) return false;
     }
+    return true;
+}
+
+// The source as depth images when every frame is on the depth grid and SendsDepth; empty
+// otherwise.
+std::vector<DepthImage> DepthSource(const SenderParams& params, const std::vector<Frame>& source) {
+    if (!SendsDepth(params)) return {};
     std::vector<DepthImage> depths;
     for (const auto& frame : source) {
         if (!OnDepthGrid(frame)) return {};
@@ -618,6 +662,104 @@ void PassDepth(const DepthImage& in, const Frame& header,
     if (filters.empty()) out.depth_mm = in.depth_mm;
 }
 
+// One camera's frames out: filters, encodes and sends each without ever blocking on the network.
+// The replay and the live camera loops of RunSender share it.
+class FrameOutlet {
+   public:
+    explicit FrameOutlet(const SenderParams& params)
+        : params_(params), context_(1), socket_(context_, zmq::socket_type::push) {
+        socket_.set(zmq::sockopt::sndhwm, params.send_queue);
+        socket_.set(zmq::sockopt::linger, 500);  // lets the last frames leave, bounded
+        detail::ConnectClient(socket_, params.connect, params.curve_server_key,
+                              params.curve_secret_key, "stream.send");
+    }
+
+    // A frame on the depth grid, every filter a z pass-through (DepthSource).
+    void SendDepth(const DepthImage& depth, const CameraIntrinsics& intrinsics, std::int64_t instant,
+                   std::int64_t capture_ns, bool reduced, bool last) {
+        const auto start = std::chrono::steady_clock::now();
+        frame_.intrinsics = reduced ? HalveIntrinsics(intrinsics) : intrinsics;
+        if (reduced) {
+            PassDepth(HalveDepthImage(depth), frame_, params_.filters, depth_);
+        } else {
+            PassDepth(depth, frame_, params_.filters, depth_);
+        }
+        Stamp(instant, capture_ns);
+        const SenderStamp stamp = Counted(start, reduced, last);
+        const auto encode_start = std::chrono::steady_clock::now();
+        EncodeDepthFrame(depth_, frame_, params_.codec, stamp, message_);
+        Send(encode_start);
+    }
+
+    void SendFrame(const Frame& recorded, std::int64_t instant, std::int64_t capture_ns,
+                   bool reduced, bool last) {
+        const auto start = std::chrono::steady_clock::now();
+        frame_ = reduced ? HalveFrame(recorded) : recorded;
+        Stamp(instant, capture_ns);
+        for (const auto& filter : params_.filters) {
+            frame_ = FilterFrame(frame_, filter, params_.implementation).frame;
+        }
+        const SenderStamp stamp = Counted(start, reduced, last);
+        const auto encode_start = std::chrono::steady_clock::now();
+        EncodeFrame(frame_, params_.codec, stamp, message_);
+        Send(encode_start);
+    }
+
+    SenderReport report;
+
+   private:
+    void Stamp(std::int64_t instant, std::int64_t capture_ns) {
+        frame_.camera_id = params_.camera_id;
+        frame_.sequence = static_cast<std::uint64_t>(instant);
+        frame_.capture_ns = capture_ns;
+        frame_.pose = params_.pose;
+        ++report.acquired;
+    }
+
+    SenderStamp Counted(std::chrono::steady_clock::time_point filter_start, bool reduced,
+                        bool last) {
+        const double filter_s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - filter_start).count();
+        report.filter_s += filter_s;
+        SenderStamp stamp;
+        stamp.frames_attempted = report.acquired;
+        stamp.filter_us = static_cast<std::uint32_t>(std::lround(filter_s * 1e6));
+        stamp.last = last;
+        stamp.reduced = reduced;
+        return stamp;
+    }
+
+    void Send(std::chrono::steady_clock::time_point encode_start) {
+        report.encode_s +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();
+        if (socket_.send(zmq::buffer(message_), zmq::send_flags::dontwait)) {
+            ++report.sent;
+            report.bytes += message_.size();
+        } else {
+            ++report.dropped;
+        }
+    }
+
+    const SenderParams& params_;
+    zmq::context_t context_;
+    zmq::socket_t socket_;
+    // Reused every frame: fresh megabyte buffers would page-fault on every frame.
+    Frame frame_;
+    DepthImage depth_;
+    std::vector<std::uint8_t> message_;
+};
+
+// Sleeps until `ns` on the sender's clock (system clock + offset).
+void SleepUntil(std::int64_t ns, std::int64_t offset_ns) {
+    std::this_thread::sleep_until(std::chrono::system_clock::time_point(
+        std::chrono::duration_cast<std::chrono::system_clock::duration>(
+            std::chrono::nanoseconds(ns - offset_ns))));
+}
+
+std::int64_t OffsetNs(const SenderParams& params) {
+    return static_cast<std::int64_t>(std::llround(params.clock_offset_ms * 1e6));
+}
+
 }  // namespace
 
 SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
@@ -625,67 +767,21 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
     params.Validate();
     if (source.empty()) throw InputError("stream.send: no source frames, got 0");
     const std::vector<DepthImage> depth_source = DepthSource(params, source);
-    zmq::context_t context(1);
-    zmq::socket_t socket(context, zmq::socket_type::push);
-    socket.set(zmq::sockopt::sndhwm, params.send_queue);
-    socket.set(zmq::sockopt::linger, 500);  // lets the last frames leave, bounded
-    detail::ConnectClient(socket, params.connect, params.curve_server_key, params.curve_secret_key,
-                          "stream.send");
+    FrameOutlet outlet(params);
+    SenderReport& report = outlet.report;
     const std::int64_t period_ns = InstantPeriodNs(params.fps);
-    const auto offset_ns = static_cast<std::int64_t>(std::llround(params.clock_offset_ms * 1e6));
+    const std::int64_t offset_ns = OffsetNs(params);
     const auto clock_ns = [offset_ns] { return NowNs() + offset_ns; };
-    SenderReport report;
-    // Reused every frame: fresh megabyte buffers would page-fault on every frame.
-    Frame frame;
-    DepthImage depth;
-    std::vector<std::uint8_t> message;
     std::uint64_t i = 0;
     // Acquires source frame i for `instant`, filters, encodes and sends it.
     const auto acquire = [&](std::int64_t instant, std::int64_t capture_ns, bool reduced) {
-        const Frame& recorded = source[i % source.size()];
-        const auto filter_start = std::chrono::steady_clock::now();
+        const std::size_t k = i % source.size();
+        const bool last = i + 1 == params.frames;
         if (depth_source.empty()) {
-            frame = reduced ? HalveFrame(recorded) : recorded;
+            outlet.SendFrame(source[k], instant, capture_ns, reduced, last);
         } else {
-            frame.intrinsics = reduced ? HalveIntrinsics(recorded.intrinsics) : recorded.intrinsics;
-            if (reduced) {
-                PassDepth(HalveDepthImage(depth_source[i % source.size()]), frame, params.filters,
-                          depth);
-            } else {
-                PassDepth(depth_source[i % source.size()], recorded, params.filters, depth);
-            }
-        }
-        frame.camera_id = params.camera_id;
-        frame.sequence = static_cast<std::uint64_t>(instant);
-        frame.capture_ns = capture_ns;
-        frame.pose = params.pose;
-        ++report.acquired;
-        if (depth_source.empty()) {
-            for (const auto& filter : params.filters) {
-                frame = FilterFrame(frame, filter, params.implementation).frame;
-            }
-        }
-        const double filter_s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - filter_start).count();
-        report.filter_s += filter_s;
-        SenderStamp stamp;
-        stamp.frames_attempted = report.acquired;
-        stamp.filter_us = static_cast<std::uint32_t>(std::lround(filter_s * 1e6));
-        stamp.last = i + 1 == params.frames;
-        stamp.reduced = reduced;
-        const auto encode_start = std::chrono::steady_clock::now();
-        if (depth_source.empty()) {
-            EncodeFrame(frame, params.codec, stamp, message);
-        } else {
-            EncodeDepthFrame(depth, frame, params.codec, stamp, message);
-        }
-        report.encode_s +=
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();
-        if (socket.send(zmq::buffer(message), zmq::send_flags::dontwait)) {
-            ++report.sent;
-            report.bytes += message.size();
-        } else {
-            ++report.dropped;
+            outlet.SendDepth(depth_source[k], source[k].intrinsics, instant, capture_ns, reduced,
+                             last);
         }
         ++i;
     };
@@ -717,11 +813,47 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
             next_instant = now_instant + 1;
             if (i == params.frames) break;
         }
-        std::this_thread::sleep_until(std::chrono::system_clock::time_point(
-            std::chrono::duration_cast<std::chrono::system_clock::duration>(
-                std::chrono::nanoseconds(next_instant * period_ns - offset_ns))));
+        SleepUntil(next_instant * period_ns, offset_ns);
         acquire(next_instant, clock_ns(), false);
         ++next_instant;
+    }
+    return report;
+}
+
+SenderReport RunSender(const SenderParams& params, DepthCamera& camera,
+                       const std::atomic<bool>* stop) {
+    params.Validate();
+    FrameOutlet outlet(params);
+    SenderReport& report = outlet.report;
+    const bool as_depth = SendsDepth(params);
+    const std::int64_t period_ns = InstantPeriodNs(params.fps);
+    const std::int64_t offset_ns = OffsetNs(params);
+    DepthImage depth;
+    std::int64_t capture_ns = 0;
+    std::optional<std::int64_t> previous;
+    while (report.acquired < params.frames && !(stop && stop->load())) {
+        if (!camera.Next(depth, capture_ns)) break;
+        capture_ns += offset_ns;
+        if (capture_ns < params.start_ns) continue;
+        const std::int64_t instant = (capture_ns + period_ns / 2) / period_ns;
+        if (previous && instant <= *previous) {
+            ++report.surplus;
+            continue;
+        }
+        if (previous) {
+            report.missed_periods += std::uint64_t(instant - *previous - 1);
+        } else if (params.start_ns > 0) {
+            const std::int64_t first = (params.start_ns + period_ns - 1) / period_ns;
+            report.late_start_periods = std::uint64_t(std::max<std::int64_t>(0, instant - first));
+        }
+        previous = instant;
+        const bool last = report.acquired + 1 == params.frames;
+        if (as_depth) {
+            outlet.SendDepth(depth, camera.intrinsics(), instant, capture_ns, false, last);
+        } else {
+            outlet.SendFrame(BackProject(depth, camera.intrinsics()), instant, capture_ns, false,
+                             last);
+        }
     }
     return report;
 }

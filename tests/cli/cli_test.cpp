@@ -18,6 +18,7 @@
 #include "pipewall/map/map_image_io.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "scratch_dir.h"
+#include "stream/kinect_recording.h"
 
 namespace pipewall {
 namespace {
@@ -29,8 +30,10 @@ struct CommandResult {
     std::string output;  // stdout and stderr together
 };
 
-CommandResult RunCli(const std::string& arguments) {
-    const std::string command = std::string(PIPEWALL_CLI_PATH) + " " + arguments + " 2>&1";
+// `environment`: assignments to run it with, e.g. "FAKENECT_PATH=/tmp/x".
+CommandResult RunCli(const std::string& arguments, const std::string& environment = "") {
+    const std::string command =
+        environment + " " + std::string(PIPEWALL_CLI_PATH) + " " + arguments + " 2>&1";
     CommandResult result;
     FILE* pipe = ::popen(command.c_str(), "r");
     if (!pipe) return result;
@@ -446,6 +449,39 @@ TEST_F(Cli, SweepKeepsToTheConfiguredSliceBounds) {
 // The streaming commands as a user runs them: keys from `stream keygen`, a CURVE merger that
 // republishes, a recorder of its instants, two senders; then the recording replayed to a second
 // merger; and the cameras recorded without a merger.
+// A live Kinect through the executable: a recording played by libfreenect's fakenect in the
+// Kinect's place, streamed to a merger; a build without libfreenect says so.
+TEST_F(Cli, StreamSendFromAKinect) {
+#ifdef PIPEWALL_FAKENECT_DIR
+    test::WriteKinectRecording(Path("kinect"), test::KinectRecordingDepths(8), 30.0);
+    const std::string in = "ipc://" + Path("in");
+    auto merger = std::async(std::launch::async, [&] {
+        return RunCli("stream merge --bind " + in + " --idle-s 2 --duration-s 30 --report " +
+                      Path("merge.json"));
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    const CommandResult sent =
+        RunCli("stream send --kinect 0 --frames 8 --connect " + in,
+               "LD_LIBRARY_PATH=" PIPEWALL_FAKENECT_DIR " FAKENECT_PATH=" + Path("kinect"));
+    ASSERT_EQ(sent.exit_code, 0) << sent.output;
+    EXPECT_NE(sent.output.find("acquired 8, sent 8, dropped 0, missed periods 0"),
+              std::string::npos)
+        << sent.output;
+    const CommandResult merged = merger.get();
+    ASSERT_EQ(merged.exit_code, 0) << merged.output;
+    const nlohmann::json report = ReadJson(Path("merge.json"));
+    EXPECT_EQ(report["instants_complete"], 8) << report.dump();
+    EXPECT_EQ(report["instants_partial"], 0) << report.dump();
+    // Its intrinsics take four numbers.
+    const CommandResult three = RunCli("stream send --kinect 0 --kinect-intrinsics 1 2 3");
+    EXPECT_EQ(three.exit_code, 1) << three.output;
+#else
+    const CommandResult sent = RunCli("stream send --kinect 0 --frames 8");
+    EXPECT_EQ(sent.exit_code, 1);
+    EXPECT_NE(sent.output.find("built without libfreenect"), std::string::npos) << sent.output;
+#endif
+}
+
 TEST_F(Cli, StreamRecordAndReplayOverCurve) {
     for (const char* name : {"merger", "camera", "recorder"}) {
         ASSERT_EQ(RunCli("stream keygen " + Path(name)).exit_code, 0);

@@ -159,7 +159,7 @@ TEST(MergerClock, TheMergersClockBringsCamerasWithOffsetClocksIntoOneInstant) {
         Merger merger(params);
         const std::int64_t base = 1'700'000'000'000'000'000;
         const std::uint64_t first = std::uint64_t(base / kPeriodNs);
-        std::uint64_t complete = 0;
+        std::vector<std::uint64_t> complete;
         for (std::uint64_t k = 0; k < 30; ++k) {
             const std::int64_t now = std::int64_t(first + k) * kPeriodNs + 3'000'000;
             for (std::uint32_t camera : {0u, 1u}) {
@@ -169,20 +169,20 @@ TEST(MergerClock, TheMergersClockBringsCamerasWithOffsetClocksIntoOneInstant) {
                 std::vector<MergedInstant> released = merger.Accept(m.data(), m.size(), now + camera * 1000);
                 for (auto& instant : merger.Poll(now + camera * 1000)) released.push_back(std::move(instant));
                 for (const auto& instant : released) {
-                    complete += instant.complete;
-                    if (clock == MergeClock::kMerger && instant.complete) {
-                        EXPECT_EQ(instant.sequence, first + k);
-                    }
+                    if (instant.complete) complete.push_back(instant.sequence);
                 }
             }
         }
         const MergerReport& report = merger.report();
         if (clock == MergeClock::kSender) {
-            EXPECT_EQ(complete, 0u);
+            EXPECT_TRUE(complete.empty());
         } else {
-            // Camera 1's first two frames only measure its clock.
-            EXPECT_EQ(complete, 28u);
-            EXPECT_EQ(report.cameras[1].skewed, 2u);
+            // Each of camera 0's instants, in order, with camera 1's frame of the same moment.
+            ASSERT_EQ(complete.size(), 30u);
+            for (std::uint64_t k = 0; k < 30; ++k) EXPECT_EQ(complete[k], first + k);
+            // Camera 1's first two frames, held until its clock is known, are filed by it.
+            EXPECT_EQ(report.cameras[1].skewed, 0u);
+            EXPECT_EQ(report.cameras[1].received, 30u);
             EXPECT_EQ(report.cameras[0].clock_shift_periods, 0);
             EXPECT_EQ(report.cameras[1].clock_shift_periods, 7);
             // The raw skew keeps showing the offset: 7 periods + 1 ms ahead, 1 µs later arrival.
@@ -204,9 +204,9 @@ TEST(MergerClock, OneFarFutureFrameDoesNotMoveTheEstimate) {
         merger.Accept(m.data(), m.size(), now);
     }
     EXPECT_EQ(merger.report().cameras[0].clock_shift_periods, 0);
-    // The first two frames measure the clock; the far-future one is refused.
-    EXPECT_EQ(merger.report().cameras[0].skewed, 3u);
-    EXPECT_EQ(merger.report().instants_complete, 7u);
+    // The far-future frame is refused; the two that measured the clock are filed by it.
+    EXPECT_EQ(merger.report().cameras[0].skewed, 1u);
+    EXPECT_EQ(merger.report().instants_complete, 9u);
 }
 
 TEST(MergerClock, ALateSendersCaughtUpFramesDoNotSetItsClock) {
@@ -244,10 +244,12 @@ TEST(MergerClock, ALateSendersCaughtUpFramesDoNotSetItsClock) {
     for (const auto& event : report.events) {
         EXPECT_EQ(event.find("clock"), std::string::npos) << event;
     }
-    // Camera 1's 4 caught-up frames and its first 2 timely ones come before its clock is known.
-    EXPECT_EQ(report.cameras[1].skewed, 6u);
+    // Camera 1's 4 caught-up frames and its first 2 timely ones, held until its clock is known,
+    // are filed by it in time: each camera's first frames start their instant's timeout when
+    // they are filed, 2 periods after they came.
+    EXPECT_EQ(report.cameras[1].skewed, 0u);
     EXPECT_EQ(report.cameras[1].late, 0u);
-    EXPECT_EQ(complete, 40u - 6u);
+    EXPECT_EQ(complete, 40u);
 }
 
 TEST(Merger, KeepsTheFirstThousandEventsAndCountsTheRest) {
@@ -299,14 +301,14 @@ TEST(Merger, TimeStampsNoSenderMakesAreRefusedForEitherClock) {
         }
         released += merger.Flush(std::int64_t(first + 9) * kPeriodNs).size();
         const MergerReport& report = merger.report();
-        // The merger's clock also refuses the camera's first two genuine frames (measuring).
-        const std::uint64_t measuring = clock == MergeClock::kMerger ? 2 : 0;
-        EXPECT_EQ(report.cameras[0].skewed, absurd.size() + measuring);
-        EXPECT_EQ(released, 8u - measuring);
-        // Capture to release: the 2 ms arrival delay plus the assembly.
+        EXPECT_EQ(report.cameras[0].skewed, absurd.size());
+        EXPECT_EQ(released, 8u);
+        // Capture to release: the 2 ms arrival delay plus the assembly, and with the merger's
+        // clock up to 2 periods more for the frames held until it was known.
+        const double held_ms = clock == MergeClock::kMerger ? 2 * kPeriodNs * 1e-6 : 0.0;
         for (double latency : report.latency_ms) {
             EXPECT_GE(latency, 2.0 - 1e-6);
-            EXPECT_LT(latency, 50.0);
+            EXPECT_LT(latency, 50.0 + held_ms);
         }
     }
 }

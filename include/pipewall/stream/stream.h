@@ -19,6 +19,8 @@
 
 namespace pipewall {
 
+class DepthCamera;  // pipewall/stream/depth_camera.h
+
 /// Whose clock places a frame in an instant.
 enum class MergeClock {
     /// The sender's: a frame belongs to the instant it was stamped with (hosts whose clocks
@@ -29,8 +31,10 @@ enum class MergeClock {
     /// merger clock at arrival = offset − delay) of its last 150 frames, rounded to periods and
     /// changed only when the estimate moves 3/4 period away; frames of hosts whose clocks
     /// disagree by any amount still meet in one instant. The least delay counts into the
-    /// estimate, so it must stay well under half a period (17 ms at 30 fps). A camera's first
-    /// two frames only measure its clock: they are refused, counted as CameraStats::skewed.
+    /// estimate, so it must stay well under half a period (17 ms at 30 fps). A camera's frames
+    /// before its clock is known (its first two, and a late sender's caught-up frames) are held,
+    /// at most Merger::kMaxHeldBeforeClock, and filed by the first estimate; a frame beyond
+    /// that, or still held when the run ends, is refused (CameraStats::skewed).
     kMerger,
 };
 
@@ -158,6 +162,9 @@ struct MergerReport {
 class Merger {
    public:
     static constexpr std::size_t kMaxEventsKept = 1000;
+    /// MergeClock::kMerger: frames held per camera until its clock is known (two measure it; a
+    /// late sender's caught-up frames may come first).
+    static constexpr std::size_t kMaxHeldBeforeClock = 8;
 
     explicit Merger(MergerParams params);
 
@@ -192,9 +199,21 @@ class Merger {
         double bytes = 0.0;                            ///< of the frames' buffers
         std::map<std::uint32_t, std::vector<std::uint8_t>> messages;  ///< with keep_messages
     };
+    /// A frame that came before its camera's clock was known (MergeClock::kMerger).
+    struct Held {
+        DecodedFrame decoded;
+        double decode_ms = 0.0;
+        double skew_ms = 0.0;
+        std::vector<std::uint8_t> message;  ///< with keep_messages
+    };
     std::vector<MergedInstant> File(DecodedFrame&& decoded, double decode_ms,
                                     const std::pair<const std::uint8_t*, std::size_t>& message,
                                     std::int64_t now_ns);
+    /// Files a frame into its instant on the merger's clock: the sender's shifted by `shift`
+    /// periods.
+    std::vector<MergedInstant> FileShifted(DecodedFrame&& decoded, double decode_ms,
+                                           const std::pair<const std::uint8_t*, std::size_t>& message,
+                                           double skew_ms, std::int64_t shift, std::int64_t now_ns);
     std::vector<MergedInstant> MakeRoom(double bytes, bool new_instant, std::int64_t now_ns);
     DecodedFrame TakeSpare();
     void GiveBack(DecodedFrame&& frame);
@@ -217,6 +236,7 @@ class Merger {
     std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
     /// MergeClock::kMerger: each camera's latest skews, ms, oldest first (ClockShift).
     std::map<std::uint32_t, std::vector<double>> recent_skews_ms_;
+    std::map<std::uint32_t, std::vector<Held>> held_;  ///< MergeClock::kMerger, arrival order
     std::vector<DecodedFrame> spare_frames_;  ///< decode buffers of released frames
     std::vector<std::vector<Eigen::Vector3f>> spare_clouds_;  ///< recycled instants' clouds
 };
@@ -325,6 +345,9 @@ struct SenderReport {
     /// Capture periods between SenderParams::start_ns and the sender's first instant (it was
     /// ready only after its rig's start).
     std::uint64_t late_start_periods = 0;
+    /// A live camera's frames taken in a period that already had one (the camera runs faster
+    /// than SenderParams::fps): not sent.
+    std::uint64_t surplus = 0;
     std::uint64_t bytes = 0;     ///< message bytes sent
     double filter_s = 0.0;       ///< total filter time
     double encode_s = 0.0;       ///< total encode time
@@ -338,6 +361,17 @@ struct SenderReport {
 /// depth codecs then run on the 16-bit depth directly, with the same result as on the points. Throws ConfigError on invalid
 /// params, InputError when `source` is empty.
 SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& source,
+                       const std::atomic<bool>* stop = nullptr);
+
+/// RunSender with a live camera: sends each of `camera`'s frames as it comes, up to
+/// `params.frames`, as the instant whose period start is nearest its capture time (the device's
+/// frame clock is its own: a frame a little before a period's start belongs to that period).
+/// A second frame for an instant is not sent (SenderReport::surplus); periods without a frame
+/// are counted in missed_periods (a live camera cannot catch up: `behind` is for replays only);
+/// frames before `start_ns` are skipped. Depth images go out as depth when every filter is a z
+/// pass-through and the codec a depth codec, back-projected by the camera's intrinsics
+/// otherwise. Ends early when the camera has no more frames.
+SenderReport RunSender(const SenderParams& params, DepthCamera& camera,
                        const std::atomic<bool>* stop = nullptr);
 
 /// Nanoseconds since the Unix epoch on the system clock (shared by all processes of a host).
