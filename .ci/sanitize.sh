@@ -40,12 +40,20 @@ configure() {  # configure BUILD_DIR SANITIZE [extra cmake args]
 # run here, and their figures are checked by the Release run.
 SLOW_ACCURACY_TESTS='^(RealScan\.|Cases/PosedScans\.|Poses/PosedScans\.|Millimetres/DebrisDistance\.|FitPipeFrame\.(RefusesWhatIsNotAMeasurablePipe|RecognisesMetresAndCentimetresAndAsksAboutInches|BoreAndOutsideAsTwoFiles)|PipelineRun\.RawScanReconstructsBothWallsAccurately|ScaleGuard\.EstimatesTrackTheRunAndTheLimitCanBeRaised)'
 
+# Real-time loopback runs: senders keep 30 fps deadlines that an ASan build on a busy 2-core
+# machine misses (measured 2026-12-17: four of them failed on counts of complete instants, none on
+# a sanitizer report). Their threads run under TSan below; the merger, codec and recorder logic
+# they drive is covered here by the other loopback tests, the Merger, codec and recording unit
+# tests and the fuzzers.
+REALTIME_TESTS='^(StreamLoopback\.(ThreeCamerasMergeEveryInstantWithoutDrops|AFloodOfHostileMessagesDoesNotStopGenuineCameras)|StreamOutput\.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt|Cli\.StreamRecordAndReplayOverCurve)$'
+
 stamp "ASan + UBSan build (build-asan)"
 asan="$here/build-asan"
 configure "$asan" ON -DPIPEWALL_BUILD_FUZZERS=ON
 cmake --build "$asan" -j "$jobs"
 stamp "ASan + UBSan test suite"
-ctest --test-dir "$asan" --output-on-failure -j "$jobs" --timeout 1800 -E "$SLOW_ACCURACY_TESTS"
+ctest --test-dir "$asan" --output-on-failure -j "$jobs" --timeout 1800 \
+    -E "$SLOW_ACCURACY_TESTS|$REALTIME_TESTS"
 
 stamp "fuzzing: every target for $fuzz_seconds s"
 fuzz_dir="$asan/fuzz"

@@ -383,8 +383,9 @@ std::uint64_t ProbePointCount(const std::string& path) {
     const std::string extension = detail::LowercaseExtension(path);
     const detail::MappedFile file(path);
     if (extension == ".ply") {
-        const detail::PlyElement* vertex =
-            detail::ParsePlyHeader(path, file.bytes()).Find("vertex");
+        // Held by name: Find points into the header (ASan found a temporary's freed element).
+        const detail::PlyHeader header = detail::ParsePlyHeader(path, file.bytes());
+        const detail::PlyElement* vertex = header.Find("vertex");
         return vertex != nullptr ? vertex->count : 0;
     }
     const double bytes_per_point = extension == ".pcd"   ? 12.0
