@@ -8,7 +8,8 @@
 # sender ready later counts the periods it missed as late start periods).
 # Usage: benchmarks/stream_bench.sh [pipewall-binary] [cameras] [fps] [frames] [port] [extra sender args...]
 # Writes the merger's report, with the senders' counters and a `holds` verdict (no frame dropped,
-# late or skipped, every instant complete), to $STREAM_BENCH_JSON
+# late or skipped, every instant complete but those at the run's ragged ends, where a camera had
+# not started yet or had already sent its last frame), to $STREAM_BENCH_JSON
 # (default benchmarks/results/stream_bench.json).
 # Environment (benchmarks/stream_netns.sh sets them to put merger and senders on two hosts):
 #   MERGE_HOST    address the merger binds and the senders connect to (default 127.0.0.1)
@@ -94,14 +95,15 @@ jq --argjson senders "[$SENDERS]" --arg extra "$EXTRA" --argjson cameras "$CAMER
           merge_host: $host, sender_args: $extra, merger_args: $merge_extra,
           clock_offsets_ms: $offsets, competitor: ($competitor == "1"),
           senders: $senders, recorder: $recorded,
-          holds: (([.cameras[] | .dropped + .late] | add) == 0 and .instants_partial == 0
+          holds: (([.cameras[] | .dropped + .late] | add) == 0
+                  and .instants_partial == .instants_partial_at_ends
                   and ([$senders[] | .dropped + .missed_periods + .late_start_periods] | add) == 0
                   and ([$senders[] | .acquired] | all(. == $frames))
                   and (.file_sink == null or .file_sink.busy == 0)
                   and ($recorded == null or ($recorded.instants == .instants_complete +
                        .instants_partial and $recorded.gaps == 0))),
-          complete: (.instants_partial == 0)}' \
+          complete: (.instants_partial == .instants_partial_at_ends)}' \
     "$OUT/report.json" > "$JSON"
-echo "holds (no drop, late frame, skipped or late-start period, partial instant, unwritten or unrecorded instant): $(jq .holds "$JSON")"
+echo "holds (no drop, late frame, skipped or late-start period, partial instant between the run's ends, unwritten or unrecorded instant): $(jq .holds "$JSON")"
 echo "every instant complete (at reduced density where the policy acted): $(jq .complete "$JSON")"
 echo "report: $JSON"

@@ -171,6 +171,7 @@ int RunMerge(MergeOptions options) {
     json["seconds"] = report.seconds;
     json["instants_complete"] = report.instants_complete;
     json["instants_partial"] = report.instants_partial;
+    json["instants_partial_at_ends"] = report.instants_partial_at_ends;
     json["malformed"] = report.malformed;
     json["unknown_camera"] = report.unknown_camera;
     json["oversized"] = report.oversized;
@@ -234,7 +235,8 @@ int RunMerge(MergeOptions options) {
                                    {"decode_ms", c.decode_ms / n}});
     }
     std::cout << "instants complete " << report.instants_complete << ", partial "
-              << report.instants_partial << " (complete at reduced density "
+              << report.instants_partial << " (at the run's ends "
+              << report.instants_partial_at_ends << "; complete at reduced density "
               << report.instants_reduced << "), malformed " << report.malformed
               << ", rejected peers " << report.rejected_peers
               << ", latency p50 " << report.LatencyPercentile(50) << " ms, p99 "

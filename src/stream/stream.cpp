@@ -135,8 +135,8 @@ CameraStats& Merger::StatsOf(std::uint32_t camera) {
 
 std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew_ms,
                                                bool caught_up) {
-    // A skew is the clock offset minus the frame's delay (processing, queueing, transport), so
-    // the least delayed frames tell the offset best: the second largest skew of the last 5 s
+    // A skew is the clock offset minus the frame's delay (queueing, transport), so the least
+    // delayed frames tell the offset best: the second largest skew of the last 5 s
     // (at 30 fps; a queue that builds up under load must not pass for a clock that slows), which
     // one far-future frame does not move. Known from the third frame on; it changes only when
     // the estimate leaves it by 3/4 period, so that a delay jitter around half a period does not
@@ -258,7 +258,15 @@ std::vector<MergedInstant> Merger::File(
     if (params_.clock == MergeClock::kSender) {
         return FileShifted(std::move(decoded), decode_ms, message, skew_ms, 0, now_ns);
     }
-    const std::optional<std::int64_t> estimated = ClockShift(camera, skew_ms, decoded.stamp.reduced);
+    // The sender's clock at capture less the merger's at capture (arrival less the filter and
+    // encode time the sender reports): its offset less only the transport delay. The instant
+    // start would also count the sender's processing as offset, and a camera whose clock is
+    // 0.35 period behind came out 2 periods behind instead of the nearest 1 (netns benchmark).
+    const double clock_skew_ms =
+        (double(decoded.frame.capture_ns) - double(now_ns)) * 1e-6 +
+        (double(decoded.stamp.filter_us) + double(decoded.encode_us)) * 1e-3;
+    const std::optional<std::int64_t> estimated =
+        ClockShift(camera, clock_skew_ms, decoded.stamp.reduced);
     std::vector<Held>& held = held_[camera];
     if (!estimated) {
         if (held.size() == kMaxHeldBeforeClock) {
@@ -320,7 +328,7 @@ std::vector<MergedInstant> Merger::FileShifted(
     }
     if (stats.first_attempted == 0) stats.first_attempted = decoded.stamp.frames_attempted;
     stats.last_attempted = std::max(stats.last_attempted, decoded.stamp.frames_attempted);
-    if (decoded.stamp.last) finished_.insert(camera);
+    if (decoded.stamp.last) finished_[camera] = sequence;
     if (absent_.erase(camera)) {
         Note("camera " + std::to_string(camera) + " back at instant " + std::to_string(sequence));
     }
@@ -347,6 +355,8 @@ std::vector<MergedInstant> Merger::FileShifted(
     pending_bytes_ += bytes;
     report_.peak_pending_bytes = std::max(report_.peak_pending_bytes, pending_bytes_);
     ++stats.received;
+    const auto [first, inserted] = first_instant_.emplace(camera, sequence);
+    if (!inserted) first->second = std::min(first->second, sequence);
     stats.reduced += decoded.stamp.reduced;
     const std::int64_t capture = decoded.frame.capture_ns;
     if (stats.received == 1 || capture < stats.first_capture_ns) stats.first_capture_ns = capture;
@@ -436,9 +446,14 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
         report_.latency_ms.push_back(MsBetween(decoded.frame.capture_ns, instant.release_ns));
         GiveBack(std::move(decoded));
     }
+    bool at_ends = true;
     for (std::uint32_t id : Sorted(params_.cameras)) {
         if (pending.frames.count(id)) continue;
         instant.cameras_missing.push_back(id);
+        const auto finished = finished_.find(id);
+        const auto first = first_instant_.find(id);
+        at_ends = at_ends && (first == first_instant_.end() || first->second > sequence ||
+                              (finished != finished_.end() && finished->second < sequence));
         if (mark_absent && absent_.insert(id).second) {
             Note("camera " + std::to_string(id) + " missing from instant " +
                  std::to_string(sequence) + ", no longer waited for");
@@ -447,6 +462,7 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
     for (auto& [camera, message] : pending.messages) instant.messages.push_back(std::move(message));
     instant.complete = instant.cameras_missing.empty();
     ++(instant.complete ? report_.instants_complete : report_.instants_partial);
+    report_.instants_partial_at_ends += !instant.complete && at_ends;
     report_.instants_reduced += instant.complete && instant.reduced;
     released_any_ = true;
     released_up_to_ = std::max(released_up_to_, sequence);

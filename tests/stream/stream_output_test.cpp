@@ -32,13 +32,14 @@ constexpr std::int64_t kPeriodNs = 33'333'333;  // InstantPeriodNs(30)
 using test::SmallFrame;
 
 std::vector<std::uint8_t> Message(std::uint32_t camera, std::uint64_t sequence,
-                                  std::int64_t capture_ns, bool reduced = false) {
+                                  std::int64_t capture_ns, bool reduced = false,
+                                  std::uint32_t filter_us = 0) {
     Frame frame = SmallFrame(camera + 1);
     frame.camera_id = camera;
     frame.sequence = sequence;
     frame.capture_ns = capture_ns;
     frame.pose = Eigen::Translation3f(1000.0f * camera, 0, 0) * Eigen::Isometry3f::Identity();
-    SenderStamp stamp{sequence, 0, false};
+    SenderStamp stamp{sequence, filter_us, false};
     stamp.reduced = reduced;
     return EncodeFrame(frame, CodecParams{}, stamp);
 }
@@ -250,6 +251,67 @@ TEST(MergerClock, ALateSendersCaughtUpFramesDoNotSetItsClock) {
     EXPECT_EQ(report.cameras[1].skewed, 0u);
     EXPECT_EQ(report.cameras[1].late, 0u);
     EXPECT_EQ(complete, 40u);
+}
+
+TEST(MergerClock, TheSendersProcessingTimeDoesNotCountAsClockOffset) {
+    // Camera 1's clock runs 45 ms (1.35 periods) behind: what it stamps instant s' it captures
+    // at merger time s' + 1.35 periods, nearest to instant s' + 1. Its frames spend 15 ms in
+    // filtering (reported) and 1 ms in transport; counted as offset they would put it at 1.83
+    // periods, instant s' + 2.
+    MergerParams params;
+    params.cameras = {0, 1};
+    params.clock = MergeClock::kMerger;
+    Merger merger(params);
+    const std::uint64_t first = std::uint64_t(1'700'000'000'000'000'000 / kPeriodNs);
+    std::vector<std::tuple<std::int64_t, std::uint32_t, std::uint64_t>> arrivals;
+    for (std::uint64_t k = 0; k < 30; ++k) {
+        const std::int64_t capture = std::int64_t(first + k) * kPeriodNs;  // on its own clock
+        arrivals.emplace_back(capture + 16'000'000, 0, first + k);
+        arrivals.emplace_back(capture + 45'000'000 + 16'000'000, 1, first + k);
+    }
+    std::sort(arrivals.begin(), arrivals.end());
+    for (const auto& [now, camera, s] : arrivals) {
+        const auto m = Message(camera, s, std::int64_t(s) * kPeriodNs, false, 15'000);
+        merger.Accept(m.data(), m.size(), now);
+        merger.Poll(now);
+    }
+    EXPECT_EQ(merger.report().cameras[0].clock_shift_periods, 0);
+    EXPECT_EQ(merger.report().cameras[1].clock_shift_periods, -1);
+}
+
+TEST(Merger, PartialInstantsAtTheRunsRaggedEndsAreToldApartFromLosses) {
+    // Camera 1 runs an instant behind camera 0 (2-11 against 1-10), and camera 0 loses instant 5.
+    MergerParams params;
+    params.cameras = {0, 1};
+    params.timeout_ms = 50.0;
+    Merger merger(params);
+    std::vector<std::uint64_t> partial;
+    for (std::uint64_t s = 1; s <= 11; ++s) {
+        const std::int64_t now = std::int64_t(s) * 100'000'000;
+        // A camera back after a timeout sends first, so that the other's frame waits for it.
+        const std::vector<std::uint32_t> order = s <= 5 ? std::vector<std::uint32_t>{1, 0}
+                                                        : std::vector<std::uint32_t>{0, 1};
+        for (std::uint32_t camera : order) {
+            const bool sends = camera == 0 ? s <= 10 && s != 5 : s >= 2;
+            if (!sends) continue;
+            const bool last = camera == 0 ? s == 10 : s == 11;
+            Frame frame = SmallFrame(camera + 1);
+            frame.camera_id = camera;
+            frame.sequence = s;
+            frame.capture_ns = now;
+            const auto m = EncodeFrame(frame, CodecParams{}, SenderStamp{s, 0, last});
+            for (const auto& instant : merger.Accept(m.data(), m.size(), now)) {
+                if (!instant.complete) partial.push_back(instant.sequence);
+            }
+        }
+        for (const auto& instant : merger.Poll(now + 60'000'000)) {
+            if (!instant.complete) partial.push_back(instant.sequence);
+        }
+    }
+    EXPECT_EQ(partial, (std::vector<std::uint64_t>{1, 5, 11}));
+    EXPECT_EQ(merger.report().instants_partial, 3u);
+    // Instant 1 before camera 1's first frame, 11 after camera 0's last; 5 is a loss.
+    EXPECT_EQ(merger.report().instants_partial_at_ends, 2u);
 }
 
 TEST(Merger, KeepsTheFirstThousandEventsAndCountsTheRest) {

@@ -27,8 +27,9 @@ enum class MergeClock {
     /// agree, e.g. by PTP/NTP, or one host).
     kSender,
     /// The merger's: each camera's instants are shifted by the whole periods of its clock's
-    /// offset, estimated from its third frame on as the second largest skew (instant start −
-    /// merger clock at arrival = offset − delay) of its last 150 frames, rounded to periods and
+    /// offset, estimated from its third frame on as the second largest skew (capture time +
+    /// the sender's filter and encode time − merger clock at arrival = offset − transport
+    /// delay) of its last 150 frames, rounded to periods (the nearest instant) and
     /// changed only when the estimate moves 3/4 period away; frames of hosts whose clocks
     /// disagree by any amount still meet in one instant. The least delay counts into the
     /// estimate, so it must stay well under half a period (17 ms at 30 fps). A camera's frames
@@ -143,6 +144,11 @@ struct MergerReport {
     std::uint64_t rejected_peers = 0;
     std::uint64_t instants_complete = 0;  ///< instants released with every camera
     std::uint64_t instants_partial = 0;   ///< instants released with cameras missing
+    /// Partial instants at the run's ragged start or end, not losses: each missing camera's
+    /// first frame came for a later instant, or its last for an earlier one (cameras that start or stop a period apart, or
+    /// whose capture phase rounds to the neighbouring instant). A camera that never sends makes
+    /// every instant one of these; its `received` says so.
+    std::uint64_t instants_partial_at_ends = 0;
     /// Complete instants with at least one reduced (catch-up) frame: complete at reduced density
     /// rather than partial.
     std::uint64_t instants_reduced = 0;
@@ -231,7 +237,8 @@ class Merger {
     std::map<std::uint64_t, Pending> pending_;
     double pending_bytes_ = 0.0;
     std::set<std::uint32_t> absent_;
-    std::set<std::uint32_t> finished_;
+    std::map<std::uint32_t, std::uint64_t> finished_;  ///< camera → instant of its last frame
+    std::map<std::uint32_t, std::uint64_t> first_instant_;  ///< camera → its earliest filed instant
     bool released_any_ = false;
     std::uint64_t released_up_to_ = 0;  ///< frames of instants <= this are late
     /// MergeClock::kMerger: each camera's latest skews, ms, oldest first (ClockShift).
