@@ -183,6 +183,8 @@ int RunMerge(MergeOptions options) {
     json["latency_p90_ms"] = report.LatencyPercentile(90);
     json["latency_p99_ms"] = report.LatencyPercentile(99);
     json["latency_max_ms"] = report.LatencyPercentile(100);
+    json["latency_frames"] = report.latency_count;
+    json["latency_frames_sampled"] = report.latency_ms.size();
     const std::uint64_t instants = report.instants_complete + report.instants_partial;
     json["assemble_ms_per_instant"] = instants ? report.assemble_ms / instants : 0.0;
     json["events"] = report.events;

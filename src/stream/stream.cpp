@@ -102,10 +102,14 @@ void MergerParams::Validate() const {
     if (max_pending_instants < 1) {
         throw ConfigError("stream.merge: max_pending_instants must be >= 1, got 0");
     }
+    if (latency_samples < 1) {
+        throw ConfigError("stream.merge: latency_samples must be >= 1, got 0");
+    }
 }
 
 double MergerReport::LatencyPercentile(double p) const {
     if (latency_ms.empty()) return std::numeric_limits<double>::quiet_NaN();
+    if (p >= 100.0) return latency_max_ms;
     std::vector<double> sorted = latency_ms;
     std::sort(sorted.begin(), sorted.end());
     const std::size_t rank = static_cast<std::size_t>(std::ceil(p / 100.0 * sorted.size()));
@@ -163,6 +167,23 @@ std::optional<std::int64_t> Merger::ClockShift(std::uint32_t camera, double skew
          " periods off the merger's: its instants shifted by as many");
     stats.clock_shift_periods = shift;
     return shift;
+}
+
+void Merger::RecordLatency(double ms) {
+    ++report_.latency_count;
+    report_.latency_max_ms = report_.latency_count == 1 ? ms : std::max(report_.latency_max_ms, ms);
+    std::vector<double>& kept = report_.latency_ms;
+    if (kept.size() < params_.latency_samples) {
+        kept.push_back(ms);
+        return;
+    }
+    // Reservoir sampling (Vitter's algorithm R): the n-th value replaces a kept one with
+    // probability samples / n, which keeps every value seen equally likely to be kept.
+    latency_rng_ ^= latency_rng_ << 13;  // xorshift64
+    latency_rng_ ^= latency_rng_ >> 7;
+    latency_rng_ ^= latency_rng_ << 17;
+    const std::uint64_t slot = latency_rng_ % report_.latency_count;
+    if (slot < kept.size()) kept[slot] = ms;
 }
 
 void Merger::Note(std::string event) {
@@ -443,7 +464,7 @@ MergedInstant Merger::Release(std::uint64_t sequence, Pending& pending, std::int
     instant.release_ns = now_ns + assemble_ns;
     report_.assemble_ms += assemble_ns * 1e-6;
     for (auto& [camera, decoded] : pending.frames) {
-        report_.latency_ms.push_back(MsBetween(decoded.frame.capture_ns, instant.release_ns));
+        RecordLatency(MsBetween(decoded.frame.capture_ns, instant.release_ns));
         GiveBack(std::move(decoded));
     }
     bool at_ends = true;

@@ -41,7 +41,7 @@ std::vector<std::uint8_t> Message(std::uint32_t camera, std::uint64_t sequence,
     frame.pose = Eigen::Translation3f(1000.0f * camera, 0, 0) * Eigen::Isometry3f::Identity();
     SenderStamp stamp{sequence, filter_us, false};
     stamp.reduced = reduced;
-    return EncodeFrame(frame, CodecParams{}, stamp);
+    return test::WithEncodeTime(EncodeFrame(frame, CodecParams{}, stamp), 0);
 }
 
 // The (x, y, z, camera) records after a merged cloud file's header line `end`.
@@ -312,6 +312,29 @@ TEST(Merger, PartialInstantsAtTheRunsRaggedEndsAreToldApartFromLosses) {
     EXPECT_EQ(merger.report().instants_partial, 3u);
     // Instant 1 before camera 1's first frame, 11 after camera 0's last; 5 is a loss.
     EXPECT_EQ(merger.report().instants_partial_at_ends, 2u);
+}
+
+TEST(Merger, LatenciesBeyondTheirSampleSizeAreSampledUniformlyInBoundedMemory) {
+    // Frame k (1-1000) arrives k ms after its capture: the median latency is 500 ms.
+    MergerParams params;
+    params.latency_samples = 100;
+    Merger merger(params);
+    const std::int64_t base = std::int64_t(1'700'000'000) * 1'000'000'000;
+    for (std::uint64_t k = 1; k <= 1000; ++k) {
+        const std::int64_t capture = base + std::int64_t(k) * kPeriodNs;
+        const auto m = Message(0, std::uint64_t(capture / kPeriodNs), capture);
+        merger.Accept(m.data(), m.size(), capture + std::int64_t(k) * 1'000'000);
+    }
+    const MergerReport& report = merger.report();
+    EXPECT_EQ(report.latency_count, 1000u);
+    ASSERT_EQ(report.latency_ms.size(), 100u);
+    EXPECT_NEAR(report.latency_max_ms, 1000.0, 5.0);
+    EXPECT_NEAR(report.LatencyPercentile(100), 1000.0, 5.0);
+    // A uniform sample of 100: its median within 3 standard deviations (1000 * sqrt(0.25 / 100)
+    // = 50 ms) of 500; the first or the last 100 kept would give 50 or 950.
+    EXPECT_NEAR(report.LatencyPercentile(50), 500.0, 150.0);
+    EXPECT_LT(*std::min_element(report.latency_ms.begin(), report.latency_ms.end()), 100.0);
+    EXPECT_GT(*std::max_element(report.latency_ms.begin(), report.latency_ms.end()), 900.0);
 }
 
 TEST(Merger, KeepsTheFirstThousandEventsAndCountsTheRest) {

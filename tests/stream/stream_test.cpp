@@ -596,6 +596,9 @@ TEST(StreamLoopback, InvalidParams) {
     EXPECT_THROW(merge.Validate(), ConfigError);
     merge.cameras = {};
     EXPECT_THROW(Merger{merge}, ConfigError);
+    merge.cameras = {0};
+    merge.latency_samples = 0;
+    EXPECT_THROW(Merger{merge}, ConfigError);
     SenderParams sender;
     sender.fps = 0;
     EXPECT_THROW(RunSender(sender, {SmallFrame()}), ConfigError);

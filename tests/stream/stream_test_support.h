@@ -53,4 +53,13 @@ inline std::vector<std::uint8_t> WithEmptyPayload(std::vector<std::uint8_t> mess
     return message;
 }
 
+/// `message` (a frame message) with its sender's encode time set to `encode_us`: EncodeFrame
+/// writes the time it measured, which a busy machine makes tens of ms, and the merger's clock
+/// estimate counts it (the u32 at byte 48 of the header, outside the CRC).
+inline std::vector<std::uint8_t> WithEncodeTime(std::vector<std::uint8_t> message,
+                                                std::uint32_t encode_us) {
+    std::memcpy(message.data() + 48, &encode_us, 4);
+    return message;
+}
+
 }  // namespace pipewall::test

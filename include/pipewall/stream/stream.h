@@ -65,6 +65,10 @@ struct MergerParams {
     /// compressed frames (~235 KB each) instead of re-encoding a 29 MB merged cloud. Counted in
     /// max_pending_bytes.
     bool keep_messages = false;
+    /// Latencies kept for the percentiles (>= 1): every one up to this many, then a uniform
+    /// random sample of this many (MergerReport::latency_ms), so that a merger running for days
+    /// stays in bounded memory; 8 cameras at 30 fps fill the default in 7 minutes.
+    std::size_t latency_samples = 100'000;
 
     /// Throws ConfigError `stream.merge: ...`.
     void Validate() const;
@@ -152,7 +156,11 @@ struct MergerReport {
     /// Complete instants with at least one reduced (catch-up) frame: complete at reduced density
     /// rather than partial.
     std::uint64_t instants_reduced = 0;
-    std::vector<double> latency_ms;       ///< capture → release_ns, one value per merged frame
+    /// Capture → release_ns of the merged frames, ms: all of them up to
+    /// MergerParams::latency_samples, a uniform random sample of that many beyond.
+    std::vector<double> latency_ms;
+    std::uint64_t latency_count = 0;  ///< merged frames timed (all, sampled or not)
+    double latency_max_ms = std::numeric_limits<double>::quiet_NaN();  ///< exact, of all
     double seconds = 0.0;                 ///< wall time of the run (RunMerger)
     double assemble_ms = 0.0;             ///< sum over released instants of their cloud assembly
     /// Camera lost / back and clock shifts, in order: the first Merger::kMaxEventsKept of them
@@ -160,7 +168,8 @@ struct MergerReport {
     std::vector<std::string> events;
     std::uint64_t events_not_kept = 0;  ///< events after the first kMaxEventsKept, counted only
 
-    /// Latency percentile (p in [0, 100], nearest rank), ms; NaN without frames.
+    /// Latency percentile (p in [0, 100], nearest rank, of latency_ms; p = 100 is the exact
+    /// latency_max_ms), ms; NaN without frames.
     double LatencyPercentile(double p) const;
 };
 
@@ -231,6 +240,7 @@ class Merger {
     CameraStats& StatsOf(std::uint32_t camera);
     std::optional<std::int64_t> ClockShift(std::uint32_t camera, double skew_ms, bool caught_up);
     void Note(std::string event);
+    void RecordLatency(double ms);
 
     MergerParams params_;
     MergerReport report_;
@@ -246,6 +256,7 @@ class Merger {
     std::map<std::uint32_t, std::vector<Held>> held_;  ///< MergeClock::kMerger, arrival order
     std::vector<DecodedFrame> spare_frames_;  ///< decode buffers of released frames
     std::vector<std::vector<Eigen::Vector3f>> spare_clouds_;  ///< recycled instants' clouds
+    std::uint64_t latency_rng_ = 0x9e3779b97f4a7c15;  ///< the latency sample's (seeded: repeatable)
 };
 
 /// A merger on a ZeroMQ PULL socket.
