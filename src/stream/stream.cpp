@@ -872,7 +872,13 @@ SenderReport RunSender(const SenderParams& params, DepthCamera& camera,
         if (!camera.Next(depth, capture_ns)) break;
         capture_ns += offset_ns;
         if (capture_ns < params.start_ns) continue;
-        const std::int64_t instant = (capture_ns + period_ns / 2) / period_ns;
+        std::int64_t instant = (capture_ns + period_ns / 2) / period_ns;
+        // A frame within 3/4 period of the instant after the previous one keeps to it: a camera
+        // whose frames come about half a period off the periods' starts would otherwise flip
+        // between neighbours with every jitter, a missed period and a surplus frame each time
+        // (seen on a busy machine); the 3/4 bound keeps the instants on the clock.
+        const double periods = double(capture_ns) / double(period_ns);
+        if (previous && std::abs(periods - double(*previous + 1)) <= 0.75) instant = *previous + 1;
         if (previous && instant <= *previous) {
             ++report.surplus;
             continue;

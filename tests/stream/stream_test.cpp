@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "pipewall/error.h"
+#include "pipewall/stream/depth_camera.h"
 #include "pipewall/stream/stream.h"
 #include "pipewall/stream/synthetic_frame.h"
 #include "stream_test_support.h"
@@ -588,6 +589,52 @@ TEST(StreamLoopback, MergerStopsAfterItsDurationWithoutAnySender) {
     const MergerReport report = merger.report.get();
     EXPECT_EQ(report.instants_complete + report.instants_partial, 0u);
     EXPECT_LT(report.seconds, 2.0);
+}
+
+// A live camera whose frames come at `period_offsets` (in periods of 30 fps, from a base instant).
+class ScheduledCamera : public DepthCamera {
+   public:
+    explicit ScheduledCamera(std::vector<double> period_offsets)
+        : offsets_(std::move(period_offsets)), base_(double(InstantAt(NowNs()))) {}
+
+    bool Next(DepthImage& depth, std::int64_t& capture_ns) override {
+        if (next_ == offsets_.size()) return false;
+        depth = ToDepthImage(SmallFrame());
+        capture_ns = std::llround((base_ + offsets_[next_++]) * 33'333'333.0);
+        return true;
+    }
+    CameraIntrinsics intrinsics() const override { return SmallFrame().intrinsics; }
+
+   private:
+    std::vector<double> offsets_;
+    double base_;
+    std::size_t next_ = 0;
+};
+
+TEST(LiveSender, KeepsOneInstantPerFrameThroughJitterAndCountsSurplusAndMissedFrames) {
+    SenderParams params = Sender("tcp://127.0.0.1:9", 0, 100);  // nobody listens: sent or dropped
+    const auto run = [&](std::vector<double> offsets) {
+        ScheduledCamera camera(std::move(offsets));
+        return RunSender(params, camera);
+    };
+    // Half a period off the periods' starts, jittering by ±0.1 period: nearest-start rounding
+    // alone would flip between neighbours.
+    std::vector<double> jittered;
+    for (int k = 0; k < 20; ++k) jittered.push_back(k + 0.5 + (k % 2 ? 0.1 : -0.1));
+    const SenderReport steady = run(jittered);
+    EXPECT_EQ(steady.acquired, 20u);
+    EXPECT_EQ(steady.surplus, 0u);
+    EXPECT_EQ(steady.missed_periods, 0u);
+    // At 60 fps every other frame is surplus (the first, then those at the periods' starts,
+    // half a period after the one sent); a gap of 3 periods is 2 missed.
+    std::vector<double> fast;
+    for (int k = 0; k < 20; ++k) fast.push_back(0.5 * k);
+    const SenderReport doubled = run(fast);
+    EXPECT_EQ(doubled.acquired, 11u);
+    EXPECT_EQ(doubled.surplus, 9u);
+    const SenderReport gap = run({0.0, 1.0, 4.0, 5.0});
+    EXPECT_EQ(gap.acquired, 4u);
+    EXPECT_EQ(gap.missed_periods, 2u);
 }
 
 TEST(StreamLoopback, InvalidParams) {

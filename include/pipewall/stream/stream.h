@@ -383,7 +383,9 @@ SenderReport RunSender(const SenderParams& params, const std::vector<Frame>& sou
 
 /// RunSender with a live camera: sends each of `camera`'s frames as it comes, up to
 /// `params.frames`, as the instant whose period start is nearest its capture time (the device's
-/// frame clock is its own: a frame a little before a period's start belongs to that period).
+/// frame clock is its own: a frame a little before a period's start belongs to that period), or
+/// as the instant after the previous frame's when within 3/4 period of it (a camera running
+/// half a period off the periods' starts keeps one instant per frame through its jitter).
 /// A second frame for an instant is not sent (SenderReport::surplus); periods without a frame
 /// are counted in missed_periods (a live camera cannot catch up: `behind` is for replays only);
 /// frames before `start_ns` are skipped. Depth images go out as depth when every filter is a z
