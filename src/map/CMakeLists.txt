@@ -19,6 +19,7 @@ pipewall_add_module(map
         metal_loss.cpp
         compare.cpp
         crop_map.cpp
+        resample_map.cpp
         map_image_io.cpp
         map_regions.cpp
     PUBLIC_DEPS pipewall_io pipewall_plot

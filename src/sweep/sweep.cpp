@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <tuple>
 #include <utility>
 
@@ -14,6 +15,7 @@
 #include "pipewall/error.h"
 #include "pipewall/map/crop_map.h"
 #include "pipewall/map/map_image_io.h"
+#include "pipewall/map/resample_map.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
 #include "pipewall/recon/coverage.h"
@@ -127,45 +129,10 @@ void SweepParams::Validate() const {
     rimls.Validate();
 }
 
-ThicknessMap ResampleMap(const ThicknessMap& source, const MapGrid& grid) {
-    ValidateGrid(grid, "resample");
-    const MapGrid& s = source.grid;
-    ValidateGrid(s, "resample: source");
-    if (source.thickness.size() != s.size()) {
-        throw InputError("resample: source thickness has " +
-                         std::to_string(source.thickness.size()) + " values but its grid " +
-                         std::to_string(s.size()) + " pixels");
-    }
-    const bool holes = source.hole_mask.size() == s.size();
-    ThicknessMap out = ThicknessMap::Empty(grid, false);
-    out.metadata = source.metadata;
-    if (holes) out.hole_mask.assign(grid.size(), 0);
-    for (int i = 0; i < grid.n_x; ++i) {
-        for (int j = 0; j < grid.n_theta; ++j) {
-            BilinearTaps taps;
-            // Outside the source rows' x range the whole target row stays no data.
-            if (!BilinearTapsAt(s, grid.X(i), grid.Theta(j), taps)) break;
-            double value = 0.0;
-            bool finite = true;
-            bool in_hole = false;
-            for (int t = 0; t < 4; ++t) {
-                if (taps.weight[t] == 0.0) continue;
-                const float v = source.thickness[taps.index[t]];
-                finite = finite && std::isfinite(v);
-                value += taps.weight[t] * v;
-                in_hole = in_hole || (holes && source.hole_mask[taps.index[t]]);
-            }
-            const std::size_t p = grid.Index(i, j);
-            if (finite) out.thickness[p] = static_cast<float>(value);
-            if (holes) out.hole_mask[p] = in_hole ? 1 : 0;
-        }
-    }
-    return out;
-}
+namespace {
 
-SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
-                     const ProgressCallback& progress) {
-    params.Validate();
+// The walls' extent, radius, mosaic window and clouds: what every v of the sweep shares.
+SweepResult StartSweep(const PreparedWalls& walls, const SweepParams& params) {
     const bool single_mesh = !walls.both.empty();
     if (!single_mesh && (walls.inner.empty() || walls.outer.empty())) {
         throw InputError("sweep: " + walls.source +
@@ -174,7 +141,6 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     SweepResult result;
     result.params = params;
     result.source = walls.source;
-
     const Aabb bounds = WallAxialBounds(walls);
     result.x_min = std::isnan(params.x_min) ? double(bounds.min.x()) : params.x_min;
     result.x_max = std::isnan(params.x_max) ? double(bounds.max.x()) : params.x_max;
@@ -188,71 +154,149 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
                               : params.outer_radius;
     result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_min : params.crop_x_min;
     result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_max : params.crop_x_max;
-
     for (const TriangleMesh* mesh : {&walls.both, &walls.inner, &walls.outer}) {
         result.mesh_area += MeshArea(*mesh);
     }
-    PointCloud raw;
-    raw.points = walls.filtered.points;
-    result.raw_points = raw.size();
-
+    result.raw_points = walls.filtered.points.size();
     const WallReconstruction& recon = walls.reconstruction;
     result.upsampled_on_field = walls.from_points && !single_mesh &&
                                 recon.inner_points.has_normals() &&
                                 recon.outer_points.has_normals();
-    std::unique_ptr<const RimlsField> inner_field, outer_field;
-    if (result.upsampled_on_field) {
-        inner_field = std::make_unique<const RimlsField>(recon.inner_points, params.rimls);
-        outer_field = std::make_unique<const RimlsField>(recon.outer_points, params.rimls);
+    result.has_truth = !params.truth_map.empty();
+    return result;
+}
+
+// Both walls' points at the lattice spacing for v, inner wall first: on rebuilt RIMLS fields when
+// the walls' points have normals, else on the meshes.
+class SweepUpsampler {
+   public:
+    SweepUpsampler(const PreparedWalls& walls, const SweepParams& params, bool on_field)
+        : walls_(walls), params_(params) {
+        if (!on_field) return;
+        inner_field_ = std::make_unique<const RimlsField>(walls.reconstruction.inner_points, params.rimls);
+        outer_field_ = std::make_unique<const RimlsField>(walls.reconstruction.outer_points, params.rimls);
     }
-    const bool spacing_fixed =
-        !std::isnan(params.upsampling.spacing) || params.upsampling.grid_resolution > 0;
-    // Both walls' points at the lattice spacing for v, inner wall first.
-    const auto upsample = [&](double v) {
-        UpsamplingParams up = params.upsampling;
-        if (!spacing_fixed) up.spacing = OctreeCloudSpacing(v);
-        if (!std::isnan(params.x_min)) up.x_min = params.x_min - v;
-        if (!std::isnan(params.x_max)) up.x_max = params.x_max + v;
+
+    /// Whether one cloud serves every v (the spacing is set rather than derived from v).
+    bool spacing_fixed() const {
+        return !std::isnan(params_.upsampling.spacing) || params_.upsampling.grid_resolution > 0;
+    }
+
+    /// The cloud for v (positions only: the octree reads no normals) and its lattice spacing.
+    std::pair<PointCloud, double> operator()(double v) const {
+        UpsamplingParams up = params_.upsampling;
+        if (!spacing_fixed()) up.spacing = OctreeCloudSpacing(v);
+        if (!std::isnan(params_.x_min)) up.x_min = params_.x_min - v;
+        if (!std::isnan(params_.x_max)) up.x_max = params_.x_max + v;
         std::array<UpsampledWall, 2> dense =
-            inner_field ? std::array<UpsampledWall, 2>{UpsampleWall(walls.inner, inner_field.get(),
-                                                                    MaterialSide(Wall::kInner), up),
-                                                       UpsampleWall(walls.outer, outer_field.get(),
-                                                                    MaterialSide(Wall::kOuter), up)}
-                        : UpsampleMeshWalls(walls.inner, walls.outer, walls.both, up);
+            inner_field_ ? std::array<UpsampledWall, 2>{UpsampleWall(walls_.inner, inner_field_.get(),
+                                                                     MaterialSide(Wall::kInner), up),
+                                                        UpsampleWall(walls_.outer, outer_field_.get(),
+                                                                     MaterialSide(Wall::kOuter), up)}
+                         : UpsampleMeshWalls(walls_.inner, walls_.outer, walls_.both, up);
         PointCloud cloud = std::move(dense[0].points);
         cloud.points.insert(cloud.points.end(), dense[1].points.points.begin(),
                             dense[1].points.points.end());
-        cloud.normals.clear();  // the octree reads positions only
-        return std::make_pair(std::move(cloud), dense[0].report.spacing);
-    };
-
-    ThicknessMap truth;
-    result.has_truth = !params.truth_map.empty();
-    if (result.has_truth) truth = ReadThicknessExr(params.truth_map);
-
-    const bool mask_coverage = params.mask_mesh_coverage && walls.from_points &&
-                               !walls.reconstruction.inner_points.empty() &&
-                               !walls.reconstruction.outer_points.empty();
-    CoverageParams coverage = params.coverage;
-    if (mask_coverage && coverage.point_spacing <= 0.0) {
-        coverage.point_spacing = std::max(walls.reconstruction.inner_report.mean_spacing,
-                                          walls.reconstruction.outer_report.mean_spacing);
+        cloud.normals.clear();
+        return {std::move(cloud), dense[0].report.spacing};
     }
 
+   private:
+    const PreparedWalls& walls_;
+    const SweepParams& params_;
+    std::unique_ptr<const RimlsField> inner_field_, outer_field_;
+};
+
+// The mesh map's coverage mask of a scan's walls (SweepParams::mask_mesh_coverage).
+std::optional<CoverageParams> MeshCoverage(const PreparedWalls& walls, const SweepParams& params) {
+    const WallReconstruction& recon = walls.reconstruction;
+    if (!params.mask_mesh_coverage || !walls.from_points || recon.inner_points.empty() ||
+        recon.outer_points.empty()) {
+        return std::nullopt;
+    }
+    CoverageParams coverage = params.coverage;
+    if (coverage.point_spacing <= 0.0) {
+        coverage.point_spacing =
+            std::max(recon.inner_report.mean_spacing, recon.outer_report.mean_spacing);
+    }
+    return coverage;
+}
+
+// What the rows of one v compare with and crop to.
+struct RowTargets {
+    const SweepResult& result;
+    double theta_min = 0.0, theta_max = 0.0;  ///< the mosaic window, radians
+    ThicknessMap truth;                       ///< on this v's grid; empty without a truth map
+
+    MapPatch Crop(const ThicknessMap& map) const {
+        return CropMap(map.grid, map.thickness, result.crop_x_min, result.crop_x_max, theta_min,
+                       theta_max);
+    }
+};
+
+SweepMeshRow MeasureMeshRow(const RayCaster& caster, const MapGrid& grid, double v,
+                            const PreparedWalls& walls, const std::optional<CoverageParams>& coverage,
+                            const RowTargets& targets, ThicknessMap& mesh_map) {
+    SweepMeshRow row;
+    row.voxel_resolution = v;
+    row.grid = grid;
+    MeasureReport report;
+    mesh_map = MeasureThickness(caster, grid, &report);
+    row.cast_seconds = report.seconds;
+    if (coverage) {
+        MaskUncoveredPixels(mesh_map, walls.reconstruction.inner_points,
+                            walls.reconstruction.outer_points, *coverage);
+    }
+    row.coverage = Coverage(mesh_map);
+    if (targets.result.has_truth) row.vs_truth = CompareMaps(targets.truth, mesh_map).stats;
+    row.crop = targets.Crop(mesh_map);
+    return row;
+}
+
+SweepRow MeasureOctreeRow(SweepCloud kind, const PointCloud& cloud, const MapGrid& grid, double v,
+                          bool parallel, const ThicknessMap& mesh_map, const RowTargets& targets) {
+    SweepRow row;
+    row.voxel_resolution = v;
+    row.cloud = kind;
+    row.cloud_points = cloud.size();
+    row.grid = grid;
+    OctreeParams octree_params;
+    octree_params.voxel_resolution = v;
+    octree_params.parallel = parallel;
+    const OctreeMeasurement octree = MeasureWithOctree(cloud, grid, octree_params);
+    row.build_seconds = octree.build_seconds;
+    row.cast_seconds = octree.report.seconds;
+    row.rays_per_second = octree.report.rays_per_second;
+    row.octree = octree.stats;
+    row.coverage = Coverage(octree.map);
+    row.vs_mesh = CompareMaps(mesh_map, octree.map).stats;
+    if (targets.result.has_truth) row.vs_truth = CompareMaps(targets.truth, octree.map).stats;
+    row.crop = targets.Crop(octree.map);
+    return row;
+}
+
+}  // namespace
+
+SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
+                     const ProgressCallback& progress) {
+    params.Validate();
+    SweepResult result = StartSweep(walls, params);
+    const SweepUpsampler upsample(walls, params, result.upsampled_on_field);
+    const ThicknessMap truth = result.has_truth ? ReadThicknessExr(params.truth_map) : ThicknessMap{};
+    const std::optional<CoverageParams> coverage = MeshCoverage(walls, params);
     EmbreeRayCasterParams embree;
     embree.parallel = params.parallel;
     const std::unique_ptr<RayCaster> mesh_caster =
-        single_mesh ? MakeEmbreeRayCaster(walls.both, embree)
-                    : MakeEmbreeRayCaster(walls.inner, walls.outer, embree);
+        walls.both.empty() ? MakeEmbreeRayCaster(walls.inner, walls.outer, embree)
+                           : MakeEmbreeRayCaster(walls.both, embree);
 
-    PointCloud upsampled;
+    PointCloud raw, upsampled;
+    raw.points = walls.filtered.points;
     double upsampled_spacing = 0.0;
     std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
     if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
     clouds.emplace_back(SweepCloud::kUpsampled, &upsampled);
 
-    const double theta_min = params.crop_theta_min_deg * kDeg;
-    const double theta_max = params.crop_theta_max_deg * kDeg;
     const std::size_t total = params.voxel_resolutions.size() * (1 + clouds.size());
     std::size_t done = 0;
     const auto report = [&]() {
@@ -264,66 +308,30 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
             params.nyquist_grid
                 ? NyquistGridForVoxel(result.x_min, result.x_max, v, result.outer_radius)
                 : GridCovering(result.x_min, result.x_max, params.map_dx, params.map_dtheta_deg);
-        ThicknessMap truth_here;
-        if (result.has_truth) truth_here = TruthOnGrid(truth, grid);
-
-        SweepMeshRow mesh_row;
-        mesh_row.voxel_resolution = v;
-        mesh_row.grid = grid;
-        MeasureReport mesh_report;
-        ThicknessMap mesh_map = MeasureThickness(*mesh_caster, grid, &mesh_report);
-        mesh_row.cast_seconds = mesh_report.seconds;
-        if (mask_coverage) {
-            MaskUncoveredPixels(mesh_map, walls.reconstruction.inner_points,
-                                walls.reconstruction.outer_points, coverage);
-        }
-        mesh_row.coverage = Coverage(mesh_map);
-        if (result.has_truth) mesh_row.vs_truth = CompareMaps(truth_here, mesh_map).stats;
-        mesh_row.crop = CropMap(grid, mesh_map.thickness, result.crop_x_min, result.crop_x_max,
-                                theta_min, theta_max);
+        RowTargets targets{result, params.crop_theta_min_deg * kDeg, params.crop_theta_max_deg * kDeg,
+                           result.has_truth ? TruthOnGrid(truth, grid) : ThicknessMap{}};
+        ThicknessMap mesh_map;
+        result.mesh.push_back(
+            MeasureMeshRow(*mesh_caster, grid, v, walls, coverage, targets, mesh_map));
         ++done;
         report();
 
         double upsampling_seconds = 0.0;
-        if (!spacing_fixed || upsampled_spacing == 0.0) {
+        if (!upsample.spacing_fixed() || upsampled_spacing == 0.0) {
             const auto t = Clock::now();
             std::tie(upsampled, upsampled_spacing) = upsample(v);
             upsampling_seconds = detail::SecondsSince(t);
         }
         for (const auto& [kind, cloud] : clouds) {
-            SweepRow row;
-            row.voxel_resolution = v;
-            row.cloud = kind;
-            row.cloud_points = cloud->size();
+            SweepRow row = MeasureOctreeRow(kind, *cloud, grid, v, params.parallel, mesh_map, targets);
             if (kind == SweepCloud::kUpsampled) {
                 row.upsampling_spacing = upsampled_spacing;
                 row.upsampling_seconds = upsampling_seconds;
             }
-            row.grid = grid;
-            OctreeParams octree_params;
-            octree_params.voxel_resolution = v;
-            octree_params.parallel = params.parallel;
-            auto t = Clock::now();
-            const OctreeRayCaster caster(*cloud, octree_params);
-            row.build_seconds = detail::SecondsSince(t);
-            t = Clock::now();
-            std::vector<RadialHit> hits = caster.CastRadial(grid);
-            row.cast_seconds = detail::SecondsSince(t);
-            row.rays_per_second =
-                row.cast_seconds > 0.0 ? static_cast<double>(hits.size()) / row.cast_seconds : 0.0;
-            row.octree = ComputeOctreeStats(caster, hits);
-            // One cast feeds both the octree statistics and the map.
-            const ThicknessMap map = ThicknessFromHits(grid, hits, caster.name());
-            row.coverage = Coverage(map);
-            row.vs_mesh = CompareMaps(mesh_map, map).stats;
-            if (result.has_truth) row.vs_truth = CompareMaps(truth_here, map).stats;
-            row.crop = CropMap(grid, map.thickness, result.crop_x_min, result.crop_x_max, theta_min,
-                               theta_max);
             result.rows.push_back(std::move(row));
             ++done;
             report();
         }
-        result.mesh.push_back(std::move(mesh_row));
     }
     return result;
 }

@@ -4,6 +4,7 @@ pipewall_add_tests(map
         hole_filling_test.cpp
         compare_test.cpp
         crop_map_test.cpp
+        resample_map_test.cpp
         map_image_io_test.cpp
         metal_loss_test.cpp
     DEPS pipewall_map OpenImageIO::OpenImageIO)

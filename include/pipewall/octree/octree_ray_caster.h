@@ -9,6 +9,7 @@
 
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/measure/ray_caster.h"
+#include "pipewall/measure/thickness.h"
 #include "pipewall/types.h"
 
 namespace pipewall {
@@ -119,6 +120,21 @@ struct OctreeStats {
 /// Combines the caster's octree size with the classification of `hits` (a result of
 /// `caster.CastRadial`) by `RadialHit::hit_count`.
 OctreeStats ComputeOctreeStats(const OctreeRayCaster& caster, const std::vector<RadialHit>& hits);
+
+/// One octree measurement of `cloud` on `grid`: the map, the paper's octree figures of the same
+/// cast, and the time of each part. `run` and `sweep` both measure through it.
+struct OctreeMeasurement {
+    ThicknessMap map;
+    OctreeStats stats;
+    MeasureReport report;  ///< ray classes; seconds and rays_per_second of the cast alone
+    double build_seconds = 0.0;  ///< voxelising the cloud
+};
+
+/// Builds the octree of `cloud` (OctreeRayCaster), casts the radial rays of `grid` once and
+/// derives both the map (ThicknessFromHits) and OctreeStats from that one cast. Throws as the
+/// caster does.
+OctreeMeasurement MeasureWithOctree(const PointCloud& cloud, const MapGrid& grid,
+                                    const OctreeParams& params);
 
 /// Lattice spacing of an upsampled cloud (UpsampleWall) dense enough for voxels of edge v: v / 3.
 /// A radial ray meets a wall in the voxel where it crosses it; that voxel holds a lattice point
