@@ -396,7 +396,7 @@ void Append(PointCloud& to, const PointCloud& from) {
 
 // Paper §4: PCL octree voxels over the filtered scan or the upsampled cloud (paper §3). A scan's
 // walls were upsampled by their RIMLS fields; given meshes are the surface, sampled as they are.
-Measured MeasureWithOctree(const PipelineConfig& config, const PreparedWalls& walls,
+Measured MeasureOctreeMap(const PipelineConfig& config, const PreparedWalls& walls,
                            const MapGrid& grid) {
     const auto start = Clock::now();
     PointCloud cloud;
@@ -421,22 +421,20 @@ Measured MeasureWithOctree(const PipelineConfig& config, const PreparedWalls& wa
     const MeasurementConfig& measurement = config.measurement;
     OctreeParams params;
     params.voxel_resolution = measurement.voxel_resolution;
-    const OctreeRayCaster caster(cloud, params);
-    const std::vector<RadialHit> hits = caster.CastRadial(grid);
-    const OctreeStats stats = ComputeOctreeStats(caster, hits);
-    MeasureReport report;
-    Measured m;
-    m.map = ThicknessFromHits(grid, hits, caster.name(), &report);
+    OctreeMeasurement octree = MeasureWithOctree(cloud, grid, params);
+    // The run's octree time includes assembling (and for meshes upsampling) its cloud.
     const double seconds = detail::SecondsSince(start);
-    report.seconds = seconds;
-    report.rays_per_second = seconds > 0 ? report.rays / seconds : 0.0;
-    m.stage = MeasureStageJson("measure.octree", seconds, report);
+    octree.report.seconds = seconds;
+    octree.report.rays_per_second = seconds > 0 ? octree.report.rays / seconds : 0.0;
+    Measured m;
+    m.map = std::move(octree.map);
+    m.stage = MeasureStageJson("measure.octree", seconds, octree.report);
     m.stage["voxel_resolution"] = measurement.voxel_resolution;
     m.stage["cloud"] =
         measurement.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
     m.stage["cloud_points"] = cloud.size();
     if (!upsampling.is_null()) m.stage["upsampling"] = upsampling;
-    m.stage.update(detail::OctreeStatsToJson(stats));
+    m.stage.update(detail::OctreeStatsToJson(octree.stats));
     return m;
 }
 
@@ -666,46 +664,55 @@ MapGrid ResolveMapGrid(const PipelineConfig& config, const PreparedWalls& walls)
     return GridCovering(x_min, x_max, dx, dtheta_deg);
 }
 
-RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
-    config.Validate();
-    if (options.output_dir.empty()) throw ConfigError("run: an output directory is required");
-    const auto run_start = Clock::now();
-    const auto wall_start = std::chrono::system_clock::now();
-    const auto progress = [&](const std::string& stage, double fraction) {
-        if (options.progress) options.progress(stage, fraction);
-    };
-    const PreparedWalls walls = PrepareWalls(config, options.inputs, options.progress, options.warn);
-    const std::string& source = walls.source;
-    const bool from_points = walls.from_points;
-    json stages = PreparationStagesJson(walls);
-    const MapGrid grid = ResolveMapGrid(config, walls);
-    ScaleEstimate scale = walls.scale;
-    detail::CheckMapGrid(config, grid, scale);
+namespace {
 
-    auto t = Clock::now();
-    progress("measure", 0.0);
-    const MeasureMode mode = config.measurement.mode;
+// What a run has measured and derived, step by step, before anything is written.
+struct RunResults {
     std::optional<Measured> embree, octree;
-    if (mode != MeasureMode::kOctree) embree = MeasureWithEmbree(walls, grid);
-    if (mode != MeasureMode::kEmbree) octree = MeasureWithOctree(config, walls, grid);
-    progress("measure", 1.0);
-    Measured& primary = embree ? *embree : *octree;
-    ThicknessMap& map = primary.map;
-    stages.push_back(primary.stage);
-    if (embree && octree) stages.push_back(octree->stage);
-    const MapStats measured = ComputeMapStats(map);
+    json stages;
+    json coverage, sigma, hole_filling, metal_loss_summary;
+    bool normal_thickness = false;
+    std::optional<MapComparison> octree_vs_embree;  ///< measured pixels only, before hole filling
+    MapStats before_filling, after_filling;
+    std::optional<MetalLossReport> metal_loss;
+
+    bool both_modes() const { return embree && octree; }
+    ThicknessMap& map() { return embree ? embree->map : octree->map; }
+};
+
+void ReportProgress(const RunOptions& options, const std::string& stage, double fraction) {
+    if (options.progress) options.progress(stage, fraction);
+}
+
+// Casts with Embree, the octree or both; the first is the run's map.
+void Measure(const PipelineConfig& config, const PreparedWalls& walls, const MapGrid& grid,
+             const RunOptions& options, RunResults& r) {
+    ReportProgress(options, "measure", 0.0);
+    const MeasureMode mode = config.measurement.mode;
+    if (mode != MeasureMode::kOctree) r.embree = MeasureWithEmbree(walls, grid);
+    if (mode != MeasureMode::kEmbree) r.octree = MeasureOctreeMap(config, walls, grid);
+    ReportProgress(options, "measure", 1.0);
+    r.stages.push_back(r.embree ? r.embree->stage : r.octree->stage);
+    if (r.both_modes()) r.stages.push_back(r.octree->stage);
+    const MapStats measured = ComputeMapStats(r.map());
     if (measured.coverage < kMinMeasuredFraction) {
-        throw InputError(source + ": not a pipe seen from the x axis: only " +
+        throw InputError(walls.source + ": not a pipe seen from the x axis: only " +
                          std::to_string(measured.finite) + " of " + std::to_string(measured.pixels) +
                          " radial rays met an inner and then an outer wall; is the pipe axis the "
                          "x axis?");
     }
+}
+
+// Removes pixels no scan point of a wall lies near, and marks every pixel's source.
+void MaskUncovered(const PipelineConfig& config, const PreparedWalls& walls, RunResults& r) {
+    ThicknessMap& map = r.map();
     std::vector<std::uint8_t> measured_before_coverage(map.grid.size());
     for (std::size_t k = 0; k < map.grid.size(); ++k)
         measured_before_coverage[k] = std::isfinite(map.thickness[k]);
-    json coverage_summary = {{"enabled", from_points && config.coverage.enabled}};
-    if (from_points && config.coverage.enabled) {
-        t = Clock::now();
+    const bool enabled = walls.from_points && config.coverage.enabled;
+    r.coverage = {{"enabled", enabled}};
+    if (enabled) {
+        const auto start = Clock::now();
         CoverageParams coverage = config.coverage.params;
         coverage.point_spacing = std::max(walls.reconstruction.inner_report.mean_spacing,
                                           walls.reconstruction.outer_report.mean_spacing);
@@ -714,14 +721,15 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                                        walls.reconstruction.outer_points, coverage);
         };
         const CoverageMaskReport masked = mask(map);
-        if (embree && octree) mask(octree->map);
-        coverage_summary.update({{"max_distance", masked.max_distance},
-                                 {"checked", masked.checked},
-                                 {"masked", masked.masked},
-                                 {"kept_small_gaps", masked.kept_small_gaps},
-                                 {"inner_uncovered", masked.inner_uncovered},
-                                 {"outer_uncovered", masked.outer_uncovered}});
-        stages.push_back({{"stage", "coverage"}, {"seconds", detail::SecondsSince(t)}, {"masked", masked.masked}});
+        if (r.both_modes()) mask(r.octree->map);
+        r.coverage.update({{"max_distance", masked.max_distance},
+                           {"checked", masked.checked},
+                           {"masked", masked.masked},
+                           {"kept_small_gaps", masked.kept_small_gaps},
+                           {"inner_uncovered", masked.inner_uncovered},
+                           {"outer_uncovered", masked.outer_uncovered}});
+        r.stages.push_back(
+            {{"stage", "coverage"}, {"seconds", detail::SecondsSince(start)}, {"masked", masked.masked}});
     }
     map.provenance.assign(map.grid.size(), static_cast<std::uint8_t>(PixelSource::kNoData));
     for (std::size_t k = 0; k < map.grid.size(); ++k) {
@@ -731,34 +739,42 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
             map.provenance[k] = static_cast<std::uint8_t>(PixelSource::kOutsideCoverage);
         }
     }
-    json sigma_summary = {{"enabled", from_points && config.measurement.sigma}};
-    if (from_points && config.measurement.sigma) {
-        t = Clock::now();
-        const double filter_scale = config.reconstruction.rimls.filter_scale;
-        UncertaintyParams params;
-        params.inner_support_radius = filter_scale * walls.reconstruction.inner_report.mean_h;
-        params.outer_support_radius = filter_scale * walls.reconstruction.outer_report.mean_h;
-        const UncertaintyReport sigma = EstimateThicknessSigma(
-            map, walls.reconstruction.inner_points, walls.reconstruction.outer_points, params);
-        sigma_summary.update({{"inner_noise", NumberOrNull(sigma.inner_noise)},
-                              {"outer_noise", NumberOrNull(sigma.outer_noise)},
-                              {"median_sigma_measured", NumberOrNull(sigma.median_sigma)},
-                              {"pixels", sigma.pixels}});
-        stages.push_back({{"stage", "sigma"}, {"seconds", detail::SecondsSince(t)}});
-    }
-    const bool normal_thickness = config.measurement.normal_thickness && walls.both.empty();
-    if (normal_thickness) {
-        t = Clock::now();
-        progress("normal thickness", 0.0);
-        map.normal_thickness = NormalThickness(map, walls.outer);
-        progress("normal thickness", 1.0);
-        stages.push_back({{"stage", "normal_thickness"}, {"seconds", detail::SecondsSince(t)}});
-    }
-    // Octree against exact mesh intersection, on measured pixels only (before hole filling).
-    std::optional<MapComparison> octree_vs_embree;
-    if (embree && octree) octree_vs_embree = CompareMaps(embree->map, octree->map);
+}
 
-    const MapStats before = ComputeMapStats(map);
+void EstimateSigma(const PipelineConfig& config, const PreparedWalls& walls, RunResults& r) {
+    const bool enabled = walls.from_points && config.measurement.sigma;
+    r.sigma = {{"enabled", enabled}};
+    if (!enabled) return;
+    const auto start = Clock::now();
+    const double filter_scale = config.reconstruction.rimls.filter_scale;
+    UncertaintyParams params;
+    params.inner_support_radius = filter_scale * walls.reconstruction.inner_report.mean_h;
+    params.outer_support_radius = filter_scale * walls.reconstruction.outer_report.mean_h;
+    const UncertaintyReport sigma = EstimateThicknessSigma(
+        r.map(), walls.reconstruction.inner_points, walls.reconstruction.outer_points, params);
+    r.sigma.update({{"inner_noise", NumberOrNull(sigma.inner_noise)},
+                    {"outer_noise", NumberOrNull(sigma.outer_noise)},
+                    {"median_sigma_measured", NumberOrNull(sigma.median_sigma)},
+                    {"pixels", sigma.pixels}});
+    r.stages.push_back({{"stage", "sigma"}, {"seconds", detail::SecondsSince(start)}});
+}
+
+void MeasureNormalThickness(const PipelineConfig& config, const PreparedWalls& walls,
+                            const RunOptions& options, RunResults& r) {
+    r.normal_thickness = config.measurement.normal_thickness && walls.both.empty();
+    if (!r.normal_thickness) return;
+    const auto start = Clock::now();
+    ReportProgress(options, "normal thickness", 0.0);
+    r.map().normal_thickness = NormalThickness(r.map(), walls.outer);
+    ReportProgress(options, "normal thickness", 1.0);
+    r.stages.push_back({{"stage", "normal_thickness"}, {"seconds", detail::SecondsSince(start)}});
+}
+
+// Refuses a map that measures too little, then fills its small holes.
+void FillMapHoles(const PipelineConfig& config, const RunOptions& options, RunResults& r) {
+    ThicknessMap& map = r.map();
+    r.before_filling = ComputeMapStats(map);
+    const MapStats& before = r.before_filling;
     if (before.coverage < config.map.min_coverage) {
         throw InputError(InputNames(options.inputs) + ": the map measures only " +
                          std::to_string(before.finite) + " of its " + std::to_string(before.pixels) +
@@ -766,68 +782,66 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
                          " %, below map.min_coverage = " + std::to_string(config.map.min_coverage) +
                          "); lower map.min_coverage to accept so partial a map");
     }
-    json hole_summary = {{"enabled", config.hole_filling.enabled}};
+    r.hole_filling = {{"enabled", config.hole_filling.enabled}};
     if (config.hole_filling.enabled) {
-        t = Clock::now();
+        const auto start = Clock::now();
         const HoleFillReport fill = FillHoles(map, config.hole_filling.params);
-        hole_summary.update({{"holes_total", fill.holes_total},
-                             {"holes_filled", fill.holes_filled},
-                             {"pixels_filled", fill.pixels_filled},
-                             {"iterations", fill.iterations}});
-        stages.push_back({{"stage", "hole_filling"}, {"seconds", detail::SecondsSince(t)}});
+        r.hole_filling.update({{"holes_total", fill.holes_total},
+                               {"holes_filled", fill.holes_filled},
+                               {"pixels_filled", fill.pixels_filled},
+                               {"iterations", fill.iterations}});
+        r.stages.push_back({{"stage", "hole_filling"}, {"seconds", detail::SecondsSince(start)}});
     }
-    const MapStats after = ComputeMapStats(map);
+    r.after_filling = ComputeMapStats(map);
     for (std::size_t k = 0; k < map.grid.size(); ++k)
         if (map.filled[k]) map.provenance[k] = static_cast<std::uint8_t>(PixelSource::kHoleFilled);
+}
 
-    json metal_loss_summary = {{"enabled", config.metal_loss.enabled}};
-    std::optional<MetalLossReport> metal_loss;
-    if (config.metal_loss.enabled) {
-        t = Clock::now();
-        metal_loss = AnalyseMetalLoss(map, config.metal_loss);
-        metal_loss_summary.update(MetalLossSummaryJson(*metal_loss));
-        stages.push_back({{"stage", "metal_loss"}, {"seconds", detail::SecondsSince(t)}});
-    }
+void AnalyseMetalLossOfMap(const PipelineConfig& config, RunResults& r) {
+    r.metal_loss_summary = {{"enabled", config.metal_loss.enabled}};
+    if (!config.metal_loss.enabled) return;
+    const auto start = Clock::now();
+    r.metal_loss = AnalyseMetalLoss(r.map(), config.metal_loss);
+    r.metal_loss_summary.update(MetalLossSummaryJson(*r.metal_loss));
+    r.stages.push_back({{"stage", "metal_loss"}, {"seconds", detail::SecondsSince(start)}});
+}
 
-    const std::string config_json = PipelineConfigJson(config);
-    map.metadata["units"] = "mm";
-    map.metadata["mode"] = primary.map.metadata.count("mode") ? primary.map.metadata["mode"] : "";
-    if (embree && octree) {
-        octree->map.metadata = map.metadata;
-        octree->map.metadata["mode"] = "octree";
-        octree_vs_embree->difference.metadata = map.metadata;
-        octree_vs_embree->difference.metadata["mode"] = "octree - embree";
+// The header attributes that make a map traceable: units, mode, frame, config and version.
+void StampMetadata(const std::string& config_json, const PreparedWalls& walls, RunResults& r) {
+    auto& metadata = r.map().metadata;
+    metadata["units"] = "mm";
+    if (!metadata.count("mode")) metadata["mode"] = "";
+    if (r.both_modes()) {
+        r.octree->map.metadata = metadata;
+        r.octree->map.metadata["mode"] = "octree";
+        r.octree_vs_embree->difference.metadata = metadata;
+        r.octree_vs_embree->difference.metadata["mode"] = "octree - embree";
     }
-    map.metadata["frame"] = FrameDescription(walls.frame);
-    map.metadata["frame_to_pipe"] = MatrixText(walls.frame.to_pipe);
-    map.metadata["frame_to_input"] = MatrixText(walls.frame.to_input);
-    map.metadata["frame_units"] = UnitName(walls.frame.units);
-    map.metadata["frame_tilt_deg"] = std::to_string(walls.frame.tilt_deg);
-    map.metadata["frame_offset_mm"] = std::to_string(walls.frame.offset);
+    metadata["frame"] = FrameDescription(walls.frame);
+    metadata["frame_to_pipe"] = MatrixText(walls.frame.to_pipe);
+    metadata["frame_to_input"] = MatrixText(walls.frame.to_input);
+    metadata["frame_units"] = UnitName(walls.frame.units);
+    metadata["frame_tilt_deg"] = std::to_string(walls.frame.tilt_deg);
+    metadata["frame_offset_mm"] = std::to_string(walls.frame.offset);
     if (walls.frame.fit) {
-        map.metadata["frame_fit_residual_mm"] =
+        metadata["frame_fit_residual_mm"] =
             std::to_string(walls.frame.fit->residual_sigma * MillimetresPer(walls.frame.units));
     }
-    map.metadata["config_hash"] = TextHash(config_json);
-    map.metadata["version"] = kVersion;
+    metadata["config_hash"] = TextHash(config_json);
+    metadata["version"] = kVersion;
+}
 
-    CreateOutputDirectory(options.output_dir);
-    const fs::path out(options.output_dir);
-    RunReport report;
-    report.before_filling = before;
-    report.after_filling = after;
-    report.map_path = (out / "thickness.exr").string();
-    report.summary_path = (out / "summary.json").string();
-
-    OutputTransaction outputs;
+// thickness.exr and the map's PNG figures.
+void StageMapImages(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
+                    RunResults& r, OutputTransaction& outputs, RunReport& report) {
+    const ThicknessMap& map = r.map();
     outputs.Stage(report.map_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, map); });
-    if (config.output.png) {
-        report.png_path = (out / "thickness.png").string();
-        outputs.Stage(report.png_path, [&](const std::string& tmp) {
-            WriteMapPng(tmp, map.grid, map.thickness, map.filled, MapImageOptions{});
-        });
-    }
-    if (config.output.png && normal_thickness) {
+    if (!config.output.png) return;
+    report.png_path = (out / "thickness.png").string();
+    outputs.Stage(report.png_path, [&](const std::string& tmp) {
+        WriteMapPng(tmp, map.grid, map.thickness, map.filled, MapImageOptions{});
+    });
+    if (r.normal_thickness) {
         outputs.Stage((out / "normal_thickness.png").string(), [&](const std::string& tmp) {
             MapImageOptions options;
             options.label = "normal thickness [mm]";
@@ -843,7 +857,7 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
             WriteMapPng(tmp, map.grid, difference, {}, options);
         });
     }
-    if (config.output.png && from_points && config.measurement.sigma) {
+    if (walls.from_points && config.measurement.sigma) {
         outputs.Stage((out / "sigma.png").string(), [&](const std::string& tmp) {
             MapImageOptions options;
             options.label = "sigma [mm]";
@@ -851,43 +865,56 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
             WriteMapPng(tmp, map.grid, map.sigma, map.filled, options);
         });
     }
-    json metal_loss_outputs = nullptr;
-    if (metal_loss) {
-        const std::string pits_csv = (out / "pits.csv").string(), pits_json = (out / "pits.json").string();
-        const std::string river = (out / "river_bottom.csv").string();
-        const std::string blocks = (out / "block_maxima.csv").string();
-        outputs.StageText(pits_csv, PitTableCsv(*metal_loss));
-        outputs.StageText(pits_json, PitTableJson(*metal_loss));
-        outputs.StageText(river, RiverBottomCsv(*metal_loss));
-        outputs.StageText(blocks, BlockMaximaCsv(*metal_loss));
-        metal_loss_outputs = {{"pits_csv", pits_csv}, {"pits_json", pits_json},
-                              {"river_bottom", river}, {"block_maxima", blocks}};
-    }
-    json octree_summary = nullptr;
-    if (embree && octree) {
-        const std::string octree_path = (out / "thickness_octree.exr").string();
-        const std::string difference_path = (out / "octree_minus_embree.exr").string();
-        outputs.Stage(octree_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, octree->map); });
-        outputs.Stage(difference_path, [&](const std::string& tmp) {
-            WriteThicknessExr(tmp, octree_vs_embree->difference);
+}
+
+// pits, river bottom and block maxima; their paths for the summary, null when not analysed.
+json StageMetalLoss(const RunResults& r, const fs::path& out, OutputTransaction& outputs) {
+    if (!r.metal_loss) return nullptr;
+    const std::string pits_csv = (out / "pits.csv").string(), pits_json = (out / "pits.json").string();
+    const std::string river = (out / "river_bottom.csv").string();
+    const std::string blocks = (out / "block_maxima.csv").string();
+    outputs.StageText(pits_csv, PitTableCsv(*r.metal_loss));
+    outputs.StageText(pits_json, PitTableJson(*r.metal_loss));
+    outputs.StageText(river, RiverBottomCsv(*r.metal_loss));
+    outputs.StageText(blocks, BlockMaximaCsv(*r.metal_loss));
+    return {{"pits_csv", pits_csv}, {"pits_json", pits_json}, {"river_bottom", river},
+            {"block_maxima", blocks}};
+}
+
+// The octree's map and its difference from Embree's; the comparison for the summary, null when
+// only one mode ran.
+json StageOctreeComparison(const PipelineConfig& config, const MapGrid& grid, const fs::path& out,
+                           const RunResults& r, OutputTransaction& outputs) {
+    if (!r.both_modes()) return nullptr;
+    const MapComparison& comparison = *r.octree_vs_embree;
+    const std::string octree_path = (out / "thickness_octree.exr").string();
+    const std::string difference_path = (out / "octree_minus_embree.exr").string();
+    outputs.Stage(octree_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, r.octree->map); });
+    outputs.Stage(difference_path,
+                  [&](const std::string& tmp) { WriteThicknessExr(tmp, comparison.difference); });
+    if (config.output.png) {
+        outputs.Stage((out / "octree_minus_embree.png").string(), [&](const std::string& tmp) {
+            MapImageOptions options;
+            options.diverging = true;
+            options.label = "octree - embree [mm]";
+            const double range = DifferenceColourRange(comparison.stats);
+            if (range > 0.0) {
+                options.value_min = -range;
+                options.value_max = range;
+            }
+            WriteMapPng(tmp, grid, comparison.difference.thickness, {}, options);
         });
-        if (config.output.png) {
-            outputs.Stage((out / "octree_minus_embree.png").string(), [&](const std::string& tmp) {
-                MapImageOptions options;
-                options.diverging = true;
-                options.label = "octree - embree [mm]";
-                const double range = DifferenceColourRange(octree_vs_embree->stats);
-                if (range > 0.0) {
-                    options.value_min = -range;
-                    options.value_max = range;
-                }
-                WriteMapPng(tmp, grid, octree_vs_embree->difference.thickness, {}, options);
-            });
-        }
-        octree_summary = detail::CompareStatsToJson(octree_vs_embree->stats, "embree", "octree");
-        octree_summary["thickness_octree"] = octree_path;
-        octree_summary["difference"] = difference_path;
     }
+    json summary = detail::CompareStatsToJson(comparison.stats, "embree", "octree");
+    summary["thickness_octree"] = octree_path;
+    summary["difference"] = difference_path;
+    return summary;
+}
+
+// The wall meshes (output.meshes) and points (output.wall_points, output.upsampled_points); the
+// meshes' topology for the summary.
+json StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
+                       OutputTransaction& outputs, RunReport& report) {
     json wall_meshes = json::object();
     const auto describe_mesh = [&](const std::string& name, const TriangleMesh& mesh) {
         wall_meshes[name] = MeshTopologyJson(mesh);
@@ -902,52 +929,86 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
         describe_mesh("inner_wall", walls.inner);
         describe_mesh("outer_wall", walls.outer);
     }
-
     const auto stage_points = [&](const std::string& name, const PointCloud& points) {
         const std::string path = (out / name).string();
         outputs.Stage(path, [&](const std::string& tmp) { WritePointCloud(tmp, points); });
         report.point_paths.push_back(path);
     };
-    if (config.output.wall_points && from_points) {
+    if (config.output.wall_points && walls.from_points) {
         stage_points("inner_points.ply", walls.reconstruction.inner_points);
         stage_points("outer_points.ply", walls.reconstruction.outer_points);
     }
-    if (config.output.upsampled_points && from_points) {
+    if (config.output.upsampled_points && walls.from_points) {
         PointCloud upsampled = walls.reconstruction.inner_upsampled;
         Append(upsampled, walls.reconstruction.outer_upsampled);
         stage_points("upsampled_points.ply", upsampled);
     }
+    return wall_meshes;
+}
 
-    const PixelProvenance pixel_sources = CountPixelProvenance(map);
-    json summary = {
+// Where a run's figures and outputs are recorded, besides the files themselves.
+struct RunRecord {
+    std::string config_json;
+    MapGrid grid;
+    ScaleEstimate scale;
+    json metal_loss_outputs, octree_summary, wall_meshes;
+    PixelProvenance pixel_sources;
+    Clock::time_point started;
+    std::chrono::system_clock::time_point started_wall;
+};
+
+json RunSummaryJson(const PreparedWalls& walls, const RunOptions& options, RunResults& r,
+                    const RunRecord& record, const RunReport& report) {
+    ThicknessMap& map = r.map();
+    return {
         {"pipewall_version", kVersion},
         {"input", InputJson(walls, options.inputs)},
         {"frame", FrameJson(walls.frame)},
         {"warnings", walls.warnings},
-        {"config", json::parse(config_json)},
+        {"config", json::parse(record.config_json)},
         {"config_hash", map.metadata["config_hash"]},
-        {"grid", detail::MapGridToJson(grid)},
-        {"scale_estimate", detail::ScaleEstimateJson(scale)},
-        {"stages", stages},
-        {"coverage", coverage_summary},
-        {"octree_vs_embree", octree_summary},
-        {"hole_filling", hole_summary},
-        {"sigma", sigma_summary},
-        {"provenance_pixels", ProvenanceCountsJson(pixel_sources)},
-        {"normal_thickness", normal_thickness ? NormalThicknessJson(map) : json(nullptr)},
-        {"metal_loss", metal_loss_summary},
-        {"map_before_filling", StatsJson(before)},
-        {"map_after_filling", StatsJson(after)},
-        {"wall_meshes", wall_meshes},
+        {"grid", detail::MapGridToJson(record.grid)},
+        {"scale_estimate", detail::ScaleEstimateJson(record.scale)},
+        {"stages", r.stages},
+        {"coverage", r.coverage},
+        {"octree_vs_embree", record.octree_summary},
+        {"hole_filling", r.hole_filling},
+        {"sigma", r.sigma},
+        {"provenance_pixels", ProvenanceCountsJson(record.pixel_sources)},
+        {"normal_thickness", r.normal_thickness ? NormalThicknessJson(map) : json(nullptr)},
+        {"metal_loss", r.metal_loss_summary},
+        {"map_before_filling", StatsJson(r.before_filling)},
+        {"map_after_filling", StatsJson(r.after_filling)},
+        {"wall_meshes", record.wall_meshes},
         {"outputs",
          {{"thickness_map", report.map_path},
           {"thickness_png", report.png_path},
-          {"metal_loss", metal_loss_outputs},
+          {"metal_loss", record.metal_loss_outputs},
           {"meshes", report.mesh_paths},
           {"wall_points", report.point_paths}}},
-        {"seconds_total", detail::SecondsSince(run_start)},
-        {"provenance", ProvenanceJson(options.inputs, wall_start)},
+        {"seconds_total", detail::SecondsSince(record.started)},
+        {"provenance", ProvenanceJson(options.inputs, record.started_wall)},
     };
+}
+
+// Writes every output into a staging area and moves them into place together.
+RunReport WriteRunOutputs(const PipelineConfig& config, const PreparedWalls& walls,
+                          const RunOptions& options, RunResults& r, RunRecord& record) {
+    CreateOutputDirectory(options.output_dir);
+    const fs::path out(options.output_dir);
+    RunReport report;
+    report.before_filling = r.before_filling;
+    report.after_filling = r.after_filling;
+    report.map_path = (out / "thickness.exr").string();
+    report.summary_path = (out / "summary.json").string();
+
+    OutputTransaction outputs;
+    StageMapImages(config, walls, out, r, outputs, report);
+    record.metal_loss_outputs = StageMetalLoss(r, out, outputs);
+    record.octree_summary = StageOctreeComparison(config, record.grid, out, r, outputs);
+    record.wall_meshes = StageWallGeometry(config, walls, out, outputs, report);
+    record.pixel_sources = CountPixelProvenance(r.map());
+    json summary = RunSummaryJson(walls, options, r, record, report);
     if (config.output.report) {
         report.report_path = (out / "report.html").string();
         summary["outputs"]["report"] = report.report_path;
@@ -955,13 +1016,13 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     const std::string summary_text = summary.dump(2) + "\n";
     if (config.output.report) {
         ReportInputs page;
-        page.title = fs::path(source).filename().string();
-        page.metal_loss = metal_loss;
-        page.provenance = pixel_sources;
+        page.title = fs::path(walls.source).filename().string();
+        page.metal_loss = r.metal_loss;
+        page.provenance = record.pixel_sources;
         page.summary_json = summary_text;
-        page.config_json = config_json;
+        page.config_json = record.config_json;
         outputs.Stage(report.report_path,
-                      [&](const std::string& tmp) { WriteHtmlReport(tmp, map, page); });
+                      [&](const std::string& tmp) { WriteHtmlReport(tmp, r.map(), page); });
     }
     outputs.StageText(report.summary_path, summary_text);
     for (const char* name : kRunOutputNames) outputs.RemoveStale((out / name).string());
@@ -969,6 +1030,33 @@ RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
     report.frame = walls.frame;
     report.warnings = walls.warnings;
     return report;
+}
+
+}  // namespace
+
+RunReport RunPipeline(const PipelineConfig& config, const RunOptions& options) {
+    config.Validate();
+    if (options.output_dir.empty()) throw ConfigError("run: an output directory is required");
+    RunRecord record;
+    record.started = Clock::now();
+    record.started_wall = std::chrono::system_clock::now();
+    const PreparedWalls walls = PrepareWalls(config, options.inputs, options.progress, options.warn);
+    record.grid = ResolveMapGrid(config, walls);
+    record.scale = walls.scale;
+    detail::CheckMapGrid(config, record.grid, record.scale);
+
+    RunResults r;
+    r.stages = PreparationStagesJson(walls);
+    Measure(config, walls, record.grid, options, r);
+    MaskUncovered(config, walls, r);
+    EstimateSigma(config, walls, r);
+    MeasureNormalThickness(config, walls, options, r);
+    if (r.both_modes()) r.octree_vs_embree = CompareMaps(r.embree->map, r.octree->map);
+    FillMapHoles(config, options, r);
+    AnalyseMetalLossOfMap(config, r);
+    record.config_json = PipelineConfigJson(config);
+    StampMetadata(record.config_json, walls, r);
+    return WriteRunOutputs(config, walls, options, r, record);
 }
 
 }  // namespace pipewall
