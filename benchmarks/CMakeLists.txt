@@ -13,7 +13,8 @@ add_executable(pipewall_bench ${PIPEWALL_BENCH_SOURCES})
 target_compile_definitions(pipewall_bench PRIVATE
     PIPEWALL_REAL_DATA_DIR="${PROJECT_BINARY_DIR}/tests/data/real")
 target_include_directories(pipewall_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_link_libraries(pipewall_bench PRIVATE pipewall::pipewall pipewall_octree benchmark::benchmark_main
+target_link_libraries(pipewall_bench PRIVATE pipewall::pipewall pipewall_octree pipewall_reference
+    benchmark::benchmark_main
     pcl_filters pcl_search pcl_kdtree pcl_octree pcl_common pipewall_warnings
     # The ray-casting baselines are written on Embree directly.
     embree TBB::tbb)

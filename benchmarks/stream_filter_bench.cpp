@@ -9,12 +9,13 @@
 #include <filesystem>
 #include <string>
 
+#include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
 
 namespace {
 
-using pipewall::FilterImplementation;
+using pipewall::FrameFilterFunction;
 using pipewall::Frame;
 using pipewall::FrameFilterParams;
 
@@ -41,7 +42,7 @@ FrameFilterParams BenchFilter(const std::string& name) {
 }
 
 void RunFrameFilter(benchmark::State& state, const std::string& filter,
-                    FilterImplementation implementation) {
+                    const FrameFilterFunction& implementation) {
     const Frame& frame = BenchFrame(static_cast<int>(state.range(0)));
     if (frame.points.empty()) {
         state.SkipWithError("real Kinect frame not found");
@@ -49,17 +50,17 @@ void RunFrameFilter(benchmark::State& state, const std::string& filter,
     }
     const FrameFilterParams params = BenchFilter(filter);
     for (auto _ : state) {
-        benchmark::DoNotOptimize(pipewall::FilterFrame(frame, params, implementation));
+        benchmark::DoNotOptimize(implementation(frame, params));
     }
     state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
 }
 
 #define PIPEWALL_FRAME_FILTER_BENCH(filter)                                                  \
     void BM_FrameFilter_##filter##_Pipewall(benchmark::State& state) {                       \
-        RunFrameFilter(state, #filter, FilterImplementation::kPipewall);                     \
+        RunFrameFilter(state, #filter, pipewall::FilterFrame);                               \
     }                                                                                        \
     void BM_FrameFilter_##filter##_Pcl(benchmark::State& state) {                            \
-        RunFrameFilter(state, #filter, FilterImplementation::kPcl);                          \
+        RunFrameFilter(state, #filter, pipewall::FilterFrameWithPcl);                        \
     }                                                                                        \
     BENCHMARK(BM_FrameFilter_##filter##_Pipewall)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond); \
     BENCHMARK(BM_FrameFilter_##filter##_Pcl)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)
@@ -69,7 +70,7 @@ PIPEWALL_FRAME_FILTER_BENCH(voxelgrid);
 PIPEWALL_FRAME_FILTER_BENCH(sor);
 // PCL has no window: its column repeats the exact SOR.
 void BM_FrameFilter_sorwindow_Pipewall(benchmark::State& state) {
-    RunFrameFilter(state, "sorwindow", FilterImplementation::kPipewall);
+    RunFrameFilter(state, "sorwindow", pipewall::FilterFrame);
 }
 BENCHMARK(BM_FrameFilter_sorwindow_Pipewall)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 PIPEWALL_FRAME_FILTER_BENCH(ror);

@@ -2,5 +2,6 @@ add_executable(pipewall_cli main.cpp run_command.cpp config_command.cpp synth_co
     filter_sweep_command.cpp stream_command.cpp stream_record_command.cpp
     sweep_command.cpp batch_command.cpp report_command.cpp)
 set_target_properties(pipewall_cli PROPERTIES OUTPUT_NAME pipewall)
-target_link_libraries(pipewall_cli PRIVATE pipewall::pipewall CLI11::CLI11 nlohmann_json::nlohmann_json
+# pipewall_reference: PCL's filters for `stream send --pcl` and `filter-sweep`.
+target_link_libraries(pipewall_cli PRIVATE pipewall::pipewall pipewall_reference CLI11::CLI11 nlohmann_json::nlohmann_json
     pipewall_warnings)

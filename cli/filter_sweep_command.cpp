@@ -12,6 +12,7 @@
 #include "commands.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/plot/line_plot.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
@@ -104,15 +105,15 @@ int RunSweep(const SweepOptions& options) {
     if (!csv) throw IoError("filter-sweep: cannot write " + partial_path.string() + ", got no file");
     csv << "sweep,parameter,value,implementation,frame,points_in,points_out,size_pct,seconds,hz,"
            "frequency_pct,tree_fallbacks\n";
-    std::vector<std::pair<FilterImplementation, std::string>> implementations = {
-        {FilterImplementation::kPipewall, "pipewall"}};
-    if (!options.no_pcl) implementations.emplace_back(FilterImplementation::kPcl, "pcl");
+    std::vector<std::pair<FrameFilterFunction, std::string>> implementations = {
+        {FrameFilterFunction(FilterFrame), "pipewall"}};
+    if (!options.no_pcl) implementations.emplace_back(FilterFrameWithPcl, "pcl");
     for (const Sweep& sweep : Sweeps()) {
         // series name -> y values per swept value
         std::map<std::string, std::vector<double>> size, frequency;
         for (const auto& [impl, impl_name] : implementations) {
             for (std::size_t f = 0; f < frames.size(); ++f) {
-                if (impl == FilterImplementation::kPcl && options.pcl_frames >= 0 &&
+                if (impl_name == "pcl" && options.pcl_frames >= 0 &&
                     f >= static_cast<std::size_t>(options.pcl_frames)) {
                     break;
                 }
@@ -124,10 +125,10 @@ int RunSweep(const SweepOptions& options) {
                     FrameFilterResult result;
                     bool ok = true;
                     // PCL is slow on the outlier filters: one run is enough to rank it.
-                    const int repeats = impl == FilterImplementation::kPcl ? 1 : options.repeats;
+                    const int repeats = impl_name == "pcl" ? 1 : options.repeats;
                     try {
                         for (int r = 0; r < repeats; ++r) {
-                            result = FilterFrame(frame, params, impl);
+                            result = impl(frame, params);
                             seconds += result.seconds;
                         }
                         seconds /= repeats;

@@ -14,6 +14,7 @@
 #include "commands.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
+#include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/stream/depth_camera.h"
 #include "pipewall/stream/merged_sink.h"
 #include "pipewall/stream/stream.h"
@@ -91,7 +92,7 @@ int RunSend(const SendOptions& options) {
     }
     for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
     params.codec.codec = ParseFrameCodec(options.codec);
-    params.implementation = options.pcl ? FilterImplementation::kPcl : FilterImplementation::kPipewall;
+    if (options.pcl) params.filter_function = FilterFrameWithPcl;
     if (options.behind != "skip" && options.behind != "catch-up") {
         throw ConfigError("stream.send: --behind must be skip or catch-up, got '" +
                           options.behind + "'");

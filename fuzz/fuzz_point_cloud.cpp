@@ -3,6 +3,7 @@
 // exception, a read out of bounds) is a finding. The format is set at compile time
 // (PIPEWALL_FUZZ_EXTENSION), one target per reader.
 #include <cstdint>
+#include <string_view>
 
 #include "fuzz_support.h"
 #include "pipewall/error.h"
@@ -13,6 +14,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     try {
         pipewall::ReadPlacedPointCloud(path);
     } catch (const pipewall::Error&) {
+    }
+    // A depth camera's PCD keeps its grid through a reader path of its own.
+    if (std::string_view(PIPEWALL_FUZZ_EXTENSION) == ".pcd") {
+        try {
+            pipewall::ReadOrganizedPointCloud(path);
+        } catch (const pipewall::Error&) {
+        }
     }
     return 0;
 }

@@ -13,6 +13,7 @@ add_subdirectory(pipeline)
 add_subdirectory(batch)
 add_subdirectory(sweep)
 add_subdirectory(stream)
+add_subdirectory(reference)
 add_subdirectory(report)
 
 add_library(pipewall INTERFACE)

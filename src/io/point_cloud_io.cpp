@@ -128,4 +128,12 @@ void WritePointCloud(const std::string& path, const PointCloud& cloud) {
     }
 }
 
+OrganizedPointCloud ReadOrganizedPointCloud(const std::string& path) {
+    const std::string extension = detail::LowercaseExtension(path);
+    if (extension != ".pcd") {
+        throw IoError(path + ": an organized point cloud must be a .pcd, got '" + extension + "'");
+    }
+    return detail::ReadOrganizedPcd(path);
+}
+
 }  // namespace pipewall

@@ -7,17 +7,17 @@ pkg_check_modules(PIPEWALL_ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(PIPEWALL_ZLIB REQUIRED IMPORTED_TARGET zlib)
 
 pipewall_add_module(stream
-    SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp frame_codec.cpp stream.cpp
+    SOURCES frame.cpp synthetic_frame.cpp organized_filters.cpp organized_sor.cpp organized_ror.cpp
+            frame_voxel_grid.cpp frame_codec.cpp stream.cpp
             detail/frame_server.cpp
             reduced_frame.cpp merged_sink.cpp recording.cpp depth_camera.cpp
     PUBLIC_DEPS pipewall_filters
     PRIVATE_DEPS pipewall_io PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
                  TBB::tbb
-                 OpenImageIO::OpenImageIO pcl_common pcl_filters pcl_search pcl_kdtree
-                 $<TARGET_LINKER_FILE:pcl_io>)
-target_include_directories(pipewall_stream SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-# The organized SOR/ROR must round their float distances exactly as the k-d tree oracle does.
-set_source_files_properties(organized_filters.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+                 OpenImageIO::OpenImageIO)
+# The frame filters must round their float distances exactly as the k-d tree oracle does.
+set_source_files_properties(organized_filters.cpp organized_sor.cpp organized_ror.cpp
+    frame_voxel_grid.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # The SOR's AVX2 search kernels, chosen at run time on CPUs that have AVX2.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
     target_sources(pipewall_stream PRIVATE window_kernels_avx2.cpp)

@@ -1,8 +1,5 @@
 #include "pipewall/stream/frame.h"
 
-#include <pcl/io/pcd_io.h>
-#include <pcl/point_types.h>
-
 #include <OpenImageIO/imageio.h>
 #include <cmath>
 #include <filesystem>
@@ -11,15 +8,16 @@
 #include <sstream>
 
 #include "pipewall/error.h"
+#include "pipewall/io/point_cloud_io.h"
 #include "stream/detail/depth_code.h"
+#include "stream/detail/pixel.h"
 
 namespace pipewall {
 
 namespace {
 
-constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-
-bool IsFinite(const Eigen::Vector3f& p) { return p.allFinite(); }
+using detail::IsFinite;
+using detail::kNaN;
 
 // Least-squares line value = slope × ratio + offset.
 std::pair<double, double> FitLine(const std::vector<std::pair<double, double>>& samples) {
@@ -164,33 +162,33 @@ CameraIntrinsics ReadIntrinsicsXml(const std::string& path) {
 }
 
 Frame ReadOrganizedPcd(const std::string& path) {
-    pcl::PointCloud<pcl::PointXYZ> cloud;
-    // PCL prints its own errors and returns < 0.
-    if (pcl::io::loadPCDFile(path, cloud) < 0) {
-        throw IoError(path + ": cannot read PCD, got a PCL read failure");
-    }
+    const OrganizedPointCloud cloud = ReadOrganizedPointCloud(path);
     if (cloud.height <= 1) {
         throw InputError(path + ": not an organized PCD, got height " +
                          std::to_string(cloud.height));
+    }
+    if (cloud.width > std::size_t(std::numeric_limits<int>::max()) ||
+        cloud.height > std::size_t(std::numeric_limits<int>::max())) {
+        throw InputError(path + ": a frame of " + std::to_string(cloud.width) + " x " +
+                         std::to_string(cloud.height) + " pixels is beyond any depth camera's");
     }
     Frame frame;
     frame.width = static_cast<int>(cloud.width);
     frame.height = static_cast<int>(cloud.height);
     frame.organized = true;
-    frame.points.resize(cloud.size());
+    frame.points.resize(cloud.points.size());
     std::vector<std::pair<double, double>> along_u, along_v;
     for (int v = 0; v < frame.height; ++v) {
         for (int u = 0; u < frame.width; ++u) {
             const std::size_t i = std::size_t(v) * frame.width + u;
-            const auto& q = cloud.points[i];
-            Eigen::Vector3f p(q.x, q.y, q.z);
-            if (!IsFinite(p) || !(q.z > 0.0f)) {
+            const Eigen::Vector3f& q = cloud.points[i];
+            if (!IsFinite(q) || !(q.z() > 0.0f)) {
                 frame.points[i] = Eigen::Vector3f::Constant(kNaN);
                 continue;
             }
-            frame.points[i] = p * 1000.0f;
-            along_u.emplace_back(double(q.x) / q.z, u);
-            along_v.emplace_back(double(q.y) / q.z, v);
+            frame.points[i] = q * 1000.0f;
+            along_u.emplace_back(double(q.x()) / q.z(), u);
+            along_v.emplace_back(double(q.y()) / q.z(), v);
         }
     }
     const auto [fx, cx] = FitLine(along_u);

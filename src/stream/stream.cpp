@@ -734,7 +734,9 @@ class FrameOutlet {
         frame_ = reduced ? HalveFrame(recorded) : recorded;
         Stamp(instant, capture_ns);
         for (const auto& filter : params_.filters) {
-            frame_ = FilterFrame(frame_, filter, params_.implementation).frame;
+            frame_ = (params_.filter_function ? params_.filter_function(frame_, filter)
+                                              : FilterFrame(frame_, filter))
+                         .frame;
         }
         const SenderStamp stamp = Counted(start, reduced, last);
         const auto encode_start = std::chrono::steady_clock::now();

@@ -387,6 +387,45 @@ TEST(PointCloudIo, RealPcdFilesMatchPclsLoader) {
     }
 }
 
+TEST(PointCloudIo, OrganizedPcdKeepsItsGridAsPclsLoaderDoes) {
+    const std::string dir = RealData("pcl-kinect-frames");
+    std::vector<std::string> files;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+        if (entry.path().extension() == ".pcd") files.push_back(entry.path().string());
+    }
+    ASSERT_FALSE(files.empty()) << "no real PCD under " << dir;
+    for (const std::string& path : files) {
+        SCOPED_TRACE(path);
+        pcl::PointCloud<pcl::PointXYZ> reference;
+        ASSERT_EQ(pcl::io::loadPCDFile(path, reference), 0);
+        ASSERT_GT(reference.height, 1u);
+        const OrganizedPointCloud cloud = ReadOrganizedPointCloud(path);
+        EXPECT_EQ(cloud.width, reference.width);
+        EXPECT_EQ(cloud.height, reference.height);
+        ASSERT_EQ(cloud.points.size(), reference.size());
+        std::size_t missing = 0;
+        for (std::size_t i = 0; i < reference.size(); ++i) {
+            const Eigen::Vector3f expected = reference[i].getVector3fMap();
+            if (!pcl::isFinite(reference[i])) {
+                ++missing;
+                ASSERT_TRUE(cloud.points[i].array().isNaN().any()) << "pixel " << i;
+                continue;
+            }
+            ASSERT_EQ(cloud.points[i], expected) << "pixel " << i;
+        }
+        EXPECT_GT(missing, 0u);  // a Kinect frame always has pixels without a return
+    }
+    // An unorganized cloud keeps its one row; other formats have no grid.
+    TempDir tmp;
+    const std::string flat = tmp.File("flat.pcd");
+    WritePointCloud(flat, RandomCloud(10, false, 3));
+    const OrganizedPointCloud row = ReadOrganizedPointCloud(flat);
+    EXPECT_EQ(row.width, 10u);
+    EXPECT_EQ(row.height, 1u);
+    const std::string ply = tmp.File("grid.ply");
+    ExpectThrowWithMessage<IoError>([&] { ReadOrganizedPointCloud(ply); }, ply, {"must be a .pcd"});
+}
+
 // ---------------------------------------------------------------- bad input
 
 TEST(PointCloudIoErrors, MissingFileAndUnknownExtension) {

@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <random>
 
@@ -9,6 +10,7 @@
 #include "pipewall/filters/outlier_removal.h"
 #include "pipewall/filters/pass_through.h"
 #include "pipewall/filters/voxel_grid.h"
+#include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
 #include "stream_test_support.h"
@@ -62,7 +64,7 @@ TEST_P(OrganizedFilterTest, PassThroughEqualsTheUnorganizedFilter) {
     EXPECT_EQ(test::KeptCompactIndices(frame, result.frame), oracle.kept_indices);
     EXPECT_EQ(result.points_out, oracle.points_out);
     EXPECT_TRUE(result.frame.organized);
-    const FrameFilterResult pcl = FilterFrame(frame, params, FilterImplementation::kPcl);
+    const FrameFilterResult pcl = FilterFrameWithPcl(frame, params);
     EXPECT_EQ(test::KeptCompactIndices(frame, pcl.frame), oracle.kept_indices);
 }
 
@@ -73,7 +75,7 @@ TEST_P(OrganizedFilterTest, VoxelGridEqualsTheUnorganizedFilterAndPcl) {
     const FilterResult oracle = VoxelDownsample(ToPointCloud(frame), params);
     ASSERT_EQ(result.frame.points.size(), oracle.cloud.size());
     EXPECT_FALSE(result.frame.organized);
-    const FrameFilterResult pcl = FilterFrame(frame, params, FilterImplementation::kPcl);
+    const FrameFilterResult pcl = FilterFrameWithPcl(frame, params);
     ASSERT_EQ(pcl.frame.points.size(), oracle.cloud.size());
     for (std::size_t i = 0; i < oracle.cloud.size(); ++i) {
         ASSERT_EQ(result.frame.points[i], oracle.cloud.points[i]);
@@ -165,9 +167,8 @@ TEST(OrganizedFilter, WindowedStatisticalOutlierRemovalIsExactWhereItHasNoWindow
     WindowedOutlierParams windowed;
     windowed.sor.mean_k = 10;
     windowed.sor.multiplier = 1.0;
-    const auto pcl = FilterImplementation::kPcl;
-    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, windowed, pcl).frame),
-              test::KeptCompactIndices(frame, FilterFrame(frame, windowed.sor, pcl).frame));
+    EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrameWithPcl(frame, windowed).frame),
+              test::KeptCompactIndices(frame, FilterFrameWithPcl(frame, windowed.sor).frame));
     const Frame voxels = FilterFrame(SyntheticFrame(), VoxelGridParams{10.0}).frame;
     EXPECT_EQ(FilterFrame(voxels, windowed).points_out,
               RemoveStatisticalOutliers(ToPointCloud(voxels), windowed.sor).points_out);
@@ -189,18 +190,46 @@ TEST(OrganizedFilter, StatisticalOutlierRemovalStaysExactAmongManyFloatingPoints
               RemoveStatisticalOutliers(ToPointCloud(frame), sor).kept_indices);
 }
 
+TEST(OrganizedFilter, ASelectionMadeElsewhereKeepsItsPointsInTheirPixels) {
+    Frame frame;
+    frame.width = 3;
+    frame.height = 2;
+    frame.organized = true;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    frame.points = {{1, 1, 1}, {nan, nan, nan}, {2, 2, 2}, {3, 3, 3}, {nan, nan, nan}, {4, 4, 4}};
+    // ToPointCloud(frame) holds pixels 0, 2, 3, 5; keep its points 1 and 3 (pixels 2 and 5).
+    const FrameFilterResult kept = KeepFrameSelection(frame, {3, 1});
+    EXPECT_EQ(kept.points_in, 4u);
+    EXPECT_EQ(kept.points_out, 2u);
+    ASSERT_TRUE(kept.frame.organized);
+    ASSERT_EQ(kept.frame.points.size(), 6u);
+    for (const std::size_t pixel : {0, 1, 3, 4}) EXPECT_FALSE(kept.frame.points[pixel].allFinite());
+    EXPECT_EQ(kept.frame.points[2], frame.points[2]);
+    EXPECT_EQ(kept.frame.points[5], frame.points[5]);
+    EXPECT_THROW(KeepFrameSelection(frame, {4}), InputError);
+
+    const FrameFilterResult replaced = ReplaceFramePoints(frame, {{5, 5, 5}});
+    EXPECT_FALSE(replaced.frame.organized);
+    EXPECT_EQ(replaced.points_in, 4u);
+    EXPECT_EQ(replaced.points_out, 1u);
+    Frame empty = frame;
+    for (auto& p : empty.points) p = Eigen::Vector3f::Constant(nan);
+    EXPECT_THROW(KeepFrameSelection(empty, {}), InputError);
+    EXPECT_THROW(FilterFrameWithPcl(empty, VoxelGridParams{10.0}), InputError);
+}
+
 TEST(OrganizedFilter, PclImplementationAgreesOnOutlierFilters) {
     const Frame& frame = RealPcdFrame();
     StatisticalOutlierParams sor;
     sor.mean_k = 10;
     sor.multiplier = 1.0;
     EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, sor).frame),
-              test::KeptCompactIndices(frame, FilterFrame(frame, sor, FilterImplementation::kPcl).frame));
+              test::KeptCompactIndices(frame, FilterFrameWithPcl(frame, sor).frame));
     RadiusOutlierParams ror;
     ror.radius = 20.0;
     ror.min_neighbors = 25;
     EXPECT_EQ(test::KeptCompactIndices(frame, FilterFrame(frame, ror).frame),
-              test::KeptCompactIndices(frame, FilterFrame(frame, ror, FilterImplementation::kPcl).frame));
+              test::KeptCompactIndices(frame, FilterFrameWithPcl(frame, ror).frame));
 }
 
 INSTANTIATE_TEST_SUITE_P(Frames, OrganizedFilterTest, ::testing::ValuesIn(kFrames),

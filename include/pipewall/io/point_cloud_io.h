@@ -1,6 +1,8 @@
 #pragma once
 
+#include <cstddef>
 #include <string>
+#include <vector>
 
 #include "pipewall/types.h"
 
@@ -14,6 +16,19 @@ namespace pipewall {
 /// Throws IoError naming the file on a missing, truncated or malformed file, and InputError when
 /// it holds no points or a NaN/Inf coordinate (the message gives the point's index).
 PointCloud ReadPointCloud(const std::string& path);
+
+/// A point cloud as a depth camera delivers it: width × height points in row order, NaN
+/// coordinates where the camera saw nothing.
+struct OrganizedPointCloud {
+    std::size_t width = 0;
+    std::size_t height = 0;
+    std::vector<Eigen::Vector3f> points;
+};
+
+/// Reads a `.pcd` keeping its grid (ReadPointCloud drops an organized cloud's NaN points); an
+/// unorganized cloud comes back with height 1. Throws IoError naming the file for another
+/// extension or a missing, truncated or malformed file, InputError for an infinite coordinate.
+OrganizedPointCloud ReadOrganizedPointCloud(const std::string& path);
 
 /// A point cloud whose file coordinates are `origin` + each point. Survey frames put scans
 /// kilometres from their origin, where float32 steps are 0.25-0.5 mm; offsets from a point of the

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -11,13 +13,6 @@
 #include "pipewall/stream/frame.h"
 
 namespace pipewall {
-
-/// Which implementation runs a frame filter.
-enum class FilterImplementation {
-    kPipewall,  ///< pipewall's: pixel-grid neighbours for SOR/ROR, exact (see below)
-    kPcl        ///< pcl::PassThrough / VoxelGrid / StatisticalOutlierRemoval /
-                ///< RadiusOutlierRemoval on the finite points (k-d tree search)
-};
 
 /// Statistical outlier removal scored over a fixed pixel window: the documented approximation of
 /// the exact SOR for frames whose depth noise exceeds the pixel spacing (the synthetic Kinect
@@ -30,8 +25,8 @@ enum class FilterImplementation {
 /// of points whose neighbours spread beyond it; the threshold and the decisions are then the
 /// exact filter's arithmetic. Measured share of keep/remove decisions identical to the exact
 /// filter's at K = 10 (tested >= 99.5 %): w = 3: 99.76 - 99.96 % on the real Kinect frames,
-/// 99.92 - 99.998 % on the synthetic one (m = 1 and 3); w = 4: >= 99.96 % on all three. The PCL
-/// implementation and unorganized frames run the exact SOR.
+/// 99.92 - 99.998 % on the synthetic one (m = 1 and 3); w = 4: >= 99.96 % on all three. PCL's
+/// implementation (FilterFrameWithPcl) and unorganized frames run the exact SOR.
 struct WindowedOutlierParams {
     StatisticalOutlierParams sor;  ///< K (mean_k > 0) and m as for the exact SOR
     int half_window = 3;           ///< w: the window is (2w + 1)² pixels, in [1, 16]
@@ -62,8 +57,8 @@ struct FrameFilterResult {
 
 /// Runs one filter on a frame, single-threaded (the streaming sender runs one camera per core).
 ///
-/// The result equals the unorganized filter of pipewall/filters (= PCL's) on ToPointCloud(frame),
-/// for every implementation, except for the windowed SOR (WindowedOutlierParams), which
+/// The result equals the unorganized filter of pipewall/filters (= PCL's, FilterFrameWithPcl in
+/// pipewall/reference/pcl_frame_filters.h) on ToPointCloud(frame), except for the windowed SOR (WindowedOutlierParams), which
 /// approximates it as documented there:
 /// - pass-through tests each pixel; the voxel grid is VoxelDownsample on the finite points (the
 ///   same voxels, order and double centroids), run on this thread.
@@ -89,11 +84,31 @@ struct FrameFilterResult {
 ///   The float arithmetic is the oracle's, so kept points are identical (SOR ties aside, see
 ///   RemoveStatisticalOutliers).
 /// Throws ConfigError on invalid params (SOR: mean_k must be > 0; ROR: radius must be > 0),
-/// InputError on an unorganized frame (except for the voxel grid and the PCL implementation) or
-/// a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
+/// InputError on a frame without finite points. Unlike RemoveRadiusOutliers, a result without points is not an
 /// error here (a stream frame may legitimately come out empty).
-FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& params,
-                              FilterImplementation implementation = FilterImplementation::kPipewall);
+FrameFilterResult FilterFrame(const Frame& frame, const FrameFilterParams& params);
+
+/// An implementation of the frame filters: FilterFrame, or one to compare with it
+/// (FilterFrameWithPcl).
+using FrameFilterFunction =
+    std::function<FrameFilterResult(const Frame& frame, const FrameFilterParams& params)>;
+
+/// Throws the ConfigError FilterFrame throws for `params` (see there), if any.
+void ValidateFrameFilter(const FrameFilterParams& params);
+
+/// The SOR parameters of the exact or the windowed SOR; nullptr for the other filters.
+const StatisticalOutlierParams* SorParamsOf(const FrameFilterParams& params);
+
+/// The result of a filter implemented elsewhere that kept the points `kept` of
+/// ToPointCloud(frame) (the finite points in pixel order): those points, in their pixels when the
+/// frame is organized; `seconds` stays 0. Throws InputError for a frame without finite points or
+/// an index beyond them.
+FrameFilterResult KeepFrameSelection(const Frame& frame, const std::vector<std::uint32_t>& kept);
+
+/// The result of a filter implemented elsewhere whose output replaces the frame's points (a voxel
+/// grid's centroids): an unorganized frame of `points`; `seconds` stays 0. Throws InputError for
+/// a frame without finite points.
+FrameFilterResult ReplaceFramePoints(const Frame& frame, std::vector<Eigen::Vector3f> points);
 
 /// Short name of a filter: "passthrough", "voxelgrid", "sor", "ror" or "sorwindow".
 std::string FrameFilterName(const FrameFilterParams& params);

@@ -328,7 +328,8 @@ struct SenderParams {
     /// given the same start agree on their first instant even when they were launched apart.
     std::int64_t start_ns = 0;
     std::vector<FrameFilterParams> filters;  ///< applied in order
-    FilterImplementation implementation = FilterImplementation::kPipewall;  ///< of the filters
+    /// Runs the filters; empty: FilterFrame (FilterFrameWithPcl for PCL's, `stream send --pcl`).
+    FrameFilterFunction filter_function;
     CodecParams codec;                                            ///< compression
     Eigen::Isometry3f pose = Eigen::Isometry3f::Identity();       ///< camera → common frame
     int send_queue = 4;  ///< ZeroMQ send high-water mark, frames; a full queue drops the frame

@@ -200,8 +200,11 @@ double LoadValue(const char* p, const PcdField& field) {
 
 class Reader {
    public:
-    Reader(const std::string& path, const PcdHeader& header, std::string_view file, bool recentre)
-        : path_(path), header_(header), file_(file), recentring_(recentre) {
+    /// keep_missing: an organized cloud's NaN points stay in their place in the grid.
+    Reader(const std::string& path, const PcdHeader& header, std::string_view file, bool recentre,
+           bool keep_missing)
+        : path_(path), header_(header), file_(file), keep_missing_(keep_missing),
+          recentring_(recentre) {
         for (std::size_t f = 0; f < header.fields.size(); ++f) {
             for (int s = 0; s < kSlotCount; ++s) {
                 if (header.fields[f].name != kSlotNames[s]) continue;
@@ -252,7 +255,13 @@ class Reader {
         const Eigen::Vector3f point = recentring_.Apply(values[0], values[1], values[2]);
         if (!point.allFinite()) {
             // Organized clouds keep their grid by writing NaN where the sensor saw nothing.
-            if (header_.height > 1 && point.array().isNaN().any()) return;
+            const bool missing = header_.height > 1 && point.array().isNaN().any();
+            if (missing && !keep_missing_) return;
+            if (missing) {
+                cloud_.points.push_back(point);
+                if (has_normals_) cloud_.normals.push_back(point);
+                return;
+            }
             throw NonFiniteError(path_, "point", static_cast<std::size_t>(index), point);
         }
         cloud_.points.push_back(point);
@@ -394,6 +403,7 @@ class Reader {
     const PcdHeader& header_;
     std::string_view file_;
     std::array<int, kSlotCount> field_of_slot_{-1, -1, -1, -1, -1, -1};
+    bool keep_missing_ = false;
     bool has_normals_ = false;
     int slots_ = 3;
     PointRecentring recentring_;
@@ -405,11 +415,22 @@ class Reader {
 PointCloud ReadPcd(const std::string& path, Eigen::Vector3d* origin) {
     const MappedFile file(path);
     const PcdHeader header = ParseHeader(path, file.bytes());
-    Reader reader(path, header, file.bytes(), origin != nullptr);
+    Reader reader(path, header, file.bytes(), origin != nullptr, false);
     PointCloud cloud = reader.Read();
     if (origin != nullptr) *origin = reader.origin();
     NormalizeNormals(path, cloud.normals);
     return cloud;
+}
+
+OrganizedPointCloud ReadOrganizedPcd(const std::string& path) {
+    const MappedFile file(path);
+    const PcdHeader header = ParseHeader(path, file.bytes());
+    Reader reader(path, header, file.bytes(), false, true);
+    OrganizedPointCloud organized;
+    organized.points = reader.Read().points;
+    organized.width = static_cast<std::size_t>(header.width);
+    organized.height = static_cast<std::size_t>(header.height);
+    return organized;
 }
 
 void WritePcd(const std::string& path, const PointCloud& cloud) {

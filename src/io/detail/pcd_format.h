@@ -2,6 +2,7 @@
 
 #include <string>
 
+#include "pipewall/io/point_cloud_io.h"
 #include "pipewall/types.h"
 
 namespace pipewall::detail {
@@ -14,6 +15,10 @@ namespace pipewall::detail {
 /// `origin`, points are stored as offsets from the first finite one, whose file coordinates are
 /// written there (PointRecentring).
 PointCloud ReadPcd(const std::string& path, Eigen::Vector3d* origin = nullptr);
+
+/// Reads a PCD keeping an organized cloud's grid: its NaN points stay in place (ReadPcd drops
+/// them), normals are skipped. Throws as ReadPcd does.
+OrganizedPointCloud ReadOrganizedPcd(const std::string& path);
 
 /// Writes a binary PCD (float x y z [normal_x normal_y normal_z]), atomically.
 void WritePcd(const std::string& path, const PointCloud& cloud);
