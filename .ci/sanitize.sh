@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # CI, after the README commands (.ci/fresh_chroot.sh runs it in the same fresh chroot):
-#   1. the test suite under AddressSanitizer + UBSan (clang-14, -O1, build-asan/), the tests slower
-#      than SLOW_SECONDS in the Release run left to that run (SLOW_TESTS below);
+#   1. the test suite under AddressSanitizer + UBSan (clang-14, -O1, build-asan/), the slowest
+#      tests (.ci/asan_skip_tests.txt) left to the Release run;
 #   2. every libFuzzer target of fuzz/ for FUZZ_SECONDS (default 30) from its seed corpus, in the
 #      same build; a crash, sanitizer report, leak of the RSS limit or timeout fails CI and prints
 #      the input, to be kept under fuzz/regressions/<target>/ (replayed by ctest from then on);
@@ -35,36 +35,26 @@ configure() {  # configure BUILD_DIR SANITIZE [extra cmake args]
         "${@:3}" >/dev/null
 }
 
-# The slow tests run in the Release build only: every test that took over SLOW_SECONDS (default 3)
-# there, by the cost ctest recorded in that run (scripts/dev.sh test, same tree). They are the
-# end-to-end accuracy runs of whole synthetic and real-scan pipes and the batch runs of several
-# processes (Release 3-70 s each, 5-10x that under ASan: with them the ASan suite took 2281 s of
-# CI's 5400 on 2026-12-17); the code they reach is also reached by the faster unit, pipeline and
-# batch tests that run here, and by the fuzzers. Measured 2026-12-17: 437 of 483 tests are under
-# 3 s, 237 of the suite's 716 test-seconds.
-slow_seconds="${SLOW_SECONDS:-3}"
-release_costs="${PIPEWALL_BUILD_DIR:-$here/build}/Testing/Temporary/CTestCostData.txt"
-if [[ ! -f $release_costs ]]; then
-    echo "sanitize.sh: $release_costs is missing: run scripts/dev.sh test first (its test costs say which tests are too slow to run here)" >&2
-    exit 1
-fi
-# CTestCostData.txt: "name runs average-seconds" per test, then "---" and the failed tests.
-slow_tests="$(awk -v limit="$slow_seconds" '$0 == "---" {exit} NF == 3 && $3 > limit {print $1}' \
-    "$release_costs" | sort -u)"
-SLOW_TESTS="^($(sed 's/[.]/\\./g' <<<"$slow_tests" | paste -sd '|'))\$"
+# The slow tests run in the Release build only: the end-to-end accuracy runs of whole synthetic
+# and real-scan pipes, the batch runs of several processes and the long parameter sweeps, listed
+# in .ci/asan_skip_tests.txt with what each took (over 3 s in Release or 20 s under ASan on
+# 2026-12-17; with them the ASan suite alone took 2281 s of CI's 5400). The code they reach is
+# also reached by the faster unit, pipeline and batch tests that do run here, and by the fuzzers.
+SLOW_TESTS="^($(grep -v '^#' "$here/.ci/asan_skip_tests.txt" | awk 'NF {print $1}' | sed 's/[.]/\\./g' |
+    paste -sd '|'))\$"
 
 # Real-time loopback runs: senders keep 30 fps deadlines that an ASan build on a busy 2-core
-# machine misses (measured 2026-12-17: four of them failed on counts of complete instants, none on
+# machine misses (measured 2026-12-17: five of them failed on counts of complete instants, none on
 # a sanitizer report). Their threads run under TSan below; the merger, codec and recorder logic
 # they drive is covered here by the other loopback tests, the Merger, codec and recording unit
 # tests and the fuzzers.
-REALTIME_TESTS='^(StreamLoopback\.(ThreeCamerasMergeEveryInstantWithoutDrops|AFloodOfHostileMessagesDoesNotStopGenuineCameras)|StreamOutput\.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt|Cli\.StreamRecordAndReplayOverCurve)$'
+REALTIME_TESTS='^(StreamLoopback\.(ThreeCamerasMergeEveryInstantWithoutDrops|AFloodOfHostileMessagesDoesNotStopGenuineCameras|DeadStalledAndGarbageSendersNeverStopTheMerger)|StreamOutput\.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt|Cli\.StreamRecordAndReplayOverCurve)$'
 
 stamp "ASan + UBSan build (build-asan)"
 asan="$here/build-asan"
 configure "$asan" ON -DPIPEWALL_BUILD_FUZZERS=ON
 cmake --build "$asan" -j "$jobs"
-stamp "ASan + UBSan test suite, without the $(grep -c . <<<"$slow_tests" || true) tests over $slow_seconds s in Release:" $slow_tests
+stamp "ASan + UBSan test suite, without the tests in .ci/asan_skip_tests.txt"
 ctest --test-dir "$asan" --output-on-failure -j "$jobs" --timeout 1800 \
     -E "$SLOW_TESTS|$REALTIME_TESTS"
 
