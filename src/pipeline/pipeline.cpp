@@ -505,18 +505,21 @@ void PipelineConfig::Validate() const {
     metal_loss.Validate();
 }
 
-PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
-                           const ProgressCallback& progress, const WarningCallback& warn) {
-    config.Validate();
-    if (inputs.empty() || inputs.size() > 2) {
-        throw ConfigError("run: expects one point cloud or mesh holding both walls, or two "
-                          "(the bore, then the outside), got " + std::to_string(inputs.size()) +
-                          " inputs");
-    }
-    PreparedWalls walls;
-    walls.source = inputs.front();
-    const auto t = Clock::now();
-    if (progress) progress("read", 0.0);
+namespace {
+
+// The inputs as read, before the pipe frame: scans, or meshes held in PreparedWalls.
+struct ReadInputs {
+    std::vector<PlacedPointCloud> clouds;
+    std::vector<TriangleMesh*> meshes;  ///< walls.both, or walls.inner and walls.outer
+    std::vector<Eigen::Vector3d> mesh_origins;
+};
+
+// Which wall input i of `count` holds: one input holds both, two are the bore and the outside.
+Wall WallOfInput(std::size_t count, std::size_t i) {
+    return count == 1 ? Wall::kUnknown : i == 0 ? Wall::kInner : Wall::kOuter;
+}
+
+ReadInputs ReadWallInputs(const std::vector<std::string>& inputs, PreparedWalls& walls) {
     std::vector<GeometryKind> kinds;
     for (const std::string& input : inputs) kinds.push_back(ProbeGeometryKind(input));
     if (kinds.size() == 2 && kinds[0] != kinds[1]) {
@@ -525,20 +528,18 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
     }
     walls.from_points = kinds[0] == GeometryKind::kPointCloud;
     walls.walls_given = inputs.size() == 2;
-    std::vector<PlacedPointCloud> clouds;
-    std::vector<TriangleMesh*> meshes;
-    std::vector<Eigen::Vector3d> mesh_origins;
+    ReadInputs read;
     const auto read_mesh = [&](const std::string& input, TriangleMesh& into) {
         PlacedMesh placed = ReadPlacedMesh(input);
         into = std::move(placed.mesh);
-        meshes.push_back(&into);
-        mesh_origins.push_back(placed.origin);
+        read.meshes.push_back(&into);
+        read.mesh_origins.push_back(placed.origin);
     };
     if (walls.from_points) {
         for (const std::string& input : inputs) {
-            clouds.push_back(ReadPlacedPointCloud(input));
-            walls.input_points += clouds.back().cloud.size();
-            walls.input_has_normals = clouds.back().cloud.has_normals();
+            read.clouds.push_back(ReadPlacedPointCloud(input));
+            walls.input_points += read.clouds.back().cloud.size();
+            walls.input_has_normals = read.clouds.back().cloud.has_normals();
         }
     } else if (inputs.size() == 1) {
         read_mesh(inputs[0], walls.both);
@@ -546,19 +547,21 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         read_mesh(inputs[0], walls.inner);
         read_mesh(inputs[1], walls.outer);
     }
-    walls.read_seconds = detail::SecondsSince(t);
+    return read;
+}
 
-    if (progress) progress("frame", 0.0);
-    const auto t_frame = Clock::now();
+// Fits (or takes) the pipe frame and moves every point and vertex into it; scan points beyond the
+// walls' ends go.
+void BringIntoPipeFrame(const PipelineConfig& config, const std::vector<std::string>& inputs,
+                        const WarningCallback& warn, ReadInputs& read, PreparedWalls& walls) {
     std::vector<FrameInput> frame_inputs;
-    const auto wall_of = [&](std::size_t i) {
-        return inputs.size() == 1 ? Wall::kUnknown : i == 0 ? Wall::kInner : Wall::kOuter;
-    };
-    for (std::size_t i = 0; i < clouds.size(); ++i) {
-        frame_inputs.push_back({&clouds[i].cloud.points, clouds[i].origin, wall_of(i)});
+    for (std::size_t i = 0; i < read.clouds.size(); ++i) {
+        frame_inputs.push_back({&read.clouds[i].cloud.points, read.clouds[i].origin,
+                                WallOfInput(inputs.size(), i)});
     }
-    for (std::size_t i = 0; i < meshes.size(); ++i) {
-        frame_inputs.push_back({&meshes[i]->vertices, mesh_origins[i], wall_of(i), true});
+    for (std::size_t i = 0; i < read.meshes.size(); ++i) {
+        frame_inputs.push_back(
+            {&read.meshes[i]->vertices, read.mesh_origins[i], WallOfInput(inputs.size(), i), true});
     }
     walls.frame = NamingInput(InputNames(inputs), [&] {
         return FitPipeFrame(frame_inputs, config.frame, config.input);
@@ -567,49 +570,60 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
         walls.warnings.push_back(InputNames(inputs) + ": " + warning);
         if (warn) warn(walls.warnings.back());
     }
-    for (std::size_t i = 0; i < clouds.size(); ++i) {
-        PointCloud& cloud = clouds[i].cloud;
-        cloud.points = ToPipeFrame(cloud.points, clouds[i].origin, walls.frame);
+    for (std::size_t i = 0; i < read.clouds.size(); ++i) {
+        PointCloud& cloud = read.clouds[i].cloud;
+        cloud.points = ToPipeFrame(cloud.points, read.clouds[i].origin, walls.frame);
         if (cloud.has_normals()) cloud.normals = NormalsToPipeFrame(cloud.normals, walls.frame);
-        walls.removed_beyond_ends +=
-            RemoveBeyondEnds(cloud, walls.frame, config.frame.end_margin, wall_of(i));
+        walls.removed_beyond_ends += RemoveBeyondEnds(cloud, walls.frame, config.frame.end_margin,
+                                                      WallOfInput(inputs.size(), i));
     }
-    for (std::size_t i = 0; i < meshes.size(); ++i) {
-        meshes[i]->vertices = ToPipeFrame(meshes[i]->vertices, mesh_origins[i], walls.frame);
+    for (std::size_t i = 0; i < read.meshes.size(); ++i) {
+        read.meshes[i]->vertices =
+            ToPipeFrame(read.meshes[i]->vertices, read.mesh_origins[i], walls.frame);
     }
-    walls.frame_seconds = detail::SecondsSince(t_frame);
-    if (progress) progress("frame", 1.0);
-    // The map and the meshes are sized by the settings; both are estimated here, before the
-    // filters, the reconstruction and the rays, so that a run too large for the machine stops
-    // in seconds with the estimate rather than after minutes with an out-of-memory kill.
+}
+
+// The map and the meshes are sized by the settings; both are estimated here, before the
+// filters, the reconstruction and the rays, so that a run too large for the machine stops
+// in seconds with the estimate rather than after minutes with an out-of-memory kill.
+void CheckInputScale(const PipelineConfig& config, const ReadInputs& read, PreparedWalls& walls) {
     std::vector<const std::vector<Eigen::Vector3f>*> placed;
-    for (const auto& cloud : clouds) placed.push_back(&cloud.cloud.points);
-    for (const TriangleMesh* mesh : meshes) placed.push_back(&mesh->vertices);
+    for (const auto& cloud : read.clouds) placed.push_back(&cloud.cloud.points);
+    for (const TriangleMesh* mesh : read.meshes) placed.push_back(&mesh->vertices);
     walls.scale.limit_bytes = MemoryLimitBytes(config.limits.memory_gib);
     walls.scale.input_points = static_cast<double>(walls.input_points);
-    for (const TriangleMesh* mesh : meshes) walls.scale.vertices += double(mesh->vertices.size());
+    for (const TriangleMesh* mesh : read.meshes) walls.scale.vertices += double(mesh->vertices.size());
     detail::CheckMapScale(config, detail::MeasureExtent(placed),
                           DefaultMapStep(config, walls.from_points), walls.scale);
-    if (!walls.from_points) return walls;
+}
 
-    if (progress) progress("filters", 0.0);
+// Each scan through the filter chain; the read clouds are released as they are filtered.
+std::vector<PointCloud> FilterScans(const PipelineConfig& config,
+                                    const std::vector<std::string>& inputs, ReadInputs& read,
+                                    PreparedWalls& walls) {
     std::vector<PointCloud> filtered;
-    for (std::size_t i = 0; i < clouds.size(); ++i) {
+    for (std::size_t i = 0; i < read.clouds.size(); ++i) {
         FilterChainResult result = NamingInput(inputs[i], [&] {
-            return RunFilterChain(clouds[i].cloud, config.filters);
+            return RunFilterChain(read.clouds[i].cloud, config.filters);
         });
-        clouds[i].cloud = PointCloud{};
+        read.clouds[i].cloud = PointCloud{};
         for (FilterStageReport& stage : result.stages) {
             if (walls.walls_given) stage.type += i == 0 ? " (bore)" : " (outside)";
             walls.filter_stages.push_back(std::move(stage));
         }
         filtered.push_back(std::move(result.cloud));
     }
-    if (progress) progress("filters", 1.0);
+    return filtered;
+}
+
+// The wall meshes of filtered scans: told apart from one scan, or given as the bore and outside.
+void ReconstructScanWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
+                          const ProgressCallback& progress, std::vector<PointCloud> filtered,
+                          PreparedWalls& walls) {
     std::vector<const std::vector<Eigen::Vector3f>*> surfaces;
     for (const PointCloud& wall : filtered) surfaces.push_back(&wall.points);
     detail::CheckReconstructionScale(config, detail::MeasureExtent(surfaces), walls.scale);
-    const auto t_recon = Clock::now();
+    const auto start = Clock::now();
     const std::optional<UpsamplingParams> upsampling = RunUpsampling(config);
     const UpsamplingParams* upsample = upsampling ? &*upsampling : nullptr;
     if (walls.walls_given) {
@@ -627,9 +641,43 @@ PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::
             return ReconstructWalls(walls.filtered, config.reconstruction, progress, upsample);
         });
     }
-    walls.reconstruction_seconds = detail::SecondsSince(t_recon);
+    walls.reconstruction_seconds = detail::SecondsSince(start);
     walls.inner = std::move(walls.reconstruction.inner);
     walls.outer = std::move(walls.reconstruction.outer);
+}
+
+}  // namespace
+
+PreparedWalls PrepareWalls(const PipelineConfig& config, const std::vector<std::string>& inputs,
+                           const ProgressCallback& progress, const WarningCallback& warn) {
+    config.Validate();
+    if (inputs.empty() || inputs.size() > 2) {
+        throw ConfigError("run: expects one point cloud or mesh holding both walls, or two "
+                          "(the bore, then the outside), got " + std::to_string(inputs.size()) +
+                          " inputs");
+    }
+    const auto report = [&](const char* stage, double fraction) {
+        if (progress) progress(stage, fraction);
+    };
+    PreparedWalls walls;
+    walls.source = inputs.front();
+    auto start = Clock::now();
+    report("read", 0.0);
+    ReadInputs read = ReadWallInputs(inputs, walls);
+    walls.read_seconds = detail::SecondsSince(start);
+
+    report("frame", 0.0);
+    start = Clock::now();
+    BringIntoPipeFrame(config, inputs, warn, read, walls);
+    walls.frame_seconds = detail::SecondsSince(start);
+    report("frame", 1.0);
+    CheckInputScale(config, read, walls);
+    if (!walls.from_points) return walls;
+
+    report("filters", 0.0);
+    std::vector<PointCloud> filtered = FilterScans(config, inputs, read, walls);
+    report("filters", 1.0);
+    ReconstructScanWalls(config, inputs, progress, std::move(filtered), walls);
     return walls;
 }
 
