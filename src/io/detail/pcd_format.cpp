@@ -256,13 +256,8 @@ class Reader {
         if (!point.allFinite()) {
             // Organized clouds keep their grid by writing NaN where the sensor saw nothing.
             const bool missing = header_.height > 1 && point.array().isNaN().any();
-            if (missing && !keep_missing_) return;
-            if (missing) {
-                cloud_.points.push_back(point);
-                if (has_normals_) cloud_.normals.push_back(point);
-                return;
-            }
-            throw NonFiniteError(path_, "point", static_cast<std::size_t>(index), point);
+            if (!missing) throw NonFiniteError(path_, "point", static_cast<std::size_t>(index), point);
+            if (!keep_missing_) return;
         }
         cloud_.points.push_back(point);
         if (has_normals_) {
