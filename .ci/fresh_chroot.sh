@@ -2,12 +2,9 @@
 # Runs the README's commands, `bash scripts/dev.sh test` and then `bash scripts/dev.sh sample`, on a
 # clean clone of this checkout's HEAD inside a fresh Debian 12 chroot (debootstrap minbase: nothing
 # installed but the base system, no ../shared beside the clone), as a newcomer's machine would, so
-# that a missing install step or a file outside the repository fails here; then, with
-# PIPEWALL_CI_SANITIZE=1, in the same chroot, the sanitizer suites and the fuzzers
-# (.ci/sanitize.sh; FUZZ_SECONDS per target, default 30). That step is off by default: measured
-# end to end on 2026-12-17 beside other builds it needed 1430 s (README commands) + 1317 s (ASan
-# build) + 1925 s (ASan suite, before .ci/asan_skip_tests.txt) before the fuzzers and TSan, which
-# leaves CI's 90 minutes no margin; it goes on once a run on an idle machine fits with room.
+# that a missing install step or a file outside the repository fails here; then, in the same
+# chroot, the sanitizer suites and the fuzzers (.ci/sanitize.sh; FUZZ_SECONDS per target, default
+# 30). PIPEWALL_CI_SANITIZE=0 leaves the sanitizers out, for a quick check of the README commands.
 # Needs root.
 #
 # Cached outside the clone, under $PIPEWALL_CI_CACHE (default /var/tmp/pipewall-ci): the base
@@ -68,10 +65,10 @@ git clone -q --no-local "$repo" "$root/home/newcomer/pipewall"
 rev=$(git -C "$root/home/newcomer/pipewall" rev-parse --short HEAD)
 stamp "clean clone of $rev in a fresh Debian 12 chroot"
 steps=("scripts/dev.sh test" "scripts/dev.sh sample")
-if [[ ${PIPEWALL_CI_SANITIZE:-0} == 1 ]]; then
+if [[ ${PIPEWALL_CI_SANITIZE:-1} == 1 ]]; then
     steps+=(".ci/sanitize.sh")
 else
-    stamp "sanitizers and fuzzers skipped (PIPEWALL_CI_SANITIZE=1 runs them)"
+    stamp "sanitizers and fuzzers skipped (PIPEWALL_CI_SANITIZE=0)"
 fi
 for step in "${steps[@]}"; do
     stamp "bash $step"
