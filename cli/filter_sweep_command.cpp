@@ -80,12 +80,11 @@ const std::vector<Sweep>& Sweeps() {
     return sweeps;
 }
 
-int RunSweep(const SweepOptions& options) {
-    if (options.repeats < 1) {
-        throw ConfigError("filter-sweep: --repeats must be >= 1, got " +
-                          std::to_string(options.repeats));
-    }
-    std::vector<std::pair<std::string, Frame>> frames;
+// A frame and the name its rows and series go by.
+using NamedFrame = std::pair<std::string, Frame>;
+
+std::vector<NamedFrame> LoadSweepFrames(const SweepOptions& options) {
+    std::vector<NamedFrame> frames;
     for (const auto& path : options.frames) {
         frames.emplace_back(std::filesystem::path(path).stem().string(), ReadFrame(path));
     }
@@ -95,91 +94,155 @@ int RunSweep(const SweepOptions& options) {
         frames.emplace_back("synthetic_" + std::to_string(i), MakeSyntheticFrame(params));
     }
     if (frames.empty()) throw ConfigError("filter-sweep: no frames, got 0 (use --frame or --synthetic)");
+    return frames;
+}
+
+std::ofstream OpenSweepCsv(const std::filesystem::path& path) {
+    std::ofstream csv(path);
+    if (!csv) throw IoError("filter-sweep: cannot write " + path.string() + ", got no file");
+    csv << "sweep,parameter,value,implementation,frame,points_in,points_out,size_pct,seconds,hz,"
+           "frequency_pct,tree_fallbacks\n";
+    return csv;
+}
+
+struct Implementation {
+    FrameFilterFunction filter;
+    std::string name;  // "pcl" or "pipewall"
+};
+
+std::vector<Implementation> Implementations(const SweepOptions& options) {
+    std::vector<Implementation> implementations = {{FrameFilterFunction(FilterFrame), "pipewall"}};
+    if (!options.no_pcl) implementations.push_back({FilterFrameWithPcl, "pcl"});
+    return implementations;
+}
+
+// One filter run `repeats` times on one frame; on an InputError, ok is false and the fields
+// hold what the runs before it left.
+struct SweepPoint {
+    FrameFilterResult result;
+    double seconds = 0.0;  // per run
+    double size_pct = std::numeric_limits<double>::quiet_NaN();
+    bool ok = true;
+};
+
+SweepPoint MeasurePoint(const Sweep& sweep, double value, const Implementation& implementation,
+                        const Frame& frame, int repeats) {
+    const FrameFilterParams params = sweep.make(value);
+    SweepPoint point;
+    try {
+        for (int r = 0; r < repeats; ++r) {
+            point.result = implementation.filter(frame, params);
+            point.seconds += point.result.seconds;
+        }
+        point.seconds /= repeats;
+        point.size_pct = 100.0 * point.result.points_out / point.result.points_in;
+    } catch (const InputError& e) {
+        std::cerr << sweep.name << " " << value << " " << implementation.name << ": " << e.what()
+                  << "\n";
+        point.ok = false;
+    }
+    return point;
+}
+
+// Series name -> y values, one per swept value.
+using SweepCurves = std::map<std::string, std::vector<double>>;
+
+struct SweepResults {
+    SweepCurves size, frequency;
+};
+
+// Measures every implementation on every frame over the sweep's values; writes a CSV row and
+// a progress line per point.
+SweepResults MeasureSweep(const Sweep& sweep, const std::vector<Implementation>& implementations,
+                          const std::vector<NamedFrame>& frames, const SweepOptions& options,
+                          std::ostream& csv) {
+    SweepResults results;
+    for (const Implementation& implementation : implementations) {
+        const bool pcl = implementation.name == "pcl";
+        for (std::size_t f = 0; f < frames.size(); ++f) {
+            if (pcl && options.pcl_frames >= 0 &&
+                f >= static_cast<std::size_t>(options.pcl_frames)) {
+                break;
+            }
+            const auto& [frame_name, frame] = frames[f];
+            const std::string series = implementation.name + " " + frame_name;
+            for (double value : sweep.values) {
+                // PCL is slow on the outlier filters: one run is enough to rank it.
+                const SweepPoint point =
+                    MeasurePoint(sweep, value, implementation, frame, pcl ? 1 : options.repeats);
+                const double hz =
+                    point.ok ? 1.0 / point.seconds : std::numeric_limits<double>::quiet_NaN();
+                const double frequency_pct = std::min(100.0, 100.0 * hz / kCameraHz);
+                results.size[series].push_back(point.size_pct);
+                results.frequency[series].push_back(point.ok ? frequency_pct : hz);
+                // The parameter label holds commas: quoted.
+                csv << sweep.name << ",\"" << sweep.parameter << "\"," << value << ","
+                    << implementation.name << "," << frame_name << "," << point.result.points_in
+                    << "," << point.result.points_out << "," << point.size_pct << ","
+                    << point.seconds << "," << hz << "," << frequency_pct << ","
+                    << point.result.tree_fallbacks << std::endl;
+                std::cout << sweep.name << " " << value << " " << series << ": size "
+                          << point.size_pct << " %, " << hz << " Hz\n";
+            }
+        }
+    }
+    return results;
+}
+
+std::vector<PlotSeries> PlotSeriesOf(const Sweep& sweep, const SweepCurves& curves) {
+    std::vector<PlotSeries> series;
+    for (const auto& [name, y] : curves) {
+        PlotSeries s;
+        s.name = name;
+        s.x = sweep.values;
+        s.y = y;
+        if (name.rfind("pcl", 0) == 0) s.style = LineStyle::kDashed;
+        series.push_back(std::move(s));
+    }
+    return series;
+}
+
+// The sweep's size and frequency charts.
+void WriteSweepCharts(const Sweep& sweep, const SweepResults& results, const std::string& output) {
+    for (int chart = 0; chart < 2; ++chart) {
+        const std::vector<PlotSeries> series =
+            PlotSeriesOf(sweep, chart == 0 ? results.size : results.frequency);
+        LinePlotOptions plot;
+        plot.title = sweep.name + (chart == 0 ? ": cloud size" : ": processing frequency");
+        plot.x_label = sweep.parameter;
+        plot.y_label = chart == 0 ? "size [% of unfiltered]" : "frequency [% of 30 Hz]";
+        plot.width_px = 1100;
+        plot.y_min = 0.0;
+        plot.y_max = 105.0;
+        const std::string stem = sweep.name + (chart == 0 ? "_size" : "_frequency");
+        // SVG and PDF beside the PNG: these charts go into papers.
+        for (const FigureFormat format :
+             {FigureFormat::kPng, FigureFormat::kSvg, FigureFormat::kPdf}) {
+            plot.format = format;
+            WriteLinePlot(
+                (std::filesystem::path(output) / (stem + FigureExtension(format))).string(),
+                series, plot);
+        }
+    }
+}
+
+int RunFilterSweep(const SweepOptions& options) {
+    if (options.repeats < 1) {
+        throw ConfigError("filter-sweep: --repeats must be >= 1, got " +
+                          std::to_string(options.repeats));
+    }
+    const std::vector<NamedFrame> frames = LoadSweepFrames(options);
     CreateOutputDirectory(options.output);
     // Rows are flushed as they come so that a long run can be followed (and is not lost);
     // the complete file is renamed into place at the end.
     const std::filesystem::path csv_path =
         std::filesystem::path(options.output) / "filter_sweep.csv";
     const std::filesystem::path partial_path = csv_path.string() + ".partial";
-    std::ofstream csv(partial_path);
-    if (!csv) throw IoError("filter-sweep: cannot write " + partial_path.string() + ", got no file");
-    csv << "sweep,parameter,value,implementation,frame,points_in,points_out,size_pct,seconds,hz,"
-           "frequency_pct,tree_fallbacks\n";
-    std::vector<std::pair<FrameFilterFunction, std::string>> implementations = {
-        {FrameFilterFunction(FilterFrame), "pipewall"}};
-    if (!options.no_pcl) implementations.emplace_back(FilterFrameWithPcl, "pcl");
+    std::ofstream csv = OpenSweepCsv(partial_path);
+    const std::vector<Implementation> implementations = Implementations(options);
     for (const Sweep& sweep : Sweeps()) {
-        // series name -> y values per swept value
-        std::map<std::string, std::vector<double>> size, frequency;
-        for (const auto& [impl, impl_name] : implementations) {
-            for (std::size_t f = 0; f < frames.size(); ++f) {
-                if (impl_name == "pcl" && options.pcl_frames >= 0 &&
-                    f >= static_cast<std::size_t>(options.pcl_frames)) {
-                    break;
-                }
-                const auto& [frame_name, frame] = frames[f];
-                const std::string series = impl_name + " " + frame_name;
-                for (double value : sweep.values) {
-                    const FrameFilterParams params = sweep.make(value);
-                    double seconds = 0.0, size_pct = std::numeric_limits<double>::quiet_NaN();
-                    FrameFilterResult result;
-                    bool ok = true;
-                    // PCL is slow on the outlier filters: one run is enough to rank it.
-                    const int repeats = impl_name == "pcl" ? 1 : options.repeats;
-                    try {
-                        for (int r = 0; r < repeats; ++r) {
-                            result = impl(frame, params);
-                            seconds += result.seconds;
-                        }
-                        seconds /= repeats;
-                        size_pct = 100.0 * result.points_out / result.points_in;
-                    } catch (const InputError& e) {
-                        std::cerr << sweep.name << " " << value << " " << impl_name << ": "
-                                  << e.what() << "\n";
-                        ok = false;
-                    }
-                    const double hz = ok ? 1.0 / seconds : std::numeric_limits<double>::quiet_NaN();
-                    const double frequency_pct = std::min(100.0, 100.0 * hz / kCameraHz);
-                    size[series].push_back(size_pct);
-                    frequency[series].push_back(ok ? frequency_pct : hz);
-                    // The parameter label holds commas: quoted.
-                    csv << sweep.name << ",\"" << sweep.parameter << "\"," << value << "," << impl_name
-                        << "," << frame_name << "," << result.points_in << ","
-                        << result.points_out << "," << size_pct << "," << seconds << "," << hz
-                        << "," << frequency_pct << "," << result.tree_fallbacks << std::endl;
-                    std::cout << sweep.name << " " << value << " " << series << ": size "
-                              << size_pct << " %, " << hz << " Hz\n";
-                }
-            }
-        }
-        for (int chart = 0; chart < 2; ++chart) {
-            std::vector<PlotSeries> series;
-            for (const auto& [name, y] : chart == 0 ? size : frequency) {
-                PlotSeries s;
-                s.name = name;
-                s.x = sweep.values;
-                s.y = y;
-                if (name.rfind("pcl", 0) == 0) s.style = LineStyle::kDashed;
-                series.push_back(std::move(s));
-            }
-            LinePlotOptions plot;
-            plot.title = sweep.name + (chart == 0 ? ": cloud size" : ": processing frequency");
-            plot.x_label = sweep.parameter;
-            plot.y_label = chart == 0 ? "size [% of unfiltered]" : "frequency [% of 30 Hz]";
-            plot.width_px = 1100;
-            plot.y_min = 0.0;
-            plot.y_max = 105.0;
-            const std::string stem = sweep.name + (chart == 0 ? "_size" : "_frequency");
-            // SVG and PDF beside the PNG: these charts go into papers.
-            for (const FigureFormat format :
-                 {FigureFormat::kPng, FigureFormat::kSvg, FigureFormat::kPdf}) {
-                plot.format = format;
-                WriteLinePlot(
-                    (std::filesystem::path(options.output) / (stem + FigureExtension(format)))
-                        .string(),
-                    series, plot);
-            }
-        }
+        const SweepResults results = MeasureSweep(sweep, implementations, frames, options, csv);
+        WriteSweepCharts(sweep, results, options.output);
     }
     csv.close();
     if (!csv) throw IoError("filter-sweep: writing " + partial_path.string() + " failed, got a short file");
@@ -204,7 +267,7 @@ Action AddFilterSweepCommand(CLI::App& app) {
     cmd->add_option("--pcl-frames", options->pcl_frames,
                     "Run PCL on the first N frames only (its outlier filters take seconds per "
                     "frame); default all");
-    return [options] { return RunSweep(*options); };
+    return [options] { return RunFilterSweep(*options); };
 }
 
 }  // namespace pipewall::cli

@@ -131,43 +131,34 @@ int RunSend(const SendOptions& options) {
     return 0;
 }
 
-int RunMerge(MergeOptions options) {
-    KeepFreedMemory();
-    options.run.max_message_bytes = static_cast<std::size_t>(options.max_message_mb * (1 << 20));
-    options.run.merge.max_pending_bytes = options.max_pending_mb * (1 << 20);
+// The merger's parameters as the options give them.
+MergerRunParams MergerRunParamsOf(const MergeOptions& options) {
+    MergerRunParams run = options.run;
+    run.max_message_bytes = static_cast<std::size_t>(options.max_message_mb * (1 << 20));
+    run.merge.max_pending_bytes = options.max_pending_mb * (1 << 20);
     if (!options.curve_secret_file.empty()) {
-        options.run.curve_secret_key = ReadKeys(options.curve_secret_file).front();
+        run.curve_secret_key = ReadKeys(options.curve_secret_file).front();
     }
     if (!options.curve_allow_file.empty()) {
-        options.run.curve_allowed_keys = ReadKeys(options.curve_allow_file);
+        run.curve_allowed_keys = ReadKeys(options.curve_allow_file);
     }
-    options.run.merge.cameras.clear();
-    for (int i = 0; i < options.cameras; ++i) options.run.merge.cameras.push_back(i);
+    run.merge.cameras.clear();
+    for (int i = 0; i < options.cameras; ++i) run.merge.cameras.push_back(i);
     if (options.clock != "sender" && options.clock != "merger") {
         throw ConfigError("stream.merge: --clock must be sender or merger, got '" + options.clock +
                           "'");
     }
-    options.run.merge.clock = options.clock == "sender" ? MergeClock::kSender : MergeClock::kMerger;
-    std::optional<MergedFileSink> sink;
-    if (!options.write.directory.empty()) sink.emplace(options.write);
-    std::optional<MergedPublisher> publisher;
-    if (!options.publish.bind.empty()) {
-        options.publish.curve_secret_key = options.run.curve_secret_key;
-        publisher.emplace(options.publish);
-        options.run.merge.keep_messages = true;
-        std::cout << "publishing merged instants on " << publisher->endpoint() << "\n";
-    }
-    std::uint64_t merged_points = 0;
-    const MergerReport report = RunMerger(options.run, [&](const MergedInstant& instant) {
-        merged_points += instant.cloud.size();
-        if (sink) sink->Offer(instant);
-        if (publisher) publisher->Publish(instant);
-        if (!instant.complete) {
-            std::cerr << "instant " << instant.sequence << " released after timeout, missing:";
-            for (auto id : instant.cameras_missing) std::cerr << " " << id;
-            std::cerr << "\n";
-        }
-    });
+    run.merge.clock = options.clock == "sender" ? MergeClock::kSender : MergeClock::kMerger;
+    return run;
+}
+
+void ReportPartialInstant(const MergedInstant& instant) {
+    std::cerr << "instant " << instant.sequence << " released after timeout, missing:";
+    for (auto id : instant.cameras_missing) std::cerr << " " << id;
+    std::cerr << "\n";
+}
+
+nlohmann::json MergerReportJson(const MergerReport& report, const std::string& clock) {
     nlohmann::json json;
     json["seconds"] = report.seconds;
     json["instants_complete"] = report.instants_complete;
@@ -190,53 +181,56 @@ int RunMerge(MergeOptions options) {
     json["assemble_ms_per_instant"] = instants ? report.assemble_ms / instants : 0.0;
     json["events"] = report.events;
     json["events_not_kept"] = report.events_not_kept;
-    json["clock"] = options.clock;
+    json["clock"] = clock;
     // Which degradation policy acted, and how often (README "Graceful degradation").
     std::uint64_t reduced_frames = 0;
     for (const auto& c : report.cameras) reduced_frames += c.reduced;
     json["policy"] = {{"sender_catch_up_reduced_frames", reduced_frames},
                       {"instants_complete_at_reduced_density", report.instants_reduced},
                       {"merger_drop_oldest_forced_releases", report.forced_releases}};
-    if (sink) {
-        const MergedFileSinkReport written = sink->Finish();
-        json["file_sink"] = {{"directory", options.write.directory},
-                             {"format", options.write.format}, {"every", options.write.every},
-                             {"offered", written.offered}, {"written", written.written},
-                             {"busy", written.busy}, {"points", written.points}};
-        std::cout << "file sink: written " << written.written << " of " << written.offered
-                  << " instants (every " << options.write.every << "), not written (writer busy) "
-                  << written.busy << "\n";
-    }
-    if (publisher) {
-        json["publisher"] = {{"endpoint", publisher->endpoint()},
-                             {"published", publisher->report().published},
-                             {"dropped", publisher->report().dropped}};
-        std::cout << "published " << publisher->report().published << " instants, dropped "
-                  << publisher->report().dropped << "\n";
-    }
-    std::cout << std::fixed << std::setprecision(2);
+    return json;
+}
+
+// Ratio against 12 bytes (float xyz) per transmitted point.
+double CompressionRatio(const CameraStats& c) { return c.bytes ? 12.0 * c.points / c.bytes : 0.0; }
+
+// Turns a camera's totals into per-frame means; a camera that sent nothing divides by 1.
+double PerFrameDivisor(const CameraStats& c) { return std::max<std::uint64_t>(1, c.received); }
+
+nlohmann::json CameraJson(const CameraStats& c) {
+    const double n = PerFrameDivisor(c);
+    return {
+        {"camera", c.camera_id},
+        {"received", c.received},
+        {"dropped", c.dropped},
+        {"late", c.late},
+        {"skewed", c.skewed},
+        {"reduced", c.reduced},
+        {"clock_shift_periods", c.clock_shift_periods},
+        {"skew_ms", std::isfinite(c.skew_ms) ? nlohmann::json(c.skew_ms) : nlohmann::json(nullptr)},
+        {"fps", c.Fps()},
+        {"bytes_per_frame", c.bytes / n},
+        {"ratio", CompressionRatio(c)},
+        {"filter_ms", c.filter_ms / n},
+        {"encode_ms", c.encode_ms / n},
+        {"decode_ms", c.decode_ms / n}};
+}
+
+void PrintCameraTable(const std::vector<CameraStats>& cameras) {
     std::cout << "camera  received  dropped  late  fps    bytes/frame  ratio  filter_ms  "
                  "encode_ms  decode_ms\n";
-    for (const auto& c : report.cameras) {
-        const double n = std::max<std::uint64_t>(1, c.received);
-        const double fps = c.Fps();
-        // Ratio against 12 bytes (float xyz) per transmitted point.
-        const double ratio = c.bytes ? 12.0 * c.points / c.bytes : 0.0;
+    for (const auto& c : cameras) {
+        const double n = PerFrameDivisor(c);
         std::cout << std::setw(6) << c.camera_id << std::setw(10) << c.received << std::setw(9)
-                  << c.dropped << std::setw(6) << c.late << std::setw(7) << fps << std::setw(13)
-                  << c.bytes / n << std::setw(7) << ratio << std::setw(11) << c.filter_ms / n
-                  << std::setw(11) << c.encode_ms / n << std::setw(11) << c.decode_ms / n << "\n";
-        json["cameras"].push_back({{"camera", c.camera_id}, {"received", c.received},
-                                   {"dropped", c.dropped}, {"late", c.late},
-                                   {"skewed", c.skewed}, {"reduced", c.reduced},
-                                   {"clock_shift_periods", c.clock_shift_periods},
-                                   {"skew_ms", std::isfinite(c.skew_ms) ? nlohmann::json(c.skew_ms)
-                                                                        : nlohmann::json(nullptr)},
-                                   {"fps", fps},
-                                   {"bytes_per_frame", c.bytes / n}, {"ratio", ratio},
-                                   {"filter_ms", c.filter_ms / n}, {"encode_ms", c.encode_ms / n},
-                                   {"decode_ms", c.decode_ms / n}});
+                  << c.dropped << std::setw(6) << c.late << std::setw(7) << c.Fps() << std::setw(13)
+                  << c.bytes / n << std::setw(7) << CompressionRatio(c) << std::setw(11)
+                  << c.filter_ms / n << std::setw(11) << c.encode_ms / n << std::setw(11)
+                  << c.decode_ms / n << "\n";
     }
+}
+
+void PrintMergeSummary(const MergerReport& report, std::uint64_t merged_points) {
+    const std::uint64_t instants = report.instants_complete + report.instants_partial;
     std::cout << "instants complete " << report.instants_complete << ", partial "
               << report.instants_partial << " (at the run's ends "
               << report.instants_partial_at_ends << "; complete at reduced density "
@@ -246,15 +240,80 @@ int RunMerge(MergeOptions options) {
               << report.LatencyPercentile(99) << " ms, max " << report.LatencyPercentile(100)
               << " ms, assembly ms/instant "
               << (instants ? report.assemble_ms / instants : 0.0) << ", merged points/instant "
-              << (report.instants_complete + report.instants_partial
-                      ? merged_points / (report.instants_complete + report.instants_partial)
-                      : 0)
-              << "\n";
+              << (instants ? merged_points / instants : 0) << "\n";
     for (const auto& event : report.events) std::cout << "event: " << event << "\n";
     if (report.events_not_kept > 0) {
         std::cout << "events not kept (after the first " << Merger::kMaxEventsKept
                   << "): " << report.events_not_kept << "\n";
     }
+}
+
+// Where merged instants go besides the report: a folder of files, a publisher, both or neither.
+class MergeOutputs {
+   public:
+    // Opens the outputs the options ask for; the publisher is a CURVE server with the merger's
+    // key.
+    MergeOutputs(const MergeOptions& options, const std::string& curve_secret_key) {
+        if (!options.write.directory.empty()) sink_.emplace(options.write);
+        if (!options.publish.bind.empty()) {
+            MergedPublisherParams publish = options.publish;
+            publish.curve_secret_key = curve_secret_key;
+            publisher_.emplace(publish);
+            std::cout << "publishing merged instants on " << publisher_->endpoint() << "\n";
+        }
+    }
+
+    // The publisher sends the frame messages on, so the merger must keep them.
+    bool NeedsMessages() const { return publisher_.has_value(); }
+
+    void Offer(const MergedInstant& instant) {
+        if (sink_) sink_->Offer(instant);
+        if (publisher_) publisher_->Publish(instant);
+    }
+
+    // Lets the sink finish, then prints and adds to `json` what each output did.
+    void Finish(const MergedFileSinkParams& write, nlohmann::json& json) {
+        if (sink_) {
+            const MergedFileSinkReport written = sink_->Finish();
+            json["file_sink"] = {{"directory", write.directory},
+                                 {"format", write.format}, {"every", write.every},
+                                 {"offered", written.offered}, {"written", written.written},
+                                 {"busy", written.busy}, {"points", written.points}};
+            std::cout << "file sink: written " << written.written << " of " << written.offered
+                      << " instants (every " << write.every << "), not written (writer busy) "
+                      << written.busy << "\n";
+        }
+        if (publisher_) {
+            json["publisher"] = {{"endpoint", publisher_->endpoint()},
+                                 {"published", publisher_->report().published},
+                                 {"dropped", publisher_->report().dropped}};
+            std::cout << "published " << publisher_->report().published << " instants, dropped "
+                      << publisher_->report().dropped << "\n";
+        }
+    }
+
+   private:
+    std::optional<MergedFileSink> sink_;
+    std::optional<MergedPublisher> publisher_;
+};
+
+int RunMerge(const MergeOptions& options) {
+    KeepFreedMemory();
+    MergerRunParams run = MergerRunParamsOf(options);
+    MergeOutputs outputs(options, run.curve_secret_key);
+    if (outputs.NeedsMessages()) run.merge.keep_messages = true;
+    std::uint64_t merged_points = 0;
+    const MergerReport report = RunMerger(run, [&](const MergedInstant& instant) {
+        merged_points += instant.cloud.size();
+        outputs.Offer(instant);
+        if (!instant.complete) ReportPartialInstant(instant);
+    });
+    nlohmann::json json = MergerReportJson(report, options.clock);
+    outputs.Finish(options.write, json);
+    std::cout << std::fixed << std::setprecision(2);
+    PrintCameraTable(report.cameras);
+    for (const auto& c : report.cameras) json["cameras"].push_back(CameraJson(c));
+    PrintMergeSummary(report, merged_points);
     if (!options.report.empty()) WriteTextFileAtomically(options.report, json.dump(2) + "\n");
     return 0;
 }

@@ -20,6 +20,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/io/file_hash.h"
@@ -277,7 +278,6 @@ struct Planned {
     std::size_t position = 0;  // in the manifest
     BatchScanResult result;
     bool settled = false;  // skipped, or failed before running
-    std::string input_hash;
 };
 
 struct Running {
@@ -326,231 +326,300 @@ std::string ReadProgress(const fs::path& staging) {
     return line;
 }
 
-}  // namespace
-
-double EstimateRunMemoryGib(const std::vector<std::string>& inputs) {
-    double points = 0.0;
-    for (const std::string& input : inputs) points += double(ProbePointCount(input));
-    return kEstimateMargin * (kBaseGib + kGibPerMillionPoints * points / 1e6);
-}
-
-BatchReport RunBatch(const BatchManifest& manifest, const BatchOptions& options) {
+void ValidateBatchOptions(const BatchOptions& options) {
     if (options.output_dir.empty()) throw ConfigError("batch: an output directory is required");
-    if (options.jobs < 1) throw ConfigError("batch --jobs: must be >= 1, got " + std::to_string(options.jobs));
+    if (options.jobs < 1) {
+        throw ConfigError("batch --jobs: must be >= 1, got " + std::to_string(options.jobs));
+    }
     if (!(options.memory_gib >= 0.0) || !std::isfinite(options.memory_gib)) {
-        throw ConfigError("batch --memory-gib: must be >= 0 (0 = 80 % of the available memory), got " +
-                          std::to_string(options.memory_gib));
+        throw ConfigError(
+            "batch --memory-gib: must be >= 0 (0 = 80 % of the available memory), got " +
+            std::to_string(options.memory_gib));
     }
     if (::access(options.executable.c_str(), X_OK) != 0) {
         throw ConfigError("batch: cannot run " + options.executable);
     }
-    // A shared config that does not load fails the whole batch at once, not every scan.
-    LoadPipelineConfig(options.config_path, options.overrides);
-    const double budget = options.memory_gib > 0.0 ? options.memory_gib : 0.8 * AvailableMemoryGib();
-    const auto wall_start = std::chrono::system_clock::now();
+}
 
-    const fs::path out(options.output_dir);
-    const fs::path scans_dir = out / "scans";
+struct BatchFolders {
+    fs::path out;
+    fs::path scans;         // committed scans, one folder each
+    fs::path staging_root;  // this task's scans while they run
+};
+
+BatchFolders PrepareBatchFolders(const BatchOptions& options) {
+    BatchFolders folders;
+    folders.out = options.output_dir;
+    folders.scans = folders.out / "scans";
     // Each shard stages apart: a requeued task clears what it left, not a running neighbour's.
-    const fs::path staging_root = out / ".staging" / ShardTag(options.shard);
+    folders.staging_root = folders.out / ".staging" / ShardTag(options.shard);
+    std::error_code ec;
+    fs::remove_all(folders.staging_root, ec);
+    CreateOutputDirectory(folders.scans.string());
+    CreateOutputDirectory(folders.staging_root.string());
+    return folders;
+}
+
+// This task's staging, then the staging folder itself when no other shard stages there.
+void RemoveStaging(const fs::path& staging_root) {
     std::error_code ec;
     fs::remove_all(staging_root, ec);
-    CreateOutputDirectory(scans_dir.string());
-    CreateOutputDirectory(staging_root.string());
+    fs::remove(staging_root.parent_path(), ec);
+}
 
+// The row an earlier run committed for this scan, when it had the same inputs, config and
+// version; nullopt when there is none or it does not match.
+std::optional<BatchScanResult> EarlierCommit(const fs::path& scan_dir,
+                                             const BatchScanResult& planned) {
+    std::ifstream commit(scan_dir / "commit.json");
+    if (!commit) return std::nullopt;
+    const json j = json::parse(commit, nullptr, /*allow_exceptions=*/false);
+    if (!j.is_discarded() && j.value("version", "") == kVersion &&
+        j.value("input_hash", "") == planned.input_hash &&
+        j.value("config_hash", "") == planned.config_hash && j.contains("row")) {
+        return RowFromJson(j["row"]);
+    }
+    return std::nullopt;
+}
+
+Planned PlanScan(const BatchScan& scan, std::size_t position, const BatchOptions& options,
+                 double budget, const fs::path& scans_dir) {
+    Planned planned;
+    planned.position = position;
+    BatchScanResult& r = planned.result;
+    r.id = scan.id;
+    try {
+        std::vector<std::string> overrides = options.overrides;
+        overrides.insert(overrides.end(), scan.overrides.begin(), scan.overrides.end());
+        r.config_hash = PipelineConfigHash(LoadPipelineConfig(options.config_path, overrides));
+        for (const std::string& input : scan.inputs) {
+            r.input_hash += (r.input_hash.empty() ? "" : "+") + FileContentHash(input);
+        }
+        r.estimated_gib = EstimateRunMemoryGib(scan.inputs);
+    } catch (const Error& e) {
+        r.status = "failed";
+        r.error = e.what();
+        planned.settled = true;
+        return planned;
+    }
+    // Committed by an earlier run with the same inputs, config and version: kept as is.
+    if (std::optional<BatchScanResult> committed = EarlierCommit(scans_dir / scan.id, r)) {
+        r = std::move(*committed);
+        r.status = "skipped";
+        planned.settled = true;
+    }
+    if (!planned.settled && r.estimated_gib > budget) {
+        r.status = "failed";
+        r.error = "needs about " + Fixed(r.estimated_gib, 2) +
+                  " GiB (estimated from its point count), more than the batch's memory budget " +
+                  Fixed(budget, 2) + " GiB (--memory-gib)";
+        planned.settled = true;
+    }
+    return planned;
+}
+
+// The scans of this task (its shard of the manifest), in manifest order.
+std::vector<Planned> PlanScans(const BatchManifest& manifest, const BatchOptions& options,
+                               double budget, const fs::path& scans_dir) {
     std::vector<Planned> plan;
     for (std::size_t p = 0; p < manifest.scans.size(); ++p) {
         if (options.shard && int(p % std::size_t(options.shard->count)) != options.shard->index) {
             continue;
         }
-        const BatchScan& scan = manifest.scans[p];
-        Planned planned;
-        planned.position = p;
-        BatchScanResult& r = planned.result;
-        r.id = scan.id;
+        plan.push_back(PlanScan(manifest.scans[p], p, options, budget, scans_dir));
+    }
+    return plan;
+}
+
+// A finished run's figures from its staged summary and map. Throws when they cannot be read,
+// with the row filled as far as it got.
+void ReadRunFigures(const fs::path& staged, const std::string& truth, BatchScanResult& r) {
+    const json summary = json::parse(std::ifstream(staged / "summary.json"));
+    const ThicknessMap map = ReadThicknessExr((staged / "thickness.exr").string());
+    r.coverage = summary["map_before_filling"]["coverage"].get<double>();
+    r.min_thickness = summary["map_after_filling"]["min"].get<double>();
+    r.nominal_thickness = NominalThickness(map);
+    r.deepest_pit = r.nominal_thickness - r.min_thickness;
+    if (!truth.empty()) {
         try {
-            std::vector<std::string> overrides = options.overrides;
-            overrides.insert(overrides.end(), scan.overrides.begin(), scan.overrides.end());
-            r.config_hash = PipelineConfigHash(LoadPipelineConfig(options.config_path, overrides));
-            for (const std::string& input : scan.inputs) {
-                r.input_hash += (r.input_hash.empty() ? "" : "+") + FileContentHash(input);
-            }
-            r.estimated_gib = EstimateRunMemoryGib(scan.inputs);
+            r.rmse = CompareMaps(ReadThicknessExr(truth), map).stats.rmse;
         } catch (const Error& e) {
-            r.status = "failed";
-            r.error = e.what();
-            planned.settled = true;
-            plan.push_back(std::move(planned));
-            continue;
+            r.error = std::string("not compared with its truth: ") + e.what();
         }
-        // Committed by an earlier run with the same inputs, config and version: kept as is.
-        std::ifstream commit(scans_dir / scan.id / "commit.json");
-        if (commit) {
-            const json j = json::parse(commit, nullptr, /*allow_exceptions=*/false);
-            if (!j.is_discarded() && j.value("version", "") == kVersion &&
-                j.value("input_hash", "") == r.input_hash &&
-                j.value("config_hash", "") == r.config_hash && j.contains("row")) {
-                r = RowFromJson(j["row"]);
-                r.status = "skipped";
-                planned.settled = true;
-            }
+    }
+}
+
+// The whole folder goes in at once: synced, then renamed over any earlier one (moved aside
+// first, so a kill between the two renames leaves no mix, only a redo).
+void PublishScanFolder(const fs::path& staged, const fs::path& scans_dir, const std::string& id,
+                       const fs::path& aside) {
+    SyncTree(staged);
+    const fs::path final_dir = scans_dir / id;
+    if (fs::exists(final_dir)) fs::rename(final_dir, aside);
+    fs::rename(staged, final_dir);
+    Sync(scans_dir, true);
+}
+
+// Runs the planned scans, as many at a time as `jobs` and the memory budget allow, and settles
+// each as its process ends.
+class BatchScheduler {
+   public:
+    BatchScheduler(const BatchManifest& manifest, const BatchOptions& options, double budget,
+                   BatchFolders folders, std::vector<Planned> plan)
+        : manifest_(manifest),
+          options_(options),
+          budget_(budget),
+          folders_(std::move(folders)),
+          plan_(std::move(plan)) {
+        for (std::size_t i = 0; i < plan_.size(); ++i) {
+            if (!plan_[i].settled) queue_.push_back(i);
         }
-        if (!planned.settled && r.estimated_gib > budget) {
-            r.status = "failed";
-            r.error = "needs about " + Fixed(r.estimated_gib, 2) +
-                      " GiB (estimated from its point count), more than the batch's memory budget " +
-                      Fixed(budget, 2) + " GiB (--memory-gib)";
-            planned.settled = true;
+        for (const Planned& p : plan_) {
+            finished_ += p.settled;
+            failed_ += p.settled && p.result.status == "failed";
         }
-        plan.push_back(std::move(planned));
     }
 
-    StopSignals signals;
-    std::deque<std::size_t> queue;
-    for (std::size_t i = 0; i < plan.size(); ++i) {
-        if (!plan[i].settled) queue.push_back(i);
-    }
-    std::vector<Running> running;
-    std::size_t finished = 0, failed = 0, run_count = 0;
-    double run_seconds = 0.0;
-    for (const Planned& p : plan) {
-        finished += p.settled;
-        failed += p.settled && p.result.status == "failed";
-    }
-    const auto in_use = [&] {
-        double sum = 0.0;
-        for (const Running& r : running) sum += plan[r.plan].result.estimated_gib;
-        return sum;
-    };
-    const auto report_progress = [&] {
-        if (!options.progress) return;
-        std::string line = "batch " + std::to_string(finished) + "/" + std::to_string(plan.size()) +
-                           (failed ? " (" + std::to_string(failed) + " failed)" : "");
-        if (!running.empty()) {
-            line += " running:";
-            for (const Running& r : running) {
-                const std::string stage = ReadProgress(r.staging);
-                line += " " + plan[r.plan].result.id + (stage.empty() ? "" : " " + stage);
+    // Until every scan has finished, or a stop signal came.
+    void Run(const StopSignals& signals) {
+        while (!queue_.empty() || !running_.empty()) {
+            if (signals.stopped()) break;
+            LaunchWhileRoom();
+            ReportProgress();
+            int status = 0;
+            struct rusage usage {};
+            const pid_t done = ::wait4(-1, &status, WNOHANG, &usage);
+            if (done <= 0) {
+                std::this_thread::sleep_for(kPoll);
+                continue;
             }
+            const auto it = std::find_if(running_.begin(), running_.end(),
+                                         [&](const Running& r) { return r.pid == done; });
+            if (it == running_.end()) continue;
+            const Running job = *it;
+            running_.erase(it);
+            Settle(job, status, usage);
         }
-        const std::size_t left = queue.size() + running.size();
-        if (run_count > 0 && left > 0) {
-            const double eta = run_seconds / double(run_count) * double(left) /
-                               double(std::min<std::size_t>(options.jobs, left));
-            line += " ETA " + std::to_string(int(eta)) + " s";
-        }
-        options.progress(line);
-    };
-    while (!queue.empty() || !running.empty()) {
-        if (signals.stopped()) break;
-        while (!queue.empty() && int(running.size()) < options.jobs &&
-               (running.empty() || in_use() + plan[queue.front()].result.estimated_gib <= budget)) {
-            const std::size_t i = queue.front();
-            queue.pop_front();
+    }
+
+    void StopRunningScans() {
+        for (const Running& r : running_) ::kill(r.pid, SIGTERM);
+        for (const Running& r : running_) ::waitpid(r.pid, nullptr, 0);
+    }
+
+    const std::vector<Planned>& plan() const { return plan_; }
+
+   private:
+    double InUse() const {
+        double sum = 0.0;
+        for (const Running& r : running_) sum += plan_[r.plan].result.estimated_gib;
+        return sum;
+    }
+
+    void LaunchWhileRoom() {
+        while (
+            !queue_.empty() && int(running_.size()) < options_.jobs &&
+            (running_.empty() || InUse() + plan_[queue_.front()].result.estimated_gib <= budget_)) {
+            const std::size_t i = queue_.front();
+            queue_.pop_front();
             Running r;
             r.plan = i;
-            r.staging = staging_root / plan[i].result.id;
+            r.staging = folders_.staging_root / plan_[i].result.id;
+            std::error_code ec;
             fs::create_directories(r.staging, ec);
             r.start = Clock::now();
-            r.pid = Launch(options, manifest.scans[plan[i].position], r.staging);
-            running.push_back(r);
+            r.pid = Launch(options_, manifest_.scans[plan_[i].position], r.staging);
+            running_.push_back(r);
         }
-        report_progress();
-        int status = 0;
-        struct rusage usage {};
-        const pid_t done = ::wait4(-1, &status, WNOHANG, &usage);
-        if (done <= 0) {
-            std::this_thread::sleep_for(kPoll);
-            continue;
+    }
+
+    void ReportProgress() const {
+        if (!options_.progress) return;
+        std::string line = "batch " + std::to_string(finished_) + "/" +
+                           std::to_string(plan_.size()) +
+                           (failed_ ? " (" + std::to_string(failed_) + " failed)" : "");
+        if (!running_.empty()) {
+            line += " running:";
+            for (const Running& r : running_) {
+                const std::string stage = ReadProgress(r.staging);
+                line += " " + plan_[r.plan].result.id + (stage.empty() ? "" : " " + stage);
+            }
         }
-        const auto it = std::find_if(running.begin(), running.end(),
-                                     [&](const Running& r) { return r.pid == done; });
-        if (it == running.end()) continue;
-        const Running job = *it;
-        running.erase(it);
-        BatchScanResult& r = plan[job.plan].result;
-        r.seconds = std::chrono::duration<double>(Clock::now() - job.start).count();
+        const std::size_t left = queue_.size() + running_.size();
+        if (run_count_ > 0 && left > 0) {
+            const double eta = run_seconds_ / double(run_count_) * double(left) /
+                               double(std::min<std::size_t>(options_.jobs, left));
+            line += " ETA " + std::to_string(int(eta)) + " s";
+        }
+        options_.progress(line);
+    }
+
+    void Settle(const Running& job, int status, const struct rusage& usage) {
+        BatchScanResult& r = plan_[job.plan].result;
+        r.seconds = detail::SecondsSince(job.start);
         r.peak_gib = double(usage.ru_maxrss) / (1024.0 * 1024.0);
-        ++finished;
-        ++run_count;
-        run_seconds += r.seconds;
+        ++finished_;
+        ++run_count_;
+        run_seconds_ += r.seconds;
+        std::error_code ec;
         if (!(WIFEXITED(status) && WEXITSTATUS(status) == 0)) {
             r.status = "failed";
             r.error = FailureReason(job.staging / "run.log", status);
-            ++failed;
+            ++failed_;
             fs::remove_all(job.staging, ec);
-            continue;
+            return;
         }
         try {
-            const fs::path staged = job.staging / "out";
-            const json summary = json::parse(std::ifstream(staged / "summary.json"));
-            const ThicknessMap map = ReadThicknessExr((staged / "thickness.exr").string());
-            r.coverage = summary["map_before_filling"]["coverage"].get<double>();
-            r.min_thickness = summary["map_after_filling"]["min"].get<double>();
-            r.nominal_thickness = NominalThickness(map);
-            r.deepest_pit = r.nominal_thickness - r.min_thickness;
-            const BatchScan& scan = manifest.scans[plan[job.plan].position];
-            if (!scan.truth.empty()) {
-                try {
-                    r.rmse = CompareMaps(ReadThicknessExr(scan.truth), map).stats.rmse;
-                } catch (const Error& e) {
-                    r.error = std::string("not compared with its truth: ") + e.what();
-                }
-            }
-            r.status = "done";
-            r.outputs = "scans/" + r.id;
-            const json commit = {{"version", kVersion},
-                                 {"input_hash", r.input_hash},
-                                 {"config_hash", r.config_hash},
-                                 {"row", RowJson(r, plan[job.plan].position)}};
-            std::ofstream(staged / "commit.json") << commit.dump(2) << "\n";
-            // The whole folder goes in at once: synced, then renamed over any earlier one (moved
-            // aside first, so a kill between the two renames leaves no mix, only a redo).
-            SyncTree(staged);
-            const fs::path final_dir = scans_dir / r.id;
-            const fs::path aside = job.staging / "replaced";
-            if (fs::exists(final_dir)) fs::rename(final_dir, aside);
-            fs::rename(staged, final_dir);
-            Sync(scans_dir, true);
-            fs::remove_all(job.staging, ec);
+            CommitOutputs(job, r);
         } catch (const std::exception& e) {
             r.status = "failed";
             r.error = std::string("could not commit its outputs: ") + e.what();
-            ++failed;
+            ++failed_;
             fs::remove_all(job.staging, ec);
         }
     }
 
+    void CommitOutputs(const Running& job, BatchScanResult& r) {
+        const fs::path staged = job.staging / "out";
+        const std::size_t position = plan_[job.plan].position;
+        ReadRunFigures(staged, manifest_.scans[position].truth, r);
+        r.status = "done";
+        r.outputs = "scans/" + r.id;
+        const json commit = {{"version", kVersion},
+                             {"input_hash", r.input_hash},
+                             {"config_hash", r.config_hash},
+                             {"row", RowJson(r, position)}};
+        std::ofstream(staged / "commit.json") << commit.dump(2) << "\n";
+        PublishScanFolder(staged, folders_.scans, r.id, job.staging / "replaced");
+        std::error_code ec;
+        fs::remove_all(job.staging, ec);
+    }
+
+    const BatchManifest& manifest_;
+    const BatchOptions& options_;
+    const double budget_;
+    const BatchFolders folders_;
+    std::vector<Planned> plan_;
+    std::deque<std::size_t> queue_;  // into plan_, in launch order
+    std::vector<Running> running_;
+    std::size_t finished_ = 0, failed_ = 0, run_count_ = 0;
+    double run_seconds_ = 0.0;  // of the run_count_ scans run so far, for the ETA
+};
+
+// The rows (at their manifest positions) and their counts, with the summaries written: one JSON
+// for a shard, for CollectBatch to merge; JSON, CSV and HTML for a whole batch.
+BatchReport WriteBatchSummaries(const std::string& manifest_path,
+                                const std::optional<BatchShard>& shard, const fs::path& out,
+                                std::vector<BatchScanResult> rows,
+                                const std::vector<std::size_t>& positions,
+                                std::chrono::system_clock::time_point wall_start) {
     BatchReport report;
-    if (signals.stopped()) {
-        // Stopped: the running scans go, with their staging; nothing half-written stays.
-        for (const Running& r : running) ::kill(r.pid, SIGTERM);
-        for (const Running& r : running) ::waitpid(r.pid, nullptr, 0);
-        fs::remove_all(staging_root, ec);
-        fs::remove(staging_root.parent_path(), ec);
-        report.interrupted = true;
-        for (const Planned& p : plan) report.scans.push_back(p.result);
-        return report;
-    }
-    fs::remove_all(staging_root, ec);
-    fs::remove(staging_root.parent_path(), ec);  // only when no other shard stages there
-    std::vector<BatchScanResult> rows;
-    std::vector<std::size_t> positions;
-    for (const Planned& p : plan) {
-        rows.push_back(p.result);
-        positions.push_back(p.position);
-        if (p.result.status == "failed") {
-            ++report.failed;
-        } else {
-            ++report.succeeded;
-        }
-    }
+    for (const BatchScanResult& row : rows) (row.status == "failed" ? report.failed : report.succeeded) += 1;
     const Summaries summaries =
-        RenderSummaries(manifest.path, rows, positions, BatchProvenance(wall_start));
+        RenderSummaries(manifest_path, rows, positions, BatchProvenance(wall_start));
     OutputTransaction outputs;
-    if (options.shard) {
-        report.summary_json =
-            (out / ("batch_summary." + ShardTag(options.shard) + ".json")).string();
+    if (shard) {
+        report.summary_json = (out / ("batch_summary." + ShardTag(shard) + ".json")).string();
         outputs.StageText(report.summary_json, summaries.json);
     } else {
         report.summary_json = (out / "batch_summary.json").string();
@@ -563,6 +632,47 @@ BatchReport RunBatch(const BatchManifest& manifest, const BatchOptions& options)
     outputs.Commit();
     report.scans = std::move(rows);
     return report;
+}
+
+}  // namespace
+
+double EstimateRunMemoryGib(const std::vector<std::string>& inputs) {
+    double points = 0.0;
+    for (const std::string& input : inputs) points += double(ProbePointCount(input));
+    return kEstimateMargin * (kBaseGib + kGibPerMillionPoints * points / 1e6);
+}
+
+BatchReport RunBatch(const BatchManifest& manifest, const BatchOptions& options) {
+    ValidateBatchOptions(options);
+    // A shared config that does not load fails the whole batch at once, not every scan.
+    LoadPipelineConfig(options.config_path, options.overrides);
+    const double budget =
+        options.memory_gib > 0.0 ? options.memory_gib : 0.8 * AvailableMemoryGib();
+    const auto wall_start = std::chrono::system_clock::now();
+    const BatchFolders folders = PrepareBatchFolders(options);
+    std::vector<Planned> plan = PlanScans(manifest, options, budget, folders.scans);
+
+    StopSignals signals;
+    BatchScheduler scheduler(manifest, options, budget, folders, std::move(plan));
+    scheduler.Run(signals);
+    if (signals.stopped()) {
+        // Stopped: the running scans go, with their staging; nothing half-written stays.
+        scheduler.StopRunningScans();
+        RemoveStaging(folders.staging_root);
+        BatchReport report;
+        report.interrupted = true;
+        for (const Planned& p : scheduler.plan()) report.scans.push_back(p.result);
+        return report;
+    }
+    RemoveStaging(folders.staging_root);
+    std::vector<BatchScanResult> rows;
+    std::vector<std::size_t> positions;
+    for (const Planned& p : scheduler.plan()) {
+        rows.push_back(p.result);
+        positions.push_back(p.position);
+    }
+    return WriteBatchSummaries(manifest.path, options.shard, folders.out, std::move(rows), positions,
+                               wall_start);
 }
 
 BatchReport CollectBatch(const std::string& output_dir) {
@@ -601,25 +711,14 @@ BatchReport CollectBatch(const std::string& output_dir) {
         for (const json& row : j["scans"]) rows.emplace_back(row.value("position", std::size_t(0)), RowFromJson(row));
     }
     std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-    BatchReport report;
+    std::vector<BatchScanResult> merged;
     std::vector<std::size_t> positions;
     for (auto& [position, row] : rows) {
         positions.push_back(position);
-        (row.status == "failed" ? report.failed : report.succeeded) += 1;
-        report.scans.push_back(row);
+        merged.push_back(std::move(row));
     }
-    const Summaries summaries = RenderSummaries(manifest, report.scans, positions,
-                                                BatchProvenance(std::chrono::system_clock::now()));
-    const fs::path out(output_dir);
-    report.summary_json = (out / "batch_summary.json").string();
-    report.summary_csv = (out / "batch_summary.csv").string();
-    report.summary_html = (out / "index.html").string();
-    OutputTransaction outputs;
-    outputs.StageText(report.summary_json, summaries.json);
-    outputs.StageText(report.summary_csv, summaries.csv);
-    outputs.StageText(report.summary_html, summaries.html);
-    outputs.Commit();
-    return report;
+    return WriteBatchSummaries(manifest, std::nullopt, output_dir, std::move(merged), positions,
+                               std::chrono::system_clock::now());
 }
 
 }  // namespace pipewall

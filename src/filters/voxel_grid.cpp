@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <sstream>
 #include <utility>
@@ -38,38 +39,52 @@ void VoxelGridParams::Validate() const {
     }
 }
 
-FilterResult VoxelDownsample(const PointCloud& cloud, const VoxelGridParams& params) {
-    const auto start = std::chrono::steady_clock::now();
-    params.Validate();
-    detail::CheckFilterInput(cloud, kWhere);
-    const std::size_t n = cloud.size();
+namespace {
 
-    // pcl::VoxelGrid multiplies by the float inverse leaf and floors in float; doing the same puts
-    // every point in the same voxel as PCL does, including points on voxel faces.
-    const float inverse_leaf = 1.0f / static_cast<float>(params.leaf_size);
-    std::vector<std::array<std::int64_t, 3>> cell(n);
+using Cell = std::array<std::int64_t, 3>;
+// A point index with its voxel's linear key.
+using KeyedPoint = std::pair<std::uint64_t, std::uint32_t>;
+
+// Stands for a cell coordinate beyond kMaxVoxelCoordinate.
+constexpr std::int64_t kOutOfRange = std::numeric_limits<std::int64_t>::min();
+
+// pcl::VoxelGrid multiplies by the float inverse leaf and floors in float; doing the same puts
+// every point in the same voxel as PCL does, including points on voxel faces.
+std::vector<Cell> VoxelOfEachPoint(const PointCloud& cloud, float inverse_leaf) {
+    const std::size_t n = cloud.size();
+    std::vector<Cell> cell(n);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             for (int a = 0; a < 3; ++a) {
                 const float c = std::floor(cloud.points[i][a] * inverse_leaf);
-                cell[i][a] = std::abs(c) < kMaxVoxelCoordinate ? static_cast<std::int64_t>(c)
-                                                               : std::numeric_limits<std::int64_t>::min();
+                cell[i][a] =
+                    std::abs(c) < kMaxVoxelCoordinate ? static_cast<std::int64_t>(c) : kOutOfRange;
             }
         }
     });
-    std::array<std::int64_t, 3> lo = cell[0], hi = cell[0];
+    return cell;
+}
+
+// The smallest box of voxels holding every point's: its lowest corner and its size in voxels
+// along x, y and z.
+struct VoxelBox {
+    Cell lo;
+    std::array<std::uint64_t, 3> dims;
+};
+
+// Throws InputError when a point is out of range or the box holds over 2^63 voxels.
+VoxelBox BoxAround(const std::vector<Cell>& cell, double leaf_size) {
+    Cell lo = cell[0], hi = cell[0];
     for (const auto& c : cell) {
         for (int a = 0; a < 3; ++a) {
-            if (c[a] == std::numeric_limits<std::int64_t>::min()) {
+            if (c[a] == kOutOfRange) {
                 throw InputError(std::string(kWhere) + ": a coordinate is over 4e18 voxels from " +
-                                 "the origin, got leaf_size " + detail::FormatNumber(params.leaf_size));
+                                 "the origin, got leaf_size " + detail::FormatNumber(leaf_size));
             }
             lo[a] = std::min(lo[a], c[a]);
             hi[a] = std::max(hi[a], c[a]);
         }
     }
-    // 64-bit linear keys, x fastest then y then z, as PCL's (32-bit) ones: sorting by key gives
-    // PCL's output order. The grid may hold up to 2^63 cells.
     const std::array<std::uint64_t, 3> dims{std::uint64_t(hi[0] - lo[0]) + 1,
                                             std::uint64_t(hi[1] - lo[1]) + 1,
                                             std::uint64_t(hi[2] - lo[2]) + 1};
@@ -77,13 +92,19 @@ FilterResult VoxelDownsample(const PointCloud& cloud, const VoxelGridParams& par
     if (cells > static_cast<long double>(std::numeric_limits<std::int64_t>::max())) {
         std::ostringstream msg;
         msg << kWhere << ": leaf_size too small for the cloud extent (grid of " << dims[0] << " x "
-            << dims[1] << " x " << dims[2] << " voxels exceeds 2^63), got leaf_size "
-            << params.leaf_size;
+            << dims[1] << " x " << dims[2] << " voxels exceeds 2^63), got leaf_size " << leaf_size;
         throw InputError(msg.str());
     }
+    return {lo, dims};
+}
 
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
+// 64-bit linear keys, x fastest then y then z, as PCL's (32-bit) ones: sorting by key gives
+// PCL's output order. The box may hold up to 2^63 cells.
+std::vector<KeyedPoint> KeyEachPoint(const std::vector<Cell>& cell, const VoxelBox& box) {
+    const Cell& lo = box.lo;
+    const std::array<std::uint64_t, 3>& dims = box.dims;
+    std::vector<KeyedPoint> keyed(cell.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cell.size()), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             const auto& c = cell[i];
             const std::uint64_t key =
@@ -92,21 +113,28 @@ FilterResult VoxelDownsample(const PointCloud& cloud, const VoxelGridParams& par
             keyed[i] = {key, static_cast<std::uint32_t>(i)};
         }
     });
-    cell = {};
-    // Ties broken by point index keep the in-voxel summation order, hence the output, deterministic.
-    tbb::parallel_sort(keyed.begin(), keyed.end());
+    return keyed;
+}
 
-    std::vector<std::size_t> first;  // start of each voxel's run in `keyed`, plus an end sentinel
-    for (std::size_t i = 0; i < n; ++i) {
+// Where each voxel's run starts in the sorted `keyed`, plus an end sentinel.
+std::vector<std::size_t> VoxelRuns(const std::vector<KeyedPoint>& keyed) {
+    std::vector<std::size_t> first;
+    for (std::size_t i = 0; i < keyed.size(); ++i) {
         if (i == 0 || keyed[i].first != keyed[i - 1].first) first.push_back(i);
     }
-    first.push_back(n);
-    const std::size_t voxels = first.size() - 1;
+    first.push_back(keyed.size());
+    return first;
+}
 
-    FilterResult result;
-    result.cloud.points.resize(voxels);
+// One point per voxel run: the centroid, summed in double in `keyed` order, and the
+// renormalised mean normal when the cloud has normals.
+PointCloud Centroids(const PointCloud& cloud, const std::vector<KeyedPoint>& keyed,
+                     const std::vector<std::size_t>& first) {
+    const std::size_t voxels = first.size() - 1;
+    PointCloud out;
+    out.points.resize(voxels);
     const bool normals = cloud.has_normals();
-    if (normals) result.cloud.normals.resize(voxels);
+    if (normals) out.normals.resize(voxels);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, voxels), [&](const auto& range) {
         for (std::size_t v = range.begin(); v != range.end(); ++v) {
             Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -115,16 +143,36 @@ FilterResult VoxelDownsample(const PointCloud& cloud, const VoxelGridParams& par
                 sum += cloud.points[keyed[k].second].cast<double>();
                 if (normals) normal_sum += cloud.normals[keyed[k].second].cast<double>();
             }
-            result.cloud.points[v] = (sum / double(first[v + 1] - first[v])).cast<float>();
+            out.points[v] = (sum / double(first[v + 1] - first[v])).cast<float>();
             if (normals) {
                 const double length = normal_sum.norm();
-                result.cloud.normals[v] = length > 0.0 ? Eigen::Vector3f((normal_sum / length).cast<float>())
-                                                       : Eigen::Vector3f::Zero();
+                out.normals[v] = length > 0.0 ? Eigen::Vector3f((normal_sum / length).cast<float>())
+                                              : Eigen::Vector3f::Zero();
             }
         }
     });
-    result.points_in = n;
-    result.points_out = voxels;
+    return out;
+}
+
+}  // namespace
+
+FilterResult VoxelDownsample(const PointCloud& cloud, const VoxelGridParams& params) {
+    const auto start = std::chrono::steady_clock::now();
+    params.Validate();
+    detail::CheckFilterInput(cloud, kWhere);
+
+    std::vector<Cell> cell = VoxelOfEachPoint(cloud, 1.0f / static_cast<float>(params.leaf_size));
+    std::vector<KeyedPoint> keyed = KeyEachPoint(cell, BoxAround(cell, params.leaf_size));
+    cell = {};
+    // Ties broken by point index keep the in-voxel summation order, hence the output,
+    // deterministic.
+    tbb::parallel_sort(keyed.begin(), keyed.end());
+    const std::vector<std::size_t> first = VoxelRuns(keyed);
+
+    FilterResult result;
+    result.cloud = Centroids(cloud, keyed, first);
+    result.points_in = cloud.size();
+    result.points_out = first.size() - 1;
     result.detail = "leaf_size=" + detail::FormatNumber(params.leaf_size) + " mm";
     result.seconds = detail::SecondsSince(start);
     return result;

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace pipewall::detail {
 namespace {
@@ -360,97 +361,140 @@ bool FindWalls(const FitSample& sample, TwoWallModel& model) {
     return true;
 }
 
-void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, bool fix_axis) {
-    using Vector8 = Eigen::Matrix<double, 8, 1>;
-    using Matrix8 = Eigen::Matrix<double, 8, 8>;
-    // Fixed chunks summed in order: the same result whatever the thread count.
-    constexpr std::size_t kChunk = 8192;
-    const std::size_t chunks = (sample.points.size() + kChunk - 1) / kChunk;
-    struct Part {
-        Matrix8 normal;
-        Vector8 gradient;
-        std::array<std::vector<double>, 2> abs_residuals;
-    };
-    std::vector<Part> parts(chunks);
+namespace {
+
+using Vector8 = Eigen::Matrix<double, 8, 1>;
+using Matrix8 = Eigen::Matrix<double, 8, 8>;
+
+// Fixed chunks summed in order: the same result whatever the thread count.
+constexpr std::size_t kRefineChunk = 8192;
+
+// The Huber-weighted Gauss-Newton normal equations of RefineModel over some points, in the
+// unknowns (centre along u, v; tilt toward u, v; inner and outer radius; c2; s2), with each
+// wall's absolute residuals for its new spread. Only the lower triangle of `normal` is summed.
+struct NormalEquations {
+    Matrix8 normal = Matrix8::Zero();
+    Vector8 gradient = Vector8::Zero();
     std::array<std::vector<double>, 2> abs_residuals;
-    for (int it = 0; it < iterations; ++it) {
-        tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
-            Part& part = parts[c];
-            part.normal.setZero();
-            part.gradient.setZero();
-            part.abs_residuals[0].clear();
-            part.abs_residuals[1].clear();
-            const std::size_t end = std::min(sample.points.size(), (c + 1) * kChunk);
-            for (std::size_t i = c * kChunk; i < end; ++i) {
-                const PointFit f = MeasurePoint(model, sample.points[i], sample.walls[i]);
-                if (!f.in_gate) continue;
-                const double sigma =
-                    model.sigma[f.wall] > 0.0 ? model.sigma[f.wall] : model.Gate() / 3;
-                const double huber = 1.5 * sigma;
-                const double e = f.residual;
-                const double weight = std::abs(e) <= huber ? 1.0 : huber / std::abs(e);
-                part.abs_residuals[f.wall].push_back(std::abs(e));
-                const double eu = f.cos_theta, ev = f.sin_theta;  // e_r·u, e_r·v
-                const double cos2 = eu * eu - ev * ev, sin2 = 2.0 * eu * ev;
-                const double shape = 1.0 + model.c2 * cos2 + model.s2 * sin2;
-                Vector8 row;
-                row << -eu, -ev, -f.axial * eu, -f.axial * ev, 0.0, 0.0,
-                    -model.radius[f.wall] * cos2, -model.radius[f.wall] * sin2;
-                row[4 + f.wall] = -shape;
-                part.normal.selfadjointView<Eigen::Lower>().rankUpdate(row, weight);
-                part.gradient += weight * e * row;
-            }
-        });
-        Matrix8 normal = Matrix8::Zero();
-        Vector8 gradient = Vector8::Zero();
+
+    // Keeps the residual buffers' capacity for the next iteration.
+    void Clear() {
+        normal.setZero();
+        gradient.setZero();
         abs_residuals[0].clear();
         abs_residuals[1].clear();
-        for (const Part& part : parts) {
-            normal += part.normal;
-            gradient += part.gradient;
-            for (int w = 0; w < 2; ++w) {
-                abs_residuals[w].insert(abs_residuals[w].end(), part.abs_residuals[w].begin(),
-                                        part.abs_residuals[w].end());
-            }
+    }
+
+    void Add(const TwoWallModel& model, const Eigen::Vector3d& p, int known_wall) {
+        const PointFit f = MeasurePoint(model, p, known_wall);
+        if (!f.in_gate) return;
+        const double sigma = model.sigma[f.wall] > 0.0 ? model.sigma[f.wall] : model.Gate() / 3;
+        const double huber = 1.5 * sigma;
+        const double e = f.residual;
+        const double weight = std::abs(e) <= huber ? 1.0 : huber / std::abs(e);
+        abs_residuals[f.wall].push_back(std::abs(e));
+        const double eu = f.cos_theta, ev = f.sin_theta;  // e_r·u, e_r·v
+        const double cos2 = eu * eu - ev * ev, sin2 = 2.0 * eu * ev;
+        const double shape = 1.0 + model.c2 * cos2 + model.s2 * sin2;
+        Vector8 row;
+        row << -eu, -ev, -f.axial * eu, -f.axial * ev, 0.0, 0.0, -model.radius[f.wall] * cos2,
+            -model.radius[f.wall] * sin2;
+        row[4 + f.wall] = -shape;
+        normal.selfadjointView<Eigen::Lower>().rankUpdate(row, weight);
+        gradient += weight * e * row;
+    }
+};
+
+// Refills parts[c] with chunk c of the sample's points.
+void AccumulateChunks(const FitSample& sample, const TwoWallModel& model,
+                      std::vector<NormalEquations>& parts) {
+    tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
+        NormalEquations& part = parts[c];
+        part.Clear();
+        const std::size_t end = std::min(sample.points.size(), (c + 1) * kRefineChunk);
+        for (std::size_t i = c * kRefineChunk; i < end; ++i) {
+            part.Add(model, sample.points[i], sample.walls[i]);
         }
-        normal = normal.selfadjointView<Eigen::Lower>();
-        const double scale = std::max(1e-300, normal.trace() / 8.0);
+    });
+}
+
+NormalEquations SumInOrder(const std::vector<NormalEquations>& parts) {
+    NormalEquations total;
+    for (const NormalEquations& part : parts) {
+        total.normal += part.normal;
+        total.gradient += part.gradient;
         for (int w = 0; w < 2; ++w) {
-            if (abs_residuals[w].empty()) normal(4 + w, 4 + w) += scale;  // keep its radius
+            total.abs_residuals[w].insert(total.abs_residuals[w].end(),
+                                          part.abs_residuals[w].begin(),
+                                          part.abs_residuals[w].end());
         }
-        if (fix_axis) {
-            for (int k = 0; k < 4; ++k) {
-                normal.row(k).setZero();
-                normal.col(k).setZero();
-                normal(k, k) = scale;
-                gradient[k] = 0.0;
-            }
+    }
+    return total;
+}
+
+// The Gauss-Newton step of the summed equations; not finite when they are singular.
+Vector8 SolveStep(const NormalEquations& system, bool fix_axis) {
+    Matrix8 normal = system.normal.selfadjointView<Eigen::Lower>();
+    Vector8 gradient = system.gradient;
+    const double scale = std::max(1e-300, normal.trace() / 8.0);
+    for (int w = 0; w < 2; ++w) {
+        if (system.abs_residuals[w].empty()) normal(4 + w, 4 + w) += scale;  // keep its radius
+    }
+    if (fix_axis) {
+        for (int k = 0; k < 4; ++k) {
+            normal.row(k).setZero();
+            normal.col(k).setZero();
+            normal(k, k) = scale;
+            gradient[k] = 0.0;
         }
-        normal.diagonal().array() += 1e-12 * scale;
-        Vector8 step = -normal.ldlt().solve(gradient);
-        if (!step.allFinite()) break;
-        // The search put the axis within a fraction of a degree: a longer step is the weakly
-        // determined tilt of a short ring running away, so the step is shortened to a trust region.
-        const double outer = std::abs(model.radius[1]);
-        const double reach = std::max({std::hypot(step[2], step[3]) / kMaxTiltStep,
-                                       std::hypot(step[0], step[1]) / (kMaxShiftStep * outer),
-                                       std::abs(step[4]) / (kMaxShiftStep * outer),
-                                       std::abs(step[5]) / (kMaxShiftStep * outer), 1.0});
-        step /= reach;
-        model.point += step[0] * model.u + step[1] * model.v;
-        model.SetDirection(model.direction + step[2] * model.u + step[3] * model.v);
-        model.point -= model.point.dot(model.direction) * model.direction;
-        model.radius[0] += step[4];
-        model.radius[1] += step[5];
-        model.c2 += step[6];
-        model.s2 += step[7];
-        for (int w = 0; w < 2; ++w) {
-            // Floored: exact mesh vertices have no noise, only float32 rounding.
-            if (!abs_residuals[w].empty()) {
-                model.sigma[w] = std::max(kMadToSigma * Median(abs_residuals[w]),
-                                          kMinSigma * std::abs(model.radius[1]));
-            }
+    }
+    normal.diagonal().array() += 1e-12 * scale;
+    return -normal.ldlt().solve(gradient);
+}
+
+// The search put the axis within a fraction of a degree: a longer step is the weakly determined
+// tilt of a short ring running away, so the step is shortened to a trust region.
+Vector8 WithinTrustRegion(const Vector8& step, double outer) {
+    const double reach = std::max({std::hypot(step[2], step[3]) / kMaxTiltStep,
+                                   std::hypot(step[0], step[1]) / (kMaxShiftStep * outer),
+                                   std::abs(step[4]) / (kMaxShiftStep * outer),
+                                   std::abs(step[5]) / (kMaxShiftStep * outer), 1.0});
+    return step / reach;
+}
+
+void ApplyStep(const Vector8& step, TwoWallModel& model) {
+    model.point += step[0] * model.u + step[1] * model.v;
+    model.SetDirection(model.direction + step[2] * model.u + step[3] * model.v);
+    model.point -= model.point.dot(model.direction) * model.direction;
+    model.radius[0] += step[4];
+    model.radius[1] += step[5];
+    model.c2 += step[6];
+    model.s2 += step[7];
+}
+
+// Each wall's sigma from the MAD of its residuals (reordered); a wall with none keeps its own.
+void UpdateSpreads(std::array<std::vector<double>, 2>& abs_residuals, TwoWallModel& model) {
+    for (int w = 0; w < 2; ++w) {
+        // Floored: exact mesh vertices have no noise, only float32 rounding.
+        if (!abs_residuals[w].empty()) {
+            model.sigma[w] = std::max(kMadToSigma * Median(abs_residuals[w]),
+                                      kMinSigma * std::abs(model.radius[1]));
         }
+    }
+}
+
+}  // namespace
+
+void RefineModel(const FitSample& sample, TwoWallModel& model, int iterations, bool fix_axis) {
+    std::vector<NormalEquations> parts((sample.points.size() + kRefineChunk - 1) / kRefineChunk);
+    for (int it = 0; it < iterations; ++it) {
+        AccumulateChunks(sample, model, parts);
+        NormalEquations total = SumInOrder(parts);
+        const Vector8 full_step = SolveStep(total, fix_axis);
+        if (!full_step.allFinite()) break;
+        const Vector8 step = WithinTrustRegion(full_step, std::abs(model.radius[1]));
+        ApplyStep(step, model);
+        UpdateSpreads(total.abs_residuals, model);
         const double moved = std::hypot(step[0], step[1]) +
                              std::abs(model.radius[1]) * std::hypot(step[2], step[3]);
         if (moved < 1e-9 * std::abs(model.radius[1])) break;
@@ -573,7 +617,7 @@ void TurnBasis(TwoWallModel& model, double angle) {
 
 namespace {
 
-// One chunk's share of Diagnose's pass.
+// One chunk's share of Diagnose's pass, and then their sum.
 struct DiagnosisPart {
     std::size_t points = 0, in_gate = 0;
     std::array<std::size_t, 2> wall_points{0, 0};
@@ -602,11 +646,31 @@ struct DiagnosisPart {
             hi = std::max(hi, f.axial);
         }
     }
+
+    // This part's sector_axial must already hold kEndSectors sectors for both walls.
+    void Absorb(const DiagnosisPart& part) {
+        points += part.points;
+        in_gate += part.in_gate;
+        sum_squares += part.sum_squares;
+        lo = std::min(lo, part.lo);
+        hi = std::max(hi, part.hi);
+        for (int w = 0; w < 2; ++w) {
+            wall_points[w] += part.wall_points[w];
+            for (int k = 0; k < kSectors; ++k) sectors[w][k] += part.sectors[w][k];
+            if (part.sector_axial[w].empty()) continue;
+            for (int k = 0; k < kEndSectors; ++k) {
+                std::vector<float>& into = sector_axial[w][k];
+                into.insert(into.end(), part.sector_axial[w][k].begin(),
+                            part.sector_axial[w][k].end());
+            }
+        }
+    }
 };
 
-}  // namespace
-
-FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallModel& model) {
+// Up to kDiagnosisPoints of the sources' points, taken evenly and measured in parallel chunks;
+// one part per chunk, in source and point order.
+std::vector<DiagnosisPart> MeasureInChunks(const std::vector<FitSource>& sources,
+                                           const TwoWallModel& model) {
     constexpr std::size_t kChunk = 1 << 16;
     struct Chunk {
         const FitSource* source;
@@ -620,7 +684,8 @@ FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallMode
             chunks.push_back({&s, b, std::min(s.points->size(), b + kChunk)});
         }
     }
-    const std::size_t stride = std::max<std::size_t>(1, (total + kDiagnosisPoints - 1) / kDiagnosisPoints);
+    const std::size_t stride =
+        std::max<std::size_t>(1, (total + kDiagnosisPoints - 1) / kDiagnosisPoints);
     std::vector<DiagnosisPart> parts(chunks.size());
     tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t c) {
         const Chunk& chunk = chunks[c];
@@ -629,69 +694,99 @@ FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallMode
                              chunk.source->wall);
         }
     });
-    // Merged in chunk order, so the result does not depend on the threads.
-    FitDiagnostics d;
-    std::array<std::array<std::size_t, kSectors>, 2> sectors{};
-    std::array<std::vector<std::vector<float>>, 2> sector_axial;
-    sector_axial[0].resize(kEndSectors);
-    sector_axial[1].resize(kEndSectors);
-    double sum_squares = 0.0;
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    return parts;
+}
+
+// Merged in chunk order, so the result does not depend on the threads. Each part is released
+// once it is merged.
+DiagnosisPart MergeInOrder(std::vector<DiagnosisPart> parts) {
+    DiagnosisPart total;
+    total.sector_axial[0].resize(kEndSectors);
+    total.sector_axial[1].resize(kEndSectors);
     for (DiagnosisPart& part : parts) {
-        d.points += part.points;
-        d.in_gate += part.in_gate;
-        sum_squares += part.sum_squares;
-        lo = std::min(lo, part.lo);
-        hi = std::max(hi, part.hi);
-        for (int w = 0; w < 2; ++w) {
-            d.wall_points[w] += part.wall_points[w];
-            for (int k = 0; k < kSectors; ++k) sectors[w][k] += part.sectors[w][k];
-            if (part.sector_axial[w].empty()) continue;
-            for (int k = 0; k < kEndSectors; ++k) {
-                std::vector<float>& into = sector_axial[w][k];
-                into.insert(into.end(), part.sector_axial[w][k].begin(),
-                            part.sector_axial[w][k].end());
-            }
-        }
+        total.Absorb(part);
         part = DiagnosisPart{};
     }
+    return total;
+}
+
+double AngularCoverage(const std::array<std::size_t, kSectors>& sectors, std::size_t wall_points) {
+    // A sector counts when it holds a fair share of the wall's points, not a stray few.
+    const double needed = std::max(3.0, 0.02 * double(wall_points) / kSectors);
+    int covered = 0;
+    for (std::size_t c : sectors) covered += double(c) >= needed;
+    return double(covered) / kSectors;
+}
+
+struct AxialEdges {
+    double start = 0.0;
+    double end = 0.0;
+};
+
+// Both walls' axial extent; zero when no point was tight on a wall.
+AxialEdges WallsExtent(const DiagnosisPart& total, bool meshes, double min_run) {
+    // A mesh's vertices lie on rows, not at a density: its extent is theirs.
+    if (meshes) return {total.lo, total.hi};
     std::vector<float> axial;
-    for (int w = 0; w < 2; ++w)
-        for (const std::vector<float>& a : sector_axial[w]) axial.insert(axial.end(), a.begin(), a.end());
     for (int w = 0; w < 2; ++w) {
-        // A sector counts when it holds a fair share of the wall's points, not a stray few.
-        const double needed = std::max(3.0, 0.02 * double(d.wall_points[w]) / kSectors);
-        int covered = 0;
-        for (std::size_t c : sectors[w]) covered += double(c) >= needed;
-        d.angular_coverage[w] = double(covered) / kSectors;
+        for (const std::vector<float>& a : total.sector_axial[w]) {
+            axial.insert(axial.end(), a.begin(), a.end());
+        }
     }
-    d.residual_rms = d.in_gate > 0 ? std::sqrt(sum_squares / double(d.in_gate)) : 0.0;
+    if (axial.empty()) return {};
+    return {DensityEdge(axial, total.lo, total.hi, true, min_run),
+            DensityEdge(axial, total.lo, total.hi, false, min_run)};
+}
+
+// One wall's edges per end sector (NaN where a sector is too sparse, and for meshes), each then
+// pulled to its end's plane.
+struct SectorEdges {
+    std::vector<double> start, end;
+};
+
+SectorEdges WallSectorEdges(const std::vector<std::vector<float>>& sector_axial, bool meshes,
+                            double min_run, double slack) {
+    // Below this a sector's density edge is noise.
+    constexpr std::size_t kSectorPoints = 500;
+    SectorEdges edges;
+    edges.start.assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
+    edges.end.assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
+    tbb::parallel_for(0, kEndSectors, [&](int k) {
+        const std::vector<float>& a = sector_axial[k];
+        if (meshes || a.size() < kSectorPoints) return;
+        const auto [min, max] = std::minmax_element(a.begin(), a.end());
+        edges.start[k] = DensityEdge(a, *min, *max, true, min_run);
+        edges.end[k] = DensityEdge(a, *min, *max, false, min_run);
+    });
+    FitEndPlane(edges.start, slack);
+    FitEndPlane(edges.end, slack);
+    return edges;
+}
+
+}  // namespace
+
+FitDiagnostics Diagnose(const std::vector<FitSource>& sources, const TwoWallModel& model) {
+    const DiagnosisPart total = MergeInOrder(MeasureInChunks(sources, model));
+    FitDiagnostics d;
+    d.points = total.points;
+    d.in_gate = total.in_gate;
+    d.wall_points = total.wall_points;
+    for (int w = 0; w < 2; ++w) {
+        d.angular_coverage[w] = AngularCoverage(total.sectors[w], d.wall_points[w]);
+    }
+    d.residual_rms = d.in_gate > 0 ? std::sqrt(total.sum_squares / double(d.in_gate)) : 0.0;
     // Debris is not this long along the axis; a stretch of wall beyond a hole is.
     const double min_run = kMinWallRun * model.radius[1];
     const bool meshes = std::all_of(sources.begin(), sources.end(),
                                     [](const FitSource& s) { return s.mesh; });
-    if (meshes) {
-        // A mesh's vertices lie on rows, not at a density: its extent is theirs.
-        d.axial_start = lo;
-        d.axial_end = hi;
-    } else if (!axial.empty()) {
-        d.axial_start = DensityEdge(axial, lo, hi, true, min_run);
-        d.axial_end = DensityEdge(axial, lo, hi, false, min_run);
-    }
-    // Below this a sector's density edge is noise.
-    constexpr std::size_t kSectorPoints = 500;
+    const AxialEdges extent = WallsExtent(total, meshes, min_run);
+    d.axial_start = extent.start;
+    d.axial_end = extent.end;
     for (int w = 0; w < 2; ++w) {
-        d.sector_start[w].assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
-        d.sector_end[w].assign(kEndSectors, std::numeric_limits<double>::quiet_NaN());
-        tbb::parallel_for(0, kEndSectors, [&](int k) {
-            const std::vector<float>& a = sector_axial[w][k];
-            if (meshes || a.size() < kSectorPoints) return;
-            const auto [min, max] = std::minmax_element(a.begin(), a.end());
-            d.sector_start[w][k] = DensityEdge(a, *min, *max, true, min_run);
-            d.sector_end[w][k] = DensityEdge(a, *min, *max, false, min_run);
-        });
-        FitEndPlane(d.sector_start[w], kEndSlack * model.radius[1]);
-        FitEndPlane(d.sector_end[w], kEndSlack * model.radius[1]);
+        SectorEdges edges =
+            WallSectorEdges(total.sector_axial[w], meshes, min_run, kEndSlack * model.radius[1]);
+        d.sector_start[w] = std::move(edges.start);
+        d.sector_end[w] = std::move(edges.end);
     }
     return d;
 }

@@ -141,11 +141,16 @@ Eigen::Matrix3d PipeAxes(const Eigen::Vector3d& axis, const Eigen::Vector3d& the
     return rows;
 }
 
+std::size_t TotalPoints(const std::vector<FrameInput>& inputs) {
+    std::size_t total = 0;
+    for (const FrameInput& in : inputs) total += in.points->size();
+    return total;
+}
+
 Eigen::Vector3d CentreOf(const std::vector<FrameInput>& inputs, std::size_t target) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     std::size_t count = 0;
-    std::size_t total = 0;
-    for (const FrameInput& in : inputs) total += in.points->size();
+    const std::size_t total = TotalPoints(inputs);
     const std::size_t stride = std::max<std::size_t>(1, total / target);
     for (const FrameInput& in : inputs) {
         for (std::size_t i = 0; i < in.points->size(); i += stride) {
@@ -201,6 +206,209 @@ void CheckStraight(const detail::FitDiagnostics& diag, const FrameParams& params
     }
 }
 
+std::vector<detail::FitSource> WorkingSources(const std::vector<FrameInput>& inputs,
+                                              const Eigen::Vector3d& centre) {
+    std::vector<detail::FitSource> sources;
+    for (const FrameInput& in : inputs) {
+        detail::FitSource s;
+        s.points = in.points;
+        s.shift = in.origin - centre;
+        s.wall = in.wall == Wall::kInner ? 0 : in.wall == Wall::kOuter ? 1 : -1;
+        s.mesh = in.mesh;
+        sources.push_back(s);
+    }
+    return sources;
+}
+
+// The axis the walls are looked for around, in working coordinates: the searched one (kAuto),
+// else the given frame's x axis (`rigid`: input → pipe frame).
+detail::TwoWallModel StartingModel(const detail::FitSample& sample, FrameMode mode,
+                                   const Eigen::Matrix4d& rigid, const Eigen::Vector3d& centre) {
+    if (mode == FrameMode::kAuto) return detail::SearchAxis(sample);
+    detail::TwoWallModel model;
+    const Eigen::Matrix3d r = rigid.topLeftCorner<3, 3>();
+    const Eigen::Vector3d pipe_origin = -r.transpose() * rigid.topRightCorner<3, 1>();
+    model.u = r.transpose() * Eigen::Vector3d::UnitY();
+    model.SetDirection(r.transpose() * Eigen::Vector3d::UnitX());
+    model.point = pipe_origin - centre;
+    model.point -= model.point.dot(model.direction) * model.direction;
+    model.radius = {0.0, 0.0};
+    return model;
+}
+
+void CheckWallsFound(bool walls_found, bool fixed_axis, bool two_files, const UnitsParams& units,
+                     const detail::TwoWallModel& model) {
+    if (walls_found) return;
+    if (fixed_axis) {
+        // A given frame needs no fit; only auto units need the radii.
+        if (!units.units) {
+            throw InputError(
+                "input.units: the walls could not be measured around the given "
+                "frame's x axis, so their units are unknown; set --set "
+                "input.units=mm|cm|m|in");
+        }
+    } else if (two_files) {
+        throw InputError("the first file's wall (median radius " + Num(model.radius[0]) +
+                         ") is not inside the second's (" + Num(model.radius[1]) +
+                         "): give the bore first, then the outside");
+    } else {
+        NotAPipe(
+            "its radial profile around the best-fitting axis shows one surface, not the two "
+            "walls of a pipe (a single wall, a solid or a sphere); pipewall needs the bore and "
+            "the outside, in one cloud or as two files (bore first)");
+    }
+}
+
+// Every stride-th point of `sample`, the stride taken so that about `target` points remain.
+detail::FitSample Thinned(const detail::FitSample& sample, std::size_t target) {
+    detail::FitSample s;
+    const std::size_t stride = std::max<std::size_t>(1, sample.points.size() / target);
+    for (std::size_t i = 0; i < sample.points.size(); i += stride) {
+        s.points.push_back(sample.points[i]);
+        s.walls.push_back(sample.walls[i]);
+    }
+    return s;
+}
+
+// The fitted axis signed as the pipe's +x: not against `x_direction`, or, when that is zero,
+// with its largest component positive.
+Eigen::Vector3d SignedAxis(const Eigen::Vector3d& fitted, const Eigen::Vector3d& x_direction) {
+    Eigen::Vector3d direction = fitted;
+    if (x_direction.isZero()) {
+        Eigen::Index largest = 0;
+        direction.cwiseAbs().maxCoeff(&largest);
+        if (direction[largest] < 0.0) direction = -direction;
+    } else {
+        const double along = direction.dot(x_direction.normalized());
+        if (std::abs(along) < 1e-6) {
+            throw ConfigError("frame.x_direction: is perpendicular to the fitted pipe axis (" +
+                              Num(direction.x()) + ", " + Num(direction.y()) + ", " +
+                              Num(direction.z()) + "), so it gives the axis no sign");
+        }
+        if (along < 0.0) direction = -direction;
+    }
+    return direction;
+}
+
+// The two-wall model in working coordinates, centred near the scan (double sums stay exact at
+// survey offsets), and its diagnostics over the scan's points.
+struct WorkingFit {
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    detail::FitSample sample;
+    detail::TwoWallModel model;
+    bool walls_found = false;
+    // The pipe frame's axes (rows) in input coordinates; the model measures θ from their y.
+    Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+    detail::FitDiagnostics diag;
+};
+
+// `rigid`: the given transform from input into the pipe frame (identity for kAuto).
+WorkingFit FitWorkingModel(const std::vector<FrameInput>& inputs, const FrameParams& params,
+                           const UnitsParams& units, const Eigen::Matrix4d& rigid, bool two_files) {
+    WorkingFit fit;
+    fit.centre = CentreOf(inputs, 100000);
+    const std::vector<detail::FitSource> sources = WorkingSources(inputs, fit.centre);
+    fit.sample = detail::TakeSample(sources, std::size_t(params.sample_points));
+    fit.model = StartingModel(fit.sample, params.mode, rigid, fit.centre);
+    const bool fixed_axis = params.mode != FrameMode::kAuto;
+    fit.walls_found = detail::FindWalls(fit.sample, fit.model);
+    CheckWallsFound(fit.walls_found, fixed_axis, two_files, units, fit.model);
+    if (fit.walls_found) {
+        detail::RefineModel(Thinned(fit.sample, kFirstRefinementPoints), fit.model, 15, fixed_axis);
+        detail::RefineModel(fit.sample, fit.model, 2, fixed_axis);
+    }
+
+    fit.axes = rigid.topLeftCorner<3, 3>();
+    if (params.mode == FrameMode::kAuto) {
+        const Eigen::Vector3d direction = SignedAxis(fit.model.direction, params.x_direction);
+        if (direction.dot(fit.model.direction) < 0.0) {
+            fit.model.SetDirection(direction);
+            fit.model.s2 = -fit.model.s2;  // v flipped with the axis, so θ did too
+        }
+        fit.axes = PipeAxes(direction, params.theta_zero);
+    }
+    if (fit.walls_found) {
+        const Eigen::Vector3d y = fit.axes.row(1).transpose();
+        detail::TurnBasis(fit.model, std::atan2(y.dot(fit.model.v), y.dot(fit.model.u)));
+    }
+    fit.diag = fit.walls_found ? detail::Diagnose(sources, fit.model) : detail::FitDiagnostics{};
+    return fit;
+}
+
+// Working coordinates of the pipe frame's origin on the model's axis.
+Eigen::Vector3d WorkingOrigin(const WorkingFit& fit, AxialOrigin x_origin) {
+    const detail::TwoWallModel& model = fit.model;
+    const Eigen::Vector3d& d = model.direction;
+    return x_origin == AxialOrigin::kScanStart
+               ? Eigen::Vector3d(model.point + fit.diag.axial_start * d)
+               : Eigen::Vector3d(model.point + (-fit.centre - model.point).dot(d) * d);
+}
+
+// `origin` and `origin_work`: the pipe frame's origin in input and in working coordinates.
+CylinderFit DescribeFit(const WorkingFit& work, const Eigen::Vector3d& origin,
+                        const Eigen::Vector3d& origin_work, double bend, std::size_t points) {
+    const detail::TwoWallModel& model = work.model;
+    const detail::FitDiagnostics& diag = work.diag;
+    CylinderFit fit;
+    fit.axis_point = origin;
+    fit.axis_direction = model.direction;
+    fit.inner_radius = model.radius[0];
+    fit.outer_radius = model.radius[1];
+    fit.ovality = std::hypot(model.c2, model.s2);
+    fit.residual_sigma = std::max(model.sigma[0], model.sigma[1]);
+    fit.residual_rms = diag.residual_rms;
+    fit.inlier_fraction = double(diag.in_gate) / double(std::max<std::size_t>(1, diag.points));
+    fit.angular_coverage = std::min(diag.angular_coverage[0], diag.angular_coverage[1]);
+    fit.bend = bend;
+    const double shift = (origin_work - model.point).dot(model.direction);
+    fit.axial_start = diag.axial_start - shift;
+    fit.axial_end = diag.axial_end - shift;
+    fit.points = points;
+    return fit;
+}
+
+// How far apart the axes fitted to each wall alone are: the angle, degrees, and the distance at
+// the middle of the scan, mm.
+struct WallAxesGap {
+    double angle_deg;
+    double offset;
+};
+
+// Each wall alone: two scans registered imperfectly show two axes.
+WallAxesGap CompareWallAxes(const WorkingFit& work, double mm) {
+    const detail::TwoWallModel& model = work.model;
+    std::array<detail::TwoWallModel, 2> alone{model, model};
+    for (int w = 0; w < 2; ++w) detail::RefineModel(Restricted(work.sample, w), alone[w], 6, false);
+    WallAxesGap gap;
+    gap.angle_deg =
+        std::acos(std::min(1.0, std::abs(alone[0].direction.dot(alone[1].direction)))) * kRadToDeg;
+    const Eigen::Vector3d& d = model.direction;
+    const Eigen::Vector3d mid =
+        model.point + 0.5 * (work.diag.axial_start + work.diag.axial_end) * d;
+    const auto foot = [&](const detail::TwoWallModel& m) {
+        return Eigen::Vector3d(m.point + (mid - m.point).dot(m.direction) * m.direction);
+    };
+    gap.offset = (foot(alone[0]) - foot(alone[1])).norm() * mm;
+    return gap;
+}
+
+// The walls' ends in the pipe frame whose origin is `origin` (input coordinates).
+WallEnds EndsInPipeFrame(const WorkingFit& work, const Eigen::Vector3d& origin, double mm) {
+    const detail::TwoWallModel& model = work.model;
+    // Axial positions along the model's axis become pipe-frame x.
+    const double shift = (model.point + work.centre - origin).dot(model.direction);
+    WallEnds ends;
+    ends.sectors = detail::kEndSectors;
+    for (int w = 0; w < 2; ++w) {
+        ends.radius[w] = model.radius[w] * mm;
+        for (int k = 0; k < detail::kEndSectors; ++k) {
+            ends.start[w].push_back((work.diag.sector_start[w][k] + shift) * mm);
+            ends.end[w].push_back((work.diag.sector_end[w][k] + shift) * mm);
+        }
+    }
+    return ends;
+}
+
 }  // namespace
 
 void FrameParams::Validate() const {
@@ -245,107 +453,21 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
                        const UnitsParams& units) {
     params.Validate();
     units.Validate();
-    std::size_t total = 0;
-    for (const FrameInput& in : inputs) total += in.points->size();
+    const std::size_t total = TotalPoints(inputs);
     const bool two_files = inputs.size() == 2;
     if (total < kMinFitPoints) {
         NotAPipe("only " + std::to_string(total) + " points; at least " +
                  std::to_string(kMinFitPoints) + " are needed to find its axis");
     }
-    // Working coordinates centred near the scan: double sums stay exact at survey offsets.
-    const Eigen::Vector3d centre = CentreOf(inputs, 100000);
-    std::vector<detail::FitSource> sources;
-    for (const FrameInput& in : inputs) {
-        detail::FitSource s;
-        s.points = in.points;
-        s.shift = in.origin - centre;
-        s.wall = in.wall == Wall::kInner ? 0 : in.wall == Wall::kOuter ? 1 : -1;
-        s.mesh = in.mesh;
-        sources.push_back(s);
-    }
-    const detail::FitSample sample = detail::TakeSample(sources, std::size_t(params.sample_points));
+    Eigen::Matrix4d rigid = Eigen::Matrix4d::Identity();  // input → pipe frame, input units
+    if (params.mode == FrameMode::kMatrix) rigid = params.matrix;
+    const WorkingFit work = FitWorkingModel(inputs, params, units, rigid, two_files);
+    const detail::TwoWallModel& model = work.model;
+    const Eigen::Matrix3d& axes = work.axes;
+    if (params.mode == FrameMode::kAuto) CheckRoundAndWhole(model, work.diag, two_files, params);
 
     PipeFrame frame;
     frame.mode = params.mode;
-    detail::TwoWallModel model;
-    Eigen::Matrix4d rigid = Eigen::Matrix4d::Identity();  // input → pipe frame, input units
-    if (params.mode == FrameMode::kAuto) {
-        model = detail::SearchAxis(sample);
-    } else {
-        if (params.mode == FrameMode::kMatrix) rigid = params.matrix;
-        // The given frame's x axis, in working coordinates.
-        const Eigen::Matrix3d r = rigid.topLeftCorner<3, 3>();
-        const Eigen::Vector3d pipe_origin = -r.transpose() * rigid.topRightCorner<3, 1>();
-        model.u = r.transpose() * Eigen::Vector3d::UnitY();
-        model.SetDirection(r.transpose() * Eigen::Vector3d::UnitX());
-        model.point = pipe_origin - centre;
-        model.point -= model.point.dot(model.direction) * model.direction;
-        model.radius = {0.0, 0.0};
-    }
-    const bool fixed_axis = params.mode != FrameMode::kAuto;
-    const bool walls_found = detail::FindWalls(sample, model);
-    if (fixed_axis && !walls_found) {
-        // A given frame needs no fit; only auto units need the radii.
-        if (!units.units) {
-            throw InputError("input.units: the walls could not be measured around the given "
-                             "frame's x axis, so their units are unknown; set --set "
-                             "input.units=mm|cm|m|in");
-        }
-    } else if (two_files && !walls_found) {
-        throw InputError("the first file's wall (median radius " + Num(model.radius[0]) +
-                         ") is not inside the second's (" + Num(model.radius[1]) +
-                         "): give the bore first, then the outside");
-    } else if (!walls_found) {
-        NotAPipe("its radial profile around the best-fitting axis shows one surface, not the two "
-                 "walls of a pipe (a single wall, a solid or a sphere); pipewall needs the bore and "
-                 "the outside, in one cloud or as two files (bore first)");
-    }
-    if (walls_found) {
-        const detail::FitSample first = [&] {
-            detail::FitSample s;
-            const std::size_t stride =
-                std::max<std::size_t>(1, sample.points.size() / kFirstRefinementPoints);
-            for (std::size_t i = 0; i < sample.points.size(); i += stride) {
-                s.points.push_back(sample.points[i]);
-                s.walls.push_back(sample.walls[i]);
-            }
-            return s;
-        }();
-        detail::RefineModel(first, model, 15, fixed_axis);
-        detail::RefineModel(sample, model, 2, fixed_axis);
-    }
-
-    // The pipe frame's axes in input coordinates; the model is turned to measure θ from its y.
-    Eigen::Matrix3d axes = rigid.topLeftCorner<3, 3>();
-    if (params.mode == FrameMode::kAuto) {
-        Eigen::Vector3d direction = model.direction;
-        if (params.x_direction.isZero()) {
-            Eigen::Index largest = 0;
-            direction.cwiseAbs().maxCoeff(&largest);
-            if (direction[largest] < 0.0) direction = -direction;
-        } else {
-            const double along = direction.dot(params.x_direction.normalized());
-            if (std::abs(along) < 1e-6) {
-                throw ConfigError("frame.x_direction: is perpendicular to the fitted pipe axis (" +
-                                  Num(direction.x()) + ", " + Num(direction.y()) + ", " +
-                                  Num(direction.z()) + "), so it gives the axis no sign");
-            }
-            if (along < 0.0) direction = -direction;
-        }
-        if (direction.dot(model.direction) < 0.0) {
-            model.SetDirection(direction);
-            model.s2 = -model.s2;  // v flipped with the axis, so θ did too
-        }
-        axes = PipeAxes(direction, params.theta_zero);
-    }
-    if (walls_found) {
-        const Eigen::Vector3d y = axes.row(1).transpose();
-        detail::TurnBasis(model, std::atan2(y.dot(model.v), y.dot(model.u)));
-    }
-    const detail::FitDiagnostics diag =
-        walls_found ? detail::Diagnose(sources, model) : detail::FitDiagnostics{};
-    if (params.mode == FrameMode::kAuto) CheckRoundAndWhole(model, diag, two_files, params);
-
     const UnitsDecision decision =
         DecideUnits(units, model.radius[1], model.radius[1] - model.radius[0]);
     frame.units = decision.unit;
@@ -357,67 +479,26 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
     // Input coordinates of the pipe frame's origin.
     Eigen::Vector3d origin = -axes.transpose() * rigid.topRightCorner<3, 1>();
     if (params.mode == FrameMode::kAuto) {
-        const double bend = detail::MeasureBend(sample, model, diag.axial_start, diag.axial_end);
-        CheckStraight(diag, params, bend * mm, mm);
-        const Eigen::Vector3d& d = model.direction;
-        const Eigen::Vector3d origin_work =
-            params.x_origin == AxialOrigin::kScanStart
-                ? Eigen::Vector3d(model.point + diag.axial_start * d)
-                : Eigen::Vector3d(model.point + (-centre - model.point).dot(d) * d);
-        origin = origin_work + centre;
+        const double bend =
+            detail::MeasureBend(work.sample, model, work.diag.axial_start, work.diag.axial_end);
+        CheckStraight(work.diag, params, bend * mm, mm);
+        const Eigen::Vector3d origin_work = WorkingOrigin(work, params.x_origin);
+        origin = origin_work + work.centre;
         rigid = Rigid(axes, -axes * origin);
-
-        CylinderFit fit;
-        fit.axis_point = origin;
-        fit.axis_direction = d;
-        fit.inner_radius = model.radius[0];
-        fit.outer_radius = model.radius[1];
-        fit.ovality = std::hypot(model.c2, model.s2);
-        fit.residual_sigma = std::max(model.sigma[0], model.sigma[1]);
-        fit.residual_rms = diag.residual_rms;
-        fit.inlier_fraction = double(diag.in_gate) / double(std::max<std::size_t>(1, diag.points));
-        fit.angular_coverage = std::min(diag.angular_coverage[0], diag.angular_coverage[1]);
-        fit.bend = bend;
-        const double shift = (origin_work - model.point).dot(d);
-        fit.axial_start = diag.axial_start - shift;
-        fit.axial_end = diag.axial_end - shift;
-        fit.points = total;
-        frame.fit = fit;
-
+        frame.fit = DescribeFit(work, origin, origin_work, bend, total);
         if (two_files) {
-            // Each wall alone: two scans registered imperfectly show two axes.
-            std::array<detail::TwoWallModel, 2> alone{model, model};
-            for (int w = 0; w < 2; ++w) detail::RefineModel(Restricted(sample, w), alone[w], 6, false);
-            frame.wall_axis_angle_deg =
-                std::acos(std::min(1.0, std::abs(alone[0].direction.dot(alone[1].direction)))) *
-                kRadToDeg;
-            const Eigen::Vector3d mid = model.point + 0.5 * (diag.axial_start + diag.axial_end) * d;
-            const auto foot = [&](const detail::TwoWallModel& m) {
-                return Eigen::Vector3d(m.point + (mid - m.point).dot(m.direction) * m.direction);
-            };
-            frame.wall_axis_offset = (foot(alone[0]) - foot(alone[1])).norm() * mm;
-            if (*frame.wall_axis_angle_deg > kWallAxisAngleWarning ||
-                *frame.wall_axis_offset > kWallAxisOffsetWarning) {
+            const WallAxesGap gap = CompareWallAxes(work, mm);
+            frame.wall_axis_angle_deg = gap.angle_deg;
+            frame.wall_axis_offset = gap.offset;
+            if (gap.angle_deg > kWallAxisAngleWarning || gap.offset > kWallAxisOffsetWarning) {
                 frame.warnings.push_back(
                     "the axes fitted to the bore and to the outside alone differ by " +
-                    Num(*frame.wall_axis_angle_deg, 3) + " degrees and " +
-                    Num(*frame.wall_axis_offset, 3) +
+                    Num(gap.angle_deg, 3) + " degrees and " + Num(gap.offset, 3) +
                     " mm: the two scans may be registered imperfectly (one shared axis is used)");
             }
         }
     }
-    if (walls_found) {
-        // Axial positions along the model's axis become pipe-frame x.
-        const double shift = (model.point + centre - origin).dot(model.direction);
-        frame.ends.sectors = detail::kEndSectors;
-        for (int w = 0; w < 2; ++w) {
-            frame.ends.radius[w] = model.radius[w] * mm;
-            for (int k = 0; k < detail::kEndSectors; ++k) {
-                frame.ends.start[w].push_back((diag.sector_start[w][k] + shift) * mm);
-                frame.ends.end[w].push_back((diag.sector_end[w][k] + shift) * mm);
-            }
-        }
-    }
+    if (work.walls_found) frame.ends = EndsInPipeFrame(work, origin, mm);
 
     const Eigen::Matrix3d rotation = rigid.topLeftCorner<3, 3>();
     const Eigen::Vector3d translation = rigid.topRightCorner<3, 1>();

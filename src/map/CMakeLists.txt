@@ -22,5 +22,6 @@ pipewall_add_module(map
         resample_map.cpp
         map_image_io.cpp
         map_regions.cpp
+        coverage.cpp
     PUBLIC_DEPS pipewall_io pipewall_plot
     PRIVATE_DEPS OpenImageIO::OpenImageIO pipewall_json)

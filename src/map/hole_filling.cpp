@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "core/format.h"
@@ -114,6 +115,85 @@ void SetFilledSigma(ThicknessMap& map, const std::vector<std::size_t>& region) {
         if (map.filled[p]) map.sigma[p] = sigma;
 }
 
+// Throws InputError unless every layer the fill reads or writes fits the grid.
+void CheckLayers(const ThicknessMap& map) {
+    const MapGrid& grid = map.grid;
+    if (map.thickness.size() != grid.size()) {
+        throw InputError("hole_filling: thickness layer must have n_x * n_theta = " +
+                         std::to_string(grid.size()) + " values, got " +
+                         std::to_string(map.thickness.size()));
+    }
+    CheckLayerSize(map.inner_radius.size(), grid.size(), "inner_radius");
+    CheckLayerSize(map.outer_radius.size(), grid.size(), "outer_radius");
+    CheckLayerSize(map.filled.size(), grid.size(), "filled");
+    CheckLayerSize(map.sigma.size(), grid.size(), "sigma");
+}
+
+// The regions narrow enough to fill, and all of their pixels.
+struct SmallHoles {
+    std::vector<int> regions;
+    std::vector<std::size_t> pixels;
+};
+
+SmallHoles SelectSmallHoles(const MapGrid& grid, const MapRegions& regions, double radius,
+                            double max_diameter) {
+    SmallHoles holes;
+    for (std::size_t r = 0; r < regions.pixels.size(); ++r) {
+        if (RegionDiameter(grid, regions.pixels[r], radius) < max_diameter) {
+            holes.regions.push_back(static_cast<int>(r));
+            holes.pixels.insert(holes.pixels.end(), regions.pixels[r].begin(),
+                                regions.pixels[r].end());
+        }
+    }
+    return holes;
+}
+
+// What one sweep does to the pending pixels: those with a known neighbour get `values`, the
+// others wait for a later sweep. Kept across sweeps to reuse its buffers.
+struct Sweep {
+    std::vector<std::size_t> ready;
+    std::vector<float> values;
+    std::vector<std::size_t> still_pending;
+};
+
+void PlanSweep(const MapGrid& grid, const std::vector<float>& thickness,
+               const std::vector<std::size_t>& pending, Sweep& sweep) {
+    sweep.ready.clear();
+    sweep.values.clear();
+    sweep.still_pending.clear();
+    for (const std::size_t p : pending) {
+        const float v = NeighbourMean(grid, thickness, p);
+        if (std::isfinite(v)) {
+            sweep.ready.push_back(p);
+            sweep.values.push_back(v);
+        } else {
+            sweep.still_pending.push_back(p);
+        }
+    }
+}
+
+// Writes a planned sweep into the map: the thickness, the `filled` mark and the radius layers,
+// whose values are all taken from the map before the sweep.
+void ApplySweep(ThicknessMap& map, const std::vector<std::vector<float>*>& radius_layers,
+                const Sweep& sweep) {
+    std::vector<std::vector<float>> radius_values(radius_layers.size());
+    for (std::size_t l = 0; l < radius_layers.size(); ++l) {
+        const std::vector<float>& layer = *radius_layers[l];
+        for (const std::size_t p : sweep.ready) {
+            // A radius measured where the thickness is missing (one wall hit) is kept.
+            radius_values[l].push_back(std::isfinite(layer[p]) ? layer[p]
+                                                               : NeighbourMean(map.grid, layer, p));
+        }
+    }
+    for (std::size_t k = 0; k < sweep.ready.size(); ++k) {
+        map.thickness[sweep.ready[k]] = sweep.values[k];
+        map.filled[sweep.ready[k]] = 1;
+        for (std::size_t l = 0; l < radius_layers.size(); ++l) {
+            (*radius_layers[l])[sweep.ready[k]] = radius_values[l][k];
+        }
+    }
+}
+
 }  // namespace
 
 void HoleFillParams::Validate() const {
@@ -134,31 +214,15 @@ void HoleFillParams::Validate() const {
 HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
     params.Validate();
     ValidateGrid(map.grid, "hole_filling");
+    CheckLayers(map);
     const MapGrid& grid = map.grid;
-    if (map.thickness.size() != grid.size()) {
-        throw InputError("hole_filling: thickness layer must have n_x * n_theta = " +
-                         std::to_string(grid.size()) + " values, got " +
-                         std::to_string(map.thickness.size()));
-    }
-    CheckLayerSize(map.inner_radius.size(), grid.size(), "inner_radius");
-    CheckLayerSize(map.outer_radius.size(), grid.size(), "outer_radius");
-    CheckLayerSize(map.filled.size(), grid.size(), "filled");
-    CheckLayerSize(map.sigma.size(), grid.size(), "sigma");
     const double radius = ReferenceRadius(map, params);
     if (map.filled.empty()) map.filled.assign(grid.size(), 0);
 
     const MapRegions regions = LabelNanRegions(grid, map.thickness);
     HoleFillReport report;
     report.holes_total = regions.pixels.size();
-
-    std::vector<std::size_t> pending;
-    std::vector<int> small_regions;
-    for (std::size_t r = 0; r < regions.pixels.size(); ++r) {
-        if (RegionDiameter(grid, regions.pixels[r], radius) < params.max_diameter) {
-            small_regions.push_back(static_cast<int>(r));
-            pending.insert(pending.end(), regions.pixels[r].begin(), regions.pixels[r].end());
-        }
-    }
+    SmallHoles small_holes = SelectSmallHoles(grid, regions, radius, params.max_diameter);
 
     std::vector<std::vector<float>*> radius_layers;
     if (!map.inner_radius.empty()) radius_layers.push_back(&map.inner_radius);
@@ -167,46 +231,19 @@ HoleFillReport FillHoles(ThicknessMap& map, const HoleFillParams& params) {
     // Jacobi sweeps: every value of a sweep is computed from the previous sweep's map and written
     // only after the sweep (the paper's temporary and normalisation maps), so the result does not
     // depend on the visiting order. A pixel keeps the value of the sweep that first reaches it.
-    std::vector<std::size_t> ready;
-    std::vector<float> values;
-    std::vector<std::size_t> still_pending;
+    std::vector<std::size_t> pending = std::move(small_holes.pixels);
+    Sweep sweep;
     while (!pending.empty() && report.iterations < params.max_iterations) {
-        ready.clear();
-        values.clear();
-        still_pending.clear();
-        for (const std::size_t p : pending) {
-            const float v = NeighbourMean(grid, map.thickness, p);
-            if (std::isfinite(v)) {
-                ready.push_back(p);
-                values.push_back(v);
-            } else {
-                still_pending.push_back(p);
-            }
-        }
+        PlanSweep(grid, map.thickness, pending, sweep);
         // A "small" region with no known pixel around it (the whole map is empty) stays a hole.
-        if (ready.empty()) break;
-        std::vector<std::vector<float>> radius_values(radius_layers.size());
-        for (std::size_t l = 0; l < radius_layers.size(); ++l) {
-            const std::vector<float>& layer = *radius_layers[l];
-            for (const std::size_t p : ready) {
-                // A radius measured where the thickness is missing (one wall hit) is kept.
-                radius_values[l].push_back(std::isfinite(layer[p]) ? layer[p]
-                                                                   : NeighbourMean(grid, layer, p));
-            }
-        }
-        for (std::size_t k = 0; k < ready.size(); ++k) {
-            map.thickness[ready[k]] = values[k];
-            map.filled[ready[k]] = 1;
-            for (std::size_t l = 0; l < radius_layers.size(); ++l) {
-                (*radius_layers[l])[ready[k]] = radius_values[l][k];
-            }
-        }
-        report.pixels_filled += ready.size();
+        if (sweep.ready.empty()) break;
+        ApplySweep(map, radius_layers, sweep);
+        report.pixels_filled += sweep.ready.size();
         ++report.iterations;
-        pending.swap(still_pending);
+        pending.swap(sweep.still_pending);
     }
 
-    for (const int r : small_regions) {
+    for (const int r : small_holes.regions) {
         const auto& pixels = regions.pixels[static_cast<std::size_t>(r)];
         if (!map.sigma.empty()) SetFilledSigma(map, pixels);
         if (std::all_of(pixels.begin(), pixels.end(),

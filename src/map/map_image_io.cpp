@@ -9,10 +9,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <optional>
 #include <utility>
 #include <functional>
-#include <type_traits>
 
 #include "core/format.h"
 #include "pipewall/error.h"
@@ -186,6 +186,29 @@ void WriteThicknessExr(const std::string& path, const ThicknessMap& map) {
 
 namespace {
 
+// Entries of an EXR channel list: name\0, then 16 bytes (type, linear, reserved, x and y
+// sampling); a lone \0 ends the list. At least 1, as the image's size is counted in channels.
+double CountChannels(const std::string& channel_list, const std::string& path) {
+    // OpenEXR reads the entries up to the lone \0 whatever the stated size, so a list that ends
+    // elsewhere would shift every later attribute between this check and OpenEXR (fuzzing found a
+    // data window hidden that way, 2.16 GB again).
+    double channels = 0.0;
+    std::size_t k = 0;
+    while (k < channel_list.size() && channel_list[k] != '\0') {
+        k = channel_list.find('\0', k);
+        if (k == std::string::npos) break;
+        k += 1 + 16;
+        ++channels;
+    }
+    if (k + 1 != channel_list.size()) {
+        throw IoError(path + ": EXR header attribute 'channels' states " +
+                      std::to_string(channel_list.size()) + " bytes, but its channel list " +
+                      (k < channel_list.size() ? "ends after byte " + std::to_string(k + 1)
+                                               : std::string("has no end within them")));
+    }
+    return std::max(channels, 1.0);
+}
+
 // Debian's OpenEXR 3.1 allocates a string attribute at the size its header states before reading
 // it: fuzzing found a 1 KB damaged map claiming 1.8 GB. Every attribute of the (first) header
 // must fit in the file; a file too short for a header is left to the reader to refuse. OpenEXR
@@ -216,28 +239,9 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
             window = {static_cast<long long>(box[2]) - box[0] + 1,
                       static_cast<long long>(box[3]) - box[1] + 1};
         } else if (name == "channels" && type == "chlist") {
-            // Entries: name\0, then 16 bytes (type, linear, reserved, x and y sampling); a
-            // lone \0 ends the list.
             std::string channel_list(static_cast<std::size_t>(size), '\0');
             if (!in.read(channel_list.data(), size)) return;
-            // OpenEXR reads the entries up to the lone \0 whatever the stated size, so a list
-            // that ends elsewhere would shift every later attribute between this check and
-            // OpenEXR (fuzzing found a data window hidden that way, 2.16 GB again).
-            channels = 0.0;
-            std::size_t k = 0;
-            while (k < channel_list.size() && channel_list[k] != '\0') {
-                k = channel_list.find('\0', k);
-                if (k == std::string::npos) break;
-                k += 1 + 16;
-                ++channels;
-            }
-            if (k + 1 != channel_list.size()) {
-                throw IoError(path + ": EXR header attribute 'channels' states " +
-                              std::to_string(size) + " bytes, but its channel list " +
-                              (k < channel_list.size() ? "ends after byte " + std::to_string(k + 1)
-                                                       : std::string("has no end within them")));
-            }
-            channels = std::max(channels, 1.0);
+            channels = CountChannels(channel_list, path);
         } else {
             in.seekg(size, std::ios::cur);
         }
@@ -254,108 +258,159 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
     }
 }
 
-}  // namespace
-
-ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
-    CheckExrHeaderSizes(path, memory_limit_gib);
-    // The OpenEXR reader only: ImageInput::open would hand a file the EXR reader refuses to every
-    // other format's reader in turn.
+// The OpenEXR reader only: ImageInput::open would hand a file the EXR reader refuses to every
+// other format's reader in turn.
+OIIO::ImageInput::unique_ptr OpenExr(const std::string& path) {
     auto in = OIIO::ImageInput::create("openexr");
     if (!in) throw IoError(path + ": no OpenEXR reader: " + OiioError(""));
     OIIO::ImageSpec opened;
     if (!in->open(path, opened)) {
-        throw IoError(path + ": cannot open as an OpenEXR image: " +
-                      OiioError(in->geterror()));
+        throw IoError(path + ": cannot open as an OpenEXR image: " + OiioError(in->geterror()));
     }
-    const OIIO::ImageSpec& spec = in->spec();
-    ThicknessMap map;
-    map.grid.x_start = ParseDouble(RequiredAttribute(spec, path, "x_start"), path, "x_start");
-    map.grid.dx = ParseDouble(RequiredAttribute(spec, path, "dx"), path, "dx");
+    return in;
+}
+
+MapGrid GridOf(const OIIO::ImageSpec& spec, const std::string& path) {
+    MapGrid grid;
+    grid.x_start = ParseDouble(RequiredAttribute(spec, path, "x_start"), path, "x_start");
+    grid.dx = ParseDouble(RequiredAttribute(spec, path, "dx"), path, "dx");
     const double n_theta = ParseDouble(RequiredAttribute(spec, path, "n_theta"), path, "n_theta");
     if (n_theta != spec.width) {
         throw IoError(path + ": header attribute pipewall:n_theta must equal the image width " +
                       std::to_string(spec.width) + ", got " + ExactString(n_theta));
     }
-    map.grid.n_theta = spec.width;
-    map.grid.n_x = spec.height;
+    grid.n_theta = spec.width;
+    grid.n_x = spec.height;
     if (spec.depth != 1 || spec.nchannels < 1) {
         throw IoError(path + ": expected a flat image with at least one channel, got depth " +
                       std::to_string(spec.depth) + " and " + std::to_string(spec.nchannels) +
                       " channels");
     }
     try {
-        ValidateGrid(map.grid, path);
+        ValidateGrid(grid, path);
     } catch (const ConfigError& e) {
         throw IoError(e.what());
     }
+    return grid;
+}
+
+// The free-form "pipewall:" attributes, without the prefix.
+std::map<std::string, std::string> MetadataOf(const OIIO::ImageSpec& spec,
+                                              const std::string& path) {
+    std::map<std::string, std::string> metadata;
     for (const OIIO::ParamValue& attribute : spec.extra_attribs) {
         const std::string name = attribute.name().string();
         if (name.rfind(kPrefix, 0) != 0) continue;
         const std::string key = name.substr(std::string(kPrefix).size());
-        if (!IsGridKey(key)) map.metadata[key] = attribute.get_string();
+        if (!IsGridKey(key)) metadata[key] = attribute.get_string();
     }
-    if (map.metadata.count("units") && map.metadata["units"] != "mm") {
-        throw IoError(path + ": maps must be in millimetres, got units '" + map.metadata["units"] +
+    if (metadata.count("units") && metadata["units"] != "mm") {
+        throw IoError(path + ": maps must be in millimetres, got units '" + metadata["units"] +
                       "'");
     }
+    return metadata;
+}
 
-    const int nch = spec.nchannels;
-    const std::size_t n = map.grid.size();
-    // The size comes from the header, which a damaged or hostile file can make anything: the
-    // interleaved pixels and the map's layers (five of floats, three of bytes) are allocated only
-    // within the memory limit.
+// The size comes from the header, which a damaged or hostile file can make anything: the
+// interleaved pixels and the map's layers (five of floats, three of bytes) are allocated only
+// within the memory limit.
+void CheckReadFitsMemory(const std::string& path, const MapGrid& grid, int nch,
+                         double memory_limit_gib) {
     constexpr double kLayerBytesPerPixel = 5 * sizeof(float) + 3;
-    const double bytes = double(n) * (nch * sizeof(float) + kLayerBytesPerPixel);
+    const double bytes = double(grid.size()) * (nch * sizeof(float) + kLayerBytesPerPixel);
     const double limit = MemoryLimitBytes(memory_limit_gib);
     if (bytes > limit) {
-        throw IoError(path + ": a map of " + std::to_string(map.grid.n_theta) + " x " +
-                      std::to_string(map.grid.n_x) + " pixels and " + std::to_string(nch) +
+        throw IoError(path + ": a map of " + std::to_string(grid.n_theta) + " x " +
+                      std::to_string(grid.n_x) + " pixels and " + std::to_string(nch) +
                       " channels needs about " + FormatGib(bytes) +
                       " to read, above the memory limit of " + FormatGib(limit) +
                       ", got that size from the file's header");
     }
-    std::vector<float> interleaved(n * nch);
-    if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        throw IoError(path + ": cannot read EXR pixels: " + OiioError(in->geterror()));
+}
+
+// The pixels as OpenImageIO reads them: the nch channels of a pixel next to each other.
+struct InterleavedPixels {
+    std::size_t n = 0;
+    int nch = 0;
+    std::vector<float> values;
+
+    float At(std::size_t p, int c) const { return values[p * nch + c]; }
+
+    std::vector<float> FloatLayer(int c) const {
+        std::vector<float> layer(n);
+        for (std::size_t p = 0; p < n; ++p) layer[p] = At(p, c);
+        return layer;
     }
-    in->close();
-    const auto channel = [&](const std::string& name) {
-        const auto it = std::find(spec.channelnames.begin(), spec.channelnames.end(), name);
-        return it == spec.channelnames.end() ? -1
-                                             : static_cast<int>(it - spec.channelnames.begin());
-    };
-    const auto extract = [&](int c, auto& layer) {
-        layer.resize(n);
+
+    std::vector<std::uint8_t> FlagLayer(int c) const {
+        std::vector<std::uint8_t> layer(n);
+        for (std::size_t p = 0; p < n; ++p) layer[p] = At(p, c) > 0.5f ? 1 : 0;
+        return layer;
+    }
+
+    std::vector<std::uint8_t> ProvenanceLayer(int c, const std::string& path) const {
+        std::vector<std::uint8_t> layer(n);
         for (std::size_t p = 0; p < n; ++p) {
-            const float v = interleaved[p * nch + c];
-            using T = typename std::decay_t<decltype(layer)>::value_type;
-            if constexpr (std::is_same_v<T, float>) {
-                layer[p] = v;
-            } else {
-                layer[p] = v > 0.5f ? 1 : 0;
-            }
-        }
-    };
-    const int thickness = channel("thickness");
-    if (thickness < 0) throw IoError(path + ": not a pipewall map, missing channel 'thickness'");
-    extract(thickness, map.thickness);
-    if (const int c = channel("inner_radius"); c >= 0) extract(c, map.inner_radius);
-    if (const int c = channel("outer_radius"); c >= 0) extract(c, map.outer_radius);
-    if (const int c = channel("filled"); c >= 0) extract(c, map.filled);
-    if (const int c = channel("hole_mask"); c >= 0) extract(c, map.hole_mask);
-    if (const int c = channel("normal_thickness"); c >= 0) extract(c, map.normal_thickness);
-    if (const int c = channel("sigma"); c >= 0) extract(c, map.sigma);
-    if (const int c = channel("provenance"); c >= 0) {
-        map.provenance.resize(n);
-        for (std::size_t p = 0; p < n; ++p) {
-            const float code = interleaved[p * nch + c];
+            const float code = At(p, c);
             if (!(code >= 0.0f && code <= float(PixelSource::kOutsideCoverage)) ||
                 code != std::floor(code)) {
                 throw IoError(path + ": channel 'provenance' holds " + std::to_string(code) +
                               " at pixel " + std::to_string(p) + ", expected a code 0-3");
             }
-            map.provenance[p] = static_cast<std::uint8_t>(code);
+            layer[p] = static_cast<std::uint8_t>(code);
         }
+        return layer;
+    }
+};
+
+InterleavedPixels ReadPixels(OIIO::ImageInput& in, const MapGrid& grid, const std::string& path,
+                             double memory_limit_gib) {
+    InterleavedPixels pixels;
+    pixels.nch = in.spec().nchannels;
+    pixels.n = grid.size();
+    CheckReadFitsMemory(path, grid, pixels.nch, memory_limit_gib);
+    pixels.values.resize(pixels.n * pixels.nch);
+    if (!in.read_image(0, 0, 0, pixels.nch, OIIO::TypeDesc::FLOAT, pixels.values.data())) {
+        throw IoError(path + ": cannot read EXR pixels: " + OiioError(in.geterror()));
+    }
+    in.close();
+    return pixels;
+}
+
+// Index of the channel called `name`, -1 when the image has none.
+int ChannelIndex(const OIIO::ImageSpec& spec, const std::string& name) {
+    const auto it = std::find(spec.channelnames.begin(), spec.channelnames.end(), name);
+    return it == spec.channelnames.end() ? -1 : static_cast<int>(it - spec.channelnames.begin());
+}
+
+}  // namespace
+
+ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
+    CheckExrHeaderSizes(path, memory_limit_gib);
+    const OIIO::ImageInput::unique_ptr in = OpenExr(path);
+    const OIIO::ImageSpec& spec = in->spec();
+    ThicknessMap map;
+    map.grid = GridOf(spec, path);
+    map.metadata = MetadataOf(spec, path);
+    const InterleavedPixels pixels = ReadPixels(*in, map.grid, path, memory_limit_gib);
+
+    const int thickness = ChannelIndex(spec, "thickness");
+    if (thickness < 0) throw IoError(path + ": not a pipewall map, missing channel 'thickness'");
+    map.thickness = pixels.FloatLayer(thickness);
+    if (const int c = ChannelIndex(spec, "inner_radius"); c >= 0) {
+        map.inner_radius = pixels.FloatLayer(c);
+    }
+    if (const int c = ChannelIndex(spec, "outer_radius"); c >= 0) {
+        map.outer_radius = pixels.FloatLayer(c);
+    }
+    if (const int c = ChannelIndex(spec, "filled"); c >= 0) map.filled = pixels.FlagLayer(c);
+    if (const int c = ChannelIndex(spec, "hole_mask"); c >= 0) map.hole_mask = pixels.FlagLayer(c);
+    if (const int c = ChannelIndex(spec, "normal_thickness"); c >= 0) {
+        map.normal_thickness = pixels.FloatLayer(c);
+    }
+    if (const int c = ChannelIndex(spec, "sigma"); c >= 0) map.sigma = pixels.FloatLayer(c);
+    if (const int c = ChannelIndex(spec, "provenance"); c >= 0) {
+        map.provenance = pixels.ProvenanceLayer(c, path);
     }
     return map;
 }

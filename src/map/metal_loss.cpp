@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -87,8 +88,10 @@ void MetalLossParams::Validate() const {
         fail("block_degrees", "must be in [1, 360]", block_degrees);
 }
 
-MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams& params) {
-    params.Validate();
+namespace {
+
+// The layers AnalyseMetalLoss reads, each matching the grid, and at least one measured pixel.
+void CheckLossMap(const ThicknessMap& map) {
     const MapGrid& g = map.grid;
     ValidateGrid(g, "metal_loss");
     if (map.thickness.size() != g.size()) {
@@ -97,18 +100,29 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
     if (std::none_of(map.thickness.begin(), map.thickness.end(), [](float t) { return std::isfinite(t); })) {
         throw InputError("metal_loss: the map has no measured pixel");
     }
-    MetalLossReport report;
-    report.threshold = params.threshold;
-    report.nominal_estimated = std::isnan(params.nominal);
-    report.nominal = report.nominal_estimated ? RobustMode(map.thickness) : params.nominal;
-    const double dtheta = g.dtheta();
     if (map.inner_radius.size() != g.size() || map.outer_radius.size() != g.size()) {
         throw InputError("metal_loss: the map needs its inner_radius and outer_radius layers (areas "
                          "and volumes are measured on the wall's radius)");
     }
+}
 
-    // Each column's typical radii: where a pit took metal, that wall's radius left them.
-    std::vector<double> inner_typical(g.n_theta, 0.0), outer_typical(g.n_theta, 0.0);
+// The map read as metal lost from the nominal wall.
+struct LossMap {
+    const ThicknessMap& map;
+    double nominal;
+
+    // nominal − thickness at pixel k, mm.
+    double Loss(std::size_t k) const { return nominal - double(map.thickness[k]); }
+};
+
+// Each column's typical radii: where a pit took metal, that wall's radius left them.
+struct TypicalRadii {
+    std::vector<double> inner, outer;  // per column
+};
+
+TypicalRadii ColumnTypicalRadii(const ThicknessMap& map) {
+    const MapGrid& g = map.grid;
+    TypicalRadii typical{std::vector<double>(g.n_theta, 0.0), std::vector<double>(g.n_theta, 0.0)};
     const double inner_overall = Median({map.inner_radius.begin(), map.inner_radius.end()});
     const double outer_overall = Median({map.outer_radius.begin(), map.outer_radius.end()});
     for (int j = 0; j < g.n_theta; ++j) {
@@ -118,73 +132,112 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
             out.push_back(map.outer_radius[g.Index(i, j)]);
         }
         // A column with no measured radius (all hole-filled) takes the whole map's.
-        inner_typical[j] = Median(in);
-        outer_typical[j] = Median(out);
-        if (std::isnan(inner_typical[j])) inner_typical[j] = inner_overall;
-        if (std::isnan(outer_typical[j])) outer_typical[j] = outer_overall;
+        typical.inner[j] = Median(in);
+        typical.outer[j] = Median(out);
+        if (std::isnan(typical.inner[j])) typical.inner[j] = inner_overall;
+        if (std::isnan(typical.outer[j])) typical.outer[j] = outer_overall;
     }
-    const auto loss = [&](std::size_t k) { return report.nominal - double(map.thickness[k]); };
-    const MapRegions regions = LabelRegions(g, [&](std::size_t k) {
-        return std::isfinite(map.thickness[k]) && loss(k) > params.threshold;
-    });
-    for (const std::vector<std::size_t>& pixels : regions.pixels) {
-        Pit pit;
-        double outer_drop = 0.0, inner_rise = 0.0;
-        for (std::size_t k : pixels) {
-            const int j = int(k % std::size_t(g.n_theta));
-            if (std::isfinite(map.inner_radius[k]) && std::isfinite(map.outer_radius[k])) {
-                outer_drop += outer_typical[j] - map.outer_radius[k];
-                inner_rise += map.inner_radius[k] - inner_typical[j];
-            }
-        }
-        const double total = std::max(outer_drop, 0.0) + std::max(inner_rise, 0.0);
-        pit.side = total <= 0.0 || outer_drop >= 0.7 * total   ? LossSide::kOuter
-                   : inner_rise >= 0.7 * total ? LossSide::kInner
-                                               : LossSide::kBoth;
-        std::set<int> rows, columns;
-        std::size_t deepest = pixels.front();
-        double mean_radius = 0.0;
-        for (std::size_t k : pixels) {
-            const int i = int(k / std::size_t(g.n_theta)), j = int(k % std::size_t(g.n_theta));
-            rows.insert(i);
-            columns.insert(j);
-            // Areas lie on the wall's undamaged surface (the column's typical radius); volumes
-            // are the annular sectors between that surface and the corroded one.
-            const double depth = loss(k);
-            double r = 0.0, volume_radius = 0.0;
-            switch (pit.side) {
-                case LossSide::kOuter:
-                    r = outer_typical[j];
-                    volume_radius = r - 0.5 * depth;
-                    break;
-                case LossSide::kInner:
-                    r = inner_typical[j];
-                    volume_radius = r + 0.5 * depth;
-                    break;
-                case LossSide::kBoth:
-                    r = volume_radius = 0.5 * (inner_typical[j] + outer_typical[j]);
-                    break;
-            }
-            pit.area += g.dx * dtheta * r;
-            pit.volume += depth * g.dx * dtheta * volume_radius;
-            mean_radius += r;
-            if (depth > loss(deepest)) deepest = k;
-        }
-        mean_radius /= double(pixels.size());
-        if (pit.area < params.min_area) continue;
-        pit.pixels = pixels.size();
-        pit.x = g.X(int(deepest / std::size_t(g.n_theta)));
-        pit.theta_deg = g.Theta(int(deepest % std::size_t(g.n_theta))) * kRadToDeg;
-        pit.max_depth = loss(deepest);
-        pit.min_remaining = map.thickness[deepest];
-        pit.axial_extent = double(*rows.rbegin() - *rows.begin() + 1) * g.dx;
-        pit.circumferential_extent = double(columns.size()) * dtheta * mean_radius;
-        report.pits.push_back(pit);
-    }
-    std::sort(report.pits.begin(), report.pits.end(),
-              [](const Pit& a, const Pit& b) { return a.max_depth > b.max_depth; });
-    for (std::size_t n = 0; n < report.pits.size(); ++n) report.pits[n].id = int(n + 1);
+    return typical;
+}
 
+// The wall whose radius moved by at least 70 % of the region's total movement; outer when
+// neither radius moved.
+LossSide JudgeLossSide(const std::vector<std::size_t>& pixels, const ThicknessMap& map,
+                       const TypicalRadii& typical) {
+    const MapGrid& g = map.grid;
+    double outer_drop = 0.0, inner_rise = 0.0;
+    for (std::size_t k : pixels) {
+        const int j = int(k % std::size_t(g.n_theta));
+        if (std::isfinite(map.inner_radius[k]) && std::isfinite(map.outer_radius[k])) {
+            outer_drop += typical.outer[j] - map.outer_radius[k];
+            inner_rise += map.inner_radius[k] - typical.inner[j];
+        }
+    }
+    const double total = std::max(outer_drop, 0.0) + std::max(inner_rise, 0.0);
+    return total <= 0.0 || outer_drop >= 0.7 * total ? LossSide::kOuter
+           : inner_rise >= 0.7 * total               ? LossSide::kInner
+                                                     : LossSide::kBoth;
+}
+
+// Areas lie on the wall's undamaged surface (the column's typical radius); volumes are the
+// annular sectors between that surface and the corroded one.
+struct PixelRadii {
+    double area = 0.0;
+    double volume = 0.0;
+};
+
+PixelRadii RadiiOfLoss(LossSide side, double inner_typical, double outer_typical, double depth) {
+    PixelRadii radii;
+    switch (side) {
+        case LossSide::kOuter:
+            radii.area = outer_typical;
+            radii.volume = radii.area - 0.5 * depth;
+            break;
+        case LossSide::kInner:
+            radii.area = inner_typical;
+            radii.volume = radii.area + 0.5 * depth;
+            break;
+        case LossSide::kBoth:
+            radii.area = radii.volume = 0.5 * (inner_typical + outer_typical);
+            break;
+    }
+    return radii;
+}
+
+// The pit of one loss region (its id not yet given); none when smaller than min_area.
+std::optional<Pit> MeasurePit(const std::vector<std::size_t>& pixels, const LossMap& loss,
+                              const TypicalRadii& typical, double min_area) {
+    const MapGrid& g = loss.map.grid;
+    const double dtheta = g.dtheta();
+    Pit pit;
+    pit.side = JudgeLossSide(pixels, loss.map, typical);
+    std::set<int> rows, columns;
+    std::size_t deepest = pixels.front();
+    double mean_radius = 0.0;
+    for (std::size_t k : pixels) {
+        const int i = int(k / std::size_t(g.n_theta)), j = int(k % std::size_t(g.n_theta));
+        rows.insert(i);
+        columns.insert(j);
+        const double depth = loss.Loss(k);
+        const PixelRadii radii = RadiiOfLoss(pit.side, typical.inner[j], typical.outer[j], depth);
+        pit.area += g.dx * dtheta * radii.area;
+        pit.volume += depth * g.dx * dtheta * radii.volume;
+        mean_radius += radii.area;
+        if (depth > loss.Loss(deepest)) deepest = k;
+    }
+    mean_radius /= double(pixels.size());
+    if (pit.area < min_area) return std::nullopt;
+    pit.pixels = pixels.size();
+    pit.x = g.X(int(deepest / std::size_t(g.n_theta)));
+    pit.theta_deg = g.Theta(int(deepest % std::size_t(g.n_theta))) * kRadToDeg;
+    pit.max_depth = loss.Loss(deepest);
+    pit.min_remaining = loss.map.thickness[deepest];
+    pit.axial_extent = double(*rows.rbegin() - *rows.begin() + 1) * g.dx;
+    pit.circumferential_extent = double(columns.size()) * dtheta * mean_radius;
+    return pit;
+}
+
+// The pits, deepest first and numbered so.
+std::vector<Pit> FindPits(const LossMap& loss, const MetalLossParams& params) {
+    const TypicalRadii typical = ColumnTypicalRadii(loss.map);
+    const MapRegions regions = LabelRegions(loss.map.grid, [&](std::size_t k) {
+        return std::isfinite(loss.map.thickness[k]) && loss.Loss(k) > params.threshold;
+    });
+    std::vector<Pit> pits;
+    for (const std::vector<std::size_t>& pixels : regions.pixels) {
+        if (const std::optional<Pit> pit = MeasurePit(pixels, loss, typical, params.min_area)) {
+            pits.push_back(*pit);
+        }
+    }
+    std::sort(pits.begin(), pits.end(),
+              [](const Pit& a, const Pit& b) { return a.max_depth > b.max_depth; });
+    for (std::size_t n = 0; n < pits.size(); ++n) pits[n].id = int(n + 1);
+    return pits;
+}
+
+std::vector<RiverBottomPoint> RiverBottom(const ThicknessMap& map) {
+    const MapGrid& g = map.grid;
+    std::vector<RiverBottomPoint> river_bottom;
     for (int i = 0; i < g.n_x; ++i) {
         RiverBottomPoint point;
         point.x = g.X(i);
@@ -195,36 +248,63 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
                 point.theta_deg = g.Theta(j) * kRadToDeg;
             }
         }
-        report.river_bottom.push_back(point);
+        river_bottom.push_back(point);
     }
+    return river_bottom;
+}
 
-    // Blocks start at the map's first slice edge and at θ = 0.
-    const double x0 = g.x_start - 0.5 * g.dx;
-    const int block_rows = std::max(1, int(std::ceil(g.n_x * g.dx / params.block_length - 1e-9)));
-    const int sectors = std::max(1, int(std::lround(360.0 / params.block_degrees)));
-    std::vector<BlockMaximum> blocks(std::size_t(block_rows) * sectors);
-    std::vector<std::size_t> measured(blocks.size(), 0), total(blocks.size(), 0);
-    for (int b = 0; b < block_rows; ++b) {
+// Blocks of block_length × block_degrees, starting at the map's first slice edge and at θ = 0;
+// block (b, s) is at b × sectors + s.
+struct BlockLayout {
+    double x0 = 0.0;
+    int rows = 1;
+    int sectors = 1;
+};
+
+BlockLayout LayBlocks(const MapGrid& g, const MetalLossParams& params) {
+    BlockLayout layout;
+    layout.x0 = g.x_start - 0.5 * g.dx;
+    layout.rows = std::max(1, int(std::ceil(g.n_x * g.dx / params.block_length - 1e-9)));
+    layout.sectors = std::max(1, int(std::lround(360.0 / params.block_degrees)));
+    return layout;
+}
+
+// The blocks with their edges, no data yet.
+std::vector<BlockMaximum> EmptyBlocks(const MapGrid& g, const BlockLayout& layout,
+                                      double block_length) {
+    const double x0 = layout.x0;
+    const int sectors = layout.sectors;
+    std::vector<BlockMaximum> blocks(std::size_t(layout.rows) * sectors);
+    for (int b = 0; b < layout.rows; ++b) {
         for (int s = 0; s < sectors; ++s) {
             BlockMaximum& block = blocks[std::size_t(b) * sectors + s];
-            block.x_min = x0 + b * params.block_length;
-            block.x_max = std::min(x0 + (b + 1) * params.block_length, x0 + g.n_x * g.dx);
+            block.x_min = x0 + b * block_length;
+            block.x_max = std::min(x0 + (b + 1) * block_length, x0 + g.n_x * g.dx);
             block.theta_min = 360.0 * s / sectors;
             block.theta_max = 360.0 * (s + 1) / sectors;
         }
     }
+    return blocks;
+}
+
+std::vector<BlockMaximum> BlockMaxima(const LossMap& loss, const MetalLossParams& params) {
+    const MapGrid& g = loss.map.grid;
+    const BlockLayout layout = LayBlocks(g, params);
+    const int sectors = layout.sectors;
+    std::vector<BlockMaximum> blocks = EmptyBlocks(g, layout, params.block_length);
+    std::vector<std::size_t> measured(blocks.size(), 0), total(blocks.size(), 0);
     for (int i = 0; i < g.n_x; ++i) {
-        const int b = std::min(block_rows - 1, int((g.X(i) - x0) / params.block_length));
+        const int b = std::min(layout.rows - 1, int((g.X(i) - layout.x0) / params.block_length));
         for (int j = 0; j < g.n_theta; ++j) {
             const int s = std::min(sectors - 1, int(g.Theta(j) / (2.0 * M_PI) * sectors));
             const std::size_t index = std::size_t(b) * sectors + s;
             ++total[index];
             const std::size_t k = g.Index(i, j);
-            if (!std::isfinite(map.thickness[k])) continue;
+            if (!std::isfinite(loss.map.thickness[k])) continue;
             ++measured[index];
             BlockMaximum& block = blocks[index];
-            if (!(loss(k) <= block.max_depth)) {
-                block.max_depth = loss(k);
+            if (!(loss.Loss(k) <= block.max_depth)) {
+                block.max_depth = loss.Loss(k);
                 block.x = g.X(i);
                 block.theta_deg = g.Theta(j) * kRadToDeg;
             }
@@ -233,7 +313,22 @@ MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams&
     for (std::size_t index = 0; index < blocks.size(); ++index) {
         blocks[index].measured_share = total[index] ? double(measured[index]) / double(total[index]) : 0.0;
     }
-    report.blocks = std::move(blocks);
+    return blocks;
+}
+
+}  // namespace
+
+MetalLossReport AnalyseMetalLoss(const ThicknessMap& map, const MetalLossParams& params) {
+    params.Validate();
+    CheckLossMap(map);
+    MetalLossReport report;
+    report.threshold = params.threshold;
+    report.nominal_estimated = std::isnan(params.nominal);
+    report.nominal = report.nominal_estimated ? RobustMode(map.thickness) : params.nominal;
+    const LossMap loss{map, report.nominal};
+    report.pits = FindPits(loss, params);
+    report.river_bottom = RiverBottom(map);
+    report.blocks = BlockMaxima(loss, params);
     return report;
 }
 

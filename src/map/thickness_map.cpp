@@ -106,6 +106,16 @@ ThicknessMap ThicknessMap::Empty(const MapGrid& grid, bool with_radii) {
     return map;
 }
 
+void RequireRadiusLayers(const ThicknessMap& map, const std::string& where) {
+    const std::size_t n = map.grid.size();
+    if (map.thickness.size() != n || map.inner_radius.size() != n || map.outer_radius.size() != n) {
+        throw InputError(where + ": the map needs thickness, inner_radius and outer_radius layers of " +
+                         std::to_string(n) + " pixels, got " + std::to_string(map.thickness.size()) +
+                         ", " + std::to_string(map.inner_radius.size()) + ", " +
+                         std::to_string(map.outer_radius.size()));
+    }
+}
+
 MapStats ComputeMapStats(const ThicknessMap& map) {
     ValidateGrid(map.grid, "map");
     if (map.thickness.size() != map.grid.size()) {

@@ -18,7 +18,7 @@
 #include "pipewall/map/hole_filling.h"
 #include "pipewall/map/metal_loss.h"
 #include "pipewall/measure/normal_thickness.h"
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 #include "pipewall/recon/mesh_cleanup.h"
 #include "pipewall/recon/uncertainty.h"
 #include "pipewall/report/html_report.h"

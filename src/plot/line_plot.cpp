@@ -156,6 +156,178 @@ void SetDashed(bool dashed) {
     }
 }
 
+// Throws InputError for an unusable series list; checked before any range is worked out.
+void CheckSeries(const std::string& path, const std::vector<PlotSeries>& series) {
+    if (series.empty()) throw InputError("line_plot: " + path + ": no series to draw");
+    bool any_finite = false;
+    for (const PlotSeries& s : series) {
+        if (s.x.size() != s.y.size()) {
+            throw InputError("line_plot: series '" + s.name +
+                             "' needs as many x as y values, got " + std::to_string(s.x.size()) +
+                             " x and " + std::to_string(s.y.size()) + " y");
+        }
+        for (std::size_t k = 0; k < s.x.size(); ++k) {
+            any_finite = any_finite || (std::isfinite(s.x[k]) && std::isfinite(s.y[k]));
+        }
+    }
+    if (!any_finite) {
+        throw InputError("line_plot: " + path + ": no series has a point with finite x and y");
+    }
+}
+
+// Whether some finite point has no place on the log axis and is pinned to its bottom edge (see
+// WriteLinePlot's header comment).
+bool AnyPinned(const std::vector<PlotSeries>& series, bool log_y) {
+    bool any_pinned = false;
+    for (const PlotSeries& s : series) {
+        for (std::size_t k = 0; k < s.x.size(); ++k) {
+            any_pinned = any_pinned ||
+                         (log_y && std::isfinite(s.x[k]) && std::isfinite(s.y[k]) && s.y[k] <= 0);
+        }
+    }
+    return any_pinned;
+}
+
+// Layout: title above, tick labels and the titles of the axes left and below, legend right.
+void LayOutPlotArea(const std::vector<PlotSeries>& series, const LinePlotOptions& o,
+                    bool any_pinned, PlotFrame& f) {
+    std::size_t longest_name = 0;
+    for (const PlotSeries& s : series) longest_name = std::max(longest_name, s.name.size());
+    const int legend_w = kLegendSample + 10 + static_cast<int>(kCharWidth * longest_name);
+    f.left = static_cast<int>(16 + 2 * kTextHeight + 7 * kCharWidth);
+    f.top = static_cast<int>(16 + (o.title.empty() ? 0 : 2 * kTextHeight));
+    f.right = o.width_px - 1 - 16 - legend_w - 20;
+    f.bottom = static_cast<int>(o.height_px - 1 - 16 - 3 * kTextHeight -
+                                (any_pinned ? 1.5 * kTextHeight : 0));
+    if (f.right - f.left < 60 || f.bottom - f.top < 60) {
+        throw ConfigError("line_plot: picture too small for its labels and legend, got " +
+                          std::to_string(o.width_px) + " x " + std::to_string(o.height_px) + " px");
+    }
+}
+
+// A series in PlotFrame pixel positions; a point that is not finite is not valid and has no
+// position.
+struct SeriesPixels {
+    std::vector<double> px;
+    std::vector<double> py;
+    std::vector<char> valid;
+    std::vector<char> pinned;
+};
+
+SeriesPixels PixelsOf(const PlotSeries& ser, const PlotFrame& frame, bool log_y) {
+    SeriesPixels pixels;
+    pixels.px.resize(ser.x.size());
+    pixels.py.resize(ser.x.size());
+    pixels.valid.resize(ser.x.size());
+    pixels.pinned.resize(ser.x.size());
+    for (std::size_t k = 0; k < ser.x.size(); ++k) {
+        pixels.valid[k] = std::isfinite(ser.x[k]) && std::isfinite(ser.y[k]);
+        if (!pixels.valid[k]) continue;
+        pixels.pinned[k] = log_y && ser.y[k] <= 0.0;
+        pixels.px[k] = frame.PixelX(ser.x[k]);
+        pixels.py[k] = pixels.pinned[k] ? frame.bottom : frame.PixelY(ser.y[k]);
+    }
+    return pixels;
+}
+
+// The drawing steps of one chart, in the order WriteLinePlot calls them.
+struct LineChart {
+    const PlotStream& stream;
+    const Page page;
+    const PlotFrame& frame;
+    const LinePlotOptions& options;
+    const std::vector<PlotSeries>& series;
+    bool log_y;
+    bool any_pinned;
+
+    void DrawAxes() const {
+        const double x0 = options.reverse_x ? frame.x_max : frame.x_min;
+        const double x1 = options.reverse_x ? frame.x_min : frame.x_max;
+        const double y0 = log_y ? std::log10(frame.y_min) : frame.y_min;
+        const double y1 = log_y ? std::log10(frame.y_max) : frame.y_max;
+        // Pixel centres: column c covers [c, c + 1).
+        stream.SetPixelViewport(frame.left + 0.5, frame.top + 0.5, frame.right + 0.5,
+                                frame.bottom + 0.5, x0, x1, y0, y1);
+        const std::string log_option = log_y ? "l" : "";
+        plwidth(1.0);
+        stream.SetColour(kGridColour);
+        plbox("g", 0.0, 0, ("g" + log_option).c_str(), 0.0, 0);
+        stream.SetColour(kFrameColour);
+        plbox("bcnst", 0.0, 0, ("bcnstv" + log_option).c_str(), 0.0, 0);
+        stream.SetColour(kInk);
+        if (!options.x_label.empty()) plmtex("b", 3.0, 0.5, 0.5, options.x_label.c_str());
+        if (!options.y_label.empty()) plmtex("l", 5.2, 0.5, 0.5, options.y_label.c_str());
+    }
+
+    void DrawTitleAndNote() const {
+        stream.SetPageViewport();
+        if (!options.title.empty()) {
+            page.Text(options.width_px / 2.0, 16 + 0.5 * kTextHeight, 0.5, options.title);
+        }
+        if (any_pinned) {
+            page.Text(16, options.height_px - 16 - 0.5 * kTextHeight, 0.0,
+                      "hollow: zero (or negative) values, drawn on the bottom axis");
+        }
+    }
+
+    void DrawLines() const {
+        // Clip the series to the plot area: the page viewport is the window for the lines, the
+        // PLplot clip box is the plot area.
+        const double h = options.height_px;
+        plvpor((frame.left + 1.0) / options.width_px, frame.right / double(options.width_px),
+               1.0 - frame.bottom / h, 1.0 - (frame.top + 1.0) / h);
+        plwind(frame.left + 1.0, frame.right, h - frame.bottom, h - (frame.top + 1.0));
+        plwidth(2.0);
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotSeries& ser = series[s];
+            const SeriesPixels pixels = PixelsOf(ser, frame, log_y);
+            const std::vector<double>& px = pixels.px;
+            const std::vector<double>& py = pixels.py;
+            stream.SetColour(SeriesColour(s));
+            for (std::size_t k = 1; k < px.size(); ++k) {
+                if (!pixels.valid[k - 1] || !pixels.valid[k]) continue;
+                SetDashed(ser.style == LineStyle::kDashed || pixels.pinned[k - 1] ||
+                          pixels.pinned[k]);
+                page.Polyline({px[k - 1], px[k]}, {py[k - 1], py[k]});
+            }
+            SetDashed(false);
+        }
+    }
+
+    void DrawMarkers() const {
+        // Markers are not clipped: a zero pinned to the bottom edge shows as a whole ring.
+        stream.SetPageViewport();
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotSeries& ser = series[s];
+            if (!ser.markers) continue;
+            for (std::size_t k = 0; k < ser.x.size(); ++k) {
+                if (!std::isfinite(ser.x[k]) || !std::isfinite(ser.y[k])) continue;
+                const bool pinned = log_y && ser.y[k] <= 0.0;
+                page.Disc(frame.PixelX(ser.x[k]), pinned ? frame.bottom : frame.PixelY(ser.y[k]),
+                          pinned, SeriesColour(s));
+            }
+        }
+    }
+
+    // A line sample (with its dash style and marker) and the name, one row per series.
+    void DrawLegend() const {
+        const double legend_x = frame.right + 20;
+        for (std::size_t s = 0; s < series.size(); ++s) {
+            const PlotColour colour = SeriesColour(s);
+            const double y = frame.top + 4 + (s + 0.5) * (kTextHeight + 8);
+            stream.SetColour(colour);
+            SetDashed(series[s].style == LineStyle::kDashed);
+            page.Polyline({legend_x, legend_x + kLegendSample - 6}, {y, y});
+            SetDashed(false);
+            if (series[s].markers) {
+                page.Disc(legend_x + (kLegendSample - 6) / 2.0, y, false, colour);
+            }
+            stream.SetColour(kInk);
+            page.Text(legend_x + kLegendSample, y, 0.0, series[s].name);
+        }
+    }
+};
+
 }  // namespace
 
 void LinePlotOptions::Validate() const {
@@ -210,135 +382,24 @@ PlotColour SeriesColour(std::size_t k) {
 PlotFrame WriteLinePlot(const std::string& path, const std::vector<PlotSeries>& series,
                         const LinePlotOptions& options) {
     options.Validate();
-    if (series.empty()) throw InputError("line_plot: " + path + ": no series to draw");
-    bool any_finite = false;
-    for (const PlotSeries& s : series) {
-        if (s.x.size() != s.y.size()) {
-            throw InputError("line_plot: series '" + s.name +
-                             "' needs as many x as y values, got " + std::to_string(s.x.size()) +
-                             " x and " + std::to_string(s.y.size()) + " y");
-        }
-        for (std::size_t k = 0; k < s.x.size(); ++k) {
-            any_finite = any_finite || (std::isfinite(s.x[k]) && std::isfinite(s.y[k]));
-        }
-    }
-    if (!any_finite) {
-        throw InputError("line_plot: " + path + ": no series has a point with finite x and y");
-    }
-
+    CheckSeries(path, series);
     PlotFrame frame;
     frame.y_scale = options.y_scale;
     frame.reverse_x = options.reverse_x;
     ResolveXRange(series, options, frame);
     ResolveYRange(series, options, frame);
     const bool log_y = options.y_scale == AxisScale::kLog10;
-    bool any_pinned = false;
-    for (const PlotSeries& s : series) {
-        for (std::size_t k = 0; k < s.x.size(); ++k) {
-            any_pinned = any_pinned ||
-                         (log_y && std::isfinite(s.x[k]) && std::isfinite(s.y[k]) && s.y[k] <= 0);
-        }
-    }
-
-    // Layout: title above, tick labels and the titles of the axes left and below, legend right.
-    std::size_t longest_name = 0;
-    for (const PlotSeries& s : series) longest_name = std::max(longest_name, s.name.size());
-    const int legend_w = kLegendSample + 10 + static_cast<int>(kCharWidth * longest_name);
-    frame.left = static_cast<int>(16 + 2 * kTextHeight + 7 * kCharWidth);
-    frame.top = static_cast<int>(16 + (options.title.empty() ? 0 : 2 * kTextHeight));
-    frame.right = options.width_px - 1 - 16 - legend_w - 20;
-    frame.bottom = static_cast<int>(options.height_px - 1 - 16 - 3 * kTextHeight -
-                                    (any_pinned ? 1.5 * kTextHeight : 0));
-    if (frame.right - frame.left < 60 || frame.bottom - frame.top < 60) {
-        throw ConfigError("line_plot: picture too small for its labels and legend, got " +
-                          std::to_string(options.width_px) + " x " +
-                          std::to_string(options.height_px) + " px");
-    }
+    const bool any_pinned = AnyPinned(series, log_y);
+    LayOutPlotArea(series, options, any_pinned, frame);
 
     WriteFileAtomically(path, [&](const std::string& temporary) {
         PlotStream stream(temporary, options.format, options.width_px, options.height_px);
-        const double x0 = options.reverse_x ? frame.x_max : frame.x_min;
-        const double x1 = options.reverse_x ? frame.x_min : frame.x_max;
-        const double y0 = log_y ? std::log10(frame.y_min) : frame.y_min;
-        const double y1 = log_y ? std::log10(frame.y_max) : frame.y_max;
-        // Pixel centres: column c covers [c, c + 1).
-        stream.SetPixelViewport(frame.left + 0.5, frame.top + 0.5, frame.right + 0.5,
-                                frame.bottom + 0.5, x0, x1, y0, y1);
-        const std::string log_option = log_y ? "l" : "";
-        plwidth(1.0);
-        stream.SetColour(kGridColour);
-        plbox("g", 0.0, 0, ("g" + log_option).c_str(), 0.0, 0);
-        stream.SetColour(kFrameColour);
-        plbox("bcnst", 0.0, 0, ("bcnstv" + log_option).c_str(), 0.0, 0);
-        stream.SetColour(kInk);
-        if (!options.x_label.empty()) plmtex("b", 3.0, 0.5, 0.5, options.x_label.c_str());
-        if (!options.y_label.empty()) plmtex("l", 5.2, 0.5, 0.5, options.y_label.c_str());
-
-        const Page page{stream};
-        stream.SetPageViewport();
-        if (!options.title.empty()) {
-            page.Text(options.width_px / 2.0, 16 + 0.5 * kTextHeight, 0.5, options.title);
-        }
-        if (any_pinned) {
-            page.Text(16, options.height_px - 16 - 0.5 * kTextHeight, 0.0,
-                      "hollow: zero (or negative) values, drawn on the bottom axis");
-        }
-        // Clip the series to the plot area: the page viewport is the window for the lines, the
-        // PLplot clip box is the plot area.
-        const double h = options.height_px;
-        plvpor((frame.left + 1.0) / options.width_px, frame.right / double(options.width_px),
-               1.0 - frame.bottom / h, 1.0 - (frame.top + 1.0) / h);
-        plwind(frame.left + 1.0, frame.right, h - frame.bottom, h - (frame.top + 1.0));
-        plwidth(2.0);
-        for (std::size_t s = 0; s < series.size(); ++s) {
-            const PlotSeries& ser = series[s];
-            const PlotColour colour = SeriesColour(s);
-            std::vector<double> px(ser.x.size());
-            std::vector<double> py(ser.x.size());
-            std::vector<char> valid(ser.x.size());
-            std::vector<char> pinned(ser.x.size());
-            for (std::size_t k = 0; k < ser.x.size(); ++k) {
-                valid[k] = std::isfinite(ser.x[k]) && std::isfinite(ser.y[k]);
-                if (!valid[k]) continue;
-                pinned[k] = log_y && ser.y[k] <= 0.0;
-                px[k] = frame.PixelX(ser.x[k]);
-                py[k] = pinned[k] ? frame.bottom : frame.PixelY(ser.y[k]);
-            }
-            stream.SetColour(colour);
-            for (std::size_t k = 1; k < px.size(); ++k) {
-                if (!valid[k - 1] || !valid[k]) continue;
-                SetDashed(ser.style == LineStyle::kDashed || pinned[k - 1] || pinned[k]);
-                page.Polyline({px[k - 1], px[k]}, {py[k - 1], py[k]});
-            }
-            SetDashed(false);
-        }
-        // Markers are not clipped: a zero pinned to the bottom edge shows as a whole ring.
-        stream.SetPageViewport();
-        for (std::size_t s = 0; s < series.size(); ++s) {
-            const PlotSeries& ser = series[s];
-            if (!ser.markers) continue;
-            for (std::size_t k = 0; k < ser.x.size(); ++k) {
-                if (!std::isfinite(ser.x[k]) || !std::isfinite(ser.y[k])) continue;
-                const bool pinned = log_y && ser.y[k] <= 0.0;
-                page.Disc(frame.PixelX(ser.x[k]), pinned ? frame.bottom : frame.PixelY(ser.y[k]),
-                          pinned, SeriesColour(s));
-            }
-        }
-
-        // Legend: a line sample (with its dash style and marker) and the name, one row per
-        // series.
-        const double legend_x = frame.right + 20;
-        for (std::size_t s = 0; s < series.size(); ++s) {
-            const PlotColour colour = SeriesColour(s);
-            const double y = frame.top + 4 + (s + 0.5) * (kTextHeight + 8);
-            stream.SetColour(colour);
-            SetDashed(series[s].style == LineStyle::kDashed);
-            page.Polyline({legend_x, legend_x + kLegendSample - 6}, {y, y});
-            SetDashed(false);
-            if (series[s].markers) page.Disc(legend_x + (kLegendSample - 6) / 2.0, y, false, colour);
-            stream.SetColour(kInk);
-            page.Text(legend_x + kLegendSample, y, 0.0, series[s].name);
-        }
+        const LineChart chart{stream, Page{stream}, frame, options, series, log_y, any_pinned};
+        chart.DrawAxes();
+        chart.DrawTitleAndNote();
+        chart.DrawLines();
+        chart.DrawMarkers();
+        chart.DrawLegend();
         stream.Finish();
     });
     return frame;

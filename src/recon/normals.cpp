@@ -5,7 +5,7 @@
 #include <string>
 
 #include "pipewall/error.h"
-#include "recon/detail/knn.h"
+#include "core/knn.h"
 #include "recon/detail/pca_normals.h"
 #include "recon/detail/str.h"
 

@@ -10,8 +10,8 @@
 #include <string>
 
 #include "pipewall/error.h"
-#include "recon/detail/knn.h"
-#include "recon/detail/point_grid.h"
+#include "core/knn.h"
+#include "core/point_grid.h"
 #include "recon/detail/str.h"
 
 namespace pipewall {

@@ -9,8 +9,7 @@
 #include <vector>
 
 #include "pipewall/error.h"
-#include "recon/detail/point_grid.h"
-#include "recon/detail/wall_hits.h"
+#include "core/point_grid.h"
 
 namespace pipewall {
 
@@ -137,7 +136,7 @@ UncertaintyReport EstimateThicknessSigma(ThicknessMap& map, const PointCloud& in
                                          const UncertaintyParams& params) {
     params.Validate();
     ValidateGrid(map.grid, kWhere);
-    detail::RequireRadiusLayers(map, kWhere);
+    RequireRadiusLayers(map, kWhere);
     const std::size_t n = map.grid.size();
     const std::vector<HitStats> inner = WallHitStats(map, map.inner_radius, inner_points,
                                                      params.inner_support_radius, "inner");

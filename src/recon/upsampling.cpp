@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/timing.h"
@@ -217,6 +218,173 @@ std::unique_ptr<std::atomic<std::uint64_t>[]> ClaimNodes(const TriangleMesh& mes
     return claims;
 }
 
+void CheckWallMesh(const TriangleMesh& mesh) {
+    if (mesh.empty()) throw InputError(Str(kWhere, ": the wall mesh has no triangles, got 0"));
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+        if (!mesh.vertices[v].allFinite())
+            throw InputError(Str(kWhere, ": wall mesh vertex ", v, " must be finite"));
+}
+
+// The mesh's vertices in lattice coordinates: w, the continuous row, and θ about the x axis.
+struct FlatVertices {
+    std::vector<double> w, theta;
+};
+
+FlatVertices FlattenVertices(const TriangleMesh& mesh, const Lattice& lattice) {
+    const std::size_t n_vertices = mesh.vertices.size();
+    FlatVertices flat;
+    flat.w.resize(n_vertices);
+    flat.theta.resize(n_vertices);
+    for (std::size_t v = 0; v < n_vertices; ++v) {
+        const Eigen::Vector3f& p = mesh.vertices[v];
+        flat.w[v] = p.x() / lattice.spacing - 0.25 - double(lattice.first_row);
+        flat.theta[v] = std::atan2(double{p.z()}, double{p.y()});
+    }
+    return flat;
+}
+
+// What became of the claimed nodes (seeds), for the report.
+struct SeedCounts {
+    std::size_t seeds = 0, uncovered = 0, failures = 0, refined = 0;
+
+    SeedCounts& operator+=(const SeedCounts& other) {
+        seeds += other.seeds;
+        uncovered += other.uncovered;
+        failures += other.failures;
+        refined += other.refined;
+        return *this;
+    }
+};
+
+// One claimed node's wall point and normal, or why it has none. `refined` also counts a seed
+// whose full projection then failed.
+struct NodeSample {
+    enum class Fate { kOnWall, kUncovered, kFailed } fate = Fate::kOnWall;
+    bool refined = false;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+};
+
+struct SampledRow {
+    PointCloud points;
+    SeedCounts counts;
+};
+
+// Turns claimed lattice nodes into wall points: the seed where the node falls on its claiming
+// triangle, kept as it is without a field and moved onto the field's zero set with one.
+class NodeSampler {
+   public:
+    NodeSampler(const TriangleMesh& mesh, const RimlsField* field, const Lattice& lattice,
+                const FlatVertices& flat, double max_distance)
+        : mesh_(mesh),
+          field_(field),
+          lattice_(lattice),
+          flat_(flat),
+          inv_dtheta_(1.0 / lattice.dtheta),
+          max_distance_(max_distance) {}
+
+    // claims[row × columns + column] as ClaimNodes made them.
+    SampledRow SampleRow(std::int64_t k, const std::atomic<std::uint64_t>* claims) const {
+        SampledRow row;
+        for (std::int64_t l = 0; l < lattice_.columns; ++l) {
+            const std::uint64_t claim =
+                claims[k * lattice_.columns + l].load(std::memory_order_relaxed);
+            if (claim == kNoOwner) continue;
+            ++row.counts.seeds;
+            const NodeSample node = SampleNode(k, l, TriangleOf(claim));
+            row.counts.refined += node.refined;
+            if (node.fate == NodeSample::Fate::kUncovered) {
+                ++row.counts.uncovered;
+                continue;
+            }
+            if (node.fate == NodeSample::Fate::kFailed) {
+                ++row.counts.failures;
+                continue;
+            }
+            row.points.points.push_back(node.point.cast<float>());
+            row.points.normals.push_back(node.normal.cast<float>());
+        }
+        return row;
+    }
+
+   private:
+    NodeSample SampleNode(std::int64_t k, std::int64_t l, int t) const {
+        const FlatTriangle tri(mesh_, t, flat_.w, flat_.theta, inv_dtheta_);
+        // The claim may have come from the column one turn away: unwrap l onto the triangle's
+        // columns.
+        double column = double(l);
+        const double u_mid = (tri.u[0] + tri.u[1] + tri.u[2]) / 3.0;
+        column +=
+            double(lattice_.columns) * std::round((u_mid - column) / double(lattice_.columns));
+        double b[3];
+        tri.Weights(double(k), column, b);
+        const Eigen::Vector3i& idx = mesh_.triangles[t];
+        Eigen::Vector3d seed = Eigen::Vector3d::Zero();
+        for (int c = 0; c < 3; ++c) seed += b[c] * mesh_.vertices[idx[c]].cast<double>();
+        if (field_) return ProjectOntoField(seed);
+        NodeSample node;
+        node.point = seed;
+        const Eigen::Vector3d a = mesh_.vertices[idx[0]].cast<double>();
+        node.normal = (mesh_.vertices[idx[1]].cast<double>() - a)
+                          .cross(mesh_.vertices[idx[2]].cast<double>() - a)
+                          .normalized();
+        return node;
+    }
+
+    NodeSample ProjectOntoField(const Eigen::Vector3d& seed) const {
+        NodeSample node;
+        RimlsEvaluation e;
+        if (!field_->EvaluateDetailed(seed, e) || !(e.gradient.squaredNorm() > 0.0)) {
+            node.fate = NodeSample::Fate::kFailed;
+            return node;
+        }
+        if (e.nearest_sample_h > max_distance_) {
+            node.fate = NodeSample::Fate::kUncovered;
+            return node;
+        }
+        // Newton step, capped at the local h as the field's own projection caps it.
+        Eigen::Vector3d delta = (e.value / e.gradient.squaredNorm()) * e.gradient;
+        if (delta.norm() > e.local_h) delta *= e.local_h / delta.norm();
+        const Eigen::Vector3d stepped = seed - delta;
+        node.normal = e.gradient.normalized();
+        if (std::abs(e.value) <= kOneStepShare * e.local_h) {
+            node.point = stepped;
+            return node;
+        }
+        node.refined = true;
+        Eigen::Vector3d projected = stepped;
+        if (!field_->Project(projected, &node.normal) ||
+            (projected - seed).norm() > 2.0 * e.local_h) {
+            node.fate = NodeSample::Fate::kFailed;
+            return node;
+        }
+        node.point = projected;
+        return node;
+    }
+
+    const TriangleMesh& mesh_;
+    const RimlsField* field_;
+    const Lattice& lattice_;
+    const FlatVertices& flat_;
+    double inv_dtheta_;
+    double max_distance_;
+};
+
+// The rows' points and normals in row order; each row is released once it is copied.
+PointCloud ConcatenateRows(std::vector<PointCloud> rows) {
+    std::size_t total = 0;
+    for (const PointCloud& row : rows) total += row.size();
+    PointCloud all;
+    all.points.reserve(total);
+    all.normals.reserve(total);
+    for (PointCloud& row : rows) {
+        all.points.insert(all.points.end(), row.points.begin(), row.points.end());
+        all.normals.insert(all.normals.end(), row.normals.begin(), row.normals.end());
+        row = PointCloud{};
+    }
+    return all;
+}
+
 }  // namespace
 
 void UpsamplingParams::Validate() const {
@@ -237,10 +405,7 @@ UpsampledWall UpsampleWall(const TriangleMesh& wall_mesh, const RimlsField* fiel
                            const UpsamplingProgress& progress) {
     params.Validate();
     const auto t_start = std::chrono::steady_clock::now();
-    if (wall_mesh.empty()) throw InputError(Str(kWhere, ": the wall mesh has no triangles, got 0"));
-    for (std::size_t v = 0; v < wall_mesh.vertices.size(); ++v)
-        if (!wall_mesh.vertices[v].allFinite())
-            throw InputError(Str(kWhere, ": wall mesh vertex ", v, " must be finite"));
+    CheckWallMesh(wall_mesh);
 
     UpsampledWall out;
     UpsamplingReport& report = out.report;
@@ -250,14 +415,9 @@ UpsampledWall UpsampleWall(const TriangleMesh& wall_mesh, const RimlsField* fiel
     report.dtheta_deg = lattice.dtheta * 180.0 / M_PI;
     report.lattice_nodes = static_cast<std::size_t>(lattice.rows * lattice.columns);
 
-    const std::size_t n_vertices = wall_mesh.vertices.size();
-    std::vector<double> vertex_w(n_vertices), vertex_theta(n_vertices);
-    for (std::size_t v = 0; v < n_vertices; ++v) {
-        const Eigen::Vector3f& p = wall_mesh.vertices[v];
-        vertex_w[v] = p.x() / lattice.spacing - 0.25 - double(lattice.first_row);
-        vertex_theta[v] = std::atan2(double{p.z()}, double{p.y()});
-    }
-    const auto claims = ClaimNodes(wall_mesh, lattice, layer, vertex_w, vertex_theta);
+    const FlatVertices flat = FlattenVertices(wall_mesh, lattice);
+    const auto claims = ClaimNodes(wall_mesh, lattice, layer, flat.w, flat.theta);
+    const NodeSampler sampler(wall_mesh, field, lattice, flat, params.max_sample_distance);
 
     // Row by row into per-row buffers, concatenated in row order: the output does not depend on
     // the schedule.
@@ -265,87 +425,23 @@ UpsampledWall UpsampleWall(const TriangleMesh& wall_mesh, const RimlsField* fiel
     std::atomic<std::size_t> seeds{0}, uncovered{0}, failures{0}, refined{0};
     std::mutex progress_mutex;
     std::int64_t rows_done = 0;
-    const double inv_dtheta = 1.0 / lattice.dtheta;
-    const double max_distance = params.max_sample_distance;
     tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, lattice.rows, 1), [&](const auto& r) {
-        std::size_t n_seeds = 0, n_uncovered = 0, n_failures = 0, n_refined = 0;
+        SeedCounts counted;
         for (std::int64_t k = r.begin(); k != r.end(); ++k) {
-            PointCloud& cloud = row_points[static_cast<std::size_t>(k)];
-            for (std::int64_t l = 0; l < lattice.columns; ++l) {
-                const std::uint64_t claim =
-                    claims[k * lattice.columns + l].load(std::memory_order_relaxed);
-                if (claim == kNoOwner) continue;
-                ++n_seeds;
-                const int t = TriangleOf(claim);
-                const FlatTriangle tri(wall_mesh, t, vertex_w, vertex_theta, inv_dtheta);
-                // The claim may have come from the column one turn away: unwrap l onto the
-                // triangle's columns.
-                double column = double(l);
-                const double u_mid = (tri.u[0] + tri.u[1] + tri.u[2]) / 3.0;
-                column += double(lattice.columns) *
-                          std::round((u_mid - column) / double(lattice.columns));
-                double b[3];
-                tri.Weights(double(k), column, b);
-                const Eigen::Vector3i& idx = wall_mesh.triangles[t];
-                Eigen::Vector3d seed = Eigen::Vector3d::Zero();
-                for (int c = 0; c < 3; ++c)
-                    seed += b[c] * wall_mesh.vertices[idx[c]].cast<double>();
-                Eigen::Vector3d normal;
-                if (!field) {
-                    const Eigen::Vector3d a = wall_mesh.vertices[idx[0]].cast<double>();
-                    normal = (wall_mesh.vertices[idx[1]].cast<double>() - a)
-                                 .cross(wall_mesh.vertices[idx[2]].cast<double>() - a)
-                                 .normalized();
-                } else {
-                    RimlsEvaluation e;
-                    if (!field->EvaluateDetailed(seed, e) || !(e.gradient.squaredNorm() > 0.0)) {
-                        ++n_failures;
-                        continue;
-                    }
-                    if (e.nearest_sample_h > max_distance) {
-                        ++n_uncovered;
-                        continue;
-                    }
-                    // Newton step, capped at the local h as the field's own projection caps it.
-                    Eigen::Vector3d delta = (e.value / e.gradient.squaredNorm()) * e.gradient;
-                    if (delta.norm() > e.local_h) delta *= e.local_h / delta.norm();
-                    const Eigen::Vector3d stepped = seed - delta;
-                    normal = e.gradient.normalized();
-                    if (std::abs(e.value) <= kOneStepShare * e.local_h) {
-                        seed = stepped;
-                    } else {
-                        ++n_refined;
-                        Eigen::Vector3d projected = stepped;
-                        if (!field->Project(projected, &normal) ||
-                            (projected - seed).norm() > 2.0 * e.local_h) {
-                            ++n_failures;
-                            continue;
-                        }
-                        seed = projected;
-                    }
-                }
-                cloud.points.push_back(seed.cast<float>());
-                cloud.normals.push_back(normal.cast<float>());
-            }
+            SampledRow row = sampler.SampleRow(k, claims.get());
+            row_points[static_cast<std::size_t>(k)] = std::move(row.points);
+            counted += row.counts;
             if (progress) {
                 std::lock_guard<std::mutex> lock(progress_mutex);
                 progress(double(++rows_done) / double(lattice.rows));
             }
         }
-        seeds += n_seeds;
-        uncovered += n_uncovered;
-        failures += n_failures;
-        refined += n_refined;
+        seeds += counted.seeds;
+        uncovered += counted.uncovered;
+        failures += counted.failures;
+        refined += counted.refined;
     });
-    std::size_t total = 0;
-    for (const PointCloud& row : row_points) total += row.size();
-    out.points.points.reserve(total);
-    out.points.normals.reserve(total);
-    for (PointCloud& row : row_points) {
-        out.points.points.insert(out.points.points.end(), row.points.begin(), row.points.end());
-        out.points.normals.insert(out.points.normals.end(), row.normals.begin(), row.normals.end());
-        row = PointCloud{};
-    }
+    out.points = ConcatenateRows(std::move(row_points));
     report.seeds = seeds;
     report.uncovered = uncovered;
     report.projection_failures = failures;

@@ -164,6 +164,251 @@ pre { background: #f7f7f7; border: 1px solid #ddd; padding: 0.8em; overflow-x: a
 .meta { color: #555; }
 )";
 
+// A row of a key and its value, both plain text.
+std::string KeyRow(const std::string& key, const std::string& value) {
+    return "<tr><td class=\"key\">" + Escape(key) + "</td><td>" + Escape(value) + "</td></tr>\n";
+}
+
+void CheckMapMatchesGrid(const ThicknessMap& map) {
+    try {
+        ValidateGrid(map.grid, "report");
+    } catch (const ConfigError& e) {
+        throw InputError(e.what());
+    }
+    const std::size_t n = map.grid.size();
+    if (map.thickness.size() != n || (!map.normal_thickness.empty() &&
+                                      map.normal_thickness.size() != n)) {
+        throw InputError("report: the thickness and normal-thickness layers need n_x * n_theta = " +
+                         std::to_string(n) + " values, got " +
+                         std::to_string(map.thickness.size()) + " and " +
+                         std::to_string(map.normal_thickness.size()));
+    }
+}
+
+std::string PageHead(const ThicknessMap& map, const std::string& title) {
+    std::ostringstream html;
+    html << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+         << "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; "
+            "img-src data:; style-src 'unsafe-inline'\">\n"
+         << "<title>" << Escape(title) << "</title>\n<style>" << kStyle
+         << "</style>\n</head>\n<body>\n<h1>" << Escape(title) << "</h1>\n"
+         << "<p class=\"meta\">pipewall " << Escape(kVersion) << " · grid " << map.grid.n_x
+         << " × " << map.grid.n_theta << " pixels, x " << Number(map.grid.X(0), 2) << " – "
+         << Number(map.grid.X(map.grid.n_x - 1), 2) << " mm every " << Number(map.grid.dx, 3)
+         << " mm, θ every " << Number(360.0 / map.grid.n_theta, 3) << "°</p>\n";
+    return html.str();
+}
+
+// The normal thickness is drawn on the radial map's scale, so that colours compare.
+std::string MapSections(const ThicknessMap& map, const ScratchDir& scratch) {
+    std::string html = "<h2>Thickness map</h2>\n";
+    MapFigureOptions map_options;
+    map_options.label = "radial thickness [mm]";
+    const MapFigureFrame frame = WriteMapFigure(scratch.File("thickness.png"),
+                                                MapPatchOf(map.grid, map.thickness), map.filled,
+                                                map_options);
+    html += Figure(PngDataUri(scratch.File("thickness.png")), "thickness map",
+                   "Radial wall thickness (outer − inner radius along each ray). Grey: no data; "
+                   "hatched: hole-filled.");
+    if (!map.normal_thickness.empty()) {
+        html += "<h2>Normal thickness map</h2>\n";
+        MapFigureOptions normal_options;
+        normal_options.label = "normal thickness [mm]";
+        normal_options.value_min = frame.value_min;
+        normal_options.value_max = frame.value_max;
+        WriteMapFigure(scratch.File("normal.png"), MapPatchOf(map.grid, map.normal_thickness),
+                       map.filled, normal_options);
+        html += Figure(PngDataUri(scratch.File("normal.png")), "normal thickness map",
+                       "Normal (minimum) thickness: distance from the inner wall to the nearest "
+                       "point of the outer wall, on the radial map's colour scale.");
+    }
+    return html;
+}
+
+// Needs a finite thickness: the range starts from the map's min and max.
+std::string HistogramSection(const ThicknessMap& map, const MapStats& stats,
+                             const std::optional<MetalLossReport>& metal_loss,
+                             const ScratchDir& scratch) {
+    std::string html = "<h2>Thickness histogram</h2>\n";
+    double lo = stats.min;
+    double hi = stats.max;
+    for (const float v : map.normal_thickness) {
+        if (!std::isfinite(v)) continue;
+        lo = std::min(lo, static_cast<double>(v));
+        hi = std::max(hi, static_cast<double>(v));
+    }
+    if (lo == hi) {
+        lo -= 0.5;
+        hi += 0.5;
+    }
+    std::vector<PlotSeries> series{HistogramSeries("radial", map.thickness, lo, hi)};
+    if (!map.normal_thickness.empty()) {
+        series.push_back(HistogramSeries("normal", map.normal_thickness, lo, hi));
+    }
+    if (metal_loss) {
+        double top = 0.0;
+        for (const PlotSeries& s : series) {
+            top = std::max(top, *std::max_element(s.y.begin(), s.y.end()));
+        }
+        const double nominal = metal_loss->nominal;
+        series.push_back(Reference("nominal", {nominal, nominal}, {0.0, top}));
+    }
+    LinePlotOptions options;
+    options.x_label = "thickness [mm]";
+    options.y_label = "pixels";
+    options.width_px = 1000;
+    options.height_px = 420;
+    WriteLinePlot(scratch.File("histogram.png"), series, options);
+    html += Figure(PngDataUri(scratch.File("histogram.png")), "thickness histogram",
+                   "Pixels per thickness bin (" + std::to_string(kHistogramBins) + " bins of " +
+                       Number((hi - lo) / kHistogramBins, 3) + " mm).");
+    return html;
+}
+
+// The heading always; the plot only when some row has a thickness.
+std::string RiverBottomSection(const MapGrid& grid, const MetalLossReport& loss,
+                               const ScratchDir& scratch) {
+    std::string html = "<h2>River bottom</h2>\n";
+    PlotSeries bottom{"thinnest wall", {}, {}, LineStyle::kSolid, false};
+    for (const RiverBottomPoint& p : loss.river_bottom) {
+        bottom.x.push_back(p.x);
+        bottom.y.push_back(p.min_thickness);
+    }
+    const double x0 = grid.X(0);
+    const double x1 = grid.X(grid.n_x - 1);
+    std::vector<PlotSeries> series{bottom,
+                                   Reference("nominal", {x0, x1}, {loss.nominal, loss.nominal}),
+                                   Reference("pit threshold", {x0, x1},
+                                             {loss.nominal - loss.threshold,
+                                              loss.nominal - loss.threshold})};
+    LinePlotOptions options;
+    options.x_label = "x [mm]";
+    options.y_label = "thinnest wall in the row [mm]";
+    options.y_include_zero = false;
+    options.width_px = 1000;
+    options.height_px = 420;
+    const bool any = std::any_of(bottom.y.begin(), bottom.y.end(),
+                                 [](double v) { return std::isfinite(v); });
+    if (any) {
+        WriteLinePlot(scratch.File("river_bottom.png"), series, options);
+        html += Figure(PngDataUri(scratch.File("river_bottom.png")), "river-bottom plot",
+                       "Minimum thickness of each map row (the river-bottom path of "
+                       "B31G/RSTRENG assessments) against the nominal wall of " +
+                           Number(loss.nominal, 3) + " mm (" +
+                           (loss.nominal_estimated ? "estimated: robust mode of the map"
+                                                   : "given") +
+                           ").");
+    }
+    return html;
+}
+
+std::string PitsSection(const MetalLossReport& loss) {
+    std::ostringstream html;
+    html << "<h2>Pits</h2>\n<p>" << loss.pits.size() << " pit"
+         << (loss.pits.size() == 1 ? "" : "s") << " losing more than "
+         << Number(loss.threshold, 3) << " mm, deepest first.</p>\n";
+    if (loss.pits.empty()) return html.str();
+    html << "<table>\n"
+         << Row({"id", "x [mm]", "θ [°]", "max depth [mm]", "min remaining [mm]", "area [mm²]",
+                 "volume [mm³]", "axial extent [mm]", "circumferential extent [mm]", "pixels",
+                 "wall"},
+                "th");
+    for (std::size_t k = 0; k < loss.pits.size() && k < kMaxPitRows; ++k) {
+        const Pit& p = loss.pits[k];
+        html << Row({std::to_string(p.id), Number(p.x, 2), Number(p.theta_deg, 2),
+                     Number(p.max_depth, 3), Number(p.min_remaining, 3), Number(p.area, 2),
+                     Number(p.volume, 2), Number(p.axial_extent, 2),
+                     Number(p.circumferential_extent, 2), std::to_string(p.pixels),
+                     Escape(LossSideName(p.side))});
+    }
+    html << "</table>\n";
+    if (loss.pits.size() > kMaxPitRows) {
+        html << "<p>The first " << kMaxPitRows << " of " << loss.pits.size()
+             << " pits; all of them are in the run's pit table.</p>\n";
+    }
+    return html.str();
+}
+
+// The map's figures, the metal loss's headline figures, and the summary's plain values.
+std::string StatisticsSection(const MapStats& stats,
+                              const std::optional<MetalLossReport>& metal_loss,
+                              const json& summary) {
+    std::string html = "<h2>Statistics</h2>\n<table>\n";
+    html += KeyRow("pixels", std::to_string(stats.pixels));
+    html += KeyRow("with a thickness",
+                   std::to_string(stats.finite) + " (" + Number(100.0 * stats.coverage, 2) + " %)");
+    html += KeyRow("thickness min / mean / max [mm]", Number(stats.min, 3) + " / " +
+                                                          Number(stats.mean, 3) + " / " +
+                                                          Number(stats.max, 3));
+    html += KeyRow("no-data regions", std::to_string(stats.hole_count));
+    if (metal_loss) {
+        html += KeyRow("nominal wall [mm]",
+                       Number(metal_loss->nominal, 3) +
+                           (metal_loss->nominal_estimated ? " (estimated)" : ""));
+        if (!metal_loss->pits.empty()) {
+            html += KeyRow("deepest pit [mm]", Number(metal_loss->pits.front().max_depth, 3));
+            html += KeyRow("thinnest remaining wall [mm]",
+                           Number(metal_loss->pits.front().min_remaining, 3));
+        }
+    }
+    if (summary.is_object()) {
+        for (const auto& [key, value] : summary.items()) {
+            if (value.is_primitive() && !value.is_null()) {
+                html += KeyRow(key, value.is_string() ? value.get<std::string>() : value.dump());
+            }
+        }
+    }
+    return html + "</table>\n";
+}
+
+// Empty when the summary has no warnings.
+std::string WarningsSection(const json& summary) {
+    if (!(summary.is_object() && summary.contains("warnings") && summary["warnings"].is_array() &&
+          !summary["warnings"].empty())) {
+        return "";
+    }
+    std::string html = "<h3>Warnings</h3>\n<ul>\n";
+    for (const json& w : summary["warnings"]) {
+        html += "<li>" + Escape(w.is_string() ? w.get<std::string>() : w.dump()) + "</li>\n";
+    }
+    return html + "</ul>\n";
+}
+
+std::string ProvenanceSection(const std::optional<PixelProvenance>& provenance) {
+    std::string html = "<h2>Provenance</h2>\n";
+    if (!provenance) return html + "<p>Not recorded for this map.</p>\n";
+    const PixelProvenance& p = *provenance;
+    const double total =
+        static_cast<double>(p.measured + p.hole_filled + p.no_data + p.outside_coverage);
+    const auto share = [&](std::size_t count) {
+        return std::to_string(count) + " (" +
+               Number(total > 0 ? 100.0 * count / total : 0.0, 2) + " %)";
+    };
+    html += "<table>\n";
+    html += KeyRow("measured", share(p.measured));
+    html += KeyRow("hole-filled", share(p.hole_filled));
+    html += KeyRow("no data", share(p.no_data));
+    html += KeyRow("outside coverage", share(p.outside_coverage));
+    html += "</table>\n";
+    if (!p.note.empty()) html += "<p>" + Escape(p.note) + "</p>\n";
+    return html;
+}
+
+// The config in full, and the whole run summary folded away.
+std::string ConfigurationSection(const json& config, const json& summary) {
+    std::string html = "<h2>Configuration</h2>\n";
+    if (!config.is_null()) {
+        html += "<pre>" + Escape(config.dump(2)) + "</pre>\n";
+    } else {
+        html += "<p>Not given.</p>\n";
+    }
+    if (summary.is_object()) {
+        html += "<details><summary>Run summary (JSON)</summary><pre>" + Escape(summary.dump(2)) +
+                "</pre></details>\n";
+    }
+    return html;
+}
+
 }  // namespace
 
 PixelProvenance CountPixelProvenance(const ThicknessMap& map) {
@@ -193,222 +438,26 @@ PixelProvenance CountPixelProvenance(const ThicknessMap& map) {
 }
 
 std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs) {
-    try {
-        ValidateGrid(map.grid, "report");
-    } catch (const ConfigError& e) {
-        throw InputError(e.what());
-    }
-    const std::size_t n = map.grid.size();
-    if (map.thickness.size() != n || (!map.normal_thickness.empty() &&
-                                      map.normal_thickness.size() != n)) {
-        throw InputError("report: the thickness and normal-thickness layers need n_x * n_theta = " +
-                         std::to_string(n) + " values, got " +
-                         std::to_string(map.thickness.size()) + " and " +
-                         std::to_string(map.normal_thickness.size()));
-    }
+    CheckMapMatchesGrid(map);
     const json summary = ParseJson(inputs.summary_json, "summary_json");
     const json config = ParseJson(inputs.config_json, "config_json");
     const MapStats stats = ComputeMapStats(map);
 
     ScratchDir scratch;
-    std::ostringstream html;
-    html << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-         << "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; "
-            "img-src data:; style-src 'unsafe-inline'\">\n"
-         << "<title>" << Escape(inputs.title) << "</title>\n<style>" << kStyle
-         << "</style>\n</head>\n<body>\n<h1>" << Escape(inputs.title) << "</h1>\n"
-         << "<p class=\"meta\">pipewall " << Escape(kVersion) << " · grid " << map.grid.n_x
-         << " × " << map.grid.n_theta << " pixels, x " << Number(map.grid.X(0), 2) << " – "
-         << Number(map.grid.X(map.grid.n_x - 1), 2) << " mm every " << Number(map.grid.dx, 3)
-         << " mm, θ every " << Number(360.0 / map.grid.n_theta, 3) << "°</p>\n";
-
-    // Maps: the normal thickness on the radial one's scale, so that colours compare.
-    html << "<h2>Thickness map</h2>\n";
-    MapFigureOptions map_options;
-    map_options.label = "radial thickness [mm]";
-    const MapFigureFrame frame = WriteMapFigure(scratch.File("thickness.png"),
-                                                MapPatchOf(map.grid, map.thickness), map.filled,
-                                                map_options);
-    html << Figure(PngDataUri(scratch.File("thickness.png")), "thickness map",
-                   "Radial wall thickness (outer − inner radius along each ray). Grey: no data; "
-                   "hatched: hole-filled.");
-    if (!map.normal_thickness.empty()) {
-        html << "<h2>Normal thickness map</h2>\n";
-        MapFigureOptions normal_options;
-        normal_options.label = "normal thickness [mm]";
-        normal_options.value_min = frame.value_min;
-        normal_options.value_max = frame.value_max;
-        WriteMapFigure(scratch.File("normal.png"), MapPatchOf(map.grid, map.normal_thickness),
-                       map.filled, normal_options);
-        html << Figure(PngDataUri(scratch.File("normal.png")), "normal thickness map",
-                       "Normal (minimum) thickness: distance from the inner wall to the nearest "
-                       "point of the outer wall, on the radial map's colour scale.");
-    }
-
-    if (stats.finite > 0) {
-        html << "<h2>Thickness histogram</h2>\n";
-        double lo = stats.min;
-        double hi = stats.max;
-        for (const float v : map.normal_thickness) {
-            if (!std::isfinite(v)) continue;
-            lo = std::min(lo, static_cast<double>(v));
-            hi = std::max(hi, static_cast<double>(v));
-        }
-        if (lo == hi) {
-            lo -= 0.5;
-            hi += 0.5;
-        }
-        std::vector<PlotSeries> series{HistogramSeries("radial", map.thickness, lo, hi)};
-        if (!map.normal_thickness.empty()) {
-            series.push_back(HistogramSeries("normal", map.normal_thickness, lo, hi));
-        }
-        if (inputs.metal_loss) {
-            double top = 0.0;
-            for (const PlotSeries& s : series) top = std::max(top, *std::max_element(s.y.begin(), s.y.end()));
-            const double nominal = inputs.metal_loss->nominal;
-            series.push_back(Reference("nominal", {nominal, nominal}, {0.0, top}));
-        }
-        LinePlotOptions options;
-        options.x_label = "thickness [mm]";
-        options.y_label = "pixels";
-        options.width_px = 1000;
-        options.height_px = 420;
-        WriteLinePlot(scratch.File("histogram.png"), series, options);
-        html << Figure(PngDataUri(scratch.File("histogram.png")), "thickness histogram",
-                       "Pixels per thickness bin (" + std::to_string(kHistogramBins) +
-                           " bins of " + Number((hi - lo) / kHistogramBins, 3) + " mm).");
-    }
-
+    std::string html = PageHead(map, inputs.title);
+    html += MapSections(map, scratch);
+    if (stats.finite > 0) html += HistogramSection(map, stats, inputs.metal_loss, scratch);
     if (inputs.metal_loss) {
-        const MetalLossReport& loss = *inputs.metal_loss;
-        html << "<h2>River bottom</h2>\n";
-        PlotSeries bottom{"thinnest wall", {}, {}, LineStyle::kSolid, false};
-        for (const RiverBottomPoint& p : loss.river_bottom) {
-            bottom.x.push_back(p.x);
-            bottom.y.push_back(p.min_thickness);
-        }
-        const double x0 = map.grid.X(0);
-        const double x1 = map.grid.X(map.grid.n_x - 1);
-        std::vector<PlotSeries> series{bottom,
-                                       Reference("nominal", {x0, x1}, {loss.nominal, loss.nominal}),
-                                       Reference("pit threshold", {x0, x1},
-                                                 {loss.nominal - loss.threshold,
-                                                  loss.nominal - loss.threshold})};
-        LinePlotOptions options;
-        options.x_label = "x [mm]";
-        options.y_label = "thinnest wall in the row [mm]";
-        options.y_include_zero = false;
-        options.width_px = 1000;
-        options.height_px = 420;
-        const bool any = std::any_of(bottom.y.begin(), bottom.y.end(),
-                                     [](double v) { return std::isfinite(v); });
-        if (any) {
-            WriteLinePlot(scratch.File("river_bottom.png"), series, options);
-            html << Figure(PngDataUri(scratch.File("river_bottom.png")), "river-bottom plot",
-                           "Minimum thickness of each map row (the river-bottom path of "
-                           "B31G/RSTRENG assessments) against the nominal wall of " +
-                               Number(loss.nominal, 3) + " mm (" +
-                               (loss.nominal_estimated ? "estimated: robust mode of the map"
-                                                       : "given") +
-                               ").");
-        }
-
-        html << "<h2>Pits</h2>\n<p>" << loss.pits.size() << " pit"
-             << (loss.pits.size() == 1 ? "" : "s") << " losing more than "
-             << Number(loss.threshold, 3) << " mm, deepest first.</p>\n";
-        if (!loss.pits.empty()) {
-            html << "<table>\n"
-                 << Row({"id", "x [mm]", "θ [°]", "max depth [mm]", "min remaining [mm]",
-                         "area [mm²]", "volume [mm³]", "axial extent [mm]",
-                         "circumferential extent [mm]", "pixels", "wall"},
-                        "th");
-            for (std::size_t k = 0; k < loss.pits.size() && k < kMaxPitRows; ++k) {
-                const Pit& p = loss.pits[k];
-                html << Row({std::to_string(p.id), Number(p.x, 2), Number(p.theta_deg, 2),
-                             Number(p.max_depth, 3), Number(p.min_remaining, 3),
-                             Number(p.area, 2), Number(p.volume, 2), Number(p.axial_extent, 2),
-                             Number(p.circumferential_extent, 2), std::to_string(p.pixels),
-                             Escape(LossSideName(p.side))});
-            }
-            html << "</table>\n";
-            if (loss.pits.size() > kMaxPitRows) {
-                html << "<p>The first " << kMaxPitRows << " of " << loss.pits.size()
-                     << " pits; all of them are in the run's pit table.</p>\n";
-            }
-        }
+        html += RiverBottomSection(map.grid, *inputs.metal_loss, scratch);
+        html += PitsSection(*inputs.metal_loss);
     }
-
-    const auto key_row = [](const std::string& key, const std::string& value) {
-        return "<tr><td class=\"key\">" + Escape(key) + "</td><td>" + Escape(value) +
-               "</td></tr>\n";
-    };
-    html << "<h2>Statistics</h2>\n<table>\n"
-         << key_row("pixels", std::to_string(stats.pixels))
-         << key_row("with a thickness", std::to_string(stats.finite) + " (" +
-                                            Number(100.0 * stats.coverage, 2) + " %)")
-         << key_row("thickness min / mean / max [mm]", Number(stats.min, 3) + " / " +
-                                                           Number(stats.mean, 3) + " / " +
-                                                           Number(stats.max, 3))
-         << key_row("no-data regions", std::to_string(stats.hole_count));
-    if (inputs.metal_loss) {
-        const MetalLossReport& loss = *inputs.metal_loss;
-        html << key_row("nominal wall [mm]", Number(loss.nominal, 3) +
-                                                 (loss.nominal_estimated ? " (estimated)" : ""));
-        if (!loss.pits.empty()) {
-            html << key_row("deepest pit [mm]", Number(loss.pits.front().max_depth, 3))
-                 << key_row("thinnest remaining wall [mm]",
-                            Number(loss.pits.front().min_remaining, 3));
-        }
-    }
-    if (summary.is_object()) {
-        for (const auto& [key, value] : summary.items()) {
-            if (value.is_primitive() && !value.is_null()) {
-                html << key_row(key, value.is_string() ? value.get<std::string>() : value.dump());
-            }
-        }
-    }
-    html << "</table>\n";
-    if (summary.is_object() && summary.contains("warnings") && summary["warnings"].is_array() &&
-        !summary["warnings"].empty()) {
-        html << "<h3>Warnings</h3>\n<ul>\n";
-        for (const json& w : summary["warnings"]) {
-            html << "<li>" << Escape(w.is_string() ? w.get<std::string>() : w.dump()) << "</li>\n";
-        }
-        html << "</ul>\n";
-    }
-
-    html << "<h2>Provenance</h2>\n";
-    if (inputs.provenance) {
-        const PixelProvenance& p = *inputs.provenance;
-        const double total =
-            static_cast<double>(p.measured + p.hole_filled + p.no_data + p.outside_coverage);
-        const auto share = [&](std::size_t count) {
-            return std::to_string(count) + " (" +
-                   Number(total > 0 ? 100.0 * count / total : 0.0, 2) + " %)";
-        };
-        html << "<table>\n"
-             << key_row("measured", share(p.measured))
-             << key_row("hole-filled", share(p.hole_filled))
-             << key_row("no data", share(p.no_data))
-             << key_row("outside coverage", share(p.outside_coverage)) << "</table>\n";
-        if (!p.note.empty()) html << "<p>" << Escape(p.note) << "</p>\n";
-    } else {
-        html << "<p>Not recorded for this map.</p>\n";
-    }
-
-    html << "<h2>Configuration</h2>\n";
-    if (!config.is_null()) {
-        html << "<pre>" << Escape(config.dump(2)) << "</pre>\n";
-    } else {
-        html << "<p>Not given.</p>\n";
-    }
-    if (summary.is_object()) {
-        html << "<details><summary>Run summary (JSON)</summary><pre>" << Escape(summary.dump(2))
-             << "</pre></details>\n";
-    }
-    html << "<p class=\"meta\">Written by pipewall " << Escape(kVersion) << ".</p>\n"
-         << "</body>\n</html>\n";
-    return html.str();
+    html += StatisticsSection(stats, inputs.metal_loss, summary);
+    html += WarningsSection(summary);
+    html += ProvenanceSection(inputs.provenance);
+    html += ConfigurationSection(config, summary);
+    html += "<p class=\"meta\">Written by pipewall " + Escape(kVersion) + ".</p>\n";
+    html += "</body>\n</html>\n";
+    return html;
 }
 
 void WriteHtmlReport(const std::string& path, const ThicknessMap& map,

@@ -251,6 +251,197 @@ void PointsPayload(const Frame& frame, std::vector<std::uint8_t>& raw) {
     }
 }
 
+// A message whose header and payload passed every check that guards a read of the payload.
+struct CheckedMessage {
+    Header h;
+    FrameCodec codec{};
+    bool organized = false;
+    std::uint64_t pixels = 0;
+    std::uint64_t mask_size = 0;            // validity mask ahead of organized points, else 0
+    const std::uint8_t* payload = nullptr;  // h.payload_size zstd bytes, CRC checked
+};
+
+FrameCodec CheckCodec(const Header& h) {
+    const auto codec = static_cast<FrameCodec>(h.codec);
+    if (codec != FrameCodec::kPointsZstd && codec != FrameCodec::kDepthZstd &&
+        codec != FrameCodec::kDepthQuantizedZstd) {
+        Malformed("unknown codec, got " + std::to_string(h.codec));
+    }
+    return codec;
+}
+
+void CheckFrameSize(const Header& h, FrameCodec codec, bool organized, std::uint64_t pixels) {
+    // Each side bounded too: 0 x 2^32 has no pixels but 2^32 rows to walk (found by fuzzing).
+    if (pixels > kMaxPixels || h.width > kMaxPixels || h.height > kMaxPixels ||
+        (!organized && h.height != 1 && pixels != 0) ||
+        (codec != FrameCodec::kPointsZstd && !organized)) {
+        Malformed("inconsistent frame size, got " + std::to_string(h.width) + " x " +
+                  std::to_string(h.height));
+    }
+}
+
+// The payload behind the header, once its size and CRC match the header's.
+const std::uint8_t* CheckPayload(const std::uint8_t* data, std::size_t size, const Header& h) {
+    if (std::uint64_t(h.payload_size) != size - kHeaderSize) {
+        Malformed("payload size " + std::to_string(h.payload_size) + " does not match, got " +
+                  std::to_string(size - kHeaderSize) + " bytes");
+    }
+    const std::uint8_t* payload = data + kHeaderSize;
+    if (Crc(payload, h.payload_size) != h.crc) Malformed("CRC mismatch, got a corrupted payload");
+    return payload;
+}
+
+// Checks the decompressed size the header announces; returns the size of the validity mask.
+std::uint64_t CheckRawSize(const Header& h, FrameCodec codec, bool organized,
+                           std::uint64_t pixels) {
+    const std::uint64_t expected_raw = codec == FrameCodec::kPointsZstd
+                                           ? (organized ? (pixels + 7) / 8 : 0) +
+                                                 12 * pixels  // upper bound for organized frames
+                                           : 2 * pixels;
+    // An organized point payload is the validity mask, then 12 bytes a valid point: the mask is
+    // read before the points are counted, so it must be there in full.
+    const bool points = codec == FrameCodec::kPointsZstd;
+    const std::uint64_t mask_size = organized && points ? (pixels + 7) / 8 : 0;
+    if (h.raw_size > expected_raw ||
+        (points && (h.raw_size < mask_size || (h.raw_size - mask_size) % 12 != 0)) ||
+        (!points && h.raw_size != expected_raw) ||
+        (points && !organized && h.raw_size != expected_raw)) {
+        Malformed("raw size " + std::to_string(h.raw_size) + " impossible for the frame, got " +
+                  std::to_string(h.width) + " x " + std::to_string(h.height));
+    }
+    return mask_size;
+}
+
+CheckedMessage CheckMessage(const std::uint8_t* data, std::size_t size) {
+    const Header h = ReadHeader(data, size);
+    const FrameCodec codec = CheckCodec(h);
+    const bool organized = (h.flags & kFlagOrganized) != 0;
+    const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
+    CheckFrameSize(h, codec, organized, pixels);
+    const std::uint8_t* payload = CheckPayload(data, size, h);
+    const std::uint64_t mask_size = CheckRawSize(h, codec, organized, pixels);
+    return {h, codec, organized, pixels, mask_size, payload};
+}
+
+// Everything of `decoded` that comes from the header alone.
+void CopyHeaderFields(const CheckedMessage& message, std::size_t size, DecodedFrame& decoded) {
+    const Header& h = message.h;
+    decoded.codec = message.codec;
+    decoded.message_bytes = size;
+    decoded.encode_us = h.encode_us;
+    decoded.stamp.frames_attempted = h.frames_attempted;
+    decoded.stamp.filter_us = h.filter_us;
+    decoded.stamp.last = (h.flags & kFlagLast) != 0;
+    decoded.stamp.reduced = (h.flags & kFlagReduced) != 0;
+    Frame& frame = decoded.frame;
+    frame.camera_id = h.camera_id;
+    frame.sequence = h.sequence;
+    frame.capture_ns = h.capture_ns;
+    frame.width = static_cast<int>(h.width);
+    frame.height = static_cast<int>(h.height);
+    frame.organized = message.organized;
+    frame.intrinsics = CameraIntrinsics{h.intrinsics[0], h.intrinsics[1], h.intrinsics[2],
+                                        h.intrinsics[3]};
+    Eigen::Matrix4f pose = Eigen::Matrix4f::Identity();
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 4; ++c) pose(r, c) = h.pose[r * 4 + c];
+    }
+    if (!pose.allFinite()) Malformed("pose is not finite, got NaN or infinity");
+    frame.pose = Eigen::Isometry3f(pose);
+}
+
+// Decompresses the whole payload into exactly `out_size` bytes at `out`.
+void Decompress(ZSTD_DCtx* context, const CheckedMessage& message, void* out,
+                std::size_t out_size) {
+    const std::size_t got = ZSTD_decompressDCtx(context, out, out_size, message.payload,
+                                                message.h.payload_size);
+    if (ZSTD_isError(got) || got != out_size) {
+        Malformed(std::string("zstd payload does not decode to ") + std::to_string(out_size) +
+                  " bytes, got " +
+                  (ZSTD_isError(got) ? ZSTD_getErrorName(got) : std::to_string(got)));
+    }
+}
+
+// frame.points of a kPointsZstd payload; NaN where an organized frame's mask bit is 0.
+void DecodePointsPayload(const CheckedMessage& message, Scratch& scratch, DecodedFrame& decoded) {
+    const bool organized = message.organized;
+    const std::uint64_t pixels = message.pixels;
+    const std::uint64_t mask_size = message.mask_size;
+    Frame& frame = decoded.frame;
+    decoded.depth = DepthImage{};
+    decoded.depth_step = 1.0f;
+    std::vector<std::uint8_t>& raw = scratch.raw;
+    raw.resize(message.h.raw_size);
+    Decompress(scratch.decompress, message, raw.data(), raw.size());
+    constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+    std::size_t valid = pixels;
+    if (organized) {
+        valid = 0;
+        for (std::size_t i = 0; i < pixels; ++i) valid += (raw[i / 8] >> (i % 8)) & 1u;
+    }
+    if (raw.size() != mask_size + 12 * valid) {
+        Malformed("point payload holds " + std::to_string(raw.size()) + " bytes for " +
+                  std::to_string(valid) + " points, got a mismatch");
+    }
+    decoded.valid_points = valid;
+    frame.points.assign(pixels, Eigen::Vector3f::Constant(kNaN));
+    const std::uint8_t* xyz = raw.data() + mask_size;
+    for (std::size_t i = 0; i < pixels; ++i) {
+        if (organized && !((raw[i / 8] >> (i % 8)) & 1u)) continue;
+        std::memcpy(frame.points[i].data(), xyz, 12);
+        xyz += 12;
+        // The encoder sends finite points only; valid_points must count what a merger writes.
+        if (!frame.points[i].allFinite()) Malformed("point payload holds a NaN or infinity");
+    }
+}
+
+// A depth payload back-projects only with usable intrinsics and step.
+void CheckDepthHeader(const CameraIntrinsics& intrinsics, float quant_step) {
+    try {
+        intrinsics.Validate();
+    } catch (const ConfigError& e) {
+        Malformed(std::string("invalid intrinsics, got ") + e.what());
+    }
+    if (!(quant_step >= 1.0f && quant_step <= 1000.0f)) {
+        Malformed("quant_step outside [1, 1000], got " + std::to_string(quant_step));
+    }
+}
+
+// decoded.depth of a depth payload (undoing FillDepthPayload), and frame.points if asked for.
+void DecodeDepthPayload(const CheckedMessage& message, Scratch& scratch, bool back_project,
+                        DecodedFrame& decoded) {
+    const Header& h = message.h;
+    const std::uint64_t pixels = message.pixels;
+    Frame& frame = decoded.frame;
+    CheckDepthHeader(frame.intrinsics, h.quant_step);
+    DepthImage& depth = decoded.depth;
+    depth.width = frame.width;
+    depth.height = frame.height;
+    depth.depth_mm.resize(pixels);
+    scratch.raw.resize(2 * pixels);
+    Decompress(scratch.decompress, message, scratch.raw.data(), scratch.raw.size());
+    const std::uint8_t* low = scratch.raw.data();
+    const std::uint8_t* high = low + pixels;
+    std::size_t valid = 0;
+    for (std::size_t v = 0; v < h.height; ++v) {
+        const std::size_t row = v * h.width;
+        std::uint16_t value = 0;
+        for (std::size_t u = 0; u < h.width; ++u) {
+            const unsigned zigzag = low[row + u] | unsigned(high[row + u]) << 8;
+            value = static_cast<std::uint16_t>(value + ((zigzag >> 1) ^ (0u - (zigzag & 1u))));
+            depth.depth_mm[row + u] = value;
+            valid += value != 0;
+        }
+    }
+    decoded.depth_step = h.quant_step;
+    decoded.valid_points = valid;
+    if (back_project) {
+        frame.points = BackProject(depth, frame.intrinsics, h.quant_step).points;
+    } else {
+        frame.points.clear();
+    }
+}
+
 }  // namespace
 
 void CodecParams::Validate() const {
@@ -345,137 +536,13 @@ DecodedFrame DecodeFrame(const std::uint8_t* data, std::size_t size) {
 
 void DecodeFrame(const std::uint8_t* data, std::size_t size, DecodedFrame& decoded,
                  bool back_project) {
-    const Header h = ReadHeader(data, size);
-    const auto codec = static_cast<FrameCodec>(h.codec);
-    if (codec != FrameCodec::kPointsZstd && codec != FrameCodec::kDepthZstd &&
-        codec != FrameCodec::kDepthQuantizedZstd) {
-        Malformed("unknown codec, got " + std::to_string(h.codec));
-    }
-    const bool organized = (h.flags & kFlagOrganized) != 0;
-    const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
-    // Each side bounded too: 0 x 2^32 has no pixels but 2^32 rows to walk (found by fuzzing).
-    if (pixels > kMaxPixels || h.width > kMaxPixels || h.height > kMaxPixels ||
-        (!organized && h.height != 1 && pixels != 0) ||
-        (codec != FrameCodec::kPointsZstd && !organized)) {
-        Malformed("inconsistent frame size, got " + std::to_string(h.width) + " x " +
-                  std::to_string(h.height));
-    }
-    if (std::uint64_t(h.payload_size) != size - kHeaderSize) {
-        Malformed("payload size " + std::to_string(h.payload_size) + " does not match, got " +
-                  std::to_string(size - kHeaderSize) + " bytes");
-    }
-    const std::uint8_t* payload = data + kHeaderSize;
-    if (Crc(payload, h.payload_size) != h.crc) Malformed("CRC mismatch, got a corrupted payload");
-    const std::uint64_t expected_raw = codec == FrameCodec::kPointsZstd
-                                           ? (organized ? (pixels + 7) / 8 : 0) +
-                                                 12 * pixels  // upper bound for organized frames
-                                           : 2 * pixels;
-    // An organized point payload is the validity mask, then 12 bytes a valid point: the mask is
-    // read before the points are counted, so it must be there in full.
-    const bool points = codec == FrameCodec::kPointsZstd;
-    const std::uint64_t mask_size = organized && points ? (pixels + 7) / 8 : 0;
-    if (h.raw_size > expected_raw ||
-        (points && (h.raw_size < mask_size || (h.raw_size - mask_size) % 12 != 0)) ||
-        (!points && h.raw_size != expected_raw) ||
-        (points && !organized && h.raw_size != expected_raw)) {
-        Malformed("raw size " + std::to_string(h.raw_size) + " impossible for the frame, got " +
-                  std::to_string(h.width) + " x " + std::to_string(h.height));
-    }
-
-    decoded.codec = codec;
-    decoded.message_bytes = size;
-    decoded.encode_us = h.encode_us;
-    decoded.stamp.frames_attempted = h.frames_attempted;
-    decoded.stamp.filter_us = h.filter_us;
-    decoded.stamp.last = (h.flags & kFlagLast) != 0;
-    decoded.stamp.reduced = (h.flags & kFlagReduced) != 0;
-    Frame& frame = decoded.frame;
-    frame.camera_id = h.camera_id;
-    frame.sequence = h.sequence;
-    frame.capture_ns = h.capture_ns;
-    frame.width = static_cast<int>(h.width);
-    frame.height = static_cast<int>(h.height);
-    frame.organized = organized;
-    frame.intrinsics = CameraIntrinsics{h.intrinsics[0], h.intrinsics[1], h.intrinsics[2],
-                                        h.intrinsics[3]};
-    Eigen::Matrix4f pose = Eigen::Matrix4f::Identity();
-    for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 4; ++c) pose(r, c) = h.pose[r * 4 + c];
-    }
-    if (!pose.allFinite()) Malformed("pose is not finite, got NaN or infinity");
-    frame.pose = Eigen::Isometry3f(pose);
+    const CheckedMessage message = CheckMessage(data, size);
+    CopyHeaderFields(message, size, decoded);
     Scratch& scratch = ThreadScratch();
-
-    const auto decompress = [&](void* out, std::size_t out_size) {
-        const std::size_t got = ZSTD_decompressDCtx(scratch.decompress, out, out_size, payload,
-                                                    h.payload_size);
-        if (ZSTD_isError(got) || got != out_size) {
-            Malformed(std::string("zstd payload does not decode to ") + std::to_string(out_size) +
-                      " bytes, got " +
-                      (ZSTD_isError(got) ? ZSTD_getErrorName(got) : std::to_string(got)));
-        }
-    };
-    if (codec == FrameCodec::kPointsZstd) {
-        decoded.depth = DepthImage{};
-        decoded.depth_step = 1.0f;
-        std::vector<std::uint8_t>& raw = scratch.raw;
-        raw.resize(h.raw_size);
-        decompress(raw.data(), raw.size());
-        constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-        std::size_t valid = pixels;
-        if (organized) {
-            valid = 0;
-            for (std::size_t i = 0; i < pixels; ++i) valid += (raw[i / 8] >> (i % 8)) & 1u;
-        }
-        if (raw.size() != mask_size + 12 * valid) {
-            Malformed("point payload holds " + std::to_string(raw.size()) + " bytes for " +
-                      std::to_string(valid) + " points, got a mismatch");
-        }
-        decoded.valid_points = valid;
-        frame.points.assign(pixels, Eigen::Vector3f::Constant(kNaN));
-        const std::uint8_t* xyz = raw.data() + mask_size;
-        for (std::size_t i = 0; i < pixels; ++i) {
-            if (organized && !((raw[i / 8] >> (i % 8)) & 1u)) continue;
-            std::memcpy(frame.points[i].data(), xyz, 12);
-            xyz += 12;
-            // The encoder sends finite points only; valid_points must count what a merger writes.
-            if (!frame.points[i].allFinite()) Malformed("point payload holds a NaN or infinity");
-        }
-        return;
-    }
-    try {
-        frame.intrinsics.Validate();
-    } catch (const ConfigError& e) {
-        Malformed(std::string("invalid intrinsics, got ") + e.what());
-    }
-    if (!(h.quant_step >= 1.0f && h.quant_step <= 1000.0f)) {
-        Malformed("quant_step outside [1, 1000], got " + std::to_string(h.quant_step));
-    }
-    DepthImage& depth = decoded.depth;
-    depth.width = frame.width;
-    depth.height = frame.height;
-    depth.depth_mm.resize(pixels);
-    scratch.raw.resize(2 * pixels);
-    decompress(scratch.raw.data(), scratch.raw.size());
-    const std::uint8_t* low = scratch.raw.data();
-    const std::uint8_t* high = low + pixels;
-    std::size_t valid = 0;
-    for (std::size_t v = 0; v < h.height; ++v) {
-        const std::size_t row = v * h.width;
-        std::uint16_t value = 0;
-        for (std::size_t u = 0; u < h.width; ++u) {
-            const unsigned zigzag = low[row + u] | unsigned(high[row + u]) << 8;
-            value = static_cast<std::uint16_t>(value + ((zigzag >> 1) ^ (0u - (zigzag & 1u))));
-            depth.depth_mm[row + u] = value;
-            valid += value != 0;
-        }
-    }
-    decoded.depth_step = h.quant_step;
-    decoded.valid_points = valid;
-    if (back_project) {
-        frame.points = BackProject(depth, frame.intrinsics, h.quant_step).points;
+    if (message.codec == FrameCodec::kPointsZstd) {
+        DecodePointsPayload(message, scratch, decoded);
     } else {
-        frame.points.clear();
+        DecodeDepthPayload(message, scratch, back_project, decoded);
     }
 }
 

@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/timing.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/stream/stream.h"
@@ -120,7 +121,9 @@ std::vector<RecordingEntry> ReadRecordingIndex(const std::string& folder) {
     return entries;
 }
 
-RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>* stop) {
+namespace {
+
+void ValidateRecorderParams(const RecorderParams& params) {
     if (params.out.empty()) throw ConfigError("stream.record: out must be given, got ''");
     if (!(params.idle_s > 0.0) || !(params.wait_s > 0.0) || !(params.duration_s >= 0.0)) {
         throw ConfigError("stream.record: idle_s and wait_s must be > 0 and duration_s >= 0, got " +
@@ -131,145 +134,219 @@ RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>
         throw ConfigError("stream.record: " + params.out + " exists; a recording goes to a new "
                           "folder");
     }
-    const fs::path partial = params.out + ".partial";
-    std::error_code code;
-    fs::remove_all(partial, code);
-    CreateOutputDirectory(partial.string());
-    // Removes the partial folder unless the recording was moved into place.
-    struct Cleanup {
-        fs::path folder;
-        bool armed = true;
-        ~Cleanup() {
-            std::error_code ignored;
-            if (armed) fs::remove_all(folder, ignored);
-        }
-    } cleanup{partial};
+}
 
-    RecorderReport report;
-    std::vector<RecordingEntry> entries;
-    // Stores one frame message as it came.
-    const auto store = [&](std::uint64_t instant, std::int64_t capture_ns, std::uint32_t camera,
-                           const void* data, std::size_t size) {
-        const std::string name = std::to_string(instant) + "_" + std::to_string(camera) + ".pwf";
-        std::ofstream file(partial / name, std::ios::binary);
-        file.write(static_cast<const char*>(data), std::streamsize(size));
-        if (!file) throw IoError((partial / name).string() + ": write failed");
-        entries.push_back({instant, capture_ns, camera, name});
-        ++report.frames;
-        report.bytes += size;
-    };
-    // Receives for up to 50 ms and stores what came; true if anything did.
-    std::function<bool()> receive;
-    std::optional<MergedSubscriber> subscriber;
-    std::optional<detail::FrameServer> server;
-    bool have_previous = false;
-    std::uint64_t previous = 0;
-    std::vector<std::vector<std::uint8_t>> parts;
-    std::map<std::uint64_t, std::set<std::uint32_t>> cameras_of_instant;
-    std::map<std::uint32_t, std::uint64_t> last_instant_of_camera;
-    std::vector<zmq::message_t> messages(64);
-    if (!params.senders) {
-        subscriber.emplace(params.subscribe);
-        receive = [&] {
-            if (!subscriber->Receive(parts, 50)) return false;
-            ReceivedInstant received;
-            try {
-                received = ParseMergedMessage(std::move(parts));
-            } catch (const IoError&) {
-                ++report.malformed;
-                return false;
-            }
-            if (have_previous && received.sequence > previous + 1) {
-                report.gaps += received.sequence - previous - 1;
-            }
-            have_previous = true;
-            previous = received.sequence;
-            ++report.instants;
-            report.instants_complete += received.complete;
-            for (std::size_t i = 0; i < received.messages.size(); ++i) {
-                store(received.sequence, received.capture_ns[i], received.cameras_present[i],
-                      received.messages[i].data(), received.messages[i].size());
-            }
-            return true;
-        };
-    } else {
-        server.emplace(*params.senders, "stream.record");
-        receive = [&] {
-            server->Wait(std::chrono::milliseconds(50));
-            const std::size_t received = server->Drain(messages);
-            bool stored = false;
-            for (std::size_t i = 0; i < received; ++i) {
-                const auto* data = static_cast<const std::uint8_t*>(messages[i].data());
-                FrameMessageId id;
-                try {
-                    id = PeekFrameMessage(data, messages[i].size());
-                } catch (const IoError&) {
-                    ++report.malformed;
-                    continue;
-                }
-                // Replay checks the same: a stored message is exactly as long as it says.
-                if (id.message_bytes != messages[i].size() ||
-                    !cameras_of_instant[id.sequence].insert(id.camera_id).second) {
-                    ++report.malformed;
-                    continue;
-                }
-                const auto last = last_instant_of_camera.find(id.camera_id);
-                if (last == last_instant_of_camera.end()) {
-                    last_instant_of_camera[id.camera_id] = id.sequence;
-                } else {
-                    if (id.sequence > last->second + 1) report.gaps += id.sequence - last->second - 1;
-                    last->second = std::max(last->second, id.sequence);
-                }
-                store(id.sequence, id.capture_ns, id.camera_id, data, messages[i].size());
-                stored = true;
-            }
-            report.instants = cameras_of_instant.size();
-            return stored;
-        };
-    }
-    const auto start = std::chrono::steady_clock::now();
-    auto last_arrival = start;
-    const auto elapsed_s = [](std::chrono::steady_clock::time_point since) {
-        return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-    };
-    const std::string source = params.senders ? params.senders->bind : params.subscribe.connect;
-    while (!(stop && stop->load())) {
-        if (params.instants > 0 && report.instants >= params.instants) break;
-        if (params.duration_s > 0.0 && elapsed_s(start) >= params.duration_s) break;
-        if (report.frames > 0 && elapsed_s(last_arrival) >= params.idle_s) break;
-        if (report.frames == 0 && elapsed_s(start) >= params.wait_s) {
-            throw IoError("stream.record: nothing from " + source + " within " +
-                          std::to_string(params.wait_s) + " s");
-        }
-        if (receive()) last_arrival = std::chrono::steady_clock::now();
-    }
-    if (server) {
-        report.rejected_peers = server->RejectedPeers();
-        for (const auto& [instant, cameras] : cameras_of_instant) {
-            report.instants_complete += cameras.size() == last_instant_of_camera.size();
-        }
-    }
-    if (report.frames == 0) throw IoError("stream.record: stopped before any frame came");
-    // Instants arrive in order; the capture times of one instant's cameras need not.
-    std::stable_sort(entries.begin(), entries.end(),
-                     [](const RecordingEntry& a, const RecordingEntry& b) {
-                         return a.capture_ns < b.capture_ns;
-                     });
+std::string RecordingIndexCsv(const std::vector<RecordingEntry>& entries) {
     std::ostringstream index;
     index << kIndexHeader << "\n";
     for (const auto& e : entries) {
         index << e.instant << "," << e.capture_ns << "," << e.camera << "," << e.file << "\n";
     }
-    WriteTextFileAtomically((partial / "index.csv").string(), index.str());
-    fs::rename(partial, params.out, code);
-    if (code) throw IoError(params.out + ": cannot move the recording into place, got " +
-                            code.message());
-    cleanup.armed = false;
-    report.seconds = elapsed_s(start);
+    return index.str();
+}
+
+// A recording while it is made, in `<out>.partial`: removed unless MoveIntoPlace moved it, so
+// a failed run leaves no recording.
+class PartialRecording {
+   public:
+    explicit PartialRecording(const std::string& out) : out_(out), folder_(out + ".partial") {
+        std::error_code ignored;
+        fs::remove_all(folder_, ignored);
+        CreateOutputDirectory(folder_.string());
+    }
+    ~PartialRecording() {
+        std::error_code ignored;
+        if (!moved_) fs::remove_all(folder_, ignored);
+    }
+    PartialRecording(const PartialRecording&) = delete;
+    PartialRecording& operator=(const PartialRecording&) = delete;
+
+    // Stores one frame message as it came.
+    void Store(std::uint64_t instant, std::int64_t capture_ns, std::uint32_t camera,
+               const void* data, std::size_t size, RecorderReport& report) {
+        const std::string name = std::to_string(instant) + "_" + std::to_string(camera) + ".pwf";
+        std::ofstream file(folder_ / name, std::ios::binary);
+        file.write(static_cast<const char*>(data), std::streamsize(size));
+        if (!file) throw IoError((folder_ / name).string() + ": write failed");
+        entries_.push_back({instant, capture_ns, camera, name});
+        ++report.frames;
+        report.bytes += size;
+    }
+
+    // Writes the index and renames the folder to `out`.
+    void MoveIntoPlace() {
+        // Instants arrive in order; the capture times of one instant's cameras need not.
+        std::stable_sort(entries_.begin(), entries_.end(),
+                         [](const RecordingEntry& a, const RecordingEntry& b) {
+                             return a.capture_ns < b.capture_ns;
+                         });
+        WriteTextFileAtomically((folder_ / "index.csv").string(), RecordingIndexCsv(entries_));
+        std::error_code code;
+        fs::rename(folder_, out_, code);
+        if (code) throw IoError(out_ + ": cannot move the recording into place, got " +
+                                code.message());
+        moved_ = true;
+    }
+
+   private:
+    std::string out_;
+    fs::path folder_;
+    std::vector<RecordingEntry> entries_;
+    bool moved_ = false;
+};
+
+// A merger's published instants: each frame stored under the instant's sequence number.
+class MergedInstantSource {
+   public:
+    explicit MergedInstantSource(const MergedSubscriberParams& params) : subscriber_(params) {}
+
+    // Receives for up to 50 ms and stores what came; true if anything did.
+    bool Receive(PartialRecording& recording, RecorderReport& report) {
+        if (!subscriber_.Receive(parts_, 50)) return false;
+        ReceivedInstant received;
+        try {
+            received = ParseMergedMessage(std::move(parts_));
+        } catch (const IoError&) {
+            ++report.malformed;
+            return false;
+        }
+        if (have_previous_ && received.sequence > previous_ + 1) {
+            report.gaps += received.sequence - previous_ - 1;
+        }
+        have_previous_ = true;
+        previous_ = received.sequence;
+        ++report.instants;
+        report.instants_complete += received.complete;
+        for (std::size_t i = 0; i < received.messages.size(); ++i) {
+            recording.Store(received.sequence, received.capture_ns[i], received.cameras_present[i],
+                            received.messages[i].data(), received.messages[i].size(), report);
+        }
+        return true;
+    }
+
+   private:
+    MergedSubscriber subscriber_;
+    std::vector<std::vector<std::uint8_t>> parts_;
+    bool have_previous_ = false;
+    std::uint64_t previous_ = 0;
+};
+
+// Every camera's stream as its sender pushes it: each frame message stored under the instant
+// its sender stamped.
+class SenderStreamSource {
+   public:
+    explicit SenderStreamSource(const FrameIngestParams& params)
+        : server_(params, "stream.record") {}
+
+    // Receives for up to 50 ms and stores what came; true if anything did.
+    bool Receive(PartialRecording& recording, RecorderReport& report) {
+        server_.Wait(std::chrono::milliseconds(50));
+        const std::size_t received = server_.Drain(messages_);
+        bool stored = false;
+        for (std::size_t i = 0; i < received; ++i) {
+            const auto* data = static_cast<const std::uint8_t*>(messages_[i].data());
+            const std::optional<FrameMessageId> id = Admit(data, messages_[i].size());
+            if (!id) {
+                ++report.malformed;
+                continue;
+            }
+            CountGap(*id, report);
+            recording.Store(id->sequence, id->capture_ns, id->camera_id, data, messages_[i].size(),
+                            report);
+            stored = true;
+        }
+        report.instants = cameras_of_instant_.size();
+        return stored;
+    }
+
+    // The counts only the end of the recording settles.
+    void CountAtEnd(RecorderReport& report) {
+        report.rejected_peers = server_.RejectedPeers();
+        for (const auto& [instant, cameras] : cameras_of_instant_) {
+            report.instants_complete += cameras.size() == last_instant_of_camera_.size();
+        }
+    }
+
+   private:
+    // The message's header; none for a malformed message or a camera's instant that came twice.
+    std::optional<FrameMessageId> Admit(const std::uint8_t* data, std::size_t size) {
+        FrameMessageId id;
+        try {
+            id = PeekFrameMessage(data, size);
+        } catch (const IoError&) {
+            return std::nullopt;
+        }
+        // Replay checks the same: a stored message is exactly as long as it says.
+        if (id.message_bytes != size ||
+            !cameras_of_instant_[id.sequence].insert(id.camera_id).second) {
+            return std::nullopt;
+        }
+        return id;
+    }
+
+    void CountGap(const FrameMessageId& id, RecorderReport& report) {
+        const auto last = last_instant_of_camera_.find(id.camera_id);
+        if (last == last_instant_of_camera_.end()) {
+            last_instant_of_camera_[id.camera_id] = id.sequence;
+        } else {
+            if (id.sequence > last->second + 1) report.gaps += id.sequence - last->second - 1;
+            last->second = std::max(last->second, id.sequence);
+        }
+    }
+
+    detail::FrameServer server_;
+    std::map<std::uint64_t, std::set<std::uint32_t>> cameras_of_instant_;
+    std::map<std::uint32_t, std::uint64_t> last_instant_of_camera_;
+    std::vector<zmq::message_t> messages_ = std::vector<zmq::message_t>(64);
+};
+
+// Calls `receive` until the limits say stop or `stop` is set. Throws IoError when nothing came
+// within wait_s.
+void ReceiveUntilDone(const RecorderParams& params, const std::atomic<bool>* stop,
+                      std::chrono::steady_clock::time_point start,
+                      const std::function<bool()>& receive, const RecorderReport& report) {
+    auto last_arrival = start;
+    const std::string source = params.senders ? params.senders->bind : params.subscribe.connect;
+    while (!(stop && stop->load())) {
+        if (params.instants > 0 && report.instants >= params.instants) break;
+        if (params.duration_s > 0.0 && detail::SecondsSince(start) >= params.duration_s) break;
+        if (report.frames > 0 && detail::SecondsSince(last_arrival) >= params.idle_s) break;
+        if (report.frames == 0 && detail::SecondsSince(start) >= params.wait_s) {
+            throw IoError("stream.record: nothing from " + source + " within " +
+                          std::to_string(params.wait_s) + " s");
+        }
+        if (receive()) last_arrival = std::chrono::steady_clock::now();
+    }
+}
+
+}  // namespace
+
+RecorderReport RunRecorder(const RecorderParams& params, const std::atomic<bool>* stop) {
+    ValidateRecorderParams(params);
+    PartialRecording recording(params.out);
+    RecorderReport report;
+    std::function<bool()> receive;
+    std::optional<MergedInstantSource> merged;
+    std::optional<SenderStreamSource> senders;
+    if (!params.senders) {
+        merged.emplace(params.subscribe);
+        receive = [&] { return merged->Receive(recording, report); };
+    } else {
+        senders.emplace(*params.senders);
+        receive = [&] { return senders->Receive(recording, report); };
+    }
+    const auto start = std::chrono::steady_clock::now();
+    ReceiveUntilDone(params, stop, start, receive, report);
+    if (senders) senders->CountAtEnd(report);
+    if (report.frames == 0) throw IoError("stream.record: stopped before any frame came");
+    recording.MoveIntoPlace();
+    report.seconds = detail::SecondsSince(start);
     return report;
 }
 
-ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop) {
+namespace {
+
+void ValidateReplayParams(const ReplayParams& params) {
     if (!(params.fps > 0.0) || !std::isfinite(params.fps)) {
         throw ConfigError("stream.replay: fps must be > 0, got " + std::to_string(params.fps));
     }
@@ -286,15 +363,25 @@ ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop
     sender.curve_server_key = params.curve_server_key;
     sender.curve_secret_key = params.curve_secret_key;
     sender.Validate();
+}
 
-    const std::vector<RecordingEntry> entries = ReadRecordingIndex(params.folder);
-    // Every frame checked before the first is sent: stored messages by their header and size,
-    // image frames read and encoded now (reading a PCD takes longer than a period).
-    std::vector<std::vector<std::uint8_t>> encoded(entries.size());
-    std::map<std::uint32_t, std::size_t> last_of_camera;
+// A recording ready to send: every frame checked before the first is sent, stored messages by
+// their header and size, image frames read and encoded now (reading a PCD takes longer than a
+// period).
+struct LoadedRecording {
+    std::vector<RecordingEntry> entries;
+    std::vector<std::vector<std::uint8_t>> encoded;  // of the image frames; empty for .pwf
+    std::map<std::uint32_t, std::size_t> last_of_camera;  // entry index
+};
+
+LoadedRecording LoadRecording(const ReplayParams& params) {
+    LoadedRecording loaded;
+    loaded.entries = ReadRecordingIndex(params.folder);
+    const std::vector<RecordingEntry>& entries = loaded.entries;
+    loaded.encoded.resize(entries.size());
     for (std::size_t i = 0; i < entries.size(); ++i) {
         const std::string path = (fs::path(params.folder) / entries[i].file).string();
-        last_of_camera[entries[i].camera] = i;
+        loaded.last_of_camera[entries[i].camera] = i;
         if (IsPwf(entries[i].file)) {
             const FrameMessageId id = CheckPwf(path);
             if (id.camera_id != entries[i].camera) {
@@ -305,19 +392,31 @@ ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop
         }
         Frame frame = ReadFrame(path);
         frame.camera_id = entries[i].camera;
-        EncodeFrame(frame, params.codec, SenderStamp{i + 1, 0, false}, encoded[i]);
+        EncodeFrame(frame, params.codec, SenderStamp{i + 1, 0, false}, loaded.encoded[i]);
     }
+    return loaded;
+}
 
-    zmq::context_t context(1);
+zmq::socket_t ConnectReplaySocket(zmq::context_t& context, const ReplayParams& params) {
     zmq::socket_t socket(context, zmq::socket_type::push);
     socket.set(zmq::sockopt::sndhwm, params.send_queue);
     socket.set(zmq::sockopt::linger, 2000);  // lets the last frames leave, bounded
     detail::ConnectClient(socket, params.connect, params.curve_server_key, params.curve_secret_key,
                           "stream.replay");
-    const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / params.fps));
-    ReplayReport report;
-    report.frames = entries.size();
-    report.span_s = (entries.back().capture_ns - entries.front().capture_ns) * 1e-9;
+    return socket;
+}
+
+// How the recorded stamps map to the replay's: instant + instant_offset, capture_ns +
+// capture_shift.
+struct ReplaySchedule {
+    std::int64_t instant_offset = 0;
+    std::int64_t capture_shift = 0;
+};
+
+// Starts the replay lead_s from now, on an instant boundary.
+ReplaySchedule ScheduleReplay(const std::vector<RecordingEntry>& entries, double fps,
+                              double lead_s) {
+    const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / fps));
     // The first frame keeps its place within its instant's period (a recording of another
     // clock's epoch, or of hand-numbered instants, has any capture time).
     std::int64_t first_offset =
@@ -325,20 +424,28 @@ ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop
         period_ns;
     if (first_offset < 0) first_offset += period_ns;
     const std::int64_t start_instant =
-        (NowNs() + static_cast<std::int64_t>(params.lead_s * 1e9)) / period_ns + 1;
-    report.instant_offset = start_instant - std::int64_t(entries.front().instant);
+        (NowNs() + static_cast<std::int64_t>(lead_s * 1e9)) / period_ns + 1;
+    ReplaySchedule schedule;
+    schedule.instant_offset = start_instant - std::int64_t(entries.front().instant);
     const std::int64_t start_ns = start_instant * period_ns + first_offset;
-    const std::int64_t capture_shift = start_ns - entries.front().capture_ns;
+    schedule.capture_shift = start_ns - entries.front().capture_ns;
+    return schedule;
+}
+
+// Sends each frame, re-stamped, when its capture time comes; counts into `report`.
+void SendAtCaptureTimes(zmq::socket_t& socket, const LoadedRecording& loaded,
+                        const std::string& folder, const ReplaySchedule& schedule,
+                        const std::atomic<bool>* stop, ReplayReport& report) {
+    const std::vector<RecordingEntry>& entries = loaded.entries;
     std::vector<std::uint8_t> message;
     for (std::size_t i = 0; i < entries.size() && !(stop && stop->load()); ++i) {
         const RecordingEntry& entry = entries[i];
-        message = IsPwf(entry.file)
-                      ? ReadBytes((fs::path(params.folder) / entry.file).string())
-                      : encoded[i];
-        const std::int64_t capture_ns = entry.capture_ns + capture_shift;
+        message = IsPwf(entry.file) ? ReadBytes((fs::path(folder) / entry.file).string())
+                                    : loaded.encoded[i];
+        const std::int64_t capture_ns = entry.capture_ns + schedule.capture_shift;
         RestampFrameMessage(message, std::uint64_t(std::int64_t(entry.instant) +
-                                                   report.instant_offset),
-                            capture_ns, last_of_camera[entry.camera] == i);
+                                                   schedule.instant_offset),
+                            capture_ns, loaded.last_of_camera.at(entry.camera) == i);
         std::this_thread::sleep_until(std::chrono::system_clock::time_point(
             std::chrono::duration_cast<std::chrono::system_clock::duration>(
                 std::chrono::nanoseconds(capture_ns))));
@@ -349,6 +456,21 @@ ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop
             ++report.dropped;
         }
     }
+}
+
+}  // namespace
+
+ReplayReport RunReplay(const ReplayParams& params, const std::atomic<bool>* stop) {
+    ValidateReplayParams(params);
+    const LoadedRecording loaded = LoadRecording(params);
+    zmq::context_t context(1);
+    zmq::socket_t socket = ConnectReplaySocket(context, params);
+    ReplayReport report;
+    report.frames = loaded.entries.size();
+    report.span_s = (loaded.entries.back().capture_ns - loaded.entries.front().capture_ns) * 1e-9;
+    const ReplaySchedule schedule = ScheduleReplay(loaded.entries, params.fps, params.lead_s);
+    report.instant_offset = schedule.instant_offset;
+    SendAtCaptureTimes(socket, loaded, params.folder, schedule, stop, report);
     return report;
 }
 

@@ -18,7 +18,7 @@
 #include "pipewall/map/resample_map.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 #include "pipewall/recon/rimls.h"
 #include "pipewall/recon/upsampling.h"
 

@@ -7,4 +7,5 @@ pipewall_add_tests(map
         resample_map_test.cpp
         map_image_io_test.cpp
         metal_loss_test.cpp
+        coverage_test.cpp
     DEPS pipewall_map OpenImageIO::OpenImageIO)

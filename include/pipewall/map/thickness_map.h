@@ -97,6 +97,10 @@ struct ThicknessMap {
     float at(int i, int j) const { return thickness[grid.Index(i, j)]; }
 };
 
+/// Throws InputError naming `where` unless the map has grid-sized thickness and radius layers, as
+/// the steps that rebuild wall hits (the axis point plus its radius along the ray) need.
+void RequireRadiusLayers(const ThicknessMap& map, const std::string& where);
+
 /// Summary statistics of a map's measured (finite) thickness.
 struct MapStats {
     std::size_t pixels = 0;

@@ -9,7 +9,7 @@
 #include "pipewall/frame/pipe_frame.h"
 #include "pipewall/map/hole_filling.h"
 #include "pipewall/map/thickness_map.h"
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 #include "pipewall/map/metal_loss.h"
 #include "pipewall/recon/wall_reconstruction.h"
 

@@ -10,7 +10,7 @@
 #include "pipewall/octree/octree_ray_caster.h"
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/plot/map_figure.h"
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 #include "pipewall/recon/rimls.h"
 #include "pipewall/recon/upsampling.h"
 

@@ -4,7 +4,10 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
+#include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "io/detail/binary.h"
@@ -53,12 +56,28 @@ constexpr std::array<std::string_view, kSlotCount> kSlotNames{"x",        "y",  
 // point, and the bound keeps SIZE x COUNT and the record offsets far from overflowing.
 constexpr std::size_t kMaxPointSize = std::size_t(1) << 20;
 
-PcdHeader ParseHeader(const std::string& path, std::string_view file) {
-    PcdHeader header;
+// The header's lines up to DATA as written, before they are checked against each other.
+struct HeaderLines {
+    std::vector<std::string_view> names, sizes, types, counts;
+    std::optional<std::uint64_t> width, points;
+    std::uint64_t height = 1;
+    PcdEncoding encoding = PcdEncoding::kAscii;
+    std::size_t body_offset = 0;
+    std::size_t body_first_line = 0;
+};
+
+std::optional<PcdEncoding> EncodingNamed(std::string_view data) {
+    if (data == "ascii") return PcdEncoding::kAscii;
+    if (data == "binary") return PcdEncoding::kBinary;
+    if (data == "binary_compressed") return PcdEncoding::kBinaryCompressed;
+    return std::nullopt;
+}
+
+HeaderLines ReadHeaderLines(const std::string& path, std::string_view file) {
+    HeaderLines header;
     LineCursor lines(file);
     std::string_view line;
-    std::vector<std::string_view> names, sizes, types, counts;
-    bool have_width = false, have_points = false, have_data = false;
+    bool have_data = false;
     const auto fail_at = [&](const std::string& what) {
         Fail(path, "header line " + std::to_string(lines.line_number()) + ": " + what);
     };
@@ -83,32 +102,24 @@ PcdHeader ParseHeader(const std::string& path, std::string_view file) {
         if (key == "VERSION" || key == "VIEWPOINT") {
             continue;  // The viewpoint is sensor metadata; PCL does not apply it to the points.
         } else if (key == "FIELDS" || key == "COLUMNS") {
-            names = words;
+            header.names = words;
         } else if (key == "SIZE") {
-            sizes = words;
+            header.sizes = words;
         } else if (key == "TYPE") {
-            types = words;
+            header.types = words;
         } else if (key == "COUNT") {
-            counts = words;
+            header.counts = words;
         } else if (key == "WIDTH") {
             header.width = unsigned_value(single(), "WIDTH");
-            have_width = true;
         } else if (key == "HEIGHT") {
             header.height = unsigned_value(single(), "HEIGHT");
         } else if (key == "POINTS") {
             header.points = unsigned_value(single(), "POINTS");
-            have_points = true;
         } else if (key == "DATA") {
             const std::string_view data = single();
-            if (data == "ascii") {
-                header.encoding = PcdEncoding::kAscii;
-            } else if (data == "binary") {
-                header.encoding = PcdEncoding::kBinary;
-            } else if (data == "binary_compressed") {
-                header.encoding = PcdEncoding::kBinaryCompressed;
-            } else {
-                fail_at("unknown DATA encoding " + Quoted(data));
-            }
+            const std::optional<PcdEncoding> encoding = EncodingNamed(data);
+            if (!encoding) fail_at("unknown DATA encoding " + Quoted(data));
+            header.encoding = *encoding;
             have_data = true;
         } else {
             fail_at("unknown header keyword " + Quoted(key));
@@ -116,56 +127,93 @@ PcdHeader ParseHeader(const std::string& path, std::string_view file) {
     }
     header.body_offset = lines.consumed(file);
     header.body_first_line = lines.line_number() + 1;
+    return header;
+}
 
-    if (names.empty()) Fail(path, "the header has no FIELDS line");
-    if (sizes.size() != names.size() || types.size() != names.size() ||
-        (!counts.empty() && counts.size() != names.size())) {
-        Fail(path, "the header lists " + std::to_string(names.size()) + " FIELDS but " +
-                       std::to_string(sizes.size()) + " SIZE, " + std::to_string(types.size()) +
-                       " TYPE and " + std::to_string(counts.size()) + " COUNT entries");
+void CheckFieldLists(const std::string& path, const HeaderLines& header) {
+    const std::size_t fields = header.names.size();
+    if (fields == 0) Fail(path, "the header has no FIELDS line");
+    if (header.sizes.size() != fields || header.types.size() != fields ||
+        (!header.counts.empty() && header.counts.size() != fields)) {
+        Fail(path, "the header lists " + std::to_string(fields) + " FIELDS but " +
+                       std::to_string(header.sizes.size()) + " SIZE, " +
+                       std::to_string(header.types.size()) + " TYPE and " +
+                       std::to_string(header.counts.size()) + " COUNT entries");
     }
-    for (std::size_t f = 0; f < names.size(); ++f) {
-        PcdField field;
-        field.name = names[f];
-        long long size = 0, count = 1;
-        if (!ParseInteger(sizes[f], size) || size <= 0) {
-            Fail(path, "field '" + field.name + "' has an invalid SIZE " + Quoted(sizes[f]));
-        }
-        if (!counts.empty() && (!ParseInteger(counts[f], count) || count <= 0)) {
-            Fail(path, "field '" + field.name + "' has an invalid COUNT " + Quoted(counts[f]));
-        }
-        field.size = static_cast<std::size_t>(size);
-        field.count = static_cast<std::size_t>(count);
-        field.type = types[f].size() == 1 ? types[f][0] : '?';
-        const bool valid_type = (field.type == 'F' && (size == 4 || size == 8)) ||
-                                ((field.type == 'I' || field.type == 'U') &&
-                                 (size == 1 || size == 2 || size == 4 || size == 8));
-        if (!valid_type) {
-            Fail(path, "field '" + field.name + "' has an unsupported TYPE " + Quoted(types[f]) +
-                           " with SIZE " + std::to_string(size));
-        }
-        // Division, not multiplication: SIZE x COUNT itself may overflow.
-        if (field.count > (kMaxPointSize - header.point_size) / field.size) {
-            Fail(path, "field '" + field.name + "': SIZE " + std::to_string(size) + " x COUNT " +
-                           std::to_string(count) + " makes a point record over " +
-                           std::to_string(kMaxPointSize) + " bytes, got a bad header");
-        }
-        field.offset = header.point_size;
+}
+
+// Field f of the header's (checked) lists, placed at `offset` in the point record.
+PcdField ParseField(const std::string& path, const HeaderLines& header, std::size_t f,
+                    std::size_t offset) {
+    PcdField field;
+    field.name = header.names[f];
+    long long size = 0, count = 1;
+    if (!ParseInteger(header.sizes[f], size) || size <= 0) {
+        Fail(path, "field '" + field.name + "' has an invalid SIZE " + Quoted(header.sizes[f]));
+    }
+    if (!header.counts.empty() && (!ParseInteger(header.counts[f], count) || count <= 0)) {
+        Fail(path, "field '" + field.name + "' has an invalid COUNT " + Quoted(header.counts[f]));
+    }
+    field.size = static_cast<std::size_t>(size);
+    field.count = static_cast<std::size_t>(count);
+    field.type = header.types[f].size() == 1 ? header.types[f][0] : '?';
+    const bool valid_type = (field.type == 'F' && (size == 4 || size == 8)) ||
+                            ((field.type == 'I' || field.type == 'U') &&
+                             (size == 1 || size == 2 || size == 4 || size == 8));
+    if (!valid_type) {
+        Fail(path, "field '" + field.name + "' has an unsupported TYPE " + Quoted(header.types[f]) +
+                       " with SIZE " + std::to_string(size));
+    }
+    // Division, not multiplication: SIZE x COUNT itself may overflow.
+    if (field.count > (kMaxPointSize - offset) / field.size) {
+        Fail(path, "field '" + field.name + "': SIZE " + std::to_string(size) + " x COUNT " +
+                       std::to_string(count) + " makes a point record over " +
+                       std::to_string(kMaxPointSize) + " bytes, got a bad header");
+    }
+    field.offset = offset;
+    return field;
+}
+
+struct GridSize {
+    std::uint64_t width = 0;
+    std::uint64_t height = 1;
+    std::uint64_t points = 0;
+};
+
+// WIDTH, HEIGHT and POINTS, the one of WIDTH and POINTS the header leaves out taken from the other.
+GridSize ResolveGridSize(const std::string& path, const HeaderLines& header) {
+    if (!header.width && !header.points) Fail(path, "the header has neither WIDTH nor POINTS");
+    GridSize grid;
+    grid.width = header.width ? *header.width : *header.points;
+    grid.height = header.height;
+    if (grid.height != 0 && grid.width > std::numeric_limits<std::uint64_t>::max() / grid.height) {
+        Fail(path, "WIDTH x HEIGHT overflows, got " + std::to_string(grid.width) + " x " +
+                       std::to_string(grid.height));
+    }
+    grid.points = header.points ? *header.points : grid.width * grid.height;
+    if (grid.points != grid.width * grid.height) {
+        Fail(path, "POINTS " + std::to_string(grid.points) + " does not equal WIDTH x HEIGHT = " +
+                       std::to_string(grid.width) + " x " + std::to_string(grid.height));
+    }
+    return grid;
+}
+
+PcdHeader ParseHeader(const std::string& path, std::string_view file) {
+    const HeaderLines lines = ReadHeaderLines(path, file);
+    CheckFieldLists(path, lines);
+    PcdHeader header;
+    for (std::size_t f = 0; f < lines.names.size(); ++f) {
+        PcdField field = ParseField(path, lines, f, header.point_size);
         header.point_size += field.size * field.count;
         header.fields.push_back(std::move(field));
     }
-    if (!have_width && !have_points) Fail(path, "the header has neither WIDTH nor POINTS");
-    if (!have_width) header.width = header.points;
-    if (header.height != 0 &&
-        header.width > std::numeric_limits<std::uint64_t>::max() / header.height) {
-        Fail(path, "WIDTH x HEIGHT overflows, got " + std::to_string(header.width) + " x " +
-                       std::to_string(header.height));
-    }
-    if (!have_points) header.points = header.width * header.height;
-    if (header.points != header.width * header.height) {
-        Fail(path, "POINTS " + std::to_string(header.points) + " does not equal WIDTH x HEIGHT = " +
-                       std::to_string(header.width) + " x " + std::to_string(header.height));
-    }
+    const GridSize grid = ResolveGridSize(path, lines);
+    header.width = grid.width;
+    header.height = grid.height;
+    header.points = grid.points;
+    header.encoding = lines.encoding;
+    header.body_offset = lines.body_offset;
+    header.body_first_line = lines.body_first_line;
     return header;
 }
 

@@ -15,7 +15,7 @@
 #include "pipewall/error.h"
 #include "pipewall/recon/normals.h"
 #include "pipewall/types.h"
-#include "recon/detail/knn.h"
+#include "core/knn.h"
 
 namespace pipewall::detail {
 

@@ -1,4 +1,4 @@
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipewall/recon/coverage.h"
+#include "pipewall/map/coverage.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
@@ -11,9 +11,8 @@
 
 #include "pipewall/error.h"
 #include "pipewall/map/map_regions.h"
-#include "recon/detail/knn.h"
-#include "recon/detail/point_grid.h"
-#include "recon/detail/wall_hits.h"
+#include "core/knn.h"
+#include "core/point_grid.h"
 
 namespace pipewall {
 
@@ -88,10 +87,9 @@ AxialEnds AxialEndsOf(const PointCloud& cloud) {
 }
 
 struct Counts {
-    std::size_t checked = 0, masked = 0, inner = 0, outer = 0;
+    std::size_t checked = 0, inner = 0, outer = 0;
     void Add(const Counts& o) {
         checked += o.checked;
-        masked += o.masked;
         inner += o.inner;
         outer += o.outer;
     }
@@ -119,29 +117,38 @@ void CoverageParams::Validate() const {
     if (!(rim_share > 0.0 && rim_share <= 1.0)) fail("rim_share must be in (0, 1]", rim_share);
 }
 
-CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inner_points,
-                                       const PointCloud& outer_points,
-                                       const CoverageParams& params) {
-    params.Validate();
-    ValidateGrid(map.grid, kWhere);
-    detail::RequireRadiusLayers(map, kWhere);
-    const std::size_t n = map.grid.size();
-    const bool has_filled = map.filled.size() == n;
-    const double radius = params.Radius();
-    const detail::PointGrid inner_grid = detail::WallPointGrid(inner_points, radius, kWhere, "inner");
-    const detail::PointGrid outer_grid = detail::WallPointGrid(outer_points, radius, kWhere, "outer");
-    const std::vector<Eigen::Vector4f> inner_ordered = detail::PointsInCellOrder(
-        inner_grid, inner_points, CoverageRadiiSquared(inner_points, params));
-    const std::vector<Eigen::Vector4f> outer_ordered = detail::PointsInCellOrder(
-        outer_grid, outer_points, CoverageRadiiSquared(outer_points, params));
+namespace {
+
+// One wall's points prepared for the coverage test: hashed into cells of the largest coverage
+// radius, each with its squared radius, and the wall's axial extent.
+struct CoveringWall {
+    detail::PointGrid grid;
+    std::vector<Eigen::Vector4f> ordered;
+    AxialEnds ends;
+
+    CoveringWall(const PointCloud& points, const CoverageParams& params, double radius,
+                 const char* wall)
+        : grid(detail::WallPointGrid(points, radius, kWhere, wall)),
+          ordered(detail::PointsInCellOrder(grid, points, CoverageRadiiSquared(points, params))),
+          ends(AxialEndsOf(points)) {}
+};
+
+struct UncoveredPixels {
+    std::vector<std::uint8_t> uncovered;
+    Counts counts;
+};
+
+// Every measured pixel (not hole-filled) whose inner or outer hit no scan point of its wall covers.
+UncoveredPixels FindUncoveredPixels(const ThicknessMap& map, const CoveringWall& inner,
+                                    const CoveringWall& outer, const CoverageParams& params) {
     const MapGrid& g = map.grid;
-    const float nan = std::numeric_limits<float>::quiet_NaN();
-    const AxialEnds inner_ends = AxialEndsOf(inner_points), outer_ends = AxialEndsOf(outer_points);
+    const bool has_filled = map.filled.size() == g.size();
+    const double radius = params.Radius();
     const double end_zone =
         params.max_distance > 0.0 ? params.max_distance : kEndZoneSpacings * params.point_spacing;
-
-    std::vector<std::uint8_t> uncovered(n, 0);
-    const Counts counts = tbb::parallel_reduce(
+    UncoveredPixels out;
+    out.uncovered.assign(g.size(), 0);
+    out.counts = tbb::parallel_reduce(
         tbb::blocked_range<int>(0, g.n_x), Counts{},
         [&](const tbb::blocked_range<int>& rows, Counts c) {
             for (int i = rows.begin(); i != rows.end(); ++i) {
@@ -157,16 +164,16 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
                     const double r_out = map.outer_radius[k];
                     const bool inner_ok =
                         std::isfinite(r_in) &&
-                        Covered(inner_grid, inner_ordered, axis + r_in * dir, radius,
-                                params.rim_share, inner_ends.Near(x, end_zone));
+                        Covered(inner.grid, inner.ordered, axis + r_in * dir, radius,
+                                params.rim_share, inner.ends.Near(x, end_zone));
                     const bool outer_ok =
                         std::isfinite(r_out) &&
-                        Covered(outer_grid, outer_ordered, axis + r_out * dir, radius,
-                                params.rim_share, outer_ends.Near(x, end_zone));
+                        Covered(outer.grid, outer.ordered, axis + r_out * dir, radius,
+                                params.rim_share, outer.ends.Near(x, end_zone));
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;
-                    uncovered[k] = 1;
+                    out.uncovered[k] = 1;
                 }
             }
             return c;
@@ -175,13 +182,18 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
             a.Add(b);
             return a;
         });
+    return out;
+}
 
-    // An uncovered pixel is masked only as part of a no-data region (its uncovered neighbours and
-    // any unmeasured ones) of at least min_masked_area: true holes are contiguous, while in a
-    // sparse stretch of scan a lone gap between random samples leaves a pixel or two that are wall.
-    const double min_area = params.MinMaskedArea();
+// An uncovered pixel is masked only as part of a no-data region (its uncovered neighbours and
+// any unmeasured ones) of at least min_masked_area: true holes are contiguous, while in a
+// sparse stretch of scan a lone gap between random samples leaves a pixel or two that are wall.
+void MaskHoleSizedRegions(ThicknessMap& map, const std::vector<std::uint8_t>& uncovered,
+                          double min_area, CoverageMaskReport& report) {
+    const MapGrid& g = map.grid;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
     std::vector<float> candidate = map.thickness;
-    for (std::size_t k = 0; k < n; ++k) {
+    for (std::size_t k = 0; k < candidate.size(); ++k) {
         if (uncovered[k]) candidate[k] = nan;
     }
     double radius_sum = 0.0;
@@ -195,27 +207,39 @@ CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inne
     const double pixel_area =
         g.dx * g.dtheta() * (radius_count ? radius_sum / radius_count : 0.0);
     const MapRegions regions = LabelNanRegions(g, candidate);
-    std::size_t masked = 0, kept = 0;
     for (const auto& region : regions.pixels) {
         const bool is_hole = region.size() * pixel_area >= min_area;
         for (const std::size_t k : region) {
             if (!uncovered[k]) continue;
             if (!is_hole) {
-                ++kept;
+                ++report.kept_small_gaps;
                 continue;
             }
             map.thickness[k] = map.inner_radius[k] = map.outer_radius[k] = nan;
-            ++masked;
+            ++report.masked;
         }
     }
+}
+
+}  // namespace
+
+CoverageMaskReport MaskUncoveredPixels(ThicknessMap& map, const PointCloud& inner_points,
+                                       const PointCloud& outer_points,
+                                       const CoverageParams& params) {
+    params.Validate();
+    ValidateGrid(map.grid, kWhere);
+    RequireRadiusLayers(map, kWhere);
+    const double radius = params.Radius();
+    const CoveringWall inner(inner_points, params, radius, "inner");
+    const CoveringWall outer(outer_points, params, radius, "outer");
+    const UncoveredPixels found = FindUncoveredPixels(map, inner, outer, params);
 
     CoverageMaskReport report;
     report.max_distance = radius;
-    report.checked = counts.checked;
-    report.masked = masked;
-    report.kept_small_gaps = kept;
-    report.inner_uncovered = counts.inner;
-    report.outer_uncovered = counts.outer;
+    report.checked = found.counts.checked;
+    report.inner_uncovered = found.counts.inner;
+    report.outer_uncovered = found.counts.outer;
+    MaskHoleSizedRegions(map, found.uncovered, params.MinMaskedArea(), report);
     return report;
 }
 
