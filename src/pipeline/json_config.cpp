@@ -1,15 +1,13 @@
 // The only place that maps between JSON and the pipeline's C++ config structs. Each struct's
-// fields are listed once, in a Visit function, and that list serves both directions: reading
-// (strict: unknown keys and wrong types are errors) and writing the fully defaulted config.
+// fields are listed once, in a Visit function, and that list serves both directions (the
+// grammar every command shares, json/settings.h): reading (strict: unknown keys and wrong types
+// are errors) and writing the fully defaulted config.
 #include "pipeline/detail/json_config.h"
 
-#include <algorithm>
-#include <cmath>
-#include <fstream>
-#include <limits>
-#include <set>
-#include <sstream>
+#include <string>
+#include <vector>
 
+#include "json/settings.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -17,9 +15,6 @@ namespace detail {
 namespace {
 
 using nlohmann::json;
-
-template <typename Enum>
-using EnumNames = std::vector<std::pair<std::string, Enum>>;
 
 const EnumNames<PassThroughField> kPassThroughFields = {{"x", PassThroughField::kX},
                                                         {"y", PassThroughField::kY},
@@ -37,182 +32,9 @@ const EnumNames<AxialOrigin> kAxialOrigins = {{"start", AxialOrigin::kScanStart}
 const EnumNames<OctreeCloud> kOctreeClouds = {{"upsampled", OctreeCloud::kUpsampled},
                                               {"filtered", OctreeCloud::kFiltered}};
 
-// Writes fields into a JSON object.
-class Writer {
-   public:
-    explicit Writer(json& object) : object_(object) { object_ = json::object(); }
+}  // namespace
 
-    template <typename T>
-    void Field(const std::string& key, T& value) {
-        object_[key] = value;
-    }
-    void Field(const std::string& key, Eigen::Vector3f& value) {
-        object_[key] = {value.x(), value.y(), value.z()};
-    }
-    void Optional(const std::string& key, double& value) {
-        object_[key] = std::isnan(value) ? json(nullptr) : json(value);
-    }
-    void Direction(const std::string& key, Eigen::Vector3d& value) {
-        object_[key] = value.isZero() ? json(nullptr) : json({value.x(), value.y(), value.z()});
-    }
-    void Field(const std::string& key, Eigen::Matrix4d& value) {
-        json rows = json::array();
-        for (int r = 0; r < 4; ++r) rows.push_back({value(r, 0), value(r, 1), value(r, 2), value(r, 3)});
-        object_[key] = rows;
-    }
-    void Units(const std::string& key, std::optional<LengthUnit>& value) {
-        object_[key] = value ? UnitName(*value) : "auto";
-    }
-    template <typename E>
-    void Enum(const std::string& key, E& value, const EnumNames<E>& names) {
-        for (const auto& [name, v] : names) {
-            if (v == value) object_[key] = name;
-        }
-    }
-    template <typename Struct>
-    void Object(const std::string& key, Struct& value);
-
-   private:
-    json& object_;
-};
-
-// Reads fields from a JSON object; keys nobody asked for are errors, so a typo in a config is
-// reported instead of silently ignored (PDAL's rule).
-class Reader {
-   public:
-    Reader(const json& object, std::string where) : object_(object), where_(std::move(where)) {
-        if (!object_.is_object()) throw ConfigError(where_ + ": must be an object, got " + object_.dump());
-    }
-
-    template <typename T>
-    void Field(const std::string& key, T& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        CheckType(key, *j, value);
-        try {
-            value = j->template get<T>();
-        } catch (const json::exception&) {
-            throw ConfigError(Name(key) + ": wrong type, got " + j->dump());
-        }
-    }
-    void Field(const std::string& key, Eigen::Vector3f& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        if (!j->is_array() || j->size() != 3 || !(*j)[0].is_number() || !(*j)[1].is_number() ||
-            !(*j)[2].is_number()) {
-            throw ConfigError(Name(key) + ": must be [x, y, z], got " + j->dump());
-        }
-        value = {(*j)[0].get<float>(), (*j)[1].get<float>(), (*j)[2].get<float>()};
-    }
-    void Optional(const std::string& key, double& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        if (!j->is_number()) throw ConfigError(Name(key) + ": must be a number or null, got " + j->dump());
-        value = j->get<double>();
-    }
-    void Direction(const std::string& key, Eigen::Vector3d& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z] or null, got " + j->dump());
-        value = {(*j)[0].get<double>(), (*j)[1].get<double>(), (*j)[2].get<double>()};
-        if (value.isZero()) throw ConfigError(Name(key) + ": must not be the zero vector");
-    }
-    void Field(const std::string& key, Eigen::Matrix4d& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        bool ok = j->is_array() && j->size() == 4;
-        for (std::size_t r = 0; ok && r < 4; ++r) ok = IsNumbers((*j)[r], 4);
-        if (!ok) throw ConfigError(Name(key) + ": must be 4 rows of 4 numbers, got " + j->dump());
-        for (int r = 0; r < 4; ++r)
-            for (int c = 0; c < 4; ++c) value(r, c) = (*j)[r][c].get<double>();
-    }
-    void Field(const std::string& key, std::array<double, 2>& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        if (!IsNumbers(*j, 2)) throw ConfigError(Name(key) + ": must be [min, max], got " + j->dump());
-        value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
-    }
-    void Units(const std::string& key, std::optional<LengthUnit>& value) {
-        const json* j = Find(key);
-        if (!j) return;
-        if (j->is_string() && j->get<std::string>() == "auto") {
-            value.reset();
-            return;
-        }
-        value = j->is_string() ? ParseUnit(j->get<std::string>()) : std::nullopt;
-        if (!value) throw ConfigError(Name(key) + ": must be one of auto, mm, cm, m, in, got " + j->dump());
-    }
-    template <typename E>
-    void Enum(const std::string& key, E& value, const EnumNames<E>& names) {
-        const json* j = Find(key);
-        if (!j) return;
-        std::string allowed;
-        for (const auto& [name, v] : names) {
-            if (j->is_string() && j->get<std::string>() == name) {
-                value = v;
-                return;
-            }
-            allowed += (allowed.empty() ? "" : ", ") + name;
-        }
-        throw ConfigError(Name(key) + ": must be one of " + allowed + ", got " + j->dump());
-    }
-    template <typename Struct>
-    void Object(const std::string& key, Struct& value);
-
-    void RejectUnknown() const {
-        for (const auto& [key, value] : object_.items()) {
-            if (!used_.count(key)) throw ConfigError(where_ + ": unknown key \"" + key + "\"");
-        }
-    }
-    std::string Name(const std::string& key) const { return where_ + "." + key; }
-
-    /// The member `key` (marked as known), or null when absent or JSON null.
-    const json* Take(const std::string& key) { return Find(key); }
-
-   private:
-    static bool IsNumbers(const json& j, std::size_t count) {
-        if (!j.is_array() || j.size() != count) return false;
-        return std::all_of(j.begin(), j.end(), [](const json& e) { return e.is_number(); });
-    }
-    const json* Find(const std::string& key) {
-        used_.insert(key);
-        const auto it = object_.find(key);
-        return it == object_.end() || it->is_null() ? nullptr : &*it;
-    }
-    // nlohmann converts 2.5 and 1e12 to an int and true to a double silently; a count given as
-    // 2.5, a value the field cannot hold or a bool for a number is a mistake.
-    template <typename T>
-    void CheckType(const std::string& key, const json& j, const T&) const {
-        if constexpr (std::is_same_v<T, bool>) {
-            if (!j.is_boolean()) throw ConfigError(Name(key) + ": must be true or false, got " + j.dump());
-        } else if constexpr (std::is_integral_v<T>) {
-            const bool fits =
-                j.is_number_unsigned()
-                    ? j.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<T>::max())
-                    : j.is_number_integer() && j.get<std::int64_t>() >= std::int64_t(std::numeric_limits<T>::min()) &&
-                          (j.get<std::int64_t>() < 0 ||
-                           std::uint64_t(j.get<std::int64_t>()) <= std::uint64_t(std::numeric_limits<T>::max()));
-            if (!j.is_number_integer()) {
-                throw ConfigError(Name(key) + ": must be an integer, got " + j.dump());
-            }
-            if (!fits) {
-                throw ConfigError(Name(key) + ": must be an integer in [" +
-                                  std::to_string(std::numeric_limits<T>::min()) + ", " +
-                                  std::to_string(std::numeric_limits<T>::max()) + "], got " + j.dump());
-            }
-        } else if constexpr (std::is_floating_point_v<T>) {
-            if (!j.is_number()) throw ConfigError(Name(key) + ": must be a number, got " + j.dump());
-            if (!std::isfinite(j.get<T>())) {
-                throw ConfigError(Name(key) + ": out of range, got " + j.dump());
-            }
-        }
-    }
-
-    const json& object_;
-    std::string where_;
-    std::set<std::string> used_;
-};
-
+// Outside the unnamed namespace: the settings visitors find Visit through their own namespace.
 template <typename V>
 void Visit(V& v, PointResolutionParams& p) {
     v.Field("sample_fraction", p.sample_fraction);
@@ -393,20 +215,7 @@ void Visit(V& v, LimitsConfig& p) {
     v.Optional("memory_gib", p.memory_gib);
 }
 
-template <typename Struct>
-void Writer::Object(const std::string& key, Struct& value) {
-    Writer child(object_[key]);
-    Visit(child, value);
-}
-
-template <typename Struct>
-void Reader::Object(const std::string& key, Struct& value) {
-    const json* j = Find(key);
-    if (!j) return;
-    Reader child(*j, Name(key));
-    Visit(child, value);
-    child.RejectUnknown();
-}
+namespace {
 
 json FiltersToJson(const std::vector<FilterStage>& stages) {
     json list = json::array();
@@ -478,52 +287,26 @@ void RejectRenamedKeys(const json& root, const std::string& source) {
 // Applies `a.b.c=value` to a JSON tree. A key under `filters.<type>.` applies to every stage of
 // that type in the filter list (PDAL substitutions), so one flag retunes the whole chain.
 void ApplyOverride(json& root, const std::string& override_text, const std::string& source) {
-    const auto eq = override_text.find('=');
-    if (eq == std::string::npos || eq == 0) {
-        throw ConfigError(source + ": --set expects key=value, got \"" + override_text + "\"");
-    }
-    const std::string key = override_text.substr(0, eq);
-    const std::string raw = override_text.substr(eq + 1);
-    json value = json::parse(raw, nullptr, /*allow_exceptions=*/false);
-    if (value.is_discarded()) value = raw;
-
-    std::vector<std::string> parts;
-    std::stringstream stream(key);
-    for (std::string part; std::getline(stream, part, '.');) {
-        if (part.empty()) throw ConfigError(source + ": --set " + key + ": empty key part");
-        parts.push_back(part);
-    }
-    // Walks `parts[first..]` from `node`, creating objects on the way; a part that names a
-    // value, not an object, is the user's mistake, not nlohmann's type_error.
-    const auto set_below = [&](json* node, std::size_t first) {
-        for (std::size_t i = first; i < parts.size(); ++i) {
-            if (!node->is_object()) {
-                throw ConfigError(source + ": --set " + key + ": " +
-                                  (i > 0 ? parts[i - 1] : std::string("the config")) +
-                                  " is not an object, got " + node->dump());
-            }
-            node = &(*node)[parts[i]];
-        }
-        *node = value;
-    };
+    const SettingAssignment assignment = ParseSettingAssignment(override_text, source);
+    const std::vector<std::string>& parts = assignment.parts;
     if (parts[0] == "filters" && parts.size() >= 2) {
         const std::string type = "filters." + parts[1];
         if (parts.size() == 2) {
-            throw ConfigError(source + ": --set " + key + ": name a key of the stage, as in " +
-                              key + ".<key>=value, got " + raw);
+            throw ConfigError(source + ": --set " + assignment.key + ": name a key of the stage, as in " +
+                              assignment.key + ".<key>=value, got " + assignment.raw);
         }
         std::size_t matched = 0;
         if (root["filters"].is_array()) {
             for (auto& stage : root["filters"]) {
                 if (!stage.is_object() || stage.value("type", "") != type) continue;
-                set_below(&stage, 2);
+                AssignBelow(stage, assignment, 2, source);
                 ++matched;
             }
         }
-        if (!matched) throw ConfigError(source + ": --set " + key + ": no stage of type " + type);
+        if (!matched) throw ConfigError(source + ": --set " + assignment.key + ": no stage of type " + type);
         return;
     }
-    set_below(&root, 0);
+    AssignBelow(root, assignment, 0, source);
 }
 
 }  // namespace
@@ -581,16 +364,9 @@ PipelineConfig LoadPipelineConfig(const std::string& path,
     using nlohmann::json;
     const std::string source = path.empty() ? "config" : path;
     json root = detail::ToJson(PipelineConfig{});
-    if (!path.empty()) {
-        std::ifstream in(path);
-        if (!in) throw IoError(path + ": cannot open config file");
-        json file = json::parse(in, nullptr, /*allow_exceptions=*/false, /*ignore_comments=*/true);
-        if (file.is_discarded()) throw ConfigError(path + ": not valid JSON");
-        if (!file.is_object()) throw ConfigError(path + ": top level must be an object");
-        // merge_patch replaces lists whole (a file's filter list replaces the default chain) and
-        // drops explicit nulls, which then read as "derive from the data" anyway.
-        root.merge_patch(file);
-    }
+    // merge_patch replaces lists whole (a file's filter list replaces the default chain) and
+    // drops explicit nulls, which then read as "derive from the data" anyway.
+    if (!path.empty()) root.merge_patch(detail::ReadSettingsFile(path));
     for (const auto& o : overrides) detail::ApplyOverride(root, o, source);
     return detail::FromJson(root, source);
 }

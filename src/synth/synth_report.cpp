@@ -4,6 +4,7 @@
 #include "json/report_json.h"
 #include "pipewall/synth/synth_pipe.h"
 #include "pipewall/version.h"
+#include "synth/detail/params_json.h"
 
 namespace pipewall {
 namespace {
@@ -22,48 +23,6 @@ const char* ClusterKindName(ClusterKind kind) {
             return "off_inner_wall";
     }
     return "unknown";
-}
-
-json ParamsJson(const SynthParams& p) {
-    return {{"length", p.length},
-            {"outer_radius", p.outer_radius},
-            {"wall", p.wall},
-            {"outer_pits", p.outer_pits},
-            {"inner_pits", p.inner_pits},
-            {"pit_depth_min", p.pit_depth_min},
-            {"pit_depth_max", p.pit_depth_max},
-            {"pit_width_min", p.pit_width_min},
-            {"pit_width_max", p.pit_width_max},
-            {"min_wall_fraction", p.min_wall_fraction},
-            {"pit_min_curvature_radius", p.pit_min_curvature_radius},
-            {"ovality", p.ovality},
-            {"noise", p.noise},
-            {"points", p.points},
-            {"density_ratio", p.density_ratio},
-            {"end_outlier_clusters", p.end_outlier_clusters},
-            {"cluster_points_min", p.cluster_points_min},
-            {"cluster_points_max", p.cluster_points_max},
-            {"cluster_sigma_min", p.cluster_sigma_min},
-            {"cluster_sigma_max", p.cluster_sigma_max},
-            {"cluster_wall_distance_min", p.cluster_wall_distance_min},
-            {"cluster_wall_distance_max", p.cluster_wall_distance_max},
-            {"cluster_end_distance_min", p.cluster_end_distance_min},
-            {"cluster_end_distance_max", p.cluster_end_distance_max},
-            {"sparse_outliers", p.sparse_outliers},
-            {"holes", p.holes},
-            {"hole_radius_min", p.hole_radius_min},
-            {"hole_radius_max", p.hole_radius_max},
-            {"seed", p.seed},
-            {"mesh_dx", p.mesh_dx},
-            {"mesh_dtheta_deg", p.mesh_dtheta_deg},
-            {"map_dx", p.map_dx},
-            {"map_dtheta_deg", p.map_dtheta_deg},
-            {"pose_axis", {p.pose_axis.x(), p.pose_axis.y(), p.pose_axis.z()}},
-            {"pose_angle_deg", p.pose_angle_deg},
-            {"pose_translation",
-             {p.pose_translation.x(), p.pose_translation.y(), p.pose_translation.z()}},
-            {"units", UnitName(p.units)},
-            {"split_walls", p.split_walls}};
 }
 
 json MatrixJson(const Eigen::Matrix4d& m) {
@@ -118,7 +77,7 @@ std::string SynthReportJson(const SynthPipe& pipe) {
         {"model",
          "R_o = (R_o0 - P_o)(1 + ovality cos 2theta), R_i = (R_i0 + P_i)(1 + ovality cos 2theta);"
          " pit = depth (1 - (s/h)^2)^3, h = width/2, s = surface distance on the nominal radius"},
-        {"params", ParamsJson(pipe.params)},
+        {"params", detail::SynthParamsToJson(pipe.params)},
         {"pits", pits},
         {"holes", holes},
         {"clusters", clusters},

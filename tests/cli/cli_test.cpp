@@ -399,6 +399,52 @@ TEST_F(Cli, CompareFailsItsQaLimitsWithExitThree) {
     EXPECT_EQ(report.at("checks").size(), 2u);
 }
 
+nlohmann::json ReadJson(const std::string& path) {
+    std::ifstream in(path);
+    return nlohmann::json::parse(in);
+}
+
+// synth's flags, --set and a settings file are one grammar: the same keys, values and errors,
+// and `config synth` resolves them as synth does.
+TEST_F(Cli, SynthFlagsSetAndSettingsFilesAreOneGrammar) {
+    const std::string file = WriteText(
+        "small.json", R"({"length": 20, "points": 20000, "mesh_dx": 1, "mesh_dtheta_deg": 1,
+                          "map_dx": 1, "map_dtheta_deg": 1, "noise": 0.1, "hole_radius_min": 1,
+                          "hole_radius_max": 3})");
+    const CommandResult synth =
+        RunCli("synth -o " + Path("pipe") + " --config " + file +
+               " --noise 0.02 --pose-axis 1,0,0 --pose-angle-deg 90 --split-walls --set seed=5");
+    ASSERT_EQ(synth.exit_code, 0) << synth.output;
+    const nlohmann::json params = ReadJson(Path("pipe/synth.json")).at("params");
+    EXPECT_EQ(params.at("length"), 20.0);
+    EXPECT_EQ(params.at("noise"), 0.02);
+    EXPECT_EQ(params.at("pose_axis"), nlohmann::json({1.0, 0.0, 0.0}));
+    EXPECT_EQ(params.at("split_walls"), true);
+    EXPECT_EQ(params.at("seed"), 5);
+    EXPECT_TRUE(fs::exists(Path("pipe/bore.ply")));
+
+    const CommandResult resolved =
+        RunCli("config synth --config " + file + " --set noise=0.02 --set 'pose_axis=[1,0,0]'" +
+               " --set pose_angle_deg=90 --set split_walls=true --set seed=5");
+    ASSERT_EQ(resolved.exit_code, 0) << resolved.output;
+    EXPECT_EQ(nlohmann::json::parse(resolved.output), params);
+    const CommandResult defaults = RunCli("config synth --defaults");
+    ASSERT_EQ(defaults.exit_code, 0) << defaults.output;
+    EXPECT_EQ(nlohmann::json::parse(defaults.output).at("length"), 200.0);
+
+    for (const auto& [flags, expected] : std::vector<std::pair<std::string, std::string>>{
+             {"--noise abc", "synth.noise: must be a number, got \"abc\""},
+             {"--pose-axis 1,0,z", "synth.pose_axis: must be [x, y, z], got \"[1,0,z]\""},
+             {"--units km", "synth.units: must be one of mm, cm, m, in, got \"km\""},
+             {"--set lenght=3", "synth: unknown key \"lenght\""},
+             {"--wall 300", "synth: wall must be > 0 and < outer_radius, got 300"}}) {
+        const CommandResult bad = RunCli("synth -o " + Path("bad") + " " + flags);
+        EXPECT_EQ(bad.exit_code, 1) << flags << ": " << bad.output;
+        EXPECT_EQ(bad.output, "error: " + expected + "\n") << flags;
+        EXPECT_FALSE(fs::exists(Path("bad"))) << flags;
+    }
+}
+
 // `compare` with a point cloud: the scan's own points against the truth read their noise back.
 TEST_F(Cli, ComparePointsReadsTheScanNoiseBack) {
     const CommandResult synth =
@@ -418,11 +464,6 @@ TEST_F(Cli, ComparePointsReadsTheScanNoiseBack) {
                      Path("cmp2"))
                   .exit_code,
               0);
-}
-
-nlohmann::json ReadJson(const std::string& path) {
-    std::ifstream in(path);
-    return nlohmann::json::parse(in);
 }
 
 std::int64_t NowNs() {
