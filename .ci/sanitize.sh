@@ -40,8 +40,9 @@ configure() {  # configure BUILD_DIR SANITIZE [extra cmake args]
 # in .ci/asan_skip_tests.txt with what each took (over 3 s in Release or 20 s under ASan on
 # 2026-12-17; with them the ASan suite alone took 2281 s of CI's 5400). The code they reach is
 # also reached by the faster unit, pipeline and batch tests that do run here, and by the fuzzers.
+# CTest names a parameterized test "<name>  # GetParam() = ...", so a name ends at a space.
 SLOW_TESTS="^($(grep -v '^#' "$here/.ci/asan_skip_tests.txt" | awk 'NF {print $1}' | sed 's/[.]/\\./g' |
-    paste -sd '|'))\$"
+    paste -sd '|'))( |\$)"
 
 # Real-time loopback runs: senders keep 30 fps deadlines that an ASan build on a busy 2-core
 # machine misses (measured 2026-12-17: five of them failed on counts of complete instants, none on
@@ -96,6 +97,21 @@ tsan="$here/build-tsan"
 configure "$tsan" thread
 cmake --build "$tsan" -j "$jobs" --target pipewall_stream_tests
 stamp "ThreadSanitizer: stream tests"
-TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$here/.ci/tsan.supp" \
-    ctest --test-dir "$tsan" --output-on-failure -j "$jobs" --timeout 1800 -L '^stream$'
+export TSAN_OPTIONS="halt_on_error=1:exitcode=66:second_deadlock_stack=1:suppressions=$here/.ci/tsan.supp"
+# This real-time test asserts that the recorder saw no gap in the merged sequence; under TSan's
+# slowdown its senders miss their frame periods (measured 2026-12-17: 3 gaps in every run, alone
+# or not, and no report), so here it runs for its threads' races only: a TSan report (exit 66) or
+# a crash fails CI, a failed count (exit 1) does not. The Release suite asserts the counts.
+TIMING_BOUND='StreamOutput.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt'
+ctest --test-dir "$tsan" --output-on-failure -j "$jobs" --timeout 1800 -L '^stream$' \
+    -E "^${TIMING_BOUND//./\\.}\$"
+status=0
+"$tsan/tests/stream/pipewall_stream_tests" --gtest_filter="$TIMING_BOUND" >"$tsan/timing_bound.log" 2>&1 ||
+    status=$?
+if [[ $status != 0 && $status != 1 ]]; then
+    cat "$tsan/timing_bound.log"
+    echo "ThreadSanitizer: $TIMING_BOUND reported a race or crashed (exit $status)" >&2
+    exit 1
+fi
+stamp "ThreadSanitizer: $TIMING_BOUND ran its threads without a report (exit $status)"
 stamp "sanitizers and fuzzers passed"
