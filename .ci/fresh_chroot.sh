@@ -5,6 +5,10 @@
 # that a missing install step or a file outside the repository fails here; then, in the same
 # chroot, the sanitizer suites and the fuzzers (.ci/sanitize.sh; FUZZ_SECONDS per target, default
 # 30). PIPEWALL_CI_SANITIZE=0 leaves the sanitizers out, for a quick check of the README commands.
+# Measured on an idle machine (2026-12-17, 16f02b2): README commands 1267 s, ASan + UBSan build
+# 902 s, ASan suite 1679 s (21 slow tests the skip list missed then ran; about 700 s without
+# them), fuzzers 188 s, TSan build 90 s and stream tests 120 s: 4246 s of CI's 5400, about
+# 3300 s once the skip list holds.
 # Needs root.
 #
 # Cached outside the clone, under $PIPEWALL_CI_CACHE (default /var/tmp/pipewall-ci): the base
