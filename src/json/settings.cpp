@@ -35,7 +35,7 @@ void AssignBelow(json& node, const SettingAssignment& assignment, std::size_t fi
         if (!at->is_object()) {
             throw ConfigError(source + ": --set " + assignment.key + ": " +
                               (i > 0 ? parts[i - 1] : std::string("the config")) +
-                              " is not an object, got " + at->dump());
+                              " is not an object, got " + Shown(*at));
         }
         at = &(*at)[parts[i]];
     }

@@ -28,6 +28,12 @@ namespace pipewall::detail {
 template <typename Enum>
 using EnumNames = std::vector<std::pair<std::string, Enum>>;
 
+/// `value` as JSON text for an error message; bytes that are not UTF-8 (a crafted file or
+/// `--set`) print as U+FFFD instead of making nlohmann throw while the error is being worded.
+inline std::string Shown(const nlohmann::json& value) {
+    return value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 
 // Writes fields into a JSON object.
 class Writer {
@@ -82,7 +88,7 @@ class Writer {
 class Reader {
    public:
     Reader(const nlohmann::json& object, std::string where) : object_(object), where_(std::move(where)) {
-        if (!object_.is_object()) throw ConfigError(where_ + ": must be an object, got " + object_.dump());
+        if (!object_.is_object()) throw ConfigError(where_ + ": must be an object, got " + Shown(object_));
     }
 
     template <typename T>
@@ -93,7 +99,7 @@ class Reader {
         try {
             value = j->template get<T>();
         } catch (const nlohmann::json::exception&) {
-            throw ConfigError(Name(key) + ": wrong type, got " + j->dump());
+            throw ConfigError(Name(key) + ": wrong type, got " + Shown(*j));
         }
     }
     void Field(const std::string& key, Eigen::Vector3f& value) {
@@ -101,20 +107,20 @@ class Reader {
         if (!j) return;
         if (!j->is_array() || j->size() != 3 || !(*j)[0].is_number() || !(*j)[1].is_number() ||
             !(*j)[2].is_number()) {
-            throw ConfigError(Name(key) + ": must be [x, y, z], got " + j->dump());
+            throw ConfigError(Name(key) + ": must be [x, y, z], got " + Shown(*j));
         }
         value = {(*j)[0].get<float>(), (*j)[1].get<float>(), (*j)[2].get<float>()};
     }
     void Optional(const std::string& key, double& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
-        if (!j->is_number()) throw ConfigError(Name(key) + ": must be a number or null, got " + j->dump());
+        if (!j->is_number()) throw ConfigError(Name(key) + ": must be a number or null, got " + Shown(*j));
         value = j->get<double>();
     }
     void Direction(const std::string& key, Eigen::Vector3d& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
-        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z] or null, got " + j->dump());
+        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z] or null, got " + Shown(*j));
         value = {(*j)[0].get<double>(), (*j)[1].get<double>(), (*j)[2].get<double>()};
         if (value.isZero()) throw ConfigError(Name(key) + ": must not be the zero vector");
     }
@@ -123,20 +129,20 @@ class Reader {
         if (!j) return;
         bool ok = j->is_array() && j->size() == 4;
         for (std::size_t r = 0; ok && r < 4; ++r) ok = IsNumbers((*j)[r], 4);
-        if (!ok) throw ConfigError(Name(key) + ": must be 4 rows of 4 numbers, got " + j->dump());
+        if (!ok) throw ConfigError(Name(key) + ": must be 4 rows of 4 numbers, got " + Shown(*j));
         for (int r = 0; r < 4; ++r)
             for (int c = 0; c < 4; ++c) value(r, c) = (*j)[r][c].get<double>();
     }
     void Field(const std::string& key, std::array<double, 2>& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
-        if (!IsNumbers(*j, 2)) throw ConfigError(Name(key) + ": must be [min, max], got " + j->dump());
+        if (!IsNumbers(*j, 2)) throw ConfigError(Name(key) + ": must be [min, max], got " + Shown(*j));
         value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
     }
     void Field(const std::string& key, Eigen::Vector3d& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
-        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z], got " + j->dump());
+        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z], got " + Shown(*j));
         value = {(*j)[0].get<double>(), (*j)[1].get<double>(), (*j)[2].get<double>()};
     }
     void Field(const std::string& key, LengthUnit& value) {
@@ -144,7 +150,7 @@ class Reader {
         if (!j) return;
         const std::optional<LengthUnit> unit =
             j->is_string() ? ParseUnit(j->get<std::string>()) : std::nullopt;
-        if (!unit) throw ConfigError(Name(key) + ": must be one of mm, cm, m, in, got " + j->dump());
+        if (!unit) throw ConfigError(Name(key) + ": must be one of mm, cm, m, in, got " + Shown(*j));
         value = *unit;
     }
     template <typename T>
@@ -159,7 +165,7 @@ class Reader {
             return;
         }
         value = j->is_string() ? ParseUnit(j->get<std::string>()) : std::nullopt;
-        if (!value) throw ConfigError(Name(key) + ": must be one of auto, mm, cm, m, in, got " + j->dump());
+        if (!value) throw ConfigError(Name(key) + ": must be one of auto, mm, cm, m, in, got " + Shown(*j));
     }
     template <typename E>
     void Enum(const std::string& key, E& value, const EnumNames<E>& names) {
@@ -173,7 +179,7 @@ class Reader {
             }
             allowed += (allowed.empty() ? "" : ", ") + name;
         }
-        throw ConfigError(Name(key) + ": must be one of " + allowed + ", got " + j->dump());
+        throw ConfigError(Name(key) + ": must be one of " + allowed + ", got " + Shown(*j));
     }
     template <typename Struct>
     void Object(const std::string& key, Struct& value);
@@ -203,7 +209,7 @@ class Reader {
     template <typename T>
     void CheckType(const std::string& key, const nlohmann::json& j, const T&) const {
         if constexpr (std::is_same_v<T, bool>) {
-            if (!j.is_boolean()) throw ConfigError(Name(key) + ": must be true or false, got " + j.dump());
+            if (!j.is_boolean()) throw ConfigError(Name(key) + ": must be true or false, got " + Shown(j));
         } else if constexpr (std::is_integral_v<T>) {
             const bool fits =
                 j.is_number_unsigned()
@@ -212,17 +218,17 @@ class Reader {
                           (j.get<std::int64_t>() < 0 ||
                            std::uint64_t(j.get<std::int64_t>()) <= std::uint64_t(std::numeric_limits<T>::max()));
             if (!j.is_number_integer()) {
-                throw ConfigError(Name(key) + ": must be an integer, got " + j.dump());
+                throw ConfigError(Name(key) + ": must be an integer, got " + Shown(j));
             }
             if (!fits) {
                 throw ConfigError(Name(key) + ": must be an integer in [" +
                                   std::to_string(std::numeric_limits<T>::min()) + ", " +
-                                  std::to_string(std::numeric_limits<T>::max()) + "], got " + j.dump());
+                                  std::to_string(std::numeric_limits<T>::max()) + "], got " + Shown(j));
             }
         } else if constexpr (std::is_floating_point_v<T>) {
-            if (!j.is_number()) throw ConfigError(Name(key) + ": must be a number, got " + j.dump());
+            if (!j.is_number()) throw ConfigError(Name(key) + ": must be a number, got " + Shown(j));
             if (!std::isfinite(j.get<T>())) {
-                throw ConfigError(Name(key) + ": out of range, got " + j.dump());
+                throw ConfigError(Name(key) + ": out of range, got " + Shown(j));
             }
         }
     }

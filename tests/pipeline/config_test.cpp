@@ -55,6 +55,17 @@ TEST(PipelineConfig, OverridesSetNestedKeysWithJsonValues) {
     EXPECT_FALSE(config.hole_filling.enabled);
 }
 
+// A value that is not UTF-8 (fuzz/regressions/pipeline_json) is named in the error, its bad
+// bytes as U+FFFD, instead of nlohmann throwing while the message is worded.
+TEST(PipelineConfig, AValueThatIsNotUtf8IsAConfigError) {
+    try {
+        LoadPipelineConfig("", {"map.dx=m[\x9f"});
+        FAIL() << "accepted";
+    } catch (const ConfigError& e) {
+        EXPECT_EQ(std::string(e.what()), "config.map.dx: must be a number or null, got \"m[\xEF\xBF\xBD\"");
+    }
+}
+
 TEST_F(ConfigFile, FileValuesApplyAndOverridesWin) {
     const std::string path = Write(R"({"map": {"dx": 1.0, "x_min": 5}, "hole_filling": {"max_diameter": 4}})");
     const PipelineConfig config = LoadPipelineConfig(path, {"map.dx=2"});
