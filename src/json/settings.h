@@ -34,7 +34,6 @@ inline std::string Shown(const nlohmann::json& value) {
     return value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
-
 // Writes fields into a JSON object.
 class Writer {
    public:
@@ -105,10 +104,7 @@ class Reader {
     void Field(const std::string& key, Eigen::Vector3f& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
-        if (!j->is_array() || j->size() != 3 || !(*j)[0].is_number() || !(*j)[1].is_number() ||
-            !(*j)[2].is_number()) {
-            throw ConfigError(Name(key) + ": must be [x, y, z], got " + Shown(*j));
-        }
+        if (!IsNumbers(*j, 3)) throw ConfigError(Name(key) + ": must be [x, y, z], got " + Shown(*j));
         value = {(*j)[0].get<float>(), (*j)[1].get<float>(), (*j)[2].get<float>()};
     }
     void Optional(const std::string& key, double& value) {

@@ -76,9 +76,8 @@ std::vector<SettingInfo> SynthSettings() {
 }
 
 SynthParams LoadSynthParams(const std::string& path, const std::vector<std::string>& assignments) {
-    const std::string source = path.empty() ? "synth" : path;
-    const nlohmann::json settings =
-        detail::MergeSettings(detail::SynthParamsToJson(SynthParams{}), path, assignments, source);
+    const nlohmann::json settings = detail::MergeSettings(
+        detail::SynthParamsToJson(SynthParams{}), path, assignments, path.empty() ? "synth" : path);
     SynthParams params;
     detail::Reader reader(settings, path.empty() ? "synth" : path + ": synth");
     detail::Visit(reader, params);
