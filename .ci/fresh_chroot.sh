@@ -10,7 +10,9 @@
 # failures inside Debian's TBB, libzmq and OpenImageIO; on 4e8b442, with both fixed, 1065 s,
 # 871 s, 523 s (420 of 420 passed) and a fuzz finding (a --set value that is not UTF-8 made
 # nlohmann throw while an error was worded; fixed, kept in fuzz/regressions/pipeline_json/).
-# So the whole step fits (about 2900 s of CI's 5400).
+# On f7d9abf (2026-12-18, the machine shared with two builds) 1018 s, 1877 s, 797 s (421 of 421
+# passed), no fuzz finding, TSan 84 tests without a report but 3 real-time counts missed (now run
+# for races only, as the first was): about 4300 s in all; idle, the step takes about 2900 s.
 # Needs root.
 #
 # Cached outside the clone, under $PIPEWALL_CI_CACHE (default /var/tmp/pipewall-ci): the base

@@ -98,20 +98,32 @@ configure "$tsan" thread
 cmake --build "$tsan" -j "$jobs" --target pipewall_stream_tests
 stamp "ThreadSanitizer: stream tests"
 export TSAN_OPTIONS="halt_on_error=1:exitcode=66:second_deadlock_stack=1:suppressions=$here/.ci/tsan.supp"
-# This real-time test asserts that the recorder saw no gap in the merged sequence; under TSan's
-# slowdown its senders miss their frame periods (measured 2026-12-17: 3 gaps in every run, alone
-# or not, and no report), so here it runs for its threads' races only: a TSan report (exit 66) or
-# a crash fails CI, a failed count (exit 1) does not. The Release suite asserts the counts.
-TIMING_BOUND='StreamOutput.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt'
+# These real-time tests assert counts and latencies that need their threads to keep 30 fps
+# deadlines (the recorder sees no gap, every instant completes, a 1000 ms latency is measured
+# within 5 ms). Under TSan's slowdown senders miss them: measured 2026-12-17, 3 gaps in every run
+# of the first, alone or not, and on 2026-12-18, with other work on the machine, 13 of 15
+# instants, 99 of 100 sends and a 1005.5 ms latency in the others; none with a TSan report. So
+# here they run for their threads' races only: a TSan report (exit 66) or a crash fails CI, a
+# failed count (exit 1) does not. The Release suite asserts the counts.
+TIMING_BOUND=(
+    StreamOutput.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt
+    StreamLoopback.ThreeCamerasMergeEveryInstantWithoutDrops
+    StreamLoopback.AFloodOfHostileMessagesDoesNotStopGenuineCameras
+    StreamLoopback.DeadStalledAndGarbageSendersNeverStopTheMerger
+    Merger.LatenciesBeyondTheirSampleSizeAreSampledUniformlyInBoundedMemory
+)
+timing_regex=$(printf '%s\n' "${TIMING_BOUND[@]}" | sed 's/[.]/\\./g' | paste -sd '|')
 ctest --test-dir "$tsan" --output-on-failure -j "$jobs" --timeout 1800 -L '^stream$' \
-    -E "^${TIMING_BOUND//./\\.}\$"
-status=0
-"$tsan/tests/stream/pipewall_stream_tests" --gtest_filter="$TIMING_BOUND" >"$tsan/timing_bound.log" 2>&1 ||
-    status=$?
-if [[ $status != 0 && $status != 1 ]]; then
-    cat "$tsan/timing_bound.log"
-    echo "ThreadSanitizer: $TIMING_BOUND reported a race or crashed (exit $status)" >&2
-    exit 1
-fi
-stamp "ThreadSanitizer: $TIMING_BOUND ran its threads without a report (exit $status)"
+    -E "^($timing_regex)\$"
+for test in "${TIMING_BOUND[@]}"; do
+    status=0
+    "$tsan/tests/stream/pipewall_stream_tests" --gtest_filter="$test" >"$tsan/timing_bound.log" 2>&1 ||
+        status=$?
+    if [[ $status != 0 && $status != 1 ]]; then
+        cat "$tsan/timing_bound.log"
+        echo "ThreadSanitizer: $test reported a race or crashed (exit $status)" >&2
+        exit 1
+    fi
+    stamp "ThreadSanitizer: $test ran its threads without a report (exit $status)"
+done
 stamp "sanitizers and fuzzers passed"
