@@ -27,8 +27,4 @@ Action AddBatchCommand(CLI::App& app);
 Action AddCollectCommand(CLI::App& app);
 Action AddReportCommand(CLI::App& app);
 
-/// The whitespace-separated words of a key file (a key, or a list of them one a line). Throws
-/// IoError when it cannot be opened, ConfigError when it holds none.
-std::vector<std::string> ReadKeys(const std::string& path);
-
 }  // namespace pipewall::cli

@@ -1,11 +1,46 @@
+#include <functional>
 #include <iostream>
 #include <memory>
+#include <utility>
 
 #include "commands.h"
 #include "pipewall/pipeline/pipeline.h"
+#include "pipewall/stream/filter_sweep_settings.h"
+#include "pipewall/stream/stream_settings.h"
+#include "pipewall/sweep/sweep_settings.h"
 #include "pipewall/synth/synth_settings.h"
 
 namespace pipewall::cli {
+namespace {
+
+// A command's settings resolved from a settings file and `key=value` assignments, as JSON text.
+using ResolveSettings =
+    std::function<std::string(const std::string& path, const std::vector<std::string>& set)>;
+
+template <typename Params>
+ResolveSettings Resolve(Params (*load)(const std::string&, const std::vector<std::string>&),
+                        std::string (*print)(const Params&)) {
+    return [load, print](const std::string& path, const std::vector<std::string>& set) {
+        return print(load(path, set));
+    };
+}
+
+// Each command with settings, by the name `pipewall config` takes.
+const std::vector<std::pair<std::string, ResolveSettings>>& Commands() {
+    static const std::vector<std::pair<std::string, ResolveSettings>> commands = {
+        {"run", Resolve(LoadPipelineConfig, PipelineConfigJson)},
+        {"synth", Resolve(LoadSynthParams, SynthParamsJson)},
+        {"sweep", Resolve(LoadSweepParams, SweepParamsJson)},
+        {"filter-sweep", Resolve(LoadFilterSweepParams, FilterSweepParamsJson)},
+        {"stream-send", Resolve(LoadStreamSendParams, StreamSendParamsJson)},
+        {"stream-merge", Resolve(LoadStreamMergeParams, StreamMergeParamsJson)},
+        {"stream-record", Resolve(LoadStreamRecordParams, StreamRecordParamsJson)},
+        {"stream-replay", Resolve(LoadStreamReplayParams, StreamReplayParamsJson)},
+    };
+    return commands;
+}
+
+}  // namespace
 
 Action AddConfigCommand(CLI::App& app) {
     struct Options {
@@ -18,9 +53,12 @@ Action AddConfigCommand(CLI::App& app) {
     CLI::App* config = app.add_subcommand(
         "config",
         "Print a command's fully defaulted settings (run: the pipeline config summary.json "
-        "records; synth: the params synth.json records)");
+        "records; synth: the params synth.json records; sweep: the keys of --sweep-config; the "
+        "others: the keys of their --config)");
+    std::vector<std::string> names;
+    for (const auto& [name, resolve] : Commands()) names.push_back(name);
     config->add_option("command", options->command, "The command whose settings to print")
-        ->check(CLI::IsMember({"run", "synth"}))
+        ->check(CLI::IsMember(names))
         ->capture_default_str();
     config->add_flag("--defaults", options->defaults, "The defaults alone, no file or --set");
     config->add_option("--config", options->config_path, "Settings JSON of that command")
@@ -29,13 +67,11 @@ Action AddConfigCommand(CLI::App& app) {
     config->get_option("--defaults")->excludes("--config")->excludes("--set");
 
     return [options]() -> int {
-        if (options->command == "synth") {
-            std::cout << SynthParamsJson(LoadSynthParams(options->config_path, options->overrides))
-                      << "\n";
-            return 0;
+        for (const auto& [name, resolve] : Commands()) {
+            if (name == options->command) {
+                std::cout << resolve(options->config_path, options->overrides) << "\n";
+            }
         }
-        std::cout << PipelineConfigJson(LoadPipelineConfig(options->config_path, options->overrides))
-                  << "\n";
         return 0;
     };
 }

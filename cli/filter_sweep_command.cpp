@@ -14,8 +14,10 @@
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/plot/line_plot.h"
+#include "pipewall/stream/filter_sweep_settings.h"
 #include "pipewall/stream/organized_filters.h"
 #include "pipewall/stream/synthetic_frame.h"
+#include "setting_flags.h"
 
 namespace pipewall::cli {
 
@@ -26,10 +28,7 @@ constexpr double kCameraHz = 30.0;
 struct SweepOptions {
     std::string output;
     std::vector<std::string> frames;
-    int synthetic = 1;
-    int repeats = 3;
-    bool no_pcl = false;
-    int pcl_frames = -1;  // PCL runs on the first pcl_frames frames only; < 0 = all
+    FilterSweepParams params;
 };
 
 struct Sweep {
@@ -88,7 +87,7 @@ std::vector<NamedFrame> LoadSweepFrames(const SweepOptions& options) {
     for (const auto& path : options.frames) {
         frames.emplace_back(std::filesystem::path(path).stem().string(), ReadFrame(path));
     }
-    for (int i = 0; i < options.synthetic; ++i) {
+    for (int i = 0; i < options.params.synthetic; ++i) {
         SyntheticFrameParams params;
         params.seed = static_cast<std::uint32_t>(i + 1);
         frames.emplace_back("synthetic_" + std::to_string(i), MakeSyntheticFrame(params));
@@ -112,7 +111,7 @@ struct Implementation {
 
 std::vector<Implementation> Implementations(const SweepOptions& options) {
     std::vector<Implementation> implementations = {{FrameFilterFunction(FilterFrame), "pipewall"}};
-    if (!options.no_pcl) implementations.push_back({FilterFrameWithPcl, "pcl"});
+    if (!options.params.no_pcl) implementations.push_back({FilterFrameWithPcl, "pcl"});
     return implementations;
 }
 
@@ -160,16 +159,16 @@ SweepResults MeasureSweep(const Sweep& sweep, const std::vector<Implementation>&
     for (const Implementation& implementation : implementations) {
         const bool pcl = implementation.name == "pcl";
         for (std::size_t f = 0; f < frames.size(); ++f) {
-            if (pcl && options.pcl_frames >= 0 &&
-                f >= static_cast<std::size_t>(options.pcl_frames)) {
+            if (pcl && options.params.pcl_frames >= 0 &&
+                f >= static_cast<std::size_t>(options.params.pcl_frames)) {
                 break;
             }
             const auto& [frame_name, frame] = frames[f];
             const std::string series = implementation.name + " " + frame_name;
             for (double value : sweep.values) {
                 // PCL is slow on the outlier filters: one run is enough to rank it.
-                const SweepPoint point =
-                    MeasurePoint(sweep, value, implementation, frame, pcl ? 1 : options.repeats);
+                const SweepPoint point = MeasurePoint(sweep, value, implementation, frame,
+                                                      pcl ? 1 : options.params.repeats);
                 const double hz =
                     point.ok ? 1.0 / point.seconds : std::numeric_limits<double>::quiet_NaN();
                 const double frequency_pct = std::min(100.0, 100.0 * hz / kCameraHz);
@@ -227,10 +226,6 @@ void WriteSweepCharts(const Sweep& sweep, const SweepResults& results, const std
 }
 
 int RunFilterSweep(const SweepOptions& options) {
-    if (options.repeats < 1) {
-        throw ConfigError("filter-sweep: --repeats must be >= 1, got " +
-                          std::to_string(options.repeats));
-    }
     const std::vector<NamedFrame> frames = LoadSweepFrames(options);
     CreateOutputDirectory(options.output);
     // Rows are flushed as they come so that a long run can be followed (and is not lost);
@@ -260,14 +255,12 @@ Action AddFilterSweepCommand(CLI::App& app) {
     cmd->add_option("-o,--output", options->output, "Output directory")->required();
     cmd->add_option("--frame", options->frames,
                     "Frame file (organized .pcd or 16-bit depth image), repeatable");
-    cmd->add_option("--synthetic", options->synthetic, "Synthetic frames")->capture_default_str();
-    cmd->add_option("--repeats", options->repeats, "Timed runs per point (pipewall)")
-        ->capture_default_str();
-    cmd->add_flag("--no-pcl", options->no_pcl, "Skip PCL's implementations");
-    cmd->add_option("--pcl-frames", options->pcl_frames,
-                    "Run PCL on the first N frames only (its outlier filters take seconds per "
-                    "frame); default all");
-    return [options] { return RunFilterSweep(*options); };
+    auto settings = std::make_shared<CommandSettings>(*cmd, FilterSweepSettings(),
+                                                      "Filter-sweep settings JSON");
+    return [options, settings] {
+        options->params = LoadFilterSweepParams(settings->file(), settings->Assignments());
+        return RunFilterSweep(*options);
+    };
 }
 
 }  // namespace pipewall::cli

@@ -12,58 +12,25 @@
 #include <optional>
 
 #include "commands.h"
-#include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/reference/pcl_frame_filters.h"
 #include "pipewall/stream/depth_camera.h"
 #include "pipewall/stream/merged_sink.h"
 #include "pipewall/stream/stream.h"
+#include "pipewall/stream/stream_settings.h"
 #include "pipewall/stream/synthetic_frame.h"
+#include "setting_flags.h"
 
 namespace pipewall::cli {
 
 namespace {
 
-struct SendOptions {
-    SenderParams sender;
-    std::vector<std::string> filters;
-    std::string codec = "depth-zstd";
-    std::vector<std::string> frames;  // files; empty = synthetic
-    std::optional<int> kinect;        // live source: this Kinect's index
+// Where a sender's frames come from: files, a live Kinect, or synthetic frames when neither.
+struct SendSource {
+    std::vector<std::string> frames;
+    std::optional<int> kinect;              // this Kinect's index
     std::vector<double> kinect_intrinsics;  // fx fy cx cy; empty = KinectParams' default
-    int synthetic_frames = 4;
-    double yaw_deg = 0.0;  // camera pose: rotation about the vertical axis, then translation
-    std::vector<double> translation = {0.0, 0.0, 0.0};
-    bool pcl = false;
-    std::string curve_secret_file;
-    std::string behind = "skip";
 };
-
-struct MergeOptions {
-    MergerRunParams run;
-    int cameras = 1;
-    std::string report;
-    double max_message_mb = 16.0;
-    double max_pending_mb = 512.0;
-    std::string curve_secret_file;
-    std::string curve_allow_file;
-    std::string clock = "sender";
-    MergedFileSinkParams write;
-    MergedPublisherParams publish;
-};
-
-}  // namespace
-
-std::vector<std::string> ReadKeys(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) throw IoError(path + ": cannot open key file");
-    std::vector<std::string> keys;
-    for (std::string key; in >> key;) keys.push_back(key);
-    if (keys.empty()) throw ConfigError(path + ": holds no key, got an empty file");
-    return keys;
-}
-
-namespace {
 
 // A stream allocates and frees buffers of hundreds of KB (ZeroMQ messages) to tens of MB per
 // frame; glibc would hand them back to the kernel and page-fault them in again every time.
@@ -73,10 +40,11 @@ void KeepFreedMemory() {
 }
 
 // The replayed camera's frames: the files given, or synthetic frames rendered before streaming.
-std::vector<Frame> ReplayedFrames(const SendOptions& options, std::uint32_t camera_id) {
+std::vector<Frame> ReplayedFrames(const std::vector<std::string>& files, int synthetic_frames,
+                                  std::uint32_t camera_id) {
     std::vector<Frame> source;
-    for (const auto& path : options.frames) source.push_back(ReadFrame(path));
-    for (int i = 0; source.empty() || (options.frames.empty() && i < options.synthetic_frames); ++i) {
+    for (const auto& path : files) source.push_back(ReadFrame(path));
+    for (int i = 0; source.empty() || (files.empty() && i < synthetic_frames); ++i) {
         SyntheticFrameParams synthetic;
         synthetic.seed = 1000 * camera_id + static_cast<std::uint32_t>(i) + 1;
         source.push_back(MakeSyntheticFrame(synthetic));
@@ -84,40 +52,22 @@ std::vector<Frame> ReplayedFrames(const SendOptions& options, std::uint32_t came
     return source;
 }
 
-int RunSend(const SendOptions& options) {
+int RunSend(StreamSendParams settings, const SendSource& source) {
     KeepFreedMemory();
-    SenderParams params = options.sender;
-    if (!options.curve_secret_file.empty()) {
-        params.curve_secret_key = ReadKeys(options.curve_secret_file).front();
-    }
-    for (const auto& spec : options.filters) params.filters.push_back(ParseFrameFilter(spec));
-    params.codec.codec = ParseFrameCodec(options.codec);
-    if (options.pcl) params.filter_function = FilterFrameWithPcl;
-    if (options.behind != "skip" && options.behind != "catch-up") {
-        throw ConfigError("stream.send: --behind must be skip or catch-up, got '" +
-                          options.behind + "'");
-    }
-    params.behind =
-        options.behind == "skip" ? BehindPolicy::kSkip : BehindPolicy::kCatchUpReduced;
-    if (options.translation.size() != 3) {
-        throw ConfigError("stream.send: --translation needs 3 values, got " +
-                          std::to_string(options.translation.size()));
-    }
-    params.pose = Eigen::Translation3f(Eigen::Vector3d(options.translation.data()).cast<float>()) *
-                  Eigen::AngleAxisf(static_cast<float>(options.yaw_deg * M_PI / 180.0),
-                                    Eigen::Vector3f::UnitY());
-    params.Validate();  // before a device is opened for nothing
+    SenderParams& params = settings.sender;
+    if (settings.pcl) params.filter_function = FilterFrameWithPcl;
     SenderReport report;
-    if (options.kinect) {
+    if (source.kinect) {
         KinectParams kinect;
-        kinect.device = *options.kinect;
-        if (!options.kinect_intrinsics.empty()) {
-            const auto& k = options.kinect_intrinsics;
+        kinect.device = *source.kinect;
+        if (!source.kinect_intrinsics.empty()) {
+            const auto& k = source.kinect_intrinsics;
             kinect.intrinsics = CameraIntrinsics{k[0], k[1], k[2], k[3]};
         }
         report = RunSender(params, *OpenKinect(kinect));
     } else {
-        report = RunSender(params, ReplayedFrames(options, params.camera_id));
+        report = RunSender(params, ReplayedFrames(source.frames, settings.synthetic_frames,
+                                                  params.camera_id));
     }
     std::cout << "camera " << params.camera_id << ": acquired " << report.acquired << ", sent "
               << report.sent << ", dropped " << report.dropped << ", missed periods "
@@ -129,27 +79,6 @@ int RunSend(const SendOptions& options) {
               << ", encode ms/frame "
               << 1e3 * report.encode_s / std::max<std::uint64_t>(1, report.acquired) << "\n";
     return 0;
-}
-
-// The merger's parameters as the options give them.
-MergerRunParams MergerRunParamsOf(const MergeOptions& options) {
-    MergerRunParams run = options.run;
-    run.max_message_bytes = static_cast<std::size_t>(options.max_message_mb * (1 << 20));
-    run.merge.max_pending_bytes = options.max_pending_mb * (1 << 20);
-    if (!options.curve_secret_file.empty()) {
-        run.curve_secret_key = ReadKeys(options.curve_secret_file).front();
-    }
-    if (!options.curve_allow_file.empty()) {
-        run.curve_allowed_keys = ReadKeys(options.curve_allow_file);
-    }
-    run.merge.cameras.clear();
-    for (int i = 0; i < options.cameras; ++i) run.merge.cameras.push_back(i);
-    if (options.clock != "sender" && options.clock != "merger") {
-        throw ConfigError("stream.merge: --clock must be sender or merger, got '" + options.clock +
-                          "'");
-    }
-    run.merge.clock = options.clock == "sender" ? MergeClock::kSender : MergeClock::kMerger;
-    return run;
 }
 
 void ReportPartialInstant(const MergedInstant& instant) {
@@ -251,14 +180,11 @@ void PrintMergeSummary(const MergerReport& report, std::uint64_t merged_points) 
 // Where merged instants go besides the report: a folder of files, a publisher, both or neither.
 class MergeOutputs {
    public:
-    // Opens the outputs the options ask for; the publisher is a CURVE server with the merger's
-    // key.
-    MergeOutputs(const MergeOptions& options, const std::string& curve_secret_key) {
-        if (!options.write.directory.empty()) sink_.emplace(options.write);
-        if (!options.publish.bind.empty()) {
-            MergedPublisherParams publish = options.publish;
-            publish.curve_secret_key = curve_secret_key;
-            publisher_.emplace(publish);
+    // Opens the outputs the params ask for.
+    explicit MergeOutputs(const StreamMergeParams& params) {
+        if (!params.write.directory.empty()) sink_.emplace(params.write);
+        if (!params.publish.bind.empty()) {
+            publisher_.emplace(params.publish);
             std::cout << "publishing merged instants on " << publisher_->endpoint() << "\n";
         }
     }
@@ -297,10 +223,17 @@ class MergeOutputs {
     std::optional<MergedPublisher> publisher_;
 };
 
-int RunMerge(const MergeOptions& options) {
+// What a merger writes besides its settings: the report and the merged clouds' folder.
+struct MergeFiles {
+    std::string report;
+    std::string write_dir;
+};
+
+int RunMerge(StreamMergeParams params, const MergeFiles& files) {
     KeepFreedMemory();
-    MergerRunParams run = MergerRunParamsOf(options);
-    MergeOutputs outputs(options, run.curve_secret_key);
+    params.write.directory = files.write_dir;
+    MergeOutputs outputs(params);
+    MergerRunParams& run = params.run;
     if (outputs.NeedsMessages()) run.merge.keep_messages = true;
     std::uint64_t merged_points = 0;
     const MergerReport report = RunMerger(run, [&](const MergedInstant& instant) {
@@ -308,13 +241,68 @@ int RunMerge(const MergeOptions& options) {
         outputs.Offer(instant);
         if (!instant.complete) ReportPartialInstant(instant);
     });
-    nlohmann::json json = MergerReportJson(report, options.clock);
-    outputs.Finish(options.write, json);
+    nlohmann::json json = MergerReportJson(report, MergeClockName(run.merge.clock));
+    outputs.Finish(params.write, json);
     std::cout << std::fixed << std::setprecision(2);
     PrintCameraTable(report.cameras);
     for (const auto& c : report.cameras) json["cameras"].push_back(CameraJson(c));
     PrintMergeSummary(report, merged_points);
-    if (!options.report.empty()) WriteTextFileAtomically(options.report, json.dump(2) + "\n");
+    if (!files.report.empty()) WriteTextFileAtomically(files.report, json.dump(2) + "\n");
+    return 0;
+}
+
+// `stream send`: its settings, then where its frames come from.
+Action AddSendCommand(CLI::App& stream) {
+    CLI::App* s = stream.add_subcommand("send", "Acquire, filter, compress and send one camera");
+    auto settings = std::make_shared<CommandSettings>(*s, StreamSendSettings(),
+                                                      "Sender settings JSON");
+    settings->Option("curve_secret_file")->check(CLI::ExistingFile);
+    auto source = std::make_shared<SendSource>();
+    s->add_option("--frame", source->frames, "Frame file (organized .pcd or 16-bit depth image), "
+                                             "repeatable; default: synthetic frames");
+    s->add_option("--kinect", source->kinect,
+                  "Live source instead: Kinect v1 number N through libfreenect (a build with "
+                  "PIPEWALL_WITH_FREENECT; its fakenect playback of a recording works too)")
+        ->excludes("--frame");
+    s->add_option("--kinect-intrinsics", source->kinect_intrinsics,
+                  "The Kinect's depth intrinsics fx fy cx cy, pixels (default: a published "
+                  "Kinect v1 calibration)")
+        ->expected(4)
+        ->needs("--kinect");
+    return [settings, source] {
+        return RunSend(LoadStreamSendParams(settings->file(), settings->Assignments()), *source);
+    };
+}
+
+// `stream merge`: its settings, then the files it writes.
+Action AddMergeCommand(CLI::App& stream) {
+    CLI::App* m = stream.add_subcommand("merge", "Receive, decompress, transform and merge");
+    auto settings = std::make_shared<CommandSettings>(*m, StreamMergeSettings(),
+                                                      "Merger settings JSON");
+    settings->Option("curve_secret_file")->check(CLI::ExistingFile);
+    settings->Option("curve_allow")->check(CLI::ExistingFile);
+    auto files = std::make_shared<MergeFiles>();
+    m->add_option("--report", files->report, "Write the figures as JSON here");
+    m->add_option("--write-dir", files->write_dir,
+                  "Write merged clouds here (merged_<instant>.ply|pcd, a camera field per point)");
+    return [settings, files] {
+        return RunMerge(LoadStreamMergeParams(settings->file(), settings->Assignments()), *files);
+    };
+}
+
+int RunKeygen(const std::string& prefix) {
+    const CurveKeyPair pair = MakeCurveKeyPair();
+    OutputTransaction files;
+    files.StageText(prefix + ".public", pair.public_key + "\n");
+    files.Stage(prefix + ".secret", [&](const std::string& temporary) {
+        // Readable by its owner only, like an ssh key, before the key is in it.
+        std::ofstream file(temporary);
+        std::filesystem::permissions(temporary, std::filesystem::perms::owner_read |
+                                                    std::filesystem::perms::owner_write);
+        file << pair.secret_key << "\n";
+    });
+    files.Commit();
+    std::cout << "public key: " << pair.public_key << "\n";
     return 0;
 }
 
@@ -324,130 +312,17 @@ Action AddStreamCommand(CLI::App& app) {
     CLI::App* cmd = app.add_subcommand(
         "stream", "Stream organized depth frames: `stream send` (one camera) and `stream merge`");
     cmd->require_subcommand(1);
-    auto send = std::make_shared<SendOptions>();
-    CLI::App* s = cmd->add_subcommand("send", "Acquire, filter, compress and send one camera");
-    s->add_option("--connect", send->sender.connect, "Merger address")->capture_default_str();
-    s->add_option("--camera", send->sender.camera_id, "Camera id")->capture_default_str();
-    s->add_option("--fps", send->sender.fps, "Acquisition rate")->capture_default_str();
-    s->add_option("--frames", send->sender.frames, "Frames to send")->capture_default_str();
-    s->add_option("--start-ns", send->sender.start_ns,
-                  "First capture no earlier than this system-clock time, ns since the epoch "
-                  "(0 = now; give every camera of a run the same)")
-        ->capture_default_str();
-    s->add_option("--filter", send->filters,
-                  "Filter spec, repeatable: passthrough:z:<min>:<max>, voxelgrid:<leaf>, "
-                  "sor:<K>:<m>, sorwindow:<K>:<m>[:<w>] (window-only approximation), "
-                  "ror:<r>:<K> (mm)");
-    s->add_flag("--pcl", send->pcl, "Use PCL's filter implementations");
-    s->add_option("--codec", send->codec, "points-zstd, depth-zstd, depth-quantized-zstd")
-        ->capture_default_str();
-    s->add_option("--quant-step", send->sender.codec.quant_step, "Lossy depth step, mm")
-        ->capture_default_str();
-    s->add_option("--zstd-level", send->sender.codec.zstd_level, "zstd level")
-        ->capture_default_str();
-    s->add_option("--frame", send->frames, "Frame file (organized .pcd or 16-bit depth image), "
-                                           "repeatable; default: synthetic frames");
-    s->add_option("--kinect", send->kinect,
-                  "Live source instead: Kinect v1 number N through libfreenect (a build with "
-                  "PIPEWALL_WITH_FREENECT; its fakenect playback of a recording works too)")
-        ->excludes("--frame");
-    s->add_option("--kinect-intrinsics", send->kinect_intrinsics,
-                  "The Kinect's depth intrinsics fx fy cx cy, pixels (default: a published "
-                  "Kinect v1 calibration)")
-        ->expected(4)
-        ->needs("--kinect");
-    s->add_option("--synthetic-frames", send->synthetic_frames, "Synthetic frames to replay")
-        ->capture_default_str();
-    s->add_option("--yaw-deg", send->yaw_deg, "Camera pose: yaw about the vertical axis")
-        ->capture_default_str();
-    s->add_option("--translation", send->translation, "Camera pose: translation x y z, mm")
-        ->expected(3);
-    s->add_option("--send-queue", send->sender.send_queue, "Send queue, frames")
-        ->capture_default_str();
-    s->add_option("--behind", send->behind,
-                  "When processing overran: skip the missed periods, or catch-up: send the "
-                  "latest of them at once at half resolution each way")
-        ->capture_default_str();
-    s->add_option("--max-catch-up", send->sender.max_catch_up,
-                  "catch-up: missed periods sent per overrun at most")
-        ->capture_default_str();
-    s->add_option("--clock-offset-ms", send->sender.clock_offset_ms,
-                  "Fault injection: this sender's clock runs this far ahead (another host's)")
-        ->capture_default_str();
-    s->add_option("--stall-after", send->sender.stall_after, "Fault injection: stall after N frames");
-    s->add_option("--stall-s", send->sender.stall_s, "Fault injection: stall length, s");
-    s->add_option("--curve-server", send->sender.curve_server_key,
-                  "CURVE encryption: the merger's public key (Z85; `stream keygen`)");
-    s->add_option("--curve-secret-file", send->curve_secret_file,
-                  "CURVE: file holding this sender's secret key")
-        ->check(CLI::ExistingFile);
-
-    auto merge = std::make_shared<MergeOptions>();
-    CLI::App* m = cmd->add_subcommand("merge", "Receive, decompress, transform and merge");
-    m->add_option("--bind", merge->run.bind, "Address to bind")->capture_default_str();
-    m->add_option("--cameras", merge->cameras, "Cameras 0..N-1")->capture_default_str();
-    m->add_option("--timeout-ms", merge->run.merge.timeout_ms, "Merge timeout")
-        ->capture_default_str();
-    m->add_option("--duration-s", merge->run.duration_s, "Stop after (0 = when senders finish)")
-        ->capture_default_str();
-    m->add_option("--idle-s", merge->run.idle_s, "Stop after this long without messages")
-        ->capture_default_str();
-    m->add_option("--report", merge->report, "Write the figures as JSON here");
-    m->add_option("--fps", merge->run.merge.fps, "The senders' rate (instant = period)")
-        ->capture_default_str();
-    m->add_option("--max-skew-ms", merge->run.merge.max_skew_ms,
-                  "Refuse frames whose instant is further ahead of this clock")
-        ->capture_default_str();
-    m->add_option("--max-message-mb", merge->max_message_mb,
-                  "Drop the connection of a peer sending a larger message")
-        ->capture_default_str();
-    m->add_option("--max-pending-mb", merge->max_pending_mb,
-                  "Decoded frames waiting for their instant, at most")
-        ->capture_default_str();
-    m->add_option("--curve-secret-file", merge->curve_secret_file,
-                  "CURVE encryption: file holding the merger's secret key")
-        ->check(CLI::ExistingFile);
-    m->add_option("--curve-allow", merge->curve_allow_file,
-                  "CURVE: file of the senders' public keys allowed, one a line")
-        ->check(CLI::ExistingFile);
-    m->add_option("--clock", merge->clock,
-                  "Whose clock decides a frame's instant: sender, or merger (per-camera offsets "
-                  "estimated and removed)")
-        ->capture_default_str();
-    m->add_option("--write-dir", merge->write.directory,
-                  "Write merged clouds here (merged_<instant>.ply|pcd, a camera field per point)");
-    m->add_option("--write-every", merge->write.every, "Write every N-th merged instant")
-        ->capture_default_str();
-    m->add_option("--write-format", merge->write.format, "ply or pcd")->capture_default_str();
-    merge->publish.bind.clear();
-    m->add_option("--publish", merge->publish.bind,
-                  "Republish merged instants on a ZeroMQ PUB socket bound here (`stream record`; "
-                  "with CURVE, encrypted with the merger's key)");
-    m->add_option("--publish-queue", merge->publish.send_queue,
-                  "Instants queued per subscriber before it misses some")
-        ->capture_default_str();
-
+    const Action send = AddSendCommand(*cmd);
+    const Action merge = AddMergeCommand(*cmd);
     auto keygen_prefix = std::make_shared<std::string>();
     CLI::App* k = cmd->add_subcommand("keygen", "Make a CURVE key pair: PREFIX.public, PREFIX.secret");
     k->add_option("prefix", *keygen_prefix, "Path prefix of the two key files")->required();
     const Action record_or_replay = AddStreamRecordCommands(*cmd);
-    return [s, m, k, send, merge, keygen_prefix, record_or_replay] {
-        if (s->parsed()) return RunSend(*send);
-        if (m->parsed()) return RunMerge(*merge);
-        if (!k->parsed()) return record_or_replay();
-        const CurveKeyPair pair = MakeCurveKeyPair();
-        OutputTransaction files;
-        files.StageText(*keygen_prefix + ".public", pair.public_key + "\n");
-        files.Stage(*keygen_prefix + ".secret", [&](const std::string& temporary) {
-            // Readable by its owner only, like an ssh key, before the key is in it.
-            std::ofstream file(temporary);
-            std::filesystem::permissions(temporary, std::filesystem::perms::owner_read |
-                                                        std::filesystem::perms::owner_write);
-            file << pair.secret_key << "\n";
-        });
-        files.Commit();
-        std::cout << "public key: " << pair.public_key << "\n";
-        return 0;
+    return [cmd, send, merge, keygen_prefix, record_or_replay] {
+        if (cmd->got_subcommand("send")) return send();
+        if (cmd->got_subcommand("merge")) return merge();
+        if (cmd->got_subcommand("keygen")) return RunKeygen(*keygen_prefix);
+        return record_or_replay();
     };
 }
 

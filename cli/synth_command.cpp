@@ -12,30 +12,18 @@
 namespace pipewall::cli {
 
 Action AddSynthCommand(CLI::App& app) {
-    struct Options {
-        std::string out_dir;
-        std::string config_path;
-        std::vector<std::string> overrides;
-    };
     CLI::App* cmd = app.add_subcommand(
         "synth", "Generate a synthetic pipe scan with analytic ground truth (all lengths mm)");
-    auto options = std::make_shared<Options>();
-    cmd->add_option("-o,--output", options->out_dir,
+    auto output = std::make_shared<std::string>();
+    cmd->add_option("-o,--output", *output,
                     "Output directory (scan.ply, walls.ply, truth.exr, truth.png, synth.json)")
         ->required();
-    cmd->add_option("--config", options->config_path,
-                    "Synth settings JSON (the keys of synth.json's params; flags and --set apply "
-                    "on top)")
-        ->check(CLI::ExistingFile);
-    cmd->add_option("--set", options->overrides,
-                    "Set a key: key=value (repeatable; applied after the flags)");
-    auto flags = std::make_shared<SettingFlags>(*cmd, SynthSettings());
+    auto settings = std::make_shared<CommandSettings>(
+        *cmd, SynthSettings(), "Synth settings JSON (the keys of synth.json's params)");
 
-    return [options, flags]() -> int {
-        std::vector<std::string> assignments = flags->Assignments();
-        assignments.insert(assignments.end(), options->overrides.begin(), options->overrides.end());
-        const SynthParams params = LoadSynthParams(options->config_path, assignments);
-        const std::string& out_dir = options->out_dir;
+    return [output, settings]() -> int {
+        const SynthParams params = LoadSynthParams(settings->file(), settings->Assignments());
+        const std::string& out_dir = *output;
         using Clock = std::chrono::steady_clock;
         const auto seconds = [](Clock::time_point a, Clock::time_point b) {
             return std::chrono::duration<double>(b - a).count();

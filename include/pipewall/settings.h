@@ -7,13 +7,14 @@ namespace pipewall {
 /// One setting of a command, as the command line offers it: `--<key with '-' for '_'>`, the
 /// same key as in the command's JSON settings and `--set key=value`.
 struct SettingInfo {
-    /// How the command line takes the value: one word or number, a switch (given = true), or a
-    /// comma-separated list of `arity` numbers.
-    enum class Kind { kValue, kSwitch, kList };
+    /// How the command line takes the value: one word or number, a switch (given = true), a
+    /// comma-separated list of `arity` numbers (of any length when `arity` is 0), or a list of
+    /// words, one per value and the flag repeated for more (`--filter a --filter b`).
+    enum class Kind { kValue, kSwitch, kList, kTextList };
 
     std::string key;
     std::string help;
-    /// The default, as JSON (`0.05`, `"mm"`, `[0.0,0.0,1.0]`).
+    /// The default, as JSON (`0.05`, `"mm"`, `[0.0,0.0,1.0]`; `null`: unset, as the help says).
     std::string default_json;
     Kind kind = Kind::kValue;
     int arity = 1;

@@ -1,13 +1,16 @@
 #pragma once
 
-// The settings grammar commands share (run and synth so far): a params struct lists its fields
-// once, in a `template <typename V> void Visit(V& v, Struct& s)` in namespace pipewall::detail
-// (found through the visitor's namespace), and that list serves writing the fully defaulted
-// settings (Writer), strict reading (Reader: unknown keys and wrong types are errors), the command
-// line (SettingsDoc: each key, its help and its default) and `key=value` (MergeSettings).
+// The settings grammar every command shares (run, synth, sweep, filter-sweep, stream send, merge,
+// record and replay): a params struct lists its fields once, in a
+// `template <typename V> void Visit(V& v, Struct& s)` in namespace pipewall::detail (found through
+// the visitor's namespace), and that list serves writing the fully defaulted settings (Writer),
+// strict reading (Reader: unknown keys and wrong types are errors), the command line
+// (SettingsDoc: each key, its help and its default) and `key=value` (MergeSettings).
+// DescribeSettings, SettingsToJson and ReadSettings put these together for a command's struct.
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -49,6 +52,10 @@ class Writer {
     void Optional(const std::string& key, double& value) {
         object_[key] = std::isnan(value) ? nlohmann::json(nullptr) : nlohmann::json(value);
     }
+    void Optional(const std::string& key, std::array<double, 2>& value) {
+        const bool unset = std::isnan(value[0]) || std::isnan(value[1]);
+        object_[key] = unset ? nlohmann::json(nullptr) : nlohmann::json(value);
+    }
     void Direction(const std::string& key, Eigen::Vector3d& value) {
         object_[key] = value.isZero() ? nlohmann::json(nullptr) : nlohmann::json({value.x(), value.y(), value.z()});
     }
@@ -70,10 +77,18 @@ class Writer {
             if (v == value) object_[key] = name;
         }
     }
-    /// A documented field (SettingsDoc reads the text; writing and reading ignore it).
+    /// Documented fields (SettingsDoc reads the text; writing and reading ignore it).
     template <typename T>
     void Field(const std::string& key, T& value, const char* /*doc*/) {
         Field(key, value);
+    }
+    template <typename T>
+    void Optional(const std::string& key, T& value, const char* /*doc*/) {
+        Optional(key, value);
+    }
+    template <typename E>
+    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* /*doc*/) {
+        Enum(key, value, names);
     }
     template <typename Struct>
     void Object(const std::string& key, Struct& value);
@@ -135,6 +150,31 @@ class Reader {
         if (!IsNumbers(*j, 2)) throw ConfigError(Name(key) + ": must be [min, max], got " + Shown(*j));
         value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
     }
+    void Optional(const std::string& key, std::array<double, 2>& value) {
+        const nlohmann::json* j = Find(key);
+        if (!j) return;
+        if (!IsNumbers(*j, 2)) {
+            throw ConfigError(Name(key) + ": must be [min, max] or null, got " + Shown(*j));
+        }
+        value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
+    }
+    void Field(const std::string& key, std::vector<double>& value) {
+        const nlohmann::json* j = Find(key);
+        if (!j) return;
+        if (!j->is_array() || !IsNumbers(*j, j->size())) {
+            throw ConfigError(Name(key) + ": must be a list of numbers, got " + Shown(*j));
+        }
+        value = j->get<std::vector<double>>();
+    }
+    void Field(const std::string& key, std::vector<std::string>& value) {
+        const nlohmann::json* j = Find(key);
+        if (!j) return;
+        const auto is_string = [](const nlohmann::json& e) { return e.is_string(); };
+        if (!j->is_array() || !std::all_of(j->begin(), j->end(), is_string)) {
+            throw ConfigError(Name(key) + ": must be a list of strings, got " + Shown(*j));
+        }
+        value = j->get<std::vector<std::string>>();
+    }
     void Field(const std::string& key, Eigen::Vector3d& value) {
         const nlohmann::json* j = Find(key);
         if (!j) return;
@@ -152,6 +192,14 @@ class Reader {
     template <typename T>
     void Field(const std::string& key, T& value, const char* /*doc*/) {
         Field(key, value);
+    }
+    template <typename T>
+    void Optional(const std::string& key, T& value, const char* /*doc*/) {
+        Optional(key, value);
+    }
+    template <typename E>
+    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* /*doc*/) {
+        Enum(key, value, names);
     }
     void Units(const std::string& key, std::optional<LengthUnit>& value) {
         const nlohmann::json* j = Find(key);
@@ -241,17 +289,46 @@ class SettingsDoc {
     void Field(const std::string& key, T& value, const char* doc) {
         nlohmann::json holder;
         Writer(holder).Field(key, value);
-        SettingInfo info{key, doc, holder[key].dump(), SettingInfo::Kind::kValue, 1};
-        if constexpr (std::is_same_v<T, bool>) info.kind = SettingInfo::Kind::kSwitch;
-        if constexpr (std::is_same_v<T, Eigen::Vector3d>) {
-            info.kind = SettingInfo::Kind::kList;
-            info.arity = 3;
-        }
-        settings_.push_back(std::move(info));
+        Add(key, doc, holder[key], FormOf<T>());
+    }
+    template <typename T>
+    void Optional(const std::string& key, T& value, const char* doc) {
+        nlohmann::json holder;
+        Writer(holder).Optional(key, value);
+        Add(key, doc, holder[key], FormOf<T>());
+    }
+    template <typename E>
+    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* doc) {
+        nlohmann::json holder;
+        Writer(holder).Enum(key, value, names);
+        Add(key, doc, holder[key], {SettingInfo::Kind::kValue, 1});
     }
     std::vector<SettingInfo> Take() { return std::move(settings_); }
 
    private:
+    using Form = std::pair<SettingInfo::Kind, int>;  // kind and arity
+
+    template <typename T>
+    static Form FormOf() {
+        using Kind = SettingInfo::Kind;
+        if constexpr (std::is_same_v<T, bool>) {
+            return {Kind::kSwitch, 1};
+        } else if constexpr (std::is_same_v<T, Eigen::Vector3d>) {
+            return {Kind::kList, 3};
+        } else if constexpr (std::is_same_v<T, std::array<double, 2>>) {
+            return {Kind::kList, 2};
+        } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+            return {Kind::kList, 0};
+        } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+            return {Kind::kTextList, 0};
+        } else {
+            return {Kind::kValue, 1};
+        }
+    }
+    void Add(const std::string& key, const char* doc, const nlohmann::json& value, Form form) {
+        settings_.push_back(SettingInfo{key, doc, value.dump(), form.first, form.second});
+    }
+
     std::vector<SettingInfo> settings_;
 };
 
@@ -295,5 +372,49 @@ nlohmann::json ReadSettingsFile(const std::string& path);
 /// drop) and then by each `key=value` of `assignments` in order.
 nlohmann::json MergeSettings(nlohmann::json defaults, const std::string& path,
                            const std::vector<std::string>& assignments, const std::string& source);
+
+/// Every documented field of `Struct` as a setting, with the defaults of `defaults`.
+template <typename Struct>
+std::vector<SettingInfo> DescribeSettings(Struct defaults) {
+    SettingsDoc doc;
+    Visit(doc, defaults);
+    return doc.Take();
+}
+
+/// `value`'s settings as a JSON object: every key its Visit lists.
+template <typename Struct>
+nlohmann::json SettingsToJson(Struct value) {
+    nlohmann::json object;
+    Writer writer(object);
+    Visit(writer, value);
+    return object;
+}
+
+/// `Struct`'s defaults patched by the settings file at `path` (none when empty) and then by each
+/// `key=value` of `assignments` in order, read strictly: an unknown key or a wrong type throws
+/// ConfigError naming `<where>.<key>`, after the file when there is one.
+template <typename Struct>
+Struct ReadSettings(const std::string& where, const std::string& path,
+                    const std::vector<std::string>& assignments) {
+    const nlohmann::json settings =
+        MergeSettings(SettingsToJson(Struct{}), path, assignments, path.empty() ? where : path);
+    Struct value;
+    Reader reader(settings, path.empty() ? where : path + ": " + where);
+    Visit(reader, value);
+    reader.RejectUnknown();
+    return value;
+}
+
+/// Runs `validate` (a Validate of what ReadSettings read); its ConfigError gets the settings file
+/// `path` in front when there is one, as the Reader's errors do.
+template <typename Validate>
+void ValidateSettings(const std::string& path, Validate validate) {
+    try {
+        validate();
+    } catch (const ConfigError& e) {
+        if (path.empty()) throw;
+        throw ConfigError(path + ": " + e.what());
+    }
+}
 
 }  // namespace pipewall::detail

@@ -205,6 +205,7 @@ template <typename V>
 void Visit(V& v, OutputConfig& p) {
     v.Field("png", p.png);
     v.Field("meshes", p.meshes);
+    v.Field("mesh_tolerance", p.mesh_tolerance);
     v.Field("wall_points", p.wall_points);
     v.Field("upsampled_points", p.upsampled_points);
     v.Field("report", p.report);

@@ -5,7 +5,10 @@
 #include <filesystem>
 #include <optional>
 #include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+#include <utility>
 
+#include "core/format.h"
 #include "core/timing.h"
 #include "json/report_json.h"
 #include "pipeline/detail/json_config.h"
@@ -20,6 +23,7 @@
 #include "pipewall/measure/normal_thickness.h"
 #include "pipewall/map/coverage.h"
 #include "pipewall/recon/mesh_cleanup.h"
+#include "pipewall/recon/mesh_decimation.h"
 #include "pipewall/recon/uncertainty.h"
 #include "pipewall/report/html_report.h"
 #include "pipewall/map/map_image_io.h"
@@ -495,6 +499,10 @@ void PipelineConfig::Validate() const {
                           std::to_string(measurement.voxel_resolution));
     }
     map.Validate();
+    if (!(output.mesh_tolerance >= 0.0 && std::isfinite(output.mesh_tolerance))) {
+        throw ConfigError("output.mesh_tolerance: must be a finite number >= 0, got " +
+                          detail::FormatNumber(output.mesh_tolerance));
+    }
     if (!std::isnan(limits.memory_gib) && !(limits.memory_gib > 0 && std::isfinite(limits.memory_gib))) {
         throw ConfigError("limits.memory_gib: must be > 0 or null, got " +
                           std::to_string(limits.memory_gib));
@@ -959,23 +967,45 @@ json StageOctreeComparison(const PipelineConfig& config, const MapGrid& grid, co
     return summary;
 }
 
-// The wall meshes (output.meshes) and points (output.wall_points, output.upsampled_points); the
-// meshes' topology for the summary.
+json DecimationJson(const MeshDecimationReport& r) {
+    return {{"tolerance", r.tolerance},
+            {"triangles_in", r.triangles_in},
+            {"triangles_out", r.triangles_out},
+            {"vertices_in", r.vertices_in},
+            {"vertices_out", r.vertices_out},
+            {"kept_non_manifold_triangles", r.kept_non_manifold_triangles},
+            {"seconds", r.seconds}};
+}
+
+// The wall meshes (output.meshes, decimated within output.mesh_tolerance) and points
+// (output.wall_points, output.upsampled_points); the full meshes' topology and each written
+// mesh's decimation for the summary.
 json StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
                        OutputTransaction& outputs, RunReport& report) {
-    json wall_meshes = json::object();
-    const auto describe_mesh = [&](const std::string& name, const TriangleMesh& mesh) {
-        wall_meshes[name] = MeshTopologyJson(mesh);
-        if (!config.output.meshes) return;
-        const std::string path = (out / (name + ".ply")).string();
-        outputs.Stage(path, [&](const std::string& tmp) { WriteMesh(tmp, mesh); });
-        report.mesh_paths.push_back(path);
-    };
+    std::vector<std::pair<std::string, const TriangleMesh*>> meshes;
     if (!walls.both.empty()) {
-        describe_mesh("walls", walls.both);
+        meshes = {{"walls", &walls.both}};
     } else {
-        describe_mesh("inner_wall", walls.inner);
-        describe_mesh("outer_wall", walls.outer);
+        meshes = {{"inner_wall", &walls.inner}, {"outer_wall", &walls.outer}};
+    }
+    // One decimation runs on one core, so the walls are decimated side by side.
+    const bool decimate = config.output.meshes && config.output.mesh_tolerance > 0.0;
+    std::vector<MeshDecimationResult> decimated(meshes.size());
+    if (decimate) {
+        tbb::parallel_for(std::size_t(0), meshes.size(), [&](std::size_t i) {
+            decimated[i] = DecimateWithinTolerance(*meshes[i].second, config.output.mesh_tolerance);
+        });
+    }
+    json wall_meshes = json::object();
+    for (std::size_t i = 0; i < meshes.size(); ++i) {
+        const std::string& name = meshes[i].first;
+        wall_meshes[name] = MeshTopologyJson(*meshes[i].second);
+        if (!config.output.meshes) continue;
+        if (decimate) wall_meshes[name]["decimation"] = DecimationJson(decimated[i].report);
+        const TriangleMesh& written = decimate ? decimated[i].mesh : *meshes[i].second;
+        const std::string path = (out / (name + ".ply")).string();
+        outputs.Stage(path, [&](const std::string& tmp) { WriteMesh(tmp, written); });
+        report.mesh_paths.push_back(path);
     }
     const auto stage_points = [&](const std::string& name, const PointCloud& points) {
         const std::string path = (out / name).string();

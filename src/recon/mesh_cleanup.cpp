@@ -13,6 +13,7 @@
 
 #include "pipewall/error.h"
 #include "recon/detail/half_edge_mesh.h"
+#include "recon/detail/mesh_indices.h"
 
 namespace pipewall {
 
@@ -36,17 +37,6 @@ class UnionFind {
    private:
     std::vector<std::uint32_t> parent_;
 };
-
-void CheckIndices(const TriangleMesh& mesh) {
-    const int n = static_cast<int>(mesh.vertices.size());
-    for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
-        for (int e = 0; e < 3; ++e)
-            if (mesh.triangles[t][e] < 0 || mesh.triangles[t][e] >= n)
-                throw InputError(std::string(kWhere) + ": triangle " + std::to_string(t) +
-                                 " indexes a missing vertex, got " +
-                                 std::to_string(mesh.triangles[t][e]) + " of " +
-                                 std::to_string(n));
-}
 
 // Component id (0, 1, ... in order of first triangle) of every triangle; returns the count.
 std::size_t LabelComponents(const TriangleMesh& mesh, std::vector<std::uint32_t>& label) {
@@ -108,7 +98,7 @@ void MeshCleanupParams::Validate() const {
 
 MeshCleanupReport CleanMesh(TriangleMesh& mesh, const MeshCleanupParams& params) {
     params.Validate();
-    CheckIndices(mesh);
+    detail::CheckTriangleIndices(mesh, kWhere);
     MeshCleanupReport report;
     report.merged_vertices = MergeDuplicates(mesh);
 
@@ -174,7 +164,7 @@ MeshCleanupReport CleanMesh(TriangleMesh& mesh, const MeshCleanupParams& params)
 }
 
 MeshTopology AnalyzeTopology(const TriangleMesh& mesh) {
-    CheckIndices(mesh);
+    detail::CheckTriangleIndices(mesh, kWhere);
     // Each directed edge as (min << 32 | max, direction bit).
     std::vector<std::pair<std::uint64_t, std::uint8_t>> edges;
     edges.reserve(mesh.triangles.size() * 3);
@@ -201,7 +191,7 @@ MeshTopology AnalyzeTopology(const TriangleMesh& mesh) {
     topo.components = LabelComponents(mesh, label);
     const detail::HalfEdgeImport half_edges = detail::ToHalfEdgeMesh(mesh);
     topo.boundary_loops = detail::CountBoundaryLoops(half_edges.mesh);
-    topo.non_manifold_triangles = half_edges.refused_triangles;
+    topo.non_manifold_triangles = half_edges.refused_triangles.size();
     return topo;
 }
 

@@ -11,8 +11,9 @@ pipewall_add_module(stream
             frame_voxel_grid.cpp frame_codec.cpp stream.cpp
             detail/frame_server.cpp
             reduced_frame.cpp merged_sink.cpp recording.cpp depth_camera.cpp
+            stream_settings.cpp filter_sweep_settings.cpp
     PUBLIC_DEPS pipewall_filters
-    PRIVATE_DEPS pipewall_io PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
+    PRIVATE_DEPS pipewall_io pipewall_json PkgConfig::PIPEWALL_ZMQ PkgConfig::PIPEWALL_ZSTD PkgConfig::PIPEWALL_ZLIB
                  TBB::tbb
                  OpenImageIO::OpenImageIO)
 # The frame filters must round their float distances exactly as the k-d tree oracle does.

@@ -83,6 +83,10 @@ std::int64_t NowNs() {
         .count();
 }
 
+const char* MergeClockName(MergeClock clock) {
+    return clock == MergeClock::kSender ? "sender" : "merger";
+}
+
 void MergerParams::Validate() const {
     if (cameras.empty()) throw ConfigError("stream.merge: cameras must not be empty, got none");
     std::vector<std::uint32_t> ids = Sorted(cameras);

@@ -69,40 +69,37 @@ const char* SweepCloudName(SweepCloud cloud) {
     return cloud == SweepCloud::kRaw ? "raw" : "upsampled";
 }
 
+bool SweepParams::NyquistGrid() const { return std::isnan(map_dx) && std::isnan(map_dtheta_deg); }
+
 void SweepParams::Validate() const {
-    if (voxel_resolutions.empty()) {
-        throw ConfigError("sweep: voxel_resolutions must list at least one value, got none");
-    }
-    for (std::size_t k = 0; k < voxel_resolutions.size(); ++k) {
-        const double v = voxel_resolutions[k];
+    if (voxels.empty()) throw ConfigError("sweep: voxels must list at least one value, got none");
+    for (std::size_t k = 0; k < voxels.size(); ++k) {
+        const double v = voxels[k];
         if (!(v > 0.0) || !std::isfinite(v)) {
-            throw ConfigError("sweep: voxel_resolutions must be > 0 and finite, got " + Num(v));
+            throw ConfigError("sweep: voxels must be > 0 and finite, got " + Num(v));
         }
         for (std::size_t m = 0; m < k; ++m) {
-            if (voxel_resolutions[m] == v) {
-                throw ConfigError("sweep: voxel_resolutions must be distinct, got " + Num(v) +
-                                  " twice");
+            if (voxels[m] == v) {
+                throw ConfigError("sweep: voxels must be distinct, got " + Num(v) + " twice");
             }
         }
     }
-    if (nyquist_grid) {
-        if (!std::isnan(map_dx) || !std::isnan(map_dtheta_deg)) {
-            throw ConfigError(
-                "sweep: map_dx / map_dtheta_deg fix the grid, which nyquist_grid "
-                "derives from v; turn nyquist_grid off to use them, got map_dx " +
-                Num(map_dx) + ", map_dtheta_deg " + Num(map_dtheta_deg));
-        }
-    } else {
+    if (std::isnan(map_dx) != std::isnan(map_dtheta_deg)) {
+        throw ConfigError(
+            "sweep: map_dx and map_dtheta_deg fix the grid together (neither: it "
+            "follows v), got map_dx " +
+            Num(map_dx) + ", map_dtheta_deg " + Num(map_dtheta_deg));
+    }
+    if (!NyquistGrid()) {
         if (!(map_dx > 0.0) || !std::isfinite(map_dx)) {
-            throw ConfigError("sweep: map_dx must be > 0 without nyquist_grid, got " + Num(map_dx));
+            throw ConfigError("sweep: map_dx must be > 0, got " + Num(map_dx));
         }
         if (!(map_dtheta_deg > 0.0) || !(map_dtheta_deg <= 90.0)) {
-            throw ConfigError(
-                "sweep: map_dtheta_deg must be in (0, 90] without nyquist_grid, got " +
-                Num(map_dtheta_deg));
+            throw ConfigError("sweep: map_dtheta_deg must be in (0, 90], got " +
+                              Num(map_dtheta_deg));
         }
     }
-    for (const double x : {x_min, x_max, crop_x_min, crop_x_max}) {
+    for (const double x : {x_min, x_max, crop_x[0], crop_x[1]}) {
         if (!std::isnan(x) && !std::isfinite(x)) {
             throw ConfigError("sweep: x limits must be finite or NaN, got " + Num(x));
         }
@@ -114,16 +111,15 @@ void SweepParams::Validate() const {
     if (!std::isnan(outer_radius) && !(outer_radius > 0.0 && std::isfinite(outer_radius))) {
         throw ConfigError("sweep: outer_radius must be > 0, got " + Num(outer_radius));
     }
-    if (!std::isnan(crop_x_min) && !std::isnan(crop_x_max) && !(crop_x_min < crop_x_max)) {
-        throw ConfigError("sweep: crop_x_min must be below crop_x_max, got [" + Num(crop_x_min) +
-                          ", " + Num(crop_x_max) + "]");
+    if (!std::isnan(crop_x[0]) && !std::isnan(crop_x[1]) && !(crop_x[0] < crop_x[1])) {
+        throw ConfigError("sweep: crop_x must be [min, max] with min < max, got [" +
+                          Num(crop_x[0]) + ", " + Num(crop_x[1]) + "]");
     }
-    if (!(crop_theta_min_deg >= 0.0) || !(crop_theta_max_deg <= 360.0) ||
-        !(crop_theta_min_deg < crop_theta_max_deg)) {
+    if (!(crop_theta_deg[0] >= 0.0) || !(crop_theta_deg[1] <= 360.0) ||
+        !(crop_theta_deg[0] < crop_theta_deg[1])) {
         throw ConfigError(
-            "sweep: crop window needs 0 <= crop_theta_min_deg < crop_theta_max_deg "
-            "<= 360, got [" +
-            Num(crop_theta_min_deg) + ", " + Num(crop_theta_max_deg) + "]");
+            "sweep: crop_theta_deg must be [min, max] with 0 <= min < max <= 360, got [" +
+            Num(crop_theta_deg[0]) + ", " + Num(crop_theta_deg[1]) + "]");
     }
     upsampling.Validate();
     rimls.Validate();
@@ -152,8 +148,8 @@ SweepResult StartSweep(const PreparedWalls& walls, const SweepParams& params) {
     result.outer_radius = std::isnan(params.outer_radius)
                               ? MedianRadius(single_mesh ? walls.both : walls.outer)
                               : params.outer_radius;
-    result.crop_x_min = std::isnan(params.crop_x_min) ? result.x_min : params.crop_x_min;
-    result.crop_x_max = std::isnan(params.crop_x_max) ? result.x_max : params.crop_x_max;
+    result.crop_x_min = std::isnan(params.crop_x[0]) ? result.x_min : params.crop_x[0];
+    result.crop_x_max = std::isnan(params.crop_x[1]) ? result.x_max : params.crop_x[1];
     for (const TriangleMesh* mesh : {&walls.both, &walls.inner, &walls.outer}) {
         result.mesh_area += MeshArea(*mesh);
     }
@@ -162,7 +158,7 @@ SweepResult StartSweep(const PreparedWalls& walls, const SweepParams& params) {
     result.upsampled_on_field = walls.from_points && !single_mesh &&
                                 recon.inner_points.has_normals() &&
                                 recon.outer_points.has_normals();
-    result.has_truth = !params.truth_map.empty();
+    result.has_truth = !params.truth.empty();
     return result;
 }
 
@@ -282,7 +278,7 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     params.Validate();
     SweepResult result = StartSweep(walls, params);
     const SweepUpsampler upsample(walls, params, result.upsampled_on_field);
-    const ThicknessMap truth = result.has_truth ? ReadThicknessExr(params.truth_map) : ThicknessMap{};
+    const ThicknessMap truth = result.has_truth ? ReadThicknessExr(params.truth) : ThicknessMap{};
     const std::optional<CoverageParams> coverage = MeshCoverage(walls, params);
     EmbreeRayCasterParams embree;
     embree.parallel = params.parallel;
@@ -297,18 +293,18 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
     if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
     clouds.emplace_back(SweepCloud::kUpsampled, &upsampled);
 
-    const std::size_t total = params.voxel_resolutions.size() * (1 + clouds.size());
+    const std::size_t total = params.voxels.size() * (1 + clouds.size());
     std::size_t done = 0;
     const auto report = [&]() {
         if (progress) progress("sweep", static_cast<double>(done) / total);
     };
     report();
-    for (const double v : params.voxel_resolutions) {
+    for (const double v : params.voxels) {
         const MapGrid grid =
-            params.nyquist_grid
+            params.NyquistGrid()
                 ? NyquistGridForVoxel(result.x_min, result.x_max, v, result.outer_radius)
                 : GridCovering(result.x_min, result.x_max, params.map_dx, params.map_dtheta_deg);
-        RowTargets targets{result, params.crop_theta_min_deg * kDeg, params.crop_theta_max_deg * kDeg,
+        RowTargets targets{result, params.crop_theta_deg[0] * kDeg, params.crop_theta_deg[1] * kDeg,
                            result.has_truth ? TruthOnGrid(truth, grid) : ThicknessMap{}};
         ThicknessMap mesh_map;
         result.mesh.push_back(

@@ -127,14 +127,14 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
         {"units", "mm"},
         {"difference", "octree - mesh, octree - truth, mesh - truth"},
         {"params",
-         {{"voxel_resolutions", p.voxel_resolutions},
-          {"nyquist_grid", p.nyquist_grid},
+         {{"voxel_resolutions", p.voxels},
+          {"nyquist_grid", p.NyquistGrid()},
           {"map_dx", p.map_dx},
           {"map_dtheta_deg", p.map_dtheta_deg},
-          {"truth_map", p.truth_map},
+          {"truth_map", p.truth},
           {"mask_mesh_coverage", p.mask_mesh_coverage},
-          {"crop_theta_min_deg", p.crop_theta_min_deg},
-          {"crop_theta_max_deg", p.crop_theta_max_deg}}},
+          {"crop_theta_min_deg", p.crop_theta_deg[0]},
+          {"crop_theta_max_deg", p.crop_theta_deg[1]}}},
         {"x_min", result.x_min},
         {"x_max", result.x_max},
         {"outer_radius", result.outer_radius},
@@ -151,12 +151,12 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
 }
 
 // The v values, and one figure per v for `cloud` (NaN where that cloud was not swept).
-std::vector<double> Voxels(const SweepResult& result) { return result.params.voxel_resolutions; }
+std::vector<double> Voxels(const SweepResult& result) { return result.params.voxels; }
 
 template <typename Figure>
 std::vector<double> PerVoxel(const SweepResult& result, SweepCloud cloud, Figure figure) {
     std::vector<double> y;
-    for (const double v : result.params.voxel_resolutions) {
+    for (const double v : result.params.voxels) {
         double value = NAN;
         for (const SweepRow& row : result.rows) {
             if (row.voxel_resolution == v && row.cloud == cloud) value = figure(row);
@@ -196,7 +196,7 @@ LinePlotOptions ChartOptions(const std::string& title, const std::string& y_labe
 
 std::vector<double> RaysCast(const SweepResult& result) {
     std::vector<double> y;
-    for (const double v : result.params.voxel_resolutions) {
+    for (const double v : result.params.voxels) {
         y.push_back(static_cast<double>(MeshRowFor(result, v).grid.size()));
     }
     return y;
@@ -210,7 +210,7 @@ std::vector<PlotSeries> Fig6Series(const SweepResult& result) {
                           })});
     }
     PlotSeries surface{"full walls (4/pi) A/v/v", Voxels(result), {}, LineStyle::kDashed, false};
-    for (const double v : result.params.voxel_resolutions) {
+    for (const double v : result.params.voxels) {
         surface.y.push_back(4.0 / M_PI * result.mesh_area / (v * v));
     }
     series.push_back(surface);
@@ -281,7 +281,7 @@ MosaicOptions MosaicOf(const SweepResult& result, std::vector<std::vector<MapPat
     MosaicOptions options;
     for (const SweepCloud c : Clouds(result)) {
         std::vector<MapPatch> row;
-        for (const double v : result.params.voxel_resolutions) {
+        for (const double v : result.params.voxels) {
             for (const SweepRow& r : result.rows) {
                 if (r.voxel_resolution == v && r.cloud == c) row.push_back(r.crop);
             }
@@ -293,13 +293,13 @@ MosaicOptions MosaicOf(const SweepResult& result, std::vector<std::vector<MapPat
     for (const SweepMeshRow& m : result.mesh) mesh_row.push_back(m.crop);
     panels.push_back(mesh_row);
     options.row_captions.push_back("mesh (Embree)");
-    for (const double v : result.params.voxel_resolutions) {
+    for (const double v : result.params.voxels) {
         options.column_captions.push_back(VoxelCaption(v));
     }
     // Panels keep the window's shape: arc length on the outer wall across, x down.
     const double arc = result.outer_radius *
-                       (result.params.crop_theta_max_deg - result.params.crop_theta_min_deg) *
-                       M_PI / 180.0;
+                       (result.params.crop_theta_deg[1] - result.params.crop_theta_deg[0]) * M_PI /
+                       180.0;
     const double length = result.crop_x_max - result.crop_x_min;
     const int long_side = 220;
     if (arc >= length) {
@@ -317,8 +317,8 @@ MosaicOptions MosaicOf(const SweepResult& result, std::vector<std::vector<MapPat
     std::snprintf(footnote, sizeof footnote,
                   "x %.1f - %.1f mm down, theta %.1f - %.1f deg across, colours clipped to the "
                   "1-99 %% range of all panels",
-                  result.crop_x_min, result.crop_x_max, result.params.crop_theta_min_deg,
-                  result.params.crop_theta_max_deg);
+                  result.crop_x_min, result.crop_x_max, result.params.crop_theta_deg[0],
+                  result.params.crop_theta_deg[1]);
     options.footnote = footnote;
     return options;
 }

@@ -58,35 +58,15 @@ void Visit(V& v, SynthParams& p) {
             "Also write the bore and the outside as separate scans (bore.ply, outside.ply)");
 }
 
-nlohmann::json SynthParamsToJson(const SynthParams& params) {
-    SynthParams copy = params;
-    nlohmann::json object;
-    Writer writer(object);
-    Visit(writer, copy);
-    return object;
-}
+nlohmann::json SynthParamsToJson(const SynthParams& params) { return SettingsToJson(params); }
 
 }  // namespace detail
 
-std::vector<SettingInfo> SynthSettings() {
-    SynthParams defaults;
-    detail::SettingsDoc doc;
-    detail::Visit(doc, defaults);
-    return doc.Take();
-}
+std::vector<SettingInfo> SynthSettings() { return detail::DescribeSettings(SynthParams{}); }
 
 SynthParams LoadSynthParams(const std::string& path, const std::vector<std::string>& assignments) {
-    const nlohmann::json settings = detail::MergeSettings(
-        detail::SynthParamsToJson(SynthParams{}), path, assignments, path.empty() ? "synth" : path);
-    SynthParams params;
-    detail::Reader reader(settings, path.empty() ? "synth" : path + ": synth");
-    detail::Visit(reader, params);
-    reader.RejectUnknown();
-    try {
-        params.Validate();
-    } catch (const ConfigError& e) {
-        throw ConfigError(path.empty() ? std::string(e.what()) : path + ": " + e.what());
-    }
+    const SynthParams params = detail::ReadSettings<SynthParams>("synth", path, assignments);
+    detail::ValidateSettings(path, [&] { params.Validate(); });
     return params;
 }
 

@@ -6,3 +6,11 @@ target_compile_definitions(pipewall_cli_tests PRIVATE PIPEWALL_CLI_PATH="$<TARGE
     PIPEWALL_README_PATH="${PROJECT_SOURCE_DIR}/README.md")
 add_dependencies(pipewall_cli_tests pipewall_cli)
 gtest_discover_tests(pipewall_cli_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS cli)
+# The command line's own settings flags (cli/setting_flags.cpp) against the library's loaders,
+# without the executable.
+add_executable(pipewall_cli_unit_tests setting_flags_test.cpp
+    ${PROJECT_SOURCE_DIR}/cli/setting_flags.cpp)
+target_include_directories(pipewall_cli_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/cli)
+target_link_libraries(pipewall_cli_unit_tests PRIVATE pipewall::pipewall CLI11::CLI11
+    nlohmann_json::nlohmann_json pipewall_test_support GTest::gtest_main pipewall_warnings)
+gtest_discover_tests(pipewall_cli_unit_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS cli)

@@ -487,6 +487,102 @@ TEST_F(Cli, SweepKeepsToTheConfiguredSliceBounds) {
     EXPECT_EQ(result.at("x_max"), 28.0);
 }
 
+// sweep's own keys come from its flags, a --sweep-config file or --set sweep.<key>, alike.
+TEST_F(Cli, SweepFlagsSweepConfigAndSetAreOneGrammar) {
+    const CommandResult synth =
+        RunCli("synth -o " + Path("pipe") + " --length 40 --outer-radius 60 --wall 8 --points 20000 " +
+               "--sparse-outliers 0 --end-outlier-clusters 0 --holes 0 --seed 5");
+    ASSERT_EQ(synth.exit_code, 0) << synth.output;
+    const std::string walls = Path("pipe/walls.ply");
+    const CommandResult flags =
+        RunCli("sweep " + walls + " -o " + Path("flags") +
+               " --voxels 3 --crop-theta-deg 0,90 --map-dx 2 --map-dtheta-deg 3");
+    ASSERT_EQ(flags.exit_code, 0) << flags.output;
+    const std::string file =
+        WriteText("sweep.json", R"({"voxels": [3], "crop_theta_deg": [0, 90], "map_dx": 5})");
+    const CommandResult config =
+        RunCli("sweep " + walls + " -o " + Path("config") + " --sweep-config " + file +
+               " --map-dx 2 --set sweep.map_dtheta_deg=3 --set map.x_min=1");
+    ASSERT_EQ(config.exit_code, 0) << config.output;
+    const nlohmann::json params = ReadJson(Path("flags/sweep.json")).at("params");
+    EXPECT_EQ(ReadJson(Path("config/sweep.json")).at("params"), params);
+    EXPECT_EQ(params.at("voxel_resolutions"), nlohmann::json({3.0}));
+    EXPECT_EQ(params.at("nyquist_grid"), false);
+    EXPECT_EQ(params.at("map_dtheta_deg"), 3.0);
+    EXPECT_EQ(params.at("crop_theta_max_deg"), 90.0);
+    EXPECT_EQ(ReadJson(Path("config/sweep.json")).at("x_min"), 1.0);
+    // `config sweep` resolves the same file and keys.
+    const CommandResult resolved =
+        RunCli("config sweep --config " + file + " --set map_dx=2 --set map_dtheta_deg=3");
+    ASSERT_EQ(resolved.exit_code, 0) << resolved.output;
+    EXPECT_EQ(nlohmann::json::parse(resolved.output).at("map_dx"), 2.0);
+    // One step of the fixed grid alone is refused before anything is read.
+    const CommandResult half = RunCli("sweep " + walls + " -o " + Path("half") + " --map-dx 2");
+    EXPECT_EQ(half.exit_code, 1) << half.output;
+    EXPECT_NE(half.output.find("error: sweep: map_dx and map_dtheta_deg fix the grid together"),
+              std::string::npos)
+        << half.output;
+    EXPECT_FALSE(fs::exists(Path("half")));
+}
+
+// Every command with settings: `config <command>` prints its defaults, which read back as its
+// settings file give them again; a flag and the --set of its key fail alike, naming the key,
+// before the command does anything; an unknown key is named as well.
+TEST_F(Cli, EveryCommandsSettingsAreOneGrammar) {
+    const std::string mesh = WriteText("tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    struct Case {
+        std::string config;   // `pipewall config` name
+        std::string command;  // how it runs
+        std::string flag, set, error;
+        std::string unknown_set, unknown_error;
+    };
+    const std::vector<Case> cases = {
+        {"sweep", "sweep " + mesh + " -o " + Path("out"), "--crop-theta-deg 200,100",
+         "--set 'sweep.crop_theta_deg=[200,100]'",
+         "sweep: crop_theta_deg must be [min, max] with 0 <= min < max <= 360, got [200, 100]",
+         "--set sweep.voxel=3", "sweep: unknown key \"voxel\""},
+        {"filter-sweep", "filter-sweep -o " + Path("out"), "--repeats 0", "--set repeats=0",
+         "filter-sweep: repeats must be >= 1, got 0", "--set repeat=1",
+         "filter-sweep: unknown key \"repeat\""},
+        {"stream-send", "stream send", "--codec png", "--set codec=png",
+         "stream.send.codec: must be one of points-zstd, depth-zstd, depth-quantized-zstd, got "
+         "\"png\"",
+         "--set fsp=3", "stream.send: unknown key \"fsp\""},
+        {"stream-merge", "stream merge", "--clock host", "--set clock=host",
+         "stream.merge.clock: must be one of sender, merger, got \"host\"", "--set camera=2",
+         "stream.merge: unknown key \"camera\""},
+        {"stream-record", "stream record --out " + Path("out"), "--instants -2",
+         "--set instants=-2",
+         "stream.record.instants: must be an integer in [0, 18446744073709551615], got -2",
+         "--set instant=2", "stream.record: unknown key \"instant\""},
+        {"stream-replay", "stream replay " + Path("rec"), "--fps abc", "--set fps=abc",
+         "stream.replay.fps: must be a number, got \"abc\"", "--set lead=1",
+         "stream.replay: unknown key \"lead\""},
+    };
+    for (const Case& c : cases) {
+        const CommandResult defaults = RunCli("config " + c.config + " --defaults");
+        ASSERT_EQ(defaults.exit_code, 0) << c.config << ": " << defaults.output;
+        const std::string file = WriteText(c.config + ".json", defaults.output);
+        const CommandResult again = RunCli("config " + c.config + " --config " + file);
+        ASSERT_EQ(again.exit_code, 0) << c.config << ": " << again.output;
+        EXPECT_EQ(nlohmann::json::parse(again.output), nlohmann::json::parse(defaults.output))
+            << c.config;
+        for (const auto& [arguments, expected] :
+             std::vector<std::pair<std::string, std::string>>{{c.flag, c.error},
+                                                              {c.set, c.error},
+                                                              {c.unknown_set, c.unknown_error}}) {
+            const CommandResult bad = RunCli(c.command + " " + arguments);
+            EXPECT_EQ(bad.exit_code, 1) << c.command << " " << arguments << ": " << bad.output;
+            EXPECT_EQ(bad.output, "error: " + expected + "\n") << c.command << " " << arguments;
+        }
+        EXPECT_FALSE(fs::exists(Path("out"))) << c.command;
+    }
+    // `config` names the key as its command does.
+    const CommandResult unknown = RunCli("config stream-send --set fsp=3");
+    EXPECT_EQ(unknown.exit_code, 1);
+    EXPECT_EQ(unknown.output, "error: stream.send: unknown key \"fsp\"\n");
+}
+
 // The streaming commands as a user runs them: keys from `stream keygen`, a CURVE merger that
 // republishes, a recorder of its instants, two senders; then the recording replayed to a second
 // merger; and the cameras recorded without a merger.
@@ -643,7 +739,8 @@ TEST_F(Cli, StreamRecordAndReplayOverCurve) {
         RunCli("stream record --connect " + pub + " --curve-allow " + Path("allowed") +
                " --out " + Path("subscriber"));
     EXPECT_EQ(allow_without_bind.exit_code, 1);
-    EXPECT_NE(allow_without_bind.output.find("requires --bind"), std::string::npos)
+    EXPECT_NE(allow_without_bind.output.find("curve_allow is for senders, it needs bind"),
+              std::string::npos)
         << allow_without_bind.output;
     const CommandResult server_key_with_bind =
         RunCli("stream record --bind " + direct + " --curve-server " + merger_key + " --out " +

@@ -203,6 +203,19 @@ TEST(PipelineConfig, UpsamplingIsOffAndAbsurdSpacingsAreRefusedAtOnce) {
     EXPECT_TRUE(set.output.upsampled_points);
 }
 
+TEST(PipelineConfig, MeshToleranceIsOffByDefaultAndNeverNegative) {
+    EXPECT_EQ(LoadPipelineConfig("", {}).output.mesh_tolerance, 0.0);
+    EXPECT_EQ(LoadPipelineConfig("", {"output.mesh_tolerance=0.05"}).output.mesh_tolerance, 0.05);
+    const std::string negative =
+        MessageOf([] { LoadPipelineConfig("", {"output.mesh_tolerance=-0.1"}); });
+    EXPECT_NE(negative.find("output.mesh_tolerance: must be a finite number >= 0, got -0.1"),
+              std::string::npos)
+        << negative;
+    PipelineConfig config;
+    config.output.mesh_tolerance = std::nan("");
+    EXPECT_NE(MessageOf([&] { config.Validate(); }).find("output.mesh_tolerance"), std::string::npos);
+}
+
 TEST(PipelineConfig, DefaultedConfigRoundTripsThroughJson) {
     const PipelineConfig config = LoadPipelineConfig("", {"map.dx=0.75"});
     const std::string json = PipelineConfigJson(config);

@@ -108,6 +108,50 @@ TEST_F(PipelineRun, SummaryCountsEachWallMeshsHolesAsBoundaryLoops) {
     EXPECT_EQ(meshes["inner_wall"]["triangles"], pipe.inner_wall.triangles.size());
 }
 
+// output.mesh_tolerance decimates only what is written: the map is measured on the full meshes.
+TEST_F(PipelineRun, MeshToleranceWritesSmallerMeshesAndLeavesTheMapAlone) {
+    SynthParams p;
+    p.length = 60.0;
+    p.points = 20000;
+    p.holes = 1;
+    p.mesh_dx = 2.0;  // a coarse exact wall keeps the decimation quick
+    p.mesh_dtheta_deg = 1.0;
+    const SynthPipe pipe = GenerateSynthPipe(p);
+    const RunReport full = RunPipeline(ConfigOnGrid(p, false), TwoMeshRun(pipe, dir_ / "full"));
+    PipelineConfig config = ConfigOnGrid(p, false);
+    config.output.mesh_tolerance =
+        LoadPipelineConfig("", {"output.mesh_tolerance=0.02"}).output.mesh_tolerance;
+    ASSERT_EQ(config.output.mesh_tolerance, 0.02);
+    const RunReport decimated = RunPipeline(config, TwoMeshRun(pipe, dir_ / "decimated"));
+
+    std::ifstream in(decimated.summary_path);
+    const nlohmann::json meshes = nlohmann::json::parse(in)["wall_meshes"];
+    ASSERT_EQ(full.mesh_paths.size(), 2u);
+    ASSERT_EQ(decimated.mesh_paths.size(), 2u);
+    const char* walls[] = {"inner_wall", "outer_wall"};
+    for (std::size_t w = 0; w < 2; ++w) {
+        const TriangleMesh whole = ReadMesh(full.mesh_paths[w]);
+        const TriangleMesh written = ReadMesh(decimated.mesh_paths[w]);
+        const nlohmann::json& decimation = meshes[walls[w]]["decimation"];
+        EXPECT_LT(written.triangles.size(), whole.triangles.size() / 2) << walls[w];
+        EXPECT_EQ(decimation["tolerance"], 0.02);
+        EXPECT_EQ(decimation["triangles_in"], whole.triangles.size());
+        EXPECT_EQ(decimation["triangles_out"], written.triangles.size());
+        EXPECT_EQ(meshes[walls[w]]["triangles"], whole.triangles.size()) << "topology of the full mesh";
+    }
+    // Two runs of the same meshes already differ by a float step of 12 mm (3e-5 mm) in a pixel
+    // or two, so the maps are compared by a tolerance far below any decimation's effect.
+    const ThicknessMap a = ReadThicknessExr(full.map_path), b = ReadThicknessExr(decimated.map_path);
+    ASSERT_EQ(a.grid, b.grid);
+    ASSERT_EQ(a.thickness.size(), b.thickness.size());
+    for (std::size_t k = 0; k < a.thickness.size(); ++k) {
+        ASSERT_EQ(std::isnan(a.thickness[k]), std::isnan(b.thickness[k])) << "pixel " << k;
+        if (!std::isnan(a.thickness[k])) {
+            ASSERT_NEAR(a.thickness[k], b.thickness[k], 1e-4) << "pixel " << k;
+        }
+    }
+}
+
 TEST_F(PipelineRun, HoleFillingFillsOnlySmallHolesAndMarksThem) {
     SynthParams p;
     p.length = 60.0;

@@ -90,10 +90,9 @@ class ShellSweep : public ::testing::Test {
         truth.metadata["units"] = "mm";
         WriteThicknessExr(dir_->File("truth.exr"), truth);
         SweepParams params;
-        params.voxel_resolutions = {2.0, 1.0, 0.5};
-        params.truth_map = dir_->File("truth.exr");
-        params.crop_theta_min_deg = 0.0;
-        params.crop_theta_max_deg = 30.0;
+        params.voxels = {2.0, 1.0, 0.5};
+        params.truth = dir_->File("truth.exr");
+        params.crop_theta_deg = {0.0, 30.0};
         result_ = new SweepResult(RunSweep(*walls_, params));
     }
     static void TearDownTestSuite() {
@@ -268,11 +267,11 @@ TEST(Sweep, UpsampledCloudsLieOnTheRimlsFieldsOfTheWallPoints) {
     }
     walls.filtered = walls.reconstruction.inner_points;
     SweepParams params;
-    params.voxel_resolutions = {1.5, 0.6};
+    params.voxels = {1.5, 0.6};
     params.mask_mesh_coverage = false;
     const SweepResult result = RunSweep(walls, params);
     EXPECT_TRUE(result.upsampled_on_field);
-    for (const double v : params.voxel_resolutions) {
+    for (const double v : params.voxels) {
         const SweepRow& up = RowOf(result, v, SweepCloud::kUpsampled);
         EXPECT_DOUBLE_EQ(up.upsampling_spacing, v / 3.0);
         EXPECT_GT(up.upsampling_seconds, 0.0);
@@ -300,7 +299,7 @@ TEST(Sweep, MeshInputsSweepOnlyTheUpsampledCloud) {
     walls.inner = test::CylinderWall(kInner, kX0, kX1, 40, 314);
     walls.outer = test::CylinderWall(kOuter, kX0, kX1, 40, 352);
     SweepParams params;
-    params.voxel_resolutions = {2.0};
+    params.voxels = {2.0};
     const SweepResult result = RunSweep(walls, params);
     ASSERT_EQ(result.rows.size(), 1u);
     EXPECT_EQ(result.rows[0].cloud, SweepCloud::kUpsampled);
@@ -328,8 +327,7 @@ TEST(Sweep, FixedGridIsUsedForEveryVoxelSize) {
     walls.inner = test::CylinderWall(kInner, kX0, kX1, 40, 314);
     walls.outer = test::CylinderWall(kOuter, kX0, kX1, 40, 352);
     SweepParams params;
-    params.voxel_resolutions = {2.0, 1.5};
-    params.nyquist_grid = false;
+    params.voxels = {2.0, 1.5};
     params.map_dx = 1.0;
     params.map_dtheta_deg = 2.0;
     const SweepResult result = RunSweep(walls, params);
@@ -348,24 +346,27 @@ TEST(Sweep, RejectsInvalidParamsNamingTheKey) {
         }
     };
     SweepParams p;
-    p.voxel_resolutions = {};
-    expect_config_error(p, "voxel_resolutions");
-    p.voxel_resolutions = {1.0, -2.0};
+    p.voxels = {};
+    expect_config_error(p, "voxels");
+    p.voxels = {1.0, -2.0};
     expect_config_error(p, "-2");
-    p.voxel_resolutions = {1.0, 1.0};
+    p.voxels = {1.0, 1.0};
     expect_config_error(p, "distinct");
     p = SweepParams{};
     p.map_dx = 0.5;
-    expect_config_error(p, "nyquist_grid");
-    p = SweepParams{};
-    p.nyquist_grid = false;
+    expect_config_error(p, "map_dtheta_deg");
+    p.map_dtheta_deg = 0.5;
+    p.map_dx = -1.0;
     expect_config_error(p, "map_dx");
     p.map_dx = 0.5;
+    p.map_dtheta_deg = 100.0;
     expect_config_error(p, "map_dtheta_deg");
     p = SweepParams{};
-    p.crop_theta_min_deg = 200.0;
-    p.crop_theta_max_deg = 100.0;
-    expect_config_error(p, "crop_theta_min_deg");
+    p.crop_theta_deg = {200.0, 100.0};
+    expect_config_error(p, "crop_theta_deg");
+    p = SweepParams{};
+    p.crop_x = {20.0, 10.0};
+    expect_config_error(p, "crop_x");
     p = SweepParams{};
     p.x_min = 10.0;
     p.x_max = 5.0;
@@ -383,8 +384,8 @@ TEST(Sweep, RejectsInvalidParamsNamingTheKey) {
     walls.inner = test::CylinderWall(kInner, kX0, kX1, 4, 64);
     walls.outer = test::CylinderWall(kOuter, kX0, kX1, 4, 64);
     SweepParams missing_truth;
-    missing_truth.voxel_resolutions = {2.0};
-    missing_truth.truth_map = "/nonexistent/truth.exr";
+    missing_truth.voxels = {2.0};
+    missing_truth.truth = "/nonexistent/truth.exr";
     EXPECT_THROW(RunSweep(walls, missing_truth), IoError);
 }
 

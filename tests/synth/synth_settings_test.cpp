@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
@@ -11,41 +10,24 @@
 
 #include "pipewall/error.h"
 #include "scratch_dir.h"
+#include "settings_test_support.h"
 
 namespace pipewall {
 namespace {
 
 namespace fs = std::filesystem;
 
-// The message of the ConfigError (or other Error) `load` throws; "" when it throws none.
-template <typename Load>
-std::string ErrorOf(Load load) {
-    try {
-        load();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "";
-}
-
-std::string WriteFile(const fs::path& path, const std::string& text) {
-    fs::create_directories(path.parent_path());
-    std::ofstream(path) << text;
-    return path.string();
-}
+using test::ErrorOf;
+using test::WriteFile;
 
 TEST(SynthSettings, EveryFieldIsASettingWithHelpAndItsDefault) {
     const std::vector<SettingInfo> settings = SynthSettings();
-    const nlohmann::json defaults = nlohmann::json::parse(SynthParamsJson(SynthParams{}));
-    std::set<std::string> keys;
-    for (const SettingInfo& s : settings) {
-        EXPECT_FALSE(s.help.empty()) << s.key;
-        ASSERT_TRUE(defaults.contains(s.key)) << s.key;
-        EXPECT_EQ(nlohmann::json::parse(s.default_json), defaults[s.key]) << s.key;
-        keys.insert(s.key);
-    }
-    EXPECT_EQ(keys.size(), settings.size());
-    EXPECT_EQ(keys.size(), defaults.size());
+    const fs::path dir = test::ScratchDir("synth_settings_grammar");
+    test::ExpectOneGrammar(settings, LoadSynthParams, SynthParamsJson,
+                           {{"length", 150.0}, {"units", "m"}, {"split_walls", true},
+                            {"pose_axis", {0.0, 1.0, 0.0}}, {"seed", 7}},
+                           dir);
+    fs::remove_all(dir);
     // SynthParams has 38 fields; a field missing from its Visit would be neither written nor read.
     EXPECT_EQ(settings.size(), 38u);
 

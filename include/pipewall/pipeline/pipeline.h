@@ -73,6 +73,11 @@ struct HoleFillConfig {
 struct OutputConfig {
     bool png = true;     ///< write thickness.png
     bool meshes = true;  ///< write the wall meshes used
+    /// The written wall meshes are decimated within this bound, mm, >= 0 (0 = written in full):
+    /// every point of a full mesh lies within it of the written one and every point of the
+    /// written one within it of the full mesh (DecimateWithinTolerance). The map is always
+    /// measured on the full meshes.
+    double mesh_tolerance = 0.0;
     /// Scan inputs: also write each wall's filtered, oriented points (inner_points.ply,
     /// outer_points.ply with normals), e.g. to feed another reconstruction tool the same input.
     bool wall_points = false;

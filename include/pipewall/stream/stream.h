@@ -39,6 +39,9 @@ enum class MergeClock {
     kMerger,
 };
 
+/// "sender" or "merger".
+const char* MergeClockName(MergeClock clock);
+
 /// The merge rule.
 struct MergerParams {
     /// Ids of the cameras whose frames make an instant (non-empty, distinct).

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <limits>
 #include <string>
@@ -30,15 +31,15 @@ enum class SweepCloud {
 /// "raw" or "upsampled".
 const char* SweepCloudName(SweepCloud cloud);
 
-/// What the sweep runs and how its maps are sampled.
+/// What the sweep runs and how its maps are sampled. The fields named as `pipewall sweep`'s flags
+/// are its settings (sweep_settings.h); the others come from the pipeline config.
 struct SweepParams {
     /// Voxel resolutions v, mm, each > 0 and distinct; run and plotted in the given order. The
     /// paper's values by default.
-    std::vector<double> voxel_resolutions = {3.0, 2.5, 2.0, 1.5, 1.2, 1.0, 0.8, 0.6};
-    /// The paper's coupling (§4.2): for each v the grid has Δx = v/2 and r_outer·Δθ = v/2
-    /// (NyquistGridForVoxel). When false, every v uses the fixed grid of map_dx / map_dtheta_deg.
-    bool nyquist_grid = true;
-    /// Fixed map steps (mm, degrees), required (> 0) when nyquist_grid is false and NaN otherwise.
+    std::vector<double> voxels = {3.0, 2.5, 2.0, 1.5, 1.2, 1.0, 0.8, 0.6};
+    /// Fixed map steps (mm, degrees), given both or neither. Neither (NaN): the paper's coupling
+    /// (§4.2), for each v the grid has Δx = v/2 and r_outer·Δθ = v/2 (NyquistGridForVoxel). Both
+    /// (map_dx > 0, map_dtheta_deg in (0, 90]): every v uses this fixed grid.
     double map_dx = std::numeric_limits<double>::quiet_NaN();
     double map_dtheta_deg = std::numeric_limits<double>::quiet_NaN();
     /// Axial bounds of the maps' slices, mm; NaN = the walls' common axial extent (from the wall
@@ -50,13 +51,12 @@ struct SweepParams {
     double outer_radius = std::numeric_limits<double>::quiet_NaN();
     /// Ground-truth thickness map (EXR written by `pipewall synth`), empty = none. It is resampled
     /// onto each sweep grid by ResampleMap; errors against it leave out its holes.
-    std::string truth_map;
-    /// Window of the Figure 10 mosaic: x range (mm; NaN = the whole map) and θ range (degrees,
-    /// 0 <= min < max <= 360). Default θ: the paper's 0.7π–1.3π.
-    double crop_x_min = std::numeric_limits<double>::quiet_NaN();
-    double crop_x_max = std::numeric_limits<double>::quiet_NaN();
-    double crop_theta_min_deg = 126.0;
-    double crop_theta_max_deg = 234.0;
+    std::string truth;
+    /// Window of the Figure 10 mosaic: x range [min, max] (mm; NaN = the whole map) and θ range
+    /// [min, max] (degrees, 0 <= min < max <= 360). Default θ: the paper's 0.7π–1.3π.
+    std::array<double, 2> crop_x = {std::numeric_limits<double>::quiet_NaN(),
+                                    std::numeric_limits<double>::quiet_NaN()};
+    std::array<double, 2> crop_theta_deg = {126.0, 234.0};
     /// Scan inputs: mask the mesh map's pixels that no scan point of the same wall lies near
     /// (MaskUncoveredPixels, as `pipewall run` does), so the reference does not count the wall
     /// the reconstruction invents over holes. `coverage.point_spacing` 0 = the reconstruction's
@@ -76,6 +76,9 @@ struct SweepParams {
     RimlsParams rimls;
     /// Use TBB worker threads in the casters; results do not depend on it.
     bool parallel = true;
+
+    /// Whether the grid follows v (no fixed map steps).
+    bool NyquistGrid() const;
 
     /// Throws ConfigError (`sweep: <key> ..., got <value>`) on the first invalid field.
     void Validate() const;

@@ -12,13 +12,14 @@ HalfEdgeImport ToHalfEdgeMesh(const TriangleMesh& mesh) {
     for (const Eigen::Vector3f& v : mesh.vertices) {
         handles.push_back(out.mesh.add_vertex(HalfEdgeMesh::Point(v.x(), v.y(), v.z())));
     }
-    // A refused face is counted here; OpenMesh would also print a line per face to stderr. Its
+    // A refused face is listed here; OpenMesh would also print a line per face to stderr. Its
     // error stream is switched off once (a thread-safe static), never toggled around a call.
     static const bool silenced = (omerr().disable(), true);
     static_cast<void>(silenced);
-    for (const Eigen::Vector3i& t : mesh.triangles) {
+    for (std::size_t k = 0; k < mesh.triangles.size(); ++k) {
+        const Eigen::Vector3i& t = mesh.triangles[k];
         const auto face = out.mesh.add_face(handles[t[0]], handles[t[1]], handles[t[2]]);
-        if (!face.is_valid()) ++out.refused_triangles;
+        if (!face.is_valid()) out.refused_triangles.push_back(k);
     }
     return out;
 }

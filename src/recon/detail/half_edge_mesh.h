@@ -2,6 +2,7 @@
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <cstddef>
+#include <vector>
 
 #include "pipewall/types.h"
 
@@ -13,10 +14,11 @@ using HalfEdgeMesh = OpenMesh::TriMesh_ArrayKernelT<>;
 /// A half-edge mesh and what it could not hold of the indexed mesh it was built from.
 struct HalfEdgeImport {
     HalfEdgeMesh mesh;
-    /// Triangles OpenMesh refused: a third face on an edge, a face that would join two fans at a
-    /// vertex, or a repeated vertex. They are left out, so a non-zero count means the input is not
-    /// a manifold and the half-edge figures describe only its manifold part.
-    std::size_t refused_triangles = 0;
+    /// Indices (ascending) of the triangles OpenMesh refused: a third face on an edge, a face that
+    /// would join two fans at a vertex, or a repeated vertex. They are left out, so any refusal
+    /// means the input is not a manifold and the half-edge figures describe only its manifold
+    /// part. Face k of `mesh` is the k-th input triangle not refused.
+    std::vector<std::size_t> refused_triangles;
 };
 
 /// `mesh` as a half-edge mesh, vertex i of the input being vertex i of the output.
