@@ -37,9 +37,35 @@ inline std::string Shown(const nlohmann::json& value) {
     return value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
-// Writes fields into a JSON object.
-class Writer {
+// Documented fields as Writer and Reader take them: SettingsDoc reads the text, writing and
+// reading ignore it.
+template <typename Self>
+class IgnoresDocs {
    public:
+    template <typename T>
+    void Field(const std::string& key, T& value, const char* /*doc*/) {
+        self().Field(key, value);
+    }
+    template <typename T>
+    void Optional(const std::string& key, T& value, const char* /*doc*/) {
+        self().Optional(key, value);
+    }
+    template <typename E>
+    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* /*doc*/) {
+        self().Enum(key, value, names);
+    }
+
+   private:
+    Self& self() { return static_cast<Self&>(*this); }
+};
+
+// Writes fields into a JSON object.
+class Writer : public IgnoresDocs<Writer> {
+   public:
+    using IgnoresDocs<Writer>::Field;
+    using IgnoresDocs<Writer>::Optional;
+    using IgnoresDocs<Writer>::Enum;
+
     explicit Writer(nlohmann::json& object) : object_(object) { object_ = nlohmann::json::object(); }
 
     template <typename T>
@@ -77,19 +103,6 @@ class Writer {
             if (v == value) object_[key] = name;
         }
     }
-    /// Documented fields (SettingsDoc reads the text; writing and reading ignore it).
-    template <typename T>
-    void Field(const std::string& key, T& value, const char* /*doc*/) {
-        Field(key, value);
-    }
-    template <typename T>
-    void Optional(const std::string& key, T& value, const char* /*doc*/) {
-        Optional(key, value);
-    }
-    template <typename E>
-    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* /*doc*/) {
-        Enum(key, value, names);
-    }
     template <typename Struct>
     void Object(const std::string& key, Struct& value);
 
@@ -99,8 +112,12 @@ class Writer {
 
 // Reads fields from a JSON object; keys nobody asked for are errors, so a typo in a config is
 // reported instead of silently ignored (PDAL's rule).
-class Reader {
+class Reader : public IgnoresDocs<Reader> {
    public:
+    using IgnoresDocs<Reader>::Field;
+    using IgnoresDocs<Reader>::Optional;
+    using IgnoresDocs<Reader>::Enum;
+
     Reader(const nlohmann::json& object, std::string where) : object_(object), where_(std::move(where)) {
         if (!object_.is_object()) throw ConfigError(where_ + ": must be an object, got " + Shown(object_));
     }
@@ -188,18 +205,6 @@ class Reader {
             j->is_string() ? ParseUnit(j->get<std::string>()) : std::nullopt;
         if (!unit) throw ConfigError(Name(key) + ": must be one of mm, cm, m, in, got " + Shown(*j));
         value = *unit;
-    }
-    template <typename T>
-    void Field(const std::string& key, T& value, const char* /*doc*/) {
-        Field(key, value);
-    }
-    template <typename T>
-    void Optional(const std::string& key, T& value, const char* /*doc*/) {
-        Optional(key, value);
-    }
-    template <typename E>
-    void Enum(const std::string& key, E& value, const EnumNames<E>& names, const char* /*doc*/) {
-        Enum(key, value, names);
     }
     void Units(const std::string& key, std::optional<LengthUnit>& value) {
         const nlohmann::json* j = Find(key);
