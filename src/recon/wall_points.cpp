@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -234,7 +235,31 @@ struct BinSplits {
     std::vector<char> borrowed;
 };
 
-// The final split is the middle of the bin's gap that holds the reference, else the reference.
+// Where the reference falls among one wall's radii, with points on both of its sides: the first
+// index of the bin's gap of at least min_gap (min_points on each side) nearest to the reference,
+// if any. A pit deeper than half the wall reaches past the neighbourhood's split, and its flanks
+// fill every radius from the wall to the pit bottom, so no gap holds the reference there; the
+// gap to the other wall is the nearest. Debris beyond a wall's gap lies at least that wall's
+// half-thickness farther from the reference.
+std::optional<std::size_t> NearestWideGap(const BinnedRadii& binned, std::size_t lo, std::size_t hi,
+                                          double reference, double min_gap, int min_points) {
+    std::optional<std::size_t> nearest;
+    double nearest_distance = kInf;
+    const auto side = static_cast<std::size_t>(min_points);
+    for (std::size_t k = lo + side; k + side <= hi; ++k) {
+        const double below = binned.Radius(k - 1), above = binned.Radius(k);
+        if (above - below < min_gap) continue;
+        const double distance = std::max({0.0, below - reference, reference - above});
+        if (distance < nearest_distance) {
+            nearest_distance = distance;
+            nearest = k;
+        }
+    }
+    return nearest;
+}
+
+// The final split is the middle of the bin's gap that holds the reference, else of the wide gap
+// nearest to it where the reference falls within one wall (NearestWideGap), else the reference.
 // Each wall's own level in the bin is its densest radial window: not its median, which a debris
 // cluster outnumbering the wall in the bin would take.
 BinSplits SplitBins(const BinnedRadii& binned, const std::vector<double>& own,
@@ -253,6 +278,8 @@ BinSplits SplitBins(const BinnedRadii& binned, const std::vector<double>& own,
         std::size_t k = lo;
         while (k < hi && binned.Radius(k) < ref) ++k;
         double split = ref;
+        if (k > lo && k < hi && binned.Radius(k) - binned.Radius(k - 1) < params.min_gap)
+            k = NearestWideGap(binned, lo, hi, ref, params.min_gap, params.min_points).value_or(k);
         if (k > lo && k < hi && binned.Radius(k) - binned.Radius(k - 1) >= params.min_gap)
             split = 0.5 * (binned.Radius(k) + binned.Radius(k - 1));
         s.split[b] = split;

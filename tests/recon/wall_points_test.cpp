@@ -127,6 +127,28 @@ TEST(ClassifyWallPoints, OvalityOfThreePercentAndShortPipe) {
     EXPECT_EQ(s.wall_correct, s.wall_points);
 }
 
+// Pits deeper than half the wall (60 % wall loss, as on the held-out synth pipe of issue 12) reach
+// past the neighbourhood's split radius, with their flanks filling every radius between the wall
+// and the pit bottom: the bin's split is its gap to the other wall, not the neighbours' radius
+// (which had handed the pit bottoms to the other wall, a 2.7 mm error in the map).
+TEST(ClassifyWallPoints, PitsDeeperThanHalfTheWallStayOnTheirWall) {
+    test::PipeSpec spec;
+    spec.r_inner = 44.0;
+    spec.r_outer = 50.0;
+    spec.length = 150.0;
+    spec.spacing = 0.5;
+    spec.noise = 0.05;
+    spec.ovality = 0.002;
+    spec.seed = 31;
+    spec.pits.push_back({Wall::kInner, 87.7, 0.16, 13.1, 3.56});
+    spec.pits.push_back({Wall::kOuter, 30.0, 3.0, 12.0, 3.6});
+    spec.pits.push_back({Wall::kInner, 120.0, 5.0, 9.0, 3.4});
+    const test::SampledPipe pipe = test::SamplePipe(spec);
+    const WallLabels labels = ClassifyWallPoints(pipe.cloud);
+    const Score s = ScoreLabels(pipe, labels);
+    EXPECT_EQ(s.wall_correct, s.wall_points);
+}
+
 TEST(SplitByWall, KeepsPointsAndNormalsOfEachWall) {
     test::PipeSpec spec;
     spec.length = 30.0;
