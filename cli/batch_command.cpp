@@ -6,10 +6,14 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "commands.h"
 #include "pipewall/batch/batch.h"
+#include "pipewall/batch/batch_settings.h"
 #include "pipewall/error.h"
+#include "setting_flags.h"
 
 namespace pipewall::cli {
 namespace {
@@ -34,7 +38,9 @@ void PrintOutcome(const BatchReport& report) {
 
 Action AddBatchCommand(CLI::App& app) {
     struct Options {
-        std::string manifest, shard;
+        std::string manifest;
+        std::string batch_config_path;
+        std::vector<std::string> overrides;
         BatchOptions batch;
     };
     auto options = std::make_shared<Options>();
@@ -47,19 +53,25 @@ Action AddBatchCommand(CLI::App& app) {
     cmd->add_option("-o,--output", options->batch.output_dir, "Output directory")->required();
     cmd->add_option("--config", options->batch.config_path, "Pipeline JSON shared by every scan")
         ->check(CLI::ExistingFile);
-    cmd->add_option("--set", options->batch.overrides, "Override a config key for every scan: key=value");
-    cmd->add_option("--jobs", options->batch.jobs, "Scans run at once")->capture_default_str();
-    cmd->add_option("--memory-gib", options->batch.memory_gib,
-                    "Memory budget for the running scans' estimated peaks, GiB (0 = 80 % of the "
-                    "available memory)")
-        ->capture_default_str();
-    cmd->add_option("--shard", options->shard,
-                    "Run the scans i, i+n, i+2n ... of the manifest (i/n); default: "
-                    "SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set");
-    return [options]() -> int {
+    cmd->add_option("--batch-config", options->batch_config_path,
+                    "Batch settings JSON (the keys `pipewall config batch` prints; flags and --set "
+                    "batch.<key>=value apply on top)")
+        ->check(CLI::ExistingFile);
+    cmd->add_option("--set", options->overrides,
+                    "Set a key: section.key=value of the pipeline config of every scan, or "
+                    "batch.<key>=value of the batch's (repeatable; batch keys after the flags)");
+    auto flags = std::make_shared<SettingFlags>(*cmd, BatchSettings());
+    return [options, flags]() -> int {
+        const SplitSettingAssignments set = SplitAssignments(options->overrides, "batch.");
+        std::vector<std::string> assignments = flags->Assignments();
+        assignments.insert(assignments.end(), set.own.begin(), set.own.end());
+        const BatchParams params = LoadBatchParams(options->batch_config_path, assignments);
         const BatchManifest manifest = ReadBatchManifest(options->manifest);
         BatchOptions batch = options->batch;
-        batch.shard = ParseBatchShard(options->shard);
+        batch.overrides = set.others;
+        batch.jobs = params.jobs;
+        batch.memory_gib = params.memory_gib;
+        batch.shard = ParseBatchShard(params.shard);
         batch.executable = ThisExecutable();
         const bool terminal = ::isatty(STDERR_FILENO) == 1;
         if (terminal) {

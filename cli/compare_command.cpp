@@ -2,8 +2,8 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
-#include <optional>
 #include <string>
 #include <vector>
 #include <nlohmann/json.hpp>
@@ -13,7 +13,9 @@
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
 #include "pipewall/map/compare.h"
+#include "pipewall/map/compare_settings.h"
 #include "pipewall/map/map_image_io.h"
+#include "setting_flags.h"
 
 namespace pipewall::cli {
 
@@ -55,9 +57,6 @@ Action AddCompareCommand(CLI::App& app) {
         std::string a;
         std::string b;
         std::string output_dir;
-        std::optional<double> max_rmse;
-        std::optional<double> max_abs;
-        std::optional<std::size_t> max_missing;
     };
     auto options = std::make_shared<Options>();
     CLI::App* compare = app.add_subcommand(
@@ -72,18 +71,12 @@ Action AddCompareCommand(CLI::App& app) {
         ->required()
         ->check(CLI::ExistingFile);
     compare->add_option("-o,--output", options->output_dir, "Output directory")->required();
-    compare->add_option("--max-rmse", options->max_rmse,
-                        "QA: exit 3 when the RMSE of B - A exceeds this, mm")
-        ->check(CLI::NonNegativeNumber);
-    compare->add_option("--max-abs", options->max_abs,
-                        "QA: exit 3 when the largest |B - A| exceeds this, mm")
-        ->check(CLI::NonNegativeNumber);
-    compare->add_option("--max-missing", options->max_missing,
-                        "QA: exit 3 when more pixels than this are measured in A (outside its "
-                        "holes) but missing in B");
+    auto settings =
+        std::make_shared<CommandSettings>(*compare, CompareSettings(), "Compare QA limits JSON");
 
-    return [options]() -> int {
+    return [options, settings]() -> int {
         namespace fs = std::filesystem;
+        const CompareParams limits = LoadCompareParams(settings->file(), settings->Assignments());
         if (!HasExrExtension(options->b) &&
             ProbeGeometryKind(options->b) == GeometryKind::kPointCloud) {
             return ComparePoints(options->a, options->b, options->output_dir);
@@ -112,20 +105,20 @@ Action AddCompareCommand(CLI::App& app) {
         // A check fails on a NaN figure too (no common pixel): nothing was shown to be in bounds.
         nlohmann::json checks = nlohmann::json::array();
         std::vector<std::string> failed;
-        const auto check = [&](const char* name, double value, const std::optional<double>& limit) {
-            if (!limit) return;
-            const bool pass = value <= *limit;
-            checks.push_back({{"check", name}, {"value", value}, {"limit", *limit}, {"pass", pass}});
+        const auto check = [&](const char* name, double value, double limit) {
+            if (std::isnan(limit)) return;
+            const bool pass = value <= limit;
+            checks.push_back({{"check", name}, {"value", value}, {"limit", limit}, {"pass", pass}});
             if (!pass) {
                 failed.push_back(std::string(name) + " " + std::to_string(value) + " > " +
-                                 std::to_string(*limit));
+                                 std::to_string(limit));
             }
         };
-        check("max_rmse", s.rmse, options->max_rmse);
-        check("max_abs", s.max_abs, options->max_abs);
+        check("max_rmse", s.rmse, limits.max_rmse);
+        check("max_abs", s.max_abs, limits.max_abs);
         check("max_missing", static_cast<double>(s.missing_in_b),
-              options->max_missing ? std::optional<double>(static_cast<double>(*options->max_missing))
-                                   : std::nullopt);
+              limits.max_missing ? static_cast<double>(*limits.max_missing)
+                                 : std::numeric_limits<double>::quiet_NaN());
 
         nlohmann::json report = {{"a", options->a},
                                  {"b", options->b},

@@ -4,6 +4,8 @@
 #include <utility>
 
 #include "commands.h"
+#include "pipewall/batch/batch_settings.h"
+#include "pipewall/map/compare_settings.h"
 #include "pipewall/pipeline/pipeline.h"
 #include "pipewall/stream/filter_sweep_settings.h"
 #include "pipewall/stream/stream_settings.h"
@@ -30,7 +32,9 @@ const std::vector<std::pair<std::string, ResolveSettings>>& Commands() {
     static const std::vector<std::pair<std::string, ResolveSettings>> commands = {
         {"run", Resolve(LoadPipelineConfig, PipelineConfigJson)},
         {"synth", Resolve(LoadSynthParams, SynthParamsJson)},
+        {"compare", Resolve(LoadCompareParams, CompareParamsJson)},
         {"sweep", Resolve(LoadSweepParams, SweepParamsJson)},
+        {"batch", Resolve(LoadBatchParams, BatchParamsJson)},
         {"filter-sweep", Resolve(LoadFilterSweepParams, FilterSweepParamsJson)},
         {"stream-send", Resolve(LoadStreamSendParams, StreamSendParamsJson)},
         {"stream-merge", Resolve(LoadStreamMergeParams, StreamMergeParamsJson)},
@@ -53,8 +57,8 @@ Action AddConfigCommand(CLI::App& app) {
     CLI::App* config = app.add_subcommand(
         "config",
         "Print a command's fully defaulted settings (run: the pipeline config summary.json "
-        "records; synth: the params synth.json records; sweep: the keys of --sweep-config; the "
-        "others: the keys of their --config)");
+        "records; synth: the params synth.json records; sweep: the keys of --sweep-config; batch: "
+        "the keys of --batch-config; the others: the keys of their --config)");
     std::vector<std::string> names;
     for (const auto& [name, resolve] : Commands()) names.push_back(name);
     config->add_option("command", options->command, "The command whose settings to print")

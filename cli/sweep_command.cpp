@@ -72,10 +72,10 @@ Action AddSweepCommand(CLI::App& app) {
     flags->Option("truth")->check(CLI::ExistingFile);
 
     return [options, flags]() -> int {
-        const SweepAssignments set = SplitSweepAssignments(options->overrides);
-        const PipelineConfig config = LoadPipelineConfig(options->config_path, set.pipeline);
+        const SplitSettingAssignments set = SplitAssignments(options->overrides, "sweep.");
+        const PipelineConfig config = LoadPipelineConfig(options->config_path, set.others);
         std::vector<std::string> assignments = flags->Assignments();
-        assignments.insert(assignments.end(), set.sweep.begin(), set.sweep.end());
+        assignments.insert(assignments.end(), set.own.begin(), set.own.end());
         SweepParams params = LoadSweepParams(options->sweep_config_path, assignments);
         params.x_min = config.map.x_min;
         params.x_max = config.map.x_max;

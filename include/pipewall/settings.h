@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace pipewall {
 
@@ -19,5 +20,25 @@ struct SettingInfo {
     Kind kind = Kind::kValue;
     int arity = 1;
 };
+
+/// A command line's `--set` assignments when the command takes two grammars, the pipeline's and
+/// its own (`sweep`, `batch`): those of its own keys (`<prefix>key=value`, e.g. `sweep.voxels=[3,2]`,
+/// the prefix taken off) and the others, the pipeline's; each in the given order.
+struct SplitSettingAssignments {
+    std::vector<std::string> own;
+    std::vector<std::string> others;
+};
+inline SplitSettingAssignments SplitAssignments(const std::vector<std::string>& assignments,
+                                                const std::string& prefix) {
+    SplitSettingAssignments split;
+    for (const std::string& assignment : assignments) {
+        if (assignment.rfind(prefix, 0) == 0) {
+            split.own.push_back(assignment.substr(prefix.size()));
+        } else {
+            split.others.push_back(assignment);
+        }
+    }
+    return split;
+}
 
 }  // namespace pipewall

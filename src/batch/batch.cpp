@@ -21,6 +21,7 @@
 #include <thread>
 
 #include "core/timing.h"
+#include "pipewall/batch/batch_settings.h"
 #include "pipewall/error.h"
 #include "pipewall/io/atomic_file.h"
 #include "pipewall/io/file_hash.h"
@@ -328,14 +329,11 @@ std::string ReadProgress(const fs::path& staging) {
 
 void ValidateBatchOptions(const BatchOptions& options) {
     if (options.output_dir.empty()) throw ConfigError("batch: an output directory is required");
-    if (options.jobs < 1) {
-        throw ConfigError("batch --jobs: must be >= 1, got " + std::to_string(options.jobs));
-    }
-    if (!(options.memory_gib >= 0.0) || !std::isfinite(options.memory_gib)) {
-        throw ConfigError(
-            "batch --memory-gib: must be >= 0 (0 = 80 % of the available memory), got " +
-            std::to_string(options.memory_gib));
-    }
+    // The settings' own check, so the library's callers get the command line's messages.
+    BatchParams settings;
+    settings.jobs = options.jobs;
+    settings.memory_gib = options.memory_gib;
+    settings.Validate();
     if (::access(options.executable.c_str(), X_OK) != 0) {
         throw ConfigError("batch: cannot run " + options.executable);
     }

@@ -214,11 +214,11 @@ std::optional<BatchShard> ParseBatchShard(const std::string& text) {
     if (!text.empty()) {
         const auto slash = text.find('/');
         if (slash == std::string::npos) {
-            throw ConfigError("batch --shard: expects i/n, got \"" + text + "\"");
+            throw ConfigError("batch: shard must be i/n, got \"" + text + "\"");
         }
         index_text = text.substr(0, slash);
         count_text = text.substr(slash + 1);
-        where = "batch --shard";
+        where = "batch: shard";
     } else {
         const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
         const char* count = std::getenv("SLURM_ARRAY_TASK_COUNT");
@@ -228,7 +228,7 @@ std::optional<BatchShard> ParseBatchShard(const std::string& text) {
         index_text = first == nullptr ? std::string(id)
                                       : std::to_string(std::atol(id) - std::atol(first));
         count_text = count;
-        where = "SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT";
+        where = "SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT:";
     }
     BatchShard shard;
     try {
@@ -237,11 +237,11 @@ std::optional<BatchShard> ParseBatchShard(const std::string& text) {
         shard.count = std::stoi(count_text, &used_count);
         if (used_index != index_text.size() || used_count != count_text.size()) throw std::exception();
     } catch (const std::exception&) {
-        throw ConfigError(where + ": expects whole numbers i/n, got \"" + index_text + "/" +
+        throw ConfigError(where + " must be whole numbers i/n, got \"" + index_text + "/" +
                           count_text + "\"");
     }
     if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
-        throw ConfigError(where + ": needs 0 <= i < n, got " + std::to_string(shard.index) + "/" +
+        throw ConfigError(where + " needs 0 <= i < n, got " + std::to_string(shard.index) + "/" +
                           std::to_string(shard.count));
     }
     return shard;

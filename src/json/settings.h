@@ -1,7 +1,7 @@
 #pragma once
 
-// The settings grammar every command shares (run, synth, sweep, filter-sweep, stream send, merge,
-// record and replay): a params struct lists its fields once, in a
+// The settings grammar every command shares (run, synth, compare, sweep, batch, filter-sweep,
+// stream send, merge, record and replay): a params struct lists its fields once, in a
 // `template <typename V> void Visit(V& v, Struct& s)` in namespace pipewall::detail (found through
 // the visitor's namespace), and that list serves writing the fully defaulted settings (Writer),
 // strict reading (Reader: unknown keys and wrong types are errors), the command line
@@ -81,6 +81,10 @@ class Writer : public IgnoresDocs<Writer> {
     void Optional(const std::string& key, std::array<double, 2>& value) {
         const bool unset = std::isnan(value[0]) || std::isnan(value[1]);
         object_[key] = unset ? nlohmann::json(nullptr) : nlohmann::json(value);
+    }
+    template <typename T>
+    void Optional(const std::string& key, std::optional<T>& value) {
+        object_[key] = value ? nlohmann::json(*value) : nlohmann::json(nullptr);
     }
     void Direction(const std::string& key, Eigen::Vector3d& value) {
         object_[key] = value.isZero() ? nlohmann::json(nullptr) : nlohmann::json({value.x(), value.y(), value.z()});
@@ -174,6 +178,14 @@ class Reader : public IgnoresDocs<Reader> {
             throw ConfigError(Name(key) + ": must be [min, max] or null, got " + Shown(*j));
         }
         value = {(*j)[0].get<double>(), (*j)[1].get<double>()};
+    }
+    // A count or limit that may be unset (null); given, it is checked as its type is.
+    template <typename T>
+    void Optional(const std::string& key, std::optional<T>& value) {
+        const nlohmann::json* j = Find(key);
+        if (!j) return;
+        CheckType(key, *j, T{});
+        value = j->template get<T>();
     }
     void Field(const std::string& key, std::vector<double>& value) {
         const nlohmann::json* j = Find(key);

@@ -18,6 +18,7 @@ pipewall_add_module(map
         hole_filling.cpp
         metal_loss.cpp
         compare.cpp
+        compare_settings.cpp
         crop_map.cpp
         resample_map.cpp
         map_image_io.cpp

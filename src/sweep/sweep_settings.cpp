@@ -32,17 +32,4 @@ std::string SweepParamsJson(const SweepParams& params) {
     return detail::SettingsToJson(params).dump(2);
 }
 
-SweepAssignments SplitSweepAssignments(const std::vector<std::string>& assignments) {
-    const std::string prefix = "sweep.";
-    SweepAssignments split;
-    for (const std::string& assignment : assignments) {
-        if (assignment.rfind(prefix, 0) == 0) {
-            split.sweep.push_back(assignment.substr(prefix.size()));
-        } else {
-            split.pipeline.push_back(assignment);
-        }
-    }
-    return split;
-}
-
 }  // namespace pipewall

@@ -536,7 +536,15 @@ TEST_F(Cli, EveryCommandsSettingsAreOneGrammar) {
         std::string flag, set, error;
         std::string unknown_set, unknown_error;
     };
+    const std::string truth = std::string(PIPEWALL_SAMPLES_DIR) + "/pipe_truth.exr";
+    const std::string manifest = WriteText("campaign.csv", "id,scan\np1," + mesh + "\n");
     const std::vector<Case> cases = {
+        {"compare", "compare " + truth + " " + truth + " -o " + Path("out"), "--max-rmse -1",
+         "--set max_rmse=-1", "compare: max_rmse must be >= 0, got -1",
+         "--set max_rms=1", "compare: unknown key \"max_rms\""},
+        {"batch", "batch " + manifest + " -o " + Path("out"), "--jobs 0", "--set batch.jobs=0",
+         "batch: jobs must be >= 1, got 0", "--set batch.job=2",
+         "batch: unknown key \"job\""},
         {"sweep", "sweep " + mesh + " -o " + Path("out"), "--crop-theta-deg 200,100",
          "--set 'sweep.crop_theta_deg=[200,100]'",
          "sweep: crop_theta_deg must be [min, max] with 0 <= min < max <= 360, got [200, 100]",
@@ -581,6 +589,28 @@ TEST_F(Cli, EveryCommandsSettingsAreOneGrammar) {
     const CommandResult unknown = RunCli("config stream-send --set fsp=3");
     EXPECT_EQ(unknown.exit_code, 1);
     EXPECT_EQ(unknown.output, "error: stream.send: unknown key \"fsp\"\n");
+}
+
+// A batch's own settings file and its `--set batch.` keys are the batch's; its `--config` and
+// other `--set` keys stay the pipeline config every scan runs with.
+TEST_F(Cli, BatchSettingsAreApartFromThePipelineConfig) {
+    const std::string mesh = WriteText("tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    const std::string manifest = WriteText("campaign.csv", "id,scan\np1," + mesh + "\n");
+    const std::string settings = WriteText("batch.json", R"({"jobs": 0})");
+    const std::string batch = "batch " + manifest + " -o " + Path("out") + " ";
+    const CommandResult own = RunCli(batch + "--batch-config " + settings);
+    EXPECT_EQ(own.exit_code, 1) << own.output;
+    EXPECT_EQ(own.output, "error: " + settings + ": batch: jobs must be >= 1, got 0\n");
+    // The flag applies over the file.
+    const CommandResult flag = RunCli(batch + "--batch-config " + settings + " --jobs 2 --set "
+                                      "batch.memory_gib=-1");
+    EXPECT_EQ(flag.output,
+              "error: " + settings + ": batch: memory_gib must be finite and >= 0 (0 = 80 % of "
+              "the available memory), got -1\n");
+    // The same file as the pipeline config is the pipeline's unknown key.
+    const CommandResult pipeline = RunCli(batch + "--config " + settings);
+    EXPECT_EQ(pipeline.exit_code, 1) << pipeline.output;
+    EXPECT_NE(pipeline.output.find("unknown key \"jobs\""), std::string::npos) << pipeline.output;
 }
 
 // The streaming commands as a user runs them: keys from `stream keygen`, a CURVE merger that

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "pipewall/batch/batch_settings.h"
+#include "pipewall/map/compare_settings.h"
 #include "pipewall/stream/filter_sweep_settings.h"
 #include "pipewall/stream/stream_settings.h"
 #include "pipewall/sweep/sweep_settings.h"
@@ -85,6 +87,12 @@ TEST(SettingFlags, EveryCommandsFlagsSetItsKeys) {
         SynthSettings(), LoadSynthParams, SynthParamsJson,
         "--noise 0.02 --pose-axis 1,0,0 --split-walls --units cm",
         {{"noise", 0.02}, {"pose_axis", {1.0, 0.0, 0.0}}, {"split_walls", true}, {"units", "cm"}});
+    ExpectFlagsAsSet(CompareSettings(), LoadCompareParams, CompareParamsJson,
+                     "--max-rmse 0.04 --max-abs 0.2 --max-missing 3",
+                     {{"max_rmse", 0.04}, {"max_abs", 0.2}, {"max_missing", 3}});
+    ExpectFlagsAsSet(BatchSettings(), LoadBatchParams, BatchParamsJson,
+                     "--jobs 4 --memory-gib 14.4 --shard 1/3",
+                     {{"jobs", 4}, {"memory_gib", 14.4}, {"shard", "1/3"}});
     ExpectFlagsAsSet(SweepSettings(), LoadSweepParams, SweepParamsJson,
                      "--voxels 3,1.5 --truth t.exr --crop-x 10,20 --crop-theta-deg 0,90 "
                      "--map-dx 0.5 --map-dtheta-deg 1",

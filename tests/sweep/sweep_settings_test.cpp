@@ -76,10 +76,10 @@ TEST(SweepSettings, BadAssignmentsNameTheKey) {
 }
 
 TEST(SweepSettings, SetSplitsSweepKeysFromThePipelines) {
-    const SweepAssignments split =
-        SplitSweepAssignments({"map.dx=1", "sweep.voxels=[3,2]", "sweepish=1", "sweep.truth=t"});
-    EXPECT_EQ(split.sweep, (std::vector<std::string>{"voxels=[3,2]", "truth=t"}));
-    EXPECT_EQ(split.pipeline, (std::vector<std::string>{"map.dx=1", "sweepish=1"}));
+    const SplitSettingAssignments split = SplitAssignments(
+        {"map.dx=1", "sweep.voxels=[3,2]", "sweepish=1", "sweep.truth=t"}, "sweep.");
+    EXPECT_EQ(split.own, (std::vector<std::string>{"voxels=[3,2]", "truth=t"}));
+    EXPECT_EQ(split.others, (std::vector<std::string>{"map.dx=1", "sweepish=1"}));
 }
 
 }  // namespace

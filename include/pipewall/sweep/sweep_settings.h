@@ -9,7 +9,7 @@
 // `pipewall sweep`'s own settings in the grammar every command shares: the SweepParams fields its
 // flags set (`--voxels`, `--truth`, `--crop-x`, `--crop-theta-deg`, `--map-dx`,
 // `--map-dtheta-deg`), a settings file of them (`--sweep-config`, what `pipewall config sweep`
-// prints) and `--set sweep.<key>=value`. The other fields (slice bounds, coverage, upsampling,
+// prints) and `--set sweep.<key>=value` (SplitAssignments). The other fields (slice bounds, coverage, upsampling,
 // RIMLS) come from the pipeline config, whose `--config` and `--set section.key=value` the
 // command takes as `run` does.
 namespace pipewall {
@@ -25,14 +25,5 @@ SweepParams LoadSweepParams(const std::string& path, const std::vector<std::stri
 
 /// The settings of `params` as a JSON object (every key of SweepSettings()).
 std::string SweepParamsJson(const SweepParams& params);
-
-/// A `pipewall sweep` command line's `--set` assignments, split: those of a sweep key
-/// (`sweep.voxels=[3,2]`), `sweep.` taken off, for LoadSweepParams, and the others, for
-/// LoadPipelineConfig; each in the given order.
-struct SweepAssignments {
-    std::vector<std::string> sweep;
-    std::vector<std::string> pipeline;
-};
-SweepAssignments SplitSweepAssignments(const std::vector<std::string>& assignments);
 
 }  // namespace pipewall
