@@ -253,7 +253,7 @@ struct LineChart {
         stream.SetColour(kGridColour);
         plbox("g", 0.0, 0, ("g" + log_option).c_str(), 0.0, 0);
         stream.SetColour(kFrameColour);
-        plbox("bcnst", 0.0, 0, ("bcnstv" + log_option).c_str(), 0.0, 0);
+        plbox("bcnstf", 0.0, 0, ("bcnstvf" + log_option).c_str(), 0.0, 0);
         stream.SetColour(kInk);
         if (!options.x_label.empty()) plmtex("b", 3.0, 0.5, 0.5, options.x_label.c_str());
         if (!options.y_label.empty()) plmtex("l", 5.2, 0.5, 0.5, options.y_label.c_str());

@@ -16,7 +16,9 @@ namespace pipewall {
 namespace {
 
 using test::Png;
+using test::DecodedSvgText;
 using test::ReadPng;
+using test::ReadText;
 using test::TempDir;
 
 std::array<int, 3> Colour(std::size_t k) {
@@ -218,11 +220,6 @@ TEST(LinePlot, RejectsBadInputNamingTheProblem) {
     EXPECT_EQ(dir.EntryCount(), 0u);
 }
 
-std::string ReadText(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
 TEST(LinePlot, SvgIsWellFormedXmlWithTheLabelsAsText) {
     TempDir dir("plot");
     LinePlotOptions options;
@@ -234,17 +231,7 @@ TEST(LinePlot, SvgIsWellFormedXmlWithTheLabelsAsText) {
     WriteLinePlot(path, {PlotSeries{"raw & <filtered>", {1.0, 2.0}, {3.0, 4.0}}}, options);
     const std::string svg = ReadText(path);
     EXPECT_EQ(svg.rfind("<?xml", 0), 0u);
-    // PLplot's SVG driver writes each character as a reference, e.g. "&#x31;" for "1".
-    std::string text;
-    for (std::size_t k = 0; k < svg.size(); ++k) {
-        if (svg.compare(k, 3, "&#x") == 0) {
-            const std::size_t end = svg.find(';', k);
-            text += static_cast<char>(std::stoi(svg.substr(k + 3, end - k - 3), nullptr, 16));
-            k = end;
-        } else {
-            text += svg[k];
-        }
-    }
+    const std::string text = DecodedSvgText(path);
     EXPECT_NE(svg.find("<svg"), std::string::npos);
     // Text stays text (searchable and editable in a paper).
     for (const std::string& label :

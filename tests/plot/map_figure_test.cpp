@@ -11,6 +11,7 @@ namespace pipewall {
 namespace {
 
 using test::Png;
+using test::DecodedSvgText;
 using test::ReadPng;
 using test::TempDir;
 
@@ -132,6 +133,27 @@ TEST(MapFigure, DivergingMapIsCentredOnZeroAndLargeMapsAreAveraged) {
     const int y = static_cast<int>(0.5 * (frame.top + frame.bottom));
     EXPECT_TRUE(Near(png.At(static_cast<int>(frame.left) + 20, y), Rgb(Diverging(0.75)), 3));
     EXPECT_TRUE(Near(png.At(static_cast<int>(frame.right) - 20, y), Rgb(Diverging(0.0)), 3));
+}
+
+// A difference map of a few hundredths of a mm: PLplot's default labels would write the colour
+// bar's ticks as 4, 2, 0, -2, -4 with their "x10^-2" off the page, so the figure read 100x the
+// error. Fixed-point labels say what the colours mean.
+TEST(MapFigure, ColourBarLabelsSmallValuesAsTheyAre) {
+    TempDir dir("map_figure");
+    Sample s;
+    for (float& v : s.patch.values) v = std::isfinite(v) ? 0.02f * (v - 4.0f) : v;  // -0.04..0.039
+    MapFigureOptions options;
+    options.diverging = true;
+    options.label = "B - A [mm]";
+    options.format = FigureFormat::kSvg;
+    const std::string path = dir.File("diff.svg");
+    const MapFigureFrame frame = WriteMapFigure(path, s.patch, {}, options);
+    ASSERT_NEAR(frame.value_max, 0.04, 1e-6);
+    const std::string text = DecodedSvgText(path);
+    for (const char* tick : {"0.04", "0.02", "0.00", "-0.02", "-0.04"}) {
+        EXPECT_NE(text.find(std::string(">") + tick + "<"), std::string::npos) << tick;
+    }
+    EXPECT_EQ(text.find(">4<"), std::string::npos);
 }
 
 TEST(MapFigure, RejectsMismatchedSizesAndBadOptions) {

@@ -9,6 +9,8 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -64,6 +66,29 @@ inline Png ReadPng(const std::string& path) {
     png.pixels.resize(static_cast<std::size_t>(png.width) * png.height * png.channels);
     EXPECT_TRUE(in->read_image(0, 0, 0, png.channels, OIIO::TypeDesc::UINT8, png.pixels.data()));
     return png;
+}
+
+/// A file's bytes as text.
+inline std::string ReadText(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+/// An SVG file's text with PLplot's character references decoded: its SVG driver writes each
+/// character of a label as one, e.g. "&#x31;" for "1".
+inline std::string DecodedSvgText(const std::string& path) {
+    const std::string svg = ReadText(path);
+    std::string text;
+    for (std::size_t k = 0; k < svg.size(); ++k) {
+        if (svg.compare(k, 3, "&#x") == 0) {
+            const std::size_t end = svg.find(';', k);
+            text += static_cast<char>(std::stoi(svg.substr(k + 3, end - k - 3), nullptr, 16));
+            k = end;
+        } else {
+            text += svg[k];
+        }
+    }
+    return text;
 }
 
 }  // namespace pipewall::test

@@ -96,7 +96,7 @@ void DrawColourBar(const PlotStream& stream, double left, double top, double rig
     plimagefr(m.rows.data(), 2, kColourMapSize + 1, 0.0, 1.0, lo, hi, lo, hi, lo, hi, nullptr,
               nullptr);
     stream.SetColour(kInk);
-    plbox("bc", 0.0, 0, "bcmstv", 0.0, 0);
+    plbox("bc", 0.0, 0, "bcmstvf", 0.0, 0);
     plmtex("r", 5.0, 0.5, 0.5, label.c_str());
 }
 
