@@ -16,7 +16,13 @@
 namespace pipewall {
 namespace {
 
-using Octree = pcl::octree::OctreePointCloudSearch<pcl::PointXYZ>;
+// PCL keeps its const leaf look-up protected; the surface estimate needs the points of the voxel
+// a ray's wall was found in.
+class Octree : public pcl::octree::OctreePointCloudSearch<pcl::PointXYZ> {
+   public:
+    using OctreePointCloudSearch::OctreePointCloudSearch;
+    using OctreePointCloudSearch::findLeafAtPoint;
+};
 
 // PCL computes the cube edge as `1 << depth` in int arithmetic; 20 levels already give a cube of
 // 2^20·v (over 600 m at v = 0.6 mm), far beyond any pipe.
@@ -39,22 +45,36 @@ double LatticeFloor(double value, double v) {
     return lo;
 }
 
-// Applies the thickness rule of the header to the centre distances of one ray.
-RadialHit ClassifyRay(std::vector<double>& ts, double v) {
+// One intersected voxel: its centre's distance along the ray and the centre (shifted frame).
+struct RayVoxel {
+    double t;
+    Eigen::Vector3f centre;
+};
+
+bool Before(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+}
+
+// Applies the thickness rule of the header to the voxels of one ray, leaving them ordered by t.
+RadialHit ClassifyRay(std::vector<RayVoxel>& voxels, double v) {
     RadialHit hit;
-    hit.hit_count = static_cast<std::uint32_t>(ts.size());
-    if (ts.empty()) return hit;
-    std::sort(ts.begin(), ts.end());
-    hit.inner = static_cast<float>(ts.front());
+    hit.hit_count = static_cast<std::uint32_t>(voxels.size());
+    if (voxels.empty()) return hit;
+    // Ties (a ray along a voxel face) broken by position, so the inner and outer voxel are
+    // whatever order PCL reported them in.
+    std::sort(voxels.begin(), voxels.end(), [](const RayVoxel& a, const RayVoxel& b) {
+        return a.t < b.t || (a.t == b.t && Before(a.centre, b.centre));
+    });
+    hit.inner = static_cast<float>(voxels.front().t);
     const double touching = std::sqrt(3.0) * v;
     bool several_clusters = false;
-    for (std::size_t k = 1; k < ts.size() && !several_clusters; ++k) {
-        several_clusters = ts[k] - ts[k - 1] > touching;
+    for (std::size_t k = 1; k < voxels.size() && !several_clusters; ++k) {
+        several_clusters = voxels[k].t - voxels[k - 1].t > touching;
     }
     // With several clusters the first is the inner wall and the last the outer one; a single
     // cluster is both walls only when it is deeper than one surface can be.
-    if (several_clusters || ts.back() - ts.front() > 2.0 * v) {
-        hit.outer = static_cast<float>(ts.back());
+    if (several_clusters || voxels.back().t - voxels.front().t > 2.0 * v) {
+        hit.outer = static_cast<float>(voxels.back().t);
     }
     return hit;
 }
@@ -68,6 +88,10 @@ void OctreeParams::Validate() const {
     if (!(max_range > 0.0)) {
         throw ConfigError("octree: max_range must be > 0, got " + Format(max_range));
     }
+    if (hit != OctreeHit::kVoxelCentre && hit != OctreeHit::kSurface) {
+        throw ConfigError("octree: hit must be voxel_centre or surface, got " +
+                          std::to_string(static_cast<int>(hit)));
+    }
 }
 
 struct OctreeRayCaster::Impl {
@@ -77,8 +101,61 @@ struct OctreeRayCaster::Impl {
     double x_shift = 0.0;
     // The octree keeps a shared pointer to its input cloud.
     pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
+    // One per point of `cloud` for the surface estimate of a cloud with normals, else empty.
+    std::vector<Eigen::Vector3f> normals;
     std::unique_ptr<Octree> octree;
+
+    // The header's kSurface distance along `dir` from `origin` (shifted frame) of the wall in the
+    // occupied voxel centred at `centre`; `indices` is scratch.
+    double SurfaceT(const Eigen::Vector3f& centre, const Eigen::Vector3d& origin,
+                    const Eigen::Vector3d& dir, pcl::Indices& indices) const;
 };
+
+double OctreeRayCaster::Impl::SurfaceT(const Eigen::Vector3f& centre, const Eigen::Vector3d& origin,
+                                       const Eigen::Vector3d& dir, pcl::Indices& indices) const {
+    indices.clear();
+    // The centre came from this octree's traversal, so its leaf exists.
+    octree->findLeafAtPoint(pcl::PointXYZ(centre.x(), centre.y(), centre.z()))
+        ->getPointIndices(indices);
+    const auto at = [&](pcl::index_t k) {
+        const pcl::PointXYZ& p = (*cloud)[k];
+        return Eigen::Vector3d(p.x, p.y, p.z);
+    };
+    if (normals.empty()) {
+        // Summed in sorted order so the mean does not depend on the order of the points.
+        std::vector<double> ts;
+        ts.reserve(indices.size());
+        for (const pcl::index_t k : indices) ts.push_back((at(k) - origin).dot(dir));
+        std::sort(ts.begin(), ts.end());
+        double sum = 0.0;
+        for (const double t : ts) sum += t;
+        return sum / static_cast<double>(ts.size());
+    }
+    pcl::index_t nearest = indices.front();
+    double nearest_d2 = std::numeric_limits<double>::infinity();
+    for (const pcl::index_t k : indices) {
+        const Eigen::Vector3d q = at(k) - origin;
+        const double along = q.dot(dir);
+        const double d2 = q.squaredNorm() - along * along;
+        if (d2 < nearest_d2 ||
+            (d2 == nearest_d2 &&
+             Before((*cloud)[k].getVector3fMap(), (*cloud)[nearest].getVector3fMap()))) {
+            nearest = k;
+            nearest_d2 = d2;
+        }
+    }
+    const Eigen::Vector3d q = at(nearest) - origin;
+    const double projection = q.dot(dir);
+    const Eigen::Vector3d n = normals[nearest].cast<double>();
+    const double facing = n.dot(dir);
+    // A plane near-parallel to the ray, or met far outside the voxel, says little about where
+    // the ray enters the surface; the point's own depth is then the safer estimate.
+    if (std::abs(facing) < 0.2) return projection;
+    const double t = n.dot(q) / facing;
+    const Eigen::Vector3d off = origin + t * dir - centre.cast<double>();
+    const double v = params.voxel_resolution;
+    return off.cwiseAbs().maxCoeff() > v ? projection : t;
+}
 
 OctreeRayCaster::OctreeRayCaster(const PointCloud& cloud, const OctreeParams& params)
     : impl_(std::make_unique<Impl>()) {
@@ -122,6 +199,8 @@ OctreeRayCaster::OctreeRayCaster(const PointCloud& cloud, const OctreeParams& pa
     }
     const double edge = std::ldexp(v, depth);
 
+    if (params.hit == OctreeHit::kSurface && cloud.has_normals()) impl_->normals = cloud.normals;
+
     impl_->octree = std::make_unique<Octree>(v);
     impl_->octree->defineBoundingBox(lo.x(), lo.y(), lo.z(), lo.x() + edge, lo.y() + edge,
                                      lo.z() + edge);
@@ -143,11 +222,13 @@ std::vector<RadialHit> OctreeRayCaster::CastRadial(const MapGrid& grid) const {
     }
 
     std::vector<RadialHit> hits(grid.size());
-    // getIntersectedVoxelCenters is const and keeps its traversal state on the stack, so
-    // concurrent queries on one octree are safe; each chunk owns its scratch buffers.
+    // getIntersectedVoxelCenters and findLeafAtPoint are const and keep their state on the
+    // stack, so concurrent queries on one octree are safe; each chunk owns its scratch buffers.
+    const bool surface = impl_->params.hit == OctreeHit::kSurface;
     auto cast_range = [&](const tbb::blocked_range<std::size_t>& range) {
         Octree::AlignedPointTVector centres;
-        std::vector<double> ts;
+        std::vector<RayVoxel> voxels;
+        pcl::Indices indices;
         for (std::size_t r = range.begin(); r != range.end(); ++r) {
             const int i = static_cast<int>(r / grid.n_theta);
             const int j = static_cast<int>(r % grid.n_theta);
@@ -155,12 +236,21 @@ std::vector<RadialHit> OctreeRayCaster::CastRadial(const MapGrid& grid) const {
             const Eigen::Vector3d& dir = directions[j];
             impl_->octree->getIntersectedVoxelCenters(origin.cast<float>(), dir.cast<float>(),
                                                       centres);
-            ts.clear();
+            voxels.clear();
             for (const pcl::PointXYZ& c : centres) {
                 const double t = (Eigen::Vector3d(c.x, c.y, c.z) - origin).dot(dir);
-                if (t > 0.0 && t <= max_range) ts.push_back(t);
+                if (t > 0.0 && t <= max_range) voxels.push_back({t, c.getVector3fMap()});
             }
-            hits[r] = ClassifyRay(ts, v);
+            RadialHit hit = ClassifyRay(voxels, v);
+            if (surface && hit.hit_count > 0) {
+                hit.inner = static_cast<float>(
+                    impl_->SurfaceT(voxels.front().centre, origin, dir, indices));
+                if (std::isfinite(hit.outer)) {
+                    hit.outer = static_cast<float>(
+                        impl_->SurfaceT(voxels.back().centre, origin, dir, indices));
+                }
+            }
+            hits[r] = hit;
         }
     };
     const tbb::blocked_range<std::size_t> all(0, grid.size(), kRayGrain);

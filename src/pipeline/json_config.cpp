@@ -31,6 +31,8 @@ const EnumNames<AxialOrigin> kAxialOrigins = {{"start", AxialOrigin::kScanStart}
                                               {"input", AxialOrigin::kInput}};
 const EnumNames<OctreeCloud> kOctreeClouds = {{"upsampled", OctreeCloud::kUpsampled},
                                               {"filtered", OctreeCloud::kFiltered}};
+const EnumNames<OctreeHit> kOctreeHits = {{"voxel_centre", OctreeHit::kVoxelCentre},
+                                          {"surface", OctreeHit::kSurface}};
 
 }  // namespace
 
@@ -155,6 +157,7 @@ void Visit(V& v, MeasurementConfig& p) {
     v.Enum("mode", p.mode, kMeasureModes);
     v.Field("voxel_resolution", p.voxel_resolution);
     v.Enum("octree_cloud", p.octree_cloud, kOctreeClouds);
+    v.Enum("octree_hit", p.octree_hit, kOctreeHits);
     v.Field("normal_thickness", p.normal_thickness);
     v.Field("sigma", p.sigma);
 }

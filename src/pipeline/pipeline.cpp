@@ -410,7 +410,7 @@ Measured MeasureOctreeMap(const PipelineConfig& config, const PreparedWalls& wal
             throw ConfigError("measurement.octree_cloud: \"filtered\" needs a point-cloud input, got "
                               "meshes (" + walls.source + ")");
         }
-        cloud.points = walls.filtered.points;
+        cloud = walls.filtered;  // with the scan's normals, if it had any (OctreeHit::kSurface)
     } else if (walls.from_points) {
         Append(cloud, walls.reconstruction.inner_upsampled);
         Append(cloud, walls.reconstruction.outer_upsampled);
@@ -425,6 +425,7 @@ Measured MeasureOctreeMap(const PipelineConfig& config, const PreparedWalls& wal
     const MeasurementConfig& measurement = config.measurement;
     OctreeParams params;
     params.voxel_resolution = measurement.voxel_resolution;
+    params.hit = measurement.octree_hit;
     OctreeMeasurement octree = MeasureWithOctree(cloud, grid, params);
     // The run's octree time includes assembling (and for meshes upsampling) its cloud.
     const double seconds = detail::SecondsSince(start);
@@ -437,6 +438,7 @@ Measured MeasureOctreeMap(const PipelineConfig& config, const PreparedWalls& wal
     m.stage["cloud"] =
         measurement.octree_cloud == OctreeCloud::kFiltered ? "filtered" : "upsampled";
     m.stage["cloud_points"] = cloud.size();
+    m.stage["hit"] = measurement.octree_hit == OctreeHit::kSurface ? "surface" : "voxel_centre";
     if (!upsampling.is_null()) m.stage["upsampling"] = upsampling;
     m.stage.update(detail::OctreeStatsToJson(octree.stats));
     return m;

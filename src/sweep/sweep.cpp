@@ -178,7 +178,7 @@ class SweepUpsampler {
         return !std::isnan(params_.upsampling.spacing) || params_.upsampling.grid_resolution > 0;
     }
 
-    /// The cloud for v (positions only: the octree reads no normals) and its lattice spacing.
+    /// The cloud for v, with its normals (the surface estimate reads them), and its spacing.
     std::pair<PointCloud, double> operator()(double v) const {
         UpsamplingParams up = params_.upsampling;
         if (!spacing_fixed()) up.spacing = OctreeCloudSpacing(v);
@@ -193,7 +193,8 @@ class SweepUpsampler {
         PointCloud cloud = std::move(dense[0].points);
         cloud.points.insert(cloud.points.end(), dense[1].points.points.begin(),
                             dense[1].points.points.end());
-        cloud.normals.clear();
+        cloud.normals.insert(cloud.normals.end(), dense[1].points.normals.begin(),
+                             dense[1].points.normals.end());
         return {std::move(cloud), dense[0].report.spacing};
     }
 
@@ -268,6 +269,14 @@ SweepRow MeasureOctreeRow(SweepCloud kind, const PointCloud& cloud, const MapGri
     row.vs_mesh = CompareMaps(mesh_map, octree.map).stats;
     if (targets.result.has_truth) row.vs_truth = CompareMaps(targets.truth, octree.map).stats;
     row.crop = targets.Crop(octree.map);
+
+    octree_params.hit = OctreeHit::kSurface;
+    const auto start = Clock::now();
+    const ThicknessMap surface = MeasureWithOctree(cloud, grid, octree_params).map;
+    row.surface_seconds = detail::SecondsSince(start);
+    row.surface_coverage = Coverage(surface);
+    row.surface_vs_mesh = CompareMaps(mesh_map, surface).stats;
+    if (targets.result.has_truth) row.surface_vs_truth = CompareMaps(targets.truth, surface).stats;
     return row;
 }
 
@@ -288,6 +297,7 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
 
     PointCloud raw, upsampled;
     raw.points = walls.filtered.points;
+    if (walls.filtered.has_normals()) raw.normals = walls.filtered.normals;
     double upsampled_spacing = 0.0;
     std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
     if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);

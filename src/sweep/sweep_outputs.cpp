@@ -66,13 +66,17 @@ std::string SweepCsv(const SweepResult& result) {
            "octree_vs_mesh_p99,octree_vs_mesh_max,octree_vs_truth_rmse,octree_vs_truth_bias,"
            "octree_vs_truth_p99,octree_vs_truth_max,mesh_vs_truth_rmse,mesh_vs_truth_bias,"
            "mesh_vs_truth_p99,mesh_vs_truth_max,build_seconds,cast_seconds,rays_per_second,"
-           "mesh_cast_seconds,upsampling_seconds\n";
+           "mesh_cast_seconds,upsampling_seconds,surface_coverage,surface_vs_mesh_rmse,"
+           "surface_vs_mesh_bias,surface_vs_mesh_p99,surface_vs_mesh_max,surface_vs_truth_rmse,"
+           "surface_vs_truth_bias,surface_vs_truth_p99,surface_vs_truth_max,surface_seconds\n";
     for (const SweepRow& row : result.rows) {
         const SweepMeshRow& mesh = MeshRowFor(result, row.voxel_resolution);
         const OctreeStats& o = row.octree;
         const ErrorFigures vs_mesh = Figures(row.vs_mesh, true);
         const ErrorFigures vs_truth = Figures(row.vs_truth, result.has_truth);
         const ErrorFigures mesh_truth = Figures(mesh.vs_truth, result.has_truth);
+        const ErrorFigures surface_mesh = Figures(row.surface_vs_mesh, true);
+        const ErrorFigures surface_truth = Figures(row.surface_vs_truth, result.has_truth);
         out << Cell(row.voxel_resolution) << ',' << SweepCloudName(row.cloud) << ','
             << Cell(row.cloud_points) << ','
             << (row.cloud == SweepCloud::kUpsampled ? Cell(row.upsampling_spacing) : "") << ','
@@ -89,7 +93,13 @@ std::string SweepCsv(const SweepResult& result) {
         }
         out << ',' << Cell(row.build_seconds) << ',' << Cell(row.cast_seconds) << ','
             << Cell(row.rays_per_second) << ',' << Cell(mesh.cast_seconds) << ','
-            << (row.cloud == SweepCloud::kUpsampled ? Cell(row.upsampling_seconds) : "") << '\n';
+            << (row.cloud == SweepCloud::kUpsampled ? Cell(row.upsampling_seconds) : "") << ','
+            << Cell(row.surface_coverage);
+        for (const ErrorFigures* f : {&surface_mesh, &surface_truth}) {
+            out << ',' << Cell(f->rmse) << ',' << Cell(f->bias) << ',' << Cell(f->p99) << ','
+                << Cell(f->max);
+        }
+        out << ',' << Cell(row.surface_seconds) << '\n';
     }
     return out.str();
 }
@@ -120,6 +130,11 @@ std::string SweepJson(const SweepResult& result, const SweepOutputs& files) {
                     {"cast_seconds", r.cast_seconds},
                     {"rays_per_second", r.rays_per_second}};
         if (result.has_truth) row["vs_truth"] = detail::CompareStatsToJson(r.vs_truth);
+        json surface = {{"coverage", r.surface_coverage},
+                        {"vs_mesh", detail::CompareStatsToJson(r.surface_vs_mesh)},
+                        {"seconds", r.surface_seconds}};
+        if (result.has_truth) surface["vs_truth"] = detail::CompareStatsToJson(r.surface_vs_truth);
+        row["surface"] = surface;
         rows.push_back(row);
     }
     const json report = {
@@ -245,6 +260,16 @@ std::vector<PlotSeries> ErrorSeries(const SweepResult& result) {
                           PerVoxel(result, c, [&](const SweepRow& r) {
                               return Figures(result.has_truth ? r.vs_truth : r.vs_mesh, true).rmse;
                           })});
+        series.push_back({"octree " + std::string(SweepCloudName(c)) + " surface" + against,
+                          Voxels(result),
+                          PerVoxel(result, c,
+                                   [&](const SweepRow& r) {
+                                       return Figures(result.has_truth ? r.surface_vs_truth
+                                                                       : r.surface_vs_mesh,
+                                                      true)
+                                           .rmse;
+                                   }),
+                          LineStyle::kDashed, true});
     }
     if (result.has_truth) {
         PlotSeries mesh{"mesh (Embree) - truth", Voxels(result), {}, LineStyle::kDashed, true};

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <random>
 #include <set>
 #include <string>
@@ -331,6 +332,156 @@ TEST(OctreeRayCaster, CylinderShellThicknessErrorShrinksWithVoxelSize) {
     EXPECT_LT(mean_abs_error[1], 0.5 * mean_abs_error[0]);
 }
 
+// Two coaxial cylinders (r = 50 and 56 mm, 40 mm long), 4 uniform points per mm² each, with
+// their exact unit normals (outward; the rule does not read the sign).
+PointCloud CylinderPairWithNormals() {
+    std::mt19937 rng(5);
+    PointCloud cloud;
+    SampleCylinder(50.0, 40.0, 4.0, rng, cloud);
+    SampleCylinder(56.0, 40.0, 4.0, rng, cloud);
+    for (const Eigen::Vector3f& p : cloud.points) {
+        cloud.normals.push_back(Eigen::Vector3f(0.0f, p.y(), p.z()).normalized());
+    }
+    return cloud;
+}
+
+// Rows in the middle of the sampled length, 1° apart: 3 x 360 rays off the voxel lattice.
+MapGrid PairGrid() {
+    MapGrid grid;
+    grid.x_start = 18.3;
+    grid.dx = 1.7;
+    grid.n_x = 3;
+    grid.n_theta = 360;
+    return grid;
+}
+
+struct WallErrors {
+    std::size_t measured = 0;
+    double max_inner = 0.0, max_outer = 0.0, max_thickness = 0.0, mean_thickness = 0.0;
+};
+
+WallErrors ErrorsOnPair(const std::vector<RadialHit>& hits) {
+    WallErrors e;
+    for (const RadialHit& hit : hits) {
+        if (!std::isfinite(hit.outer)) continue;
+        ++e.measured;
+        e.max_inner = std::max(e.max_inner, std::abs(hit.inner - 50.0));
+        e.max_outer = std::max(e.max_outer, std::abs(hit.outer - 56.0));
+        const double thickness_error = std::abs(hit.outer - hit.inner - 6.0);
+        e.max_thickness = std::max(e.max_thickness, thickness_error);
+        e.mean_thickness += thickness_error;
+    }
+    if (e.measured > 0) e.mean_thickness /= static_cast<double>(e.measured);
+    return e;
+}
+
+// The surface rule places each wall on the analytic cylinder to well under a voxel, with or
+// without normals, where the voxel centres are off by the lattice quantisation.
+TEST(OctreeRayCaster, SurfaceHitRemovesTheVoxelQuantisationOnACylinderPair) {
+    const PointCloud with_normals = CylinderPairWithNormals();
+    PointCloud without_normals = with_normals;
+    without_normals.normals.clear();
+    const MapGrid grid = PairGrid();
+    for (const double v : {2.0, 1.2}) {
+        OctreeParams params;
+        params.voxel_resolution = v;
+        const std::vector<RadialHit> centre =
+            OctreeRayCaster(with_normals, params).CastRadial(grid);
+        params.hit = OctreeHit::kSurface;
+        const std::vector<RadialHit> plane = OctreeRayCaster(with_normals, params).CastRadial(grid);
+        const std::vector<RadialHit> mean =
+            OctreeRayCaster(without_normals, params).CastRadial(grid);
+        // Same voxels, same classes: only the two distances move.
+        for (std::size_t r = 0; r < grid.size(); ++r) {
+            ASSERT_EQ(plane[r].hit_count, centre[r].hit_count) << r;
+            ASSERT_EQ(std::isfinite(plane[r].outer), std::isfinite(centre[r].outer)) << r;
+            ASSERT_EQ(mean[r].hit_count, centre[r].hit_count) << r;
+        }
+        const WallErrors c = ErrorsOnPair(centre), p = ErrorsOnPair(plane), m = ErrorsOnPair(mean);
+        ASSERT_GE(c.measured, grid.size() * 99 / 100) << v;
+        EXPECT_EQ(p.measured, c.measured);
+        RecordProperty("v" + std::to_string(v) + "_centre_mean",
+                       std::to_string(c.mean_thickness));
+        RecordProperty("v" + std::to_string(v) + "_plane_max", std::to_string(p.max_thickness));
+        RecordProperty("v" + std::to_string(v) + "_mean_max", std::to_string(m.max_thickness));
+        // Voxel centres: the quantisation, a good fraction of v on average.
+        EXPECT_GT(c.mean_thickness, 0.3 * v) << v;
+        // The worst ray clips the corner of a voxel whose samples lie up to about v from it; the
+        // cylinder's sag there, s²/2r, is of the order of v²/100. Measured: tangent plane max
+        // 0.026 / 0.0115 mm, mean 0.0018 / 0.0014 mm (v = 2 / 1.2); mean depth max 0.027 /
+        // 0.0127 mm, mean 0.0054 / 0.0025 mm; voxel centres mean 0.72 / 0.43 mm.
+        EXPECT_LT(p.max_inner, 0.01 * v * v) << v;
+        EXPECT_LT(p.max_outer, 0.01 * v * v) << v;
+        EXPECT_LT(p.max_thickness, 0.01 * v * v) << v;
+        EXPECT_LT(p.mean_thickness, 0.0025) << v;
+        EXPECT_LT(m.max_thickness, 0.01 * v * v) << v;
+        EXPECT_LT(m.mean_thickness, 0.004 * v) << v;
+    }
+}
+
+// The tangent-plane rule on hand-placed samples: the nearest sample's plane, its projection when
+// the plane is near-parallel to the ray or is met more than v/2 outside the voxel.
+TEST(OctreeRayCaster, SurfaceHitFollowsTheNearestSamplesTangentPlane) {
+    const double v = 1.0;
+    PointCloud cloud;
+    const auto add = [&](Eigen::Vector3f p, Eigen::Vector3f n) {
+        cloud.points.push_back(p);
+        cloud.normals.push_back(n.normalized());
+    };
+    // θ = 0 (+y), voxel y = 10: nearest sample (0.1, 10.2, 0.3), plane tilted along z:
+    // t = 10.2 + 0.3·0.6/0.8 = 10.425, inside the voxel. A farther sample with another normal.
+    add({0.1f, 10.2f, 0.3f}, {0.0f, 0.8f, 0.6f});
+    add({0.4f, 9.7f, -0.4f}, {0.0f, 1.0f, 0.0f});
+    // Its outer voxel y = 14: normal at 84° to the ray (|n·d| = 0.1 < 0.2): the projection 14.3.
+    add({0.0f, 14.3f, 0.2f}, {0.0f, 0.1f, 0.995f});
+    // θ = 90° (+z), voxel z = 20: plane met at z = 20.2 + 0.4·0.954/0.3 = 21.47, 1.47 from the
+    // centre (more than v/2 out of the voxel): the projection 20.2.
+    add({0.0f, 0.4f, 20.2f}, {0.0f, 0.954f, 0.3f});
+    // Its outer voxel z = 24: the plane is met at z = 24.3 + 0.3·0.8/0.6 = 24.7, inside: kept.
+    add({0.0f, 0.3f, 24.3f}, {0.0f, 0.8f, 0.6f});
+    OctreeParams params;
+    params.voxel_resolution = v;
+    params.hit = OctreeHit::kSurface;
+    const std::vector<RadialHit> hits = OctreeRayCaster(cloud, params).CastRadial(AxisGrid());
+    EXPECT_EQ(hits[0].hit_count, 2u);
+    EXPECT_NEAR(hits[0].inner, 10.425, 1e-5);
+    EXPECT_NEAR(hits[0].outer, 14.3, 1e-5);
+    EXPECT_EQ(hits[1].hit_count, 2u);
+    EXPECT_NEAR(hits[1].inner, 20.2, 1e-5);
+    EXPECT_NEAR(hits[1].outer, 24.3 + 0.3 * 0.8 / 0.6, 1e-5);
+    // Without normals: each voxel's mean depth.
+    cloud.normals.clear();
+    const std::vector<RadialHit> mean = OctreeRayCaster(cloud, params).CastRadial(AxisGrid());
+    EXPECT_NEAR(mean[0].inner, (10.2 + 9.7) / 2.0, 1e-5);
+    EXPECT_NEAR(mean[1].outer, 24.3, 1e-5);
+}
+
+TEST(OctreeRayCaster, SurfaceHitDoesNotDependOnPointOrder) {
+    PointCloud cloud = CylinderPairWithNormals();
+    OctreeParams params;
+    params.voxel_resolution = 1.2;
+    params.hit = OctreeHit::kSurface;
+    const MapGrid grid = PairGrid();
+    for (const bool normals : {true, false}) {
+        if (!normals) cloud.normals.clear();
+        const std::vector<RadialHit> before = OctreeRayCaster(cloud, params).CastRadial(grid);
+        PointCloud shuffled;
+        std::vector<std::size_t> order(cloud.size());
+        std::iota(order.begin(), order.end(), std::size_t{0});
+        std::shuffle(order.begin(), order.end(), std::mt19937(9));
+        for (const std::size_t k : order) {
+            shuffled.points.push_back(cloud.points[k]);
+            if (normals) shuffled.normals.push_back(cloud.normals[k]);
+        }
+        const std::vector<RadialHit> after = OctreeRayCaster(shuffled, params).CastRadial(grid);
+        for (std::size_t r = 0; r < grid.size(); ++r) {
+            ASSERT_EQ(after[r].hit_count, before[r].hit_count) << r;
+            ASSERT_EQ(after[r].inner, before[r].inner) << normals << ' ' << r;
+            ASSERT_EQ(after[r].outer, before[r].outer) << normals << ' ' << r;
+        }
+    }
+}
+
 TEST(OctreeRayCaster, RejectsInvalidParamsAndClouds) {
     const PointCloud cloud = CloudInVoxels({{0, 10, 0}}, 1.0);
     auto expect_config_error = [&](const OctreeParams& params, const std::string& key) {
@@ -349,6 +500,9 @@ TEST(OctreeRayCaster, RejectsInvalidParamsAndClouds) {
     params = {};
     params.max_range = -1.0;
     expect_config_error(params, "max_range");
+    params = {};
+    params.hit = static_cast<OctreeHit>(7);
+    expect_config_error(params, "hit");
 
     EXPECT_THROW(OctreeRayCaster(PointCloud{}, {}), InputError);
     PointCloud bad = cloud;

@@ -216,6 +216,18 @@ TEST(PipelineConfig, MeshToleranceIsOffByDefaultAndNeverNegative) {
     EXPECT_NE(MessageOf([&] { config.Validate(); }).find("output.mesh_tolerance"), std::string::npos);
 }
 
+TEST(PipelineConfig, OctreeHitIsThePapersVoxelCentreByDefault) {
+    EXPECT_EQ(LoadPipelineConfig("", {}).measurement.octree_hit, OctreeHit::kVoxelCentre);
+    const PipelineConfig surface = LoadPipelineConfig("", {"measurement.octree_hit=\"surface\""});
+    EXPECT_EQ(surface.measurement.octree_hit, OctreeHit::kSurface);
+    const std::string defaults = PipelineConfigJson(LoadPipelineConfig("", {}));
+    EXPECT_NE(defaults.find("\"octree_hit\": \"voxel_centre\""), std::string::npos);
+    const std::string bad =
+        MessageOf([] { LoadPipelineConfig("", {"measurement.octree_hit=\"centre\""}); });
+    EXPECT_NE(bad.find("measurement.octree_hit"), std::string::npos) << bad;
+    EXPECT_NE(bad.find("centre"), std::string::npos) << bad;
+}
+
 TEST(PipelineConfig, DefaultedConfigRoundTripsThroughJson) {
     const PipelineConfig config = LoadPipelineConfig("", {"map.dx=0.75"});
     const std::string json = PipelineConfigJson(config);

@@ -312,6 +312,16 @@ TEST_F(PipelineRun, BothModesWriteOctreeMapAndItsErrorAgainstTheMesh) {
     }
     EXPECT_GT(checked, difference.thickness.size() / 2);
 
+    // The sub-voxel estimate on the same voxels, from the upsampled cloud's normals.
+    config.measurement.octree_hit = OctreeHit::kSurface;
+    options.output_dir = (dir_ / "out_surface").string();
+    RunPipeline(config, options);
+    const test::ModelErrors surface_error = test::AgainstModel(
+        ReadThicknessExr((dir_ / "out_surface" / "thickness_octree.exr").string()), pipe.model);
+    // Measured 0.00097 mm, against 0.50 from the voxel centres and 0.0004 from the mesh.
+    EXPECT_LT(surface_error.rmse, 0.0015);
+    config.measurement.octree_hit = OctreeHit::kVoxelCentre;
+
     config.measurement.octree_cloud = OctreeCloud::kFiltered;  // needs a scan, not a mesh
     options.output_dir = (dir_ / "out2").string();
     EXPECT_THROW(RunPipeline(config, options), ConfigError);

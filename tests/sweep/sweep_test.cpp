@@ -181,6 +181,23 @@ TEST_F(ShellSweep, MeshErrorDoesNotDependOnVoxelSizeWhileOctreeErrorScalesWithIt
     }
 }
 
+// The sub-voxel estimate on the same voxels: the upsampled clouds' mesh normals and the raw
+// cloud's mean depth (it has no normals) both put the walls on the cylinders to well under the
+// voxel centres' quantisation.
+TEST_F(ShellSweep, SurfaceHitErrorIsFarBelowTheVoxelCentres) {
+    for (const SweepRow& row : result_->rows) {
+        const double v = row.voxel_resolution;
+        // Measured: 0.0073 / 0.0025 / 0.0008 mm (raw) and 0.0043 / 0.0011 / 0.0004 mm
+        // (upsampled) at v = 2 / 1 / 0.5, against 0.2 to 0.94 mm from the voxel centres.
+        EXPECT_LT(row.surface_vs_truth.rmse, 0.005 * v) << v << SweepCloudName(row.cloud);
+        EXPECT_LT(row.surface_vs_truth.rmse, 0.02 * row.vs_truth.rmse) << v;
+        EXPECT_NEAR(row.surface_vs_mesh.rmse, row.surface_vs_truth.rmse, 1e-4) << v;
+        EXPECT_EQ(row.surface_coverage, row.coverage) << v;
+        EXPECT_EQ(row.surface_vs_truth.pixels, row.vs_truth.pixels) << v;
+        EXPECT_GT(row.surface_seconds, 0.0);
+    }
+}
+
 TEST_F(ShellSweep, SparseRawCloudLosesRaysAtFineVoxelsLikeThePaper) {
     // 3 points per mm²: a 2 mm voxel holds 12 of them, a 0.5 mm one 0.75.
     const SweepRow& raw_coarse = RowOf(*result_, 2.0, SweepCloud::kRaw);
@@ -227,6 +244,11 @@ TEST_F(ShellSweep, WritesEveryOutputTogether) {
     std::getline(csv, header);
     const auto columns = std::count(header.begin(), header.end(), ',') + 1;
     EXPECT_NE(header.find("voxel2_count"), std::string::npos);
+    // The surface estimate's columns come after every earlier one.
+    EXPECT_NE(header.find("mesh_cast_seconds,upsampling_seconds,surface_coverage,"
+                          "surface_vs_mesh_rmse"),
+              std::string::npos)
+        << header;
     int lines = 0;
     for (std::string line; std::getline(csv, line); ++lines) {
         EXPECT_EQ(std::count(line.begin(), line.end(), ',') + 1, columns) << line;
@@ -236,6 +258,8 @@ TEST_F(ShellSweep, WritesEveryOutputTogether) {
     const nlohmann::json summary = nlohmann::json::parse(json_file);
     EXPECT_EQ(summary["rows"].size(), 6u);
     EXPECT_EQ(summary["rows"][0]["octree"]["leaf_count"], result_->rows[0].octree.leaf_count);
+    EXPECT_EQ(summary["rows"][0]["surface"]["vs_truth"]["rmse"].get<double>(),
+              result_->rows[0].surface_vs_truth.rmse);
     EXPECT_TRUE(summary["has_truth"].get<bool>());
 
     // A file where the directory should be: an IoError naming it, and nothing written.

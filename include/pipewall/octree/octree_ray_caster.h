@@ -14,6 +14,12 @@
 
 namespace pipewall {
 
+/// Where a ray's walls are placed inside their wall voxels (see OctreeRayCaster).
+enum class OctreeHit {
+    kVoxelCentre,  ///< at the voxel's centre: the paper's rule, quantised to the lattice
+    kSurface,      ///< where the ray meets the surface the voxel's points describe (sub-voxel)
+};
+
 /// Parameters of the octree caster (paper §4, the "octree" mode).
 struct OctreeParams {
     /// Edge length v of the smallest (leaf) voxel, mm, > 0. The paper sweeps 3.0 down to 0.6.
@@ -21,10 +27,14 @@ struct OctreeParams {
     /// Only voxels whose centre lies at most this far along the ray count, mm, > 0. The default
     /// (+inf) lets every ray run to the edge of the octree's bounding cube, as in paper §4.2.
     double max_range = std::numeric_limits<double>::infinity();
+    /// Where the inner and outer wall are placed inside the voxel that gives each (the rule in
+    /// OctreeRayCaster); the paper's voxel centre by default.
+    OctreeHit hit = OctreeHit::kVoxelCentre;
     /// Spread rays over TBB worker threads; the result does not depend on it.
     bool parallel = true;
 
-    /// Throws ConfigError unless voxel_resolution > 0 (finite) and max_range > 0.
+    /// Throws ConfigError unless voxel_resolution > 0 (finite), max_range > 0 and hit is one of
+    /// the OctreeHit values.
     void Validate() const;
 };
 
@@ -59,13 +69,31 @@ struct OctreeParams {
 ///   about √3·v, so a narrower cluster is one wall only: inner = first t, outer = +inf (no
 ///   thickness, as it cannot be told whether that wall was the inner or the outer one).
 /// - No voxel: inner = outer = +inf.
-/// Distances are therefore quantised to voxel centres (the paper's behaviour): the thickness
-/// error is of the order of v and shrinks with it.
+/// With `hit` = kVoxelCentre, inner and outer are these voxel-centre t values: distances are
+/// quantised to voxel centres (the paper's behaviour), so the thickness error is of the order of
+/// v and shrinks with it, whatever the cloud.
+///
+/// With `hit` = kSurface the voxels, clusters and hit_count are the same, and so is which walls a
+/// ray finds; only the two distances change. The voxel that gave inner (the first of the first
+/// cluster) and the one that gave outer (the last of the last cluster) are each replaced by an
+/// estimate from the cloud points inside that voxel (the octree leaf's points):
+/// - cloud with normals (`has_normals()`): the point nearest the ray's line (ties: the
+///   lexicographically smallest position) and the ray's intersection with its tangent plane,
+///   t = n·(p − origin) / (n·d). When the plane is near-parallel to the ray (|n·d| < 0.2) or the
+///   intersection lies more than v/2 outside the voxel (any axis), that point's projection
+///   t = (p − origin)·d instead. Normals need not be oriented.
+/// - cloud without normals: the mean of (p − origin)·d over the voxel's points.
+/// The first keeps the sub-voxel position of a surface seen obliquely; the mean is unbiased for a
+/// surface normal to the ray and averages the scan noise. Either way the result does not depend
+/// on the order of the points. What it costs: the caster keeps a copy of the normals (12 bytes a
+/// point), and each ray with a wall makes one or two extra leaf look-ups (tree depth) plus a
+/// pass over the points of those voxels.
 ///
 /// Thread-safe: CastRadial only reads the octree.
 class OctreeRayCaster : public RayCaster {
    public:
-    /// Builds the octree over `cloud` (pipe frame, mm). Throws ConfigError for invalid `params`,
+    /// Builds the octree over `cloud` (pipe frame, mm); its normals are read only for
+    /// `hit` = kSurface. Throws ConfigError for invalid `params`,
     /// InputError when the cloud is empty or has a non-finite coordinate (PCL would skip such
     /// points silently), and InputError when it is so large in v units that the octree would
     /// exceed PCL's maximum depth.

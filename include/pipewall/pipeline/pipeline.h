@@ -11,6 +11,7 @@
 #include "pipewall/map/thickness_map.h"
 #include "pipewall/map/coverage.h"
 #include "pipewall/map/metal_loss.h"
+#include "pipewall/octree/octree_ray_caster.h"
 #include "pipewall/recon/wall_reconstruction.h"
 
 namespace pipewall {
@@ -50,6 +51,10 @@ struct MeasurementConfig {
     /// Octree voxel resolution v, mm, > 0 (paper: 3.0 → 0.6).
     double voxel_resolution = 1.0;
     OctreeCloud octree_cloud = OctreeCloud::kUpsampled;
+    /// Where the octree places a wall inside its voxel (OctreeRayCaster): "voxel_centre", the
+    /// paper's rule, or "surface", from the voxel's points (their normals where the cloud has
+    /// them: the upsampled cloud, or a filtered scan read with normals).
+    OctreeHit octree_hit = OctreeHit::kVoxelCentre;
     /// Also measure the normal (minimum) thickness of every pixel against the outer mesh
     /// (needs the walls as two meshes).
     bool normal_thickness = true;

@@ -121,6 +121,13 @@ struct SweepRow {
     double rays_per_second = 0.0;
     /// The octree map inside the mosaic window.
     MapPatch crop;
+    /// The same octree and rays with the sub-voxel wall estimate (OctreeHit::kSurface; the
+    /// figures above are the paper's voxel centres): the same voxels and ray classes, so only
+    /// the map's coverage, its errors and the cast time (octree build included) are its own.
+    double surface_coverage = 0.0;
+    CompareStats surface_vs_mesh;
+    CompareStats surface_vs_truth;
+    double surface_seconds = 0.0;
 };
 
 /// Everything RunSweep measured.
@@ -154,7 +161,10 @@ struct SweepResult {
 /// exact Embree map of the wall meshes on it (coverage-masked on scan inputs, see
 /// `mask_mesh_coverage`), the upsampled cloud for v (see SweepParams::upsampling), and for each
 /// cloud an OctreeRayCaster at v cast once on the same grid, mapped by MeasureThickness and
-/// counted by ComputeOctreeStats, compared with the mesh map and the truth. The raw cloud is
+/// counted by ComputeOctreeStats, compared with the mesh map and the truth; then once more with
+/// OctreeHit::kSurface (SweepRow::surface_*). The upsampled clouds carry their surface's normals;
+/// the raw cloud carries the scan's own, if it had any (else the surface estimate is the mean
+/// depth of a voxel's points). The raw cloud is
 /// swept only when the walls came from a scan. `progress` (may be empty) gets stage "sweep" and
 /// the fraction of casts done. Throws ConfigError for invalid params, InputError when the walls
 /// have no mesh or do not overlap along x, IoError when the truth map cannot be read.
@@ -181,8 +191,9 @@ struct SweepOutputs {
 /// - fig10_mosaic.png: the thickness maps inside the crop window, raw row (scan inputs), then
 ///   upsampled, then the Embree mesh reference, one column per v, on one colour scale (the 1st to
 ///   99th percentile of all panels' values);
-/// - error_vs_v.png: RMSE vs v of the octree maps and of the mesh map against the truth (without
-///   a truth map: of the octree maps against the mesh map);
+/// - error_vs_v.png: RMSE vs v of the octree maps (voxel centres, and dashed the surface
+///   estimate) and of the mesh map against the truth (without a truth map: of the octree maps
+///   against the mesh map);
 /// - sweep.json: parameters, sizes and every row.
 /// Each figure is written as PNG and, beside it under the same name, as SVG and PDF for papers.
 /// The x axis of every chart runs from coarse to fine v, as in the paper. Throws IoError naming
