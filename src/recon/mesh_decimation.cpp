@@ -546,20 +546,22 @@ class LazyDecimater : public OpenMesh::Decimater::BaseDecimaterT<HalfEdgeMesh> {
 
     // Puts `v` in the queue at its best collapse by quadric error among those topologically
     // legal and not refused since its ring last changed, or takes it out when there is none.
+    // The topological test (is_collapse_ok walks both rings) costs more than the quadric, so it
+    // runs only on a collapse that would be the best so far: the same choice, with 60 % fewer
+    // is_collapse_ok instructions and 18 % fewer in all (callgrind on two of the tests' meshes,
+    // benchmarks/results/mesh_decimation.md).
     void Requeue(Queue& queue, HalfEdgeMesh::VertexHandle v) {
         const std::size_t i = std::size_t(v.idx());
         HalfEdgeMesh::HalfedgeHandle best;
         float best_error = std::numeric_limits<float>::infinity();
-        if (!mesh_.status(v).deleted()) {
+        if (!mesh_.status(v).deleted() && !mesh_.status(v).locked()) {
             for (const auto h : mesh_.voh_range(v)) {
                 if (refused_at_[std::size_t(h.idx())] == ring_version_[i]) continue;
                 CollapseInfo ci(mesh_, h);
-                if (!is_collapse_legal(ci)) continue;
                 const float error = order_->collapse_priority(ci);
-                if (error < best_error) {
-                    best_error = error;
-                    best = h;
-                }
+                if (!(error < best_error) || !is_collapse_legal(ci)) continue;
+                best_error = error;
+                best = h;
             }
         }
         if (!best.is_valid()) {
