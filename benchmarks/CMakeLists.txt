@@ -6,6 +6,7 @@ set(PIPEWALL_BENCH_SOURCES
     filters_bench.cpp
     recon_bench.cpp
     stream_filter_bench.cpp
+    mesh_decimation_bench.cpp
 )
 
 add_executable(pipewall_bench ${PIPEWALL_BENCH_SOURCES})
@@ -13,6 +14,8 @@ add_executable(pipewall_bench ${PIPEWALL_BENCH_SOURCES})
 target_compile_definitions(pipewall_bench PRIVATE
     PIPEWALL_REAL_DATA_DIR="${PROJECT_BINARY_DIR}/tests/data/real")
 target_include_directories(pipewall_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+# The decimation benchmark measures its bound with the tests' independent sampled distance.
+target_include_directories(pipewall_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(pipewall_bench PRIVATE pipewall::pipewall pipewall_octree pipewall_reference
     benchmark::benchmark_main
     pcl_filters pcl_search pcl_kdtree pcl_octree pcl_common pipewall_warnings

@@ -603,6 +603,11 @@ void CheckInputScale(const PipelineConfig& config, const ReadInputs& read, Prepa
     walls.scale.limit_bytes = MemoryLimitBytes(config.limits.memory_gib);
     walls.scale.input_points = static_cast<double>(walls.input_points);
     for (const TriangleMesh* mesh : read.meshes) walls.scale.vertices += double(mesh->vertices.size());
+    if (detail::Decimates(config)) {
+        for (const TriangleMesh* mesh : read.meshes) {
+            walls.scale.decimated_triangles += double(mesh->triangles.size());
+        }
+    }
     detail::CheckMapScale(config, detail::MeasureExtent(placed),
                           DefaultMapStep(config, walls.from_points), walls.scale);
 }
@@ -991,7 +996,7 @@ json StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls,
         meshes = {{"inner_wall", &walls.inner}, {"outer_wall", &walls.outer}};
     }
     // One decimation runs on one core, so the walls are decimated side by side.
-    const bool decimate = config.output.meshes && config.output.mesh_tolerance > 0.0;
+    const bool decimate = detail::Decimates(config);
     std::vector<MeshDecimationResult> decimated(meshes.size());
     if (decimate) {
         tbb::parallel_for(std::size_t(0), meshes.size(), [&](std::size_t i) {

@@ -20,6 +20,14 @@ constexpr double kBytesPerPixel = 40.0;       // rays, hits, the map's layers, E
 constexpr double kBytesPerVertex = 350.0;     // mesh, OpenMesh clean-up, Embree BVH, wall points
 // The marching cubes' corners are evaluated block by block and not kept: they cost time, not
 // memory, and are reported only.
+// DecimateWithinTolerance's peak per input triangle (output.mesh_tolerance), on top of the run:
+// 370-382 B of resident growth for one R = 2400 wall section at t = 0.01-0.05
+// (BM_Decimate_MarchingCubesWall, benchmarks/results/mesh_decimation.md); `pipewall run`'s peak
+// RSS rose by 238 B per triangle decimated (both walls side by side; freed heap is reused).
+// Rounded up.
+constexpr double kBytesPerDecimatedTriangle = 400.0;
+// A wall mesh has about two triangles per vertex (Euler: V - E + F = 0 for a pipe's open tube).
+constexpr double kTrianglesPerVertex = 2.0;
 
 // Shape of the sparse marching cubes on the same runs (RIMLS.md): the mean nearest-neighbour
 // spacing is 0.65 √(area / points); 1.3 vertices per cell the surface crosses; 1.6-2.1 corners per
@@ -66,21 +74,40 @@ std::string MapKey(const PipelineConfig& config, std::string& value) {
     return "map.dx";
 }
 
+// The written meshes are decimated last, both walls side by side, while the map and the full meshes
+// are still held.
+void CheckDecimationBytes(const PipelineConfig& config, ScaleEstimate& estimate) {
+    if (estimate.decimated_triangles == 0.0) return;
+    const double bytes =
+        MapBytes(estimate) + estimate.decimated_triangles * kBytesPerDecimatedTriangle;
+    estimate.peak_bytes = std::max(estimate.peak_bytes, bytes);
+    if (bytes <= estimate.limit_bytes) return;
+    Refuse("output.mesh_tolerance",
+           "decimating about " + Number(estimate.decimated_triangles) + " wall triangles", bytes,
+           config, estimate, "write the meshes in full (0)", Number(config.output.mesh_tolerance));
+}
+
 void CheckMapBytes(const PipelineConfig& config, double n_x, double n_theta,
                    ScaleEstimate& estimate) {
     estimate.map_pixels = n_x * n_theta;
     const double bytes = MapBytes(estimate);
     estimate.peak_bytes = std::max(estimate.peak_bytes, bytes);
-    if (bytes <= estimate.limit_bytes) return;
-    std::string value;
-    const std::string key = MapKey(config, value);
-    Refuse(key,
-           "a map of " + Number(n_x) + " x " + Number(n_theta) + " = " + Number(n_x * n_theta) +
-               " pixels",
-           bytes, config, estimate, "coarsen map.dx / map.dtheta_deg", value);
+    if (bytes > estimate.limit_bytes) {
+        std::string value;
+        const std::string key = MapKey(config, value);
+        Refuse(key,
+               "a map of " + Number(n_x) + " x " + Number(n_theta) + " = " + Number(n_x * n_theta) +
+                   " pixels",
+               bytes, config, estimate, "coarsen map.dx / map.dtheta_deg", value);
+    }
+    CheckDecimationBytes(config, estimate);
 }
 
 }  // namespace
+
+bool Decimates(const PipelineConfig& config) {
+    return config.output.meshes && config.output.mesh_tolerance > 0.0;
+}
 
 PipeExtent MeasureExtent(const std::vector<const std::vector<Eigen::Vector3f>*>& clouds) {
     PipeExtent extent;
@@ -120,6 +147,7 @@ nlohmann::json ScaleEstimateJson(const ScaleEstimate& e) {
             {"cell_size", e.cell_size},
             {"marching_cubes_corners", e.mc_corners},
             {"vertices", e.vertices},
+            {"decimated_triangles", e.decimated_triangles},
             {"peak_gib", e.peak_bytes / kGib}};
 }
 
@@ -171,15 +199,18 @@ void CheckReconstructionScale(const PipelineConfig& config, const PipeExtent& fi
     estimate.cell_size = cell;
     estimate.vertices = kVerticesPerSurfaceCell * surface_cells;
     estimate.mc_corners = kCornersPerBandCell * surface_cells * (band / cell + 1.0);
+    if (Decimates(config)) estimate.decimated_triangles = kTrianglesPerVertex * estimate.vertices;
     const double bytes =
         estimate.input_points * kBytesPerInputPoint + estimate.vertices * kBytesPerVertex;
     estimate.peak_bytes = std::max(estimate.peak_bytes, bytes);
-    if (bytes <= estimate.limit_bytes) return;
-    Refuse(key,
-           "marching cubes at " + Number(cell) + " mm cells (about " +
-               Number(estimate.mc_corners) + " corners and " + Number(estimate.vertices) +
-               " vertices for " + Number(filtered.points) + " points)",
-           bytes, config, estimate, "coarsen the cells", value);
+    if (bytes > estimate.limit_bytes) {
+        Refuse(key,
+               "marching cubes at " + Number(cell) + " mm cells (about " +
+                   Number(estimate.mc_corners) + " corners and " + Number(estimate.vertices) +
+                   " vertices for " + Number(filtered.points) + " points)",
+               bytes, config, estimate, "coarsen the cells", value);
+    }
+    CheckDecimationBytes(config, estimate);
 }
 
 }  // namespace pipewall::detail

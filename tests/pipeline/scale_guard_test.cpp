@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "pipewall/error.h"
 #include "pipewall/io/mesh_io.h"
@@ -124,6 +125,47 @@ TEST_F(ScaleGuard, EstimatesTrackTheRunAndTheLimitCanBeRaised) {
     const std::string map = Refusal(Walls(), {"map.dx=0.5", "limits.memory_gib=" + std::to_string(mesh_gib / 2)});
     EXPECT_EQ(map.rfind("map.dx: a map of ", 0), 0u) << map;
     EXPECT_THROW(LoadPipelineConfig("", {"limits.memory_gib=0"}), ConfigError);
+}
+
+// The triangles `count` of a refusal "output.mesh_tolerance: decimating about <count> wall ...".
+double DecimatedTriangles(const std::string& refusal) {
+    const std::string prefix = "output.mesh_tolerance: decimating about ";
+    if (refusal.rfind(prefix, 0) != 0) return 0.0;
+    return std::stod(refusal.substr(prefix.size()));
+}
+
+// A limit just above what a run needs without output.mesh_tolerance lets it through; with the
+// tolerance the decimation's memory is counted and the run is refused, naming the key, with the
+// triangles it would decimate (estimated from the scan, counted from the meshes).
+TEST_F(ScaleGuard, ADecimationTooLargeForTheLimitIsRefusedNamingMeshTolerance) {
+    ASSERT_EQ(Refusal(Scan(), {}), "");
+    const nlohmann::json summary = Summary();
+    const double scan_gib = summary.at("scale_estimate").at("peak_gib").get<double>();
+    EXPECT_EQ(summary.at("scale_estimate").at("decimated_triangles").get<double>(), 0.0);
+    const double triangles = summary["wall_meshes"]["inner_wall"]["triangles"].get<double>() +
+                             summary["wall_meshes"]["outer_wall"]["triangles"].get<double>();
+    const std::string limit = "limits.memory_gib=" + std::to_string(1.05 * scan_gib);
+    ASSERT_EQ(Refusal(Scan(), {limit}), "");
+    const std::string refused = Refusal(Scan(), {"output.mesh_tolerance=0.02", limit});
+    EXPECT_NE(refused.find(" wall triangles would need about "), std::string::npos) << refused;
+    EXPECT_NE(refused.find("; write the meshes in full (0) or raise limits.memory_gib, got 0.02"),
+              std::string::npos)
+        << refused;
+    EXPECT_GT(DecimatedTriangles(refused), 0.8 * triangles) << refused;
+    EXPECT_LT(DecimatedTriangles(refused), 1.5 * triangles) << refused;
+    // Written in full, nothing is decimated, whatever the tolerance.
+    EXPECT_EQ(Refusal(Scan(), {"output.mesh_tolerance=0.02", "output.meshes=false", limit}), "");
+
+    ASSERT_EQ(Refusal(Walls(), {"map.dx=0.5"}), "");
+    const double mesh_gib = Summary().at("scale_estimate").at("peak_gib").get<double>();
+    const std::string mesh_limit = "limits.memory_gib=" + std::to_string(1.05 * mesh_gib);
+    const std::string mesh_refused =
+        Refusal(Walls(), {"map.dx=0.5", "output.mesh_tolerance=0.05", mesh_limit});
+    const double mesh_triangles = double(ReadMesh(Walls()).triangles.size());
+    EXPECT_NEAR(DecimatedTriangles(mesh_refused), mesh_triangles, 0.005 * mesh_triangles)
+        << mesh_refused;  // three digits
+    EXPECT_NE(mesh_refused.find("got 0.05"), std::string::npos) << mesh_refused;
+    EXPECT_EQ(Refusal(Walls(), {"map.dx=0.5", mesh_limit}), "");
 }
 
 }  // namespace

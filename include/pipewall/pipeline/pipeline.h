@@ -173,6 +173,8 @@ struct ScaleEstimate {
     double cell_size = 0.0;       ///< marching-cubes cell, mm
     double mc_corners = 0.0;      ///< field evaluations of the marching cubes of both walls
     double vertices = 0.0;        ///< mesh vertices of both walls
+    /// Triangles output.mesh_tolerance decimates (both walls; 0 when the meshes are not decimated)
+    double decimated_triangles = 0.0;
     double peak_bytes = 0.0;      ///< the largest of the stages' memory estimates
 };
 

@@ -40,8 +40,9 @@ struct MeshDecimationResult {
 /// order kept), its triangles keep the input's winding. Boundary vertices (open ends, holes), the
 /// corners of degenerate triangles and of triangles a half-edge structure cannot hold are never
 /// removed, so every boundary loop is kept edge for edge and non-manifold parts are written as
-/// they came. Unreferenced vertices are dropped. One thread, about 60-250 µs per input triangle
-/// (more where more of them go) and about 200 bytes per input triangle.
+/// they came. Unreferenced vertices are dropped. One thread: on R = 2400 marching-cubes walls
+/// about 30-55 µs CPU per input triangle (more at larger tolerances, where more of them go) and
+/// about 380 bytes per input triangle at the peak (benchmarks/results/mesh_decimation.md).
 ///
 /// `tolerance` 0 returns `mesh` unchanged. Throws ConfigError (`recon.mesh_decimation: tolerance
 /// must be a finite number >= 0, got <value>`) for a negative, NaN or infinite tolerance, and

@@ -17,6 +17,9 @@ struct PipeExtent {
     double points = 0.0;
 };
 
+/// Whether the run decimates the meshes it writes (output.meshes and output.mesh_tolerance > 0).
+bool Decimates(const PipelineConfig& config);
+
 /// The extent of all the points of `clouds` (each in the pipe frame).
 PipeExtent MeasureExtent(const std::vector<const std::vector<Eigen::Vector3f>*>& clouds);
 
@@ -25,7 +28,8 @@ nlohmann::json ScaleEstimateJson(const ScaleEstimate& estimate);
 
 /// Estimates the map from `extent` (a scan's points or a mesh's vertices in the pipe frame) and
 /// the config's map settings, and throws ConfigError naming the map key, the estimate and the
-/// limit when it exceeds `limits.memory_gib`.
+/// limit when it exceeds `limits.memory_gib`; then the same, naming output.mesh_tolerance, for the
+/// map and meshes plus the decimation of `estimate.decimated_triangles`.
 void CheckMapScale(const PipelineConfig& config, const PipeExtent& extent, double default_dx,
                    ScaleEstimate& estimate);
 
@@ -34,7 +38,8 @@ void CheckMapGrid(const PipelineConfig& config, const MapGrid& grid, ScaleEstima
 
 /// Estimates the marching cubes of both walls from the filtered points' extent and the
 /// reconstruction settings; throws ConfigError naming the reconstruction key when the estimate
-/// exceeds `limits.memory_gib`.
+/// exceeds `limits.memory_gib`, or output.mesh_tolerance when decimating the meshes it estimates
+/// would.
 void CheckReconstructionScale(const PipelineConfig& config, const PipeExtent& filtered,
                               ScaleEstimate& estimate);
 
