@@ -16,6 +16,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kLength = 74.0;
+constexpr double kMeshDx = 1.0;
+constexpr double kMeshDthetaDeg = 0.2;
 
 void AddWall(pipewall::PointCloud& cloud, double r, double spacing, std::mt19937& rng) {
     std::uniform_real_distribution<double> jitter(-0.5, 0.5);
@@ -72,10 +74,13 @@ void BM_Raycast_Octree(benchmark::State& state) {
     state.counters["zero"] = double(warm.zero_count) / double(warm.rays);
 }
 // Real time: the rays run on TBB workers whose CPU time the main thread does not see.
-BENCHMARK(BM_Raycast_Octree)->Arg(10)->Arg(20)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Raycast_Octree)->Arg(6)->Arg(8)->Arg(12)->Arg(20)->Arg(30)->UseRealTime()->Unit(benchmark::kMillisecond);
 
-// The exact caster on the same two walls (tessellated at 0.25 mm × 0.05°) and the same ray pattern
-// as BM_Raycast_Octree for that Arg, so the two rays/s figures of one run compare directly.
+// The exact caster on the same two walls and the same ray pattern as BM_Raycast_Octree for that
+// Arg, so the two rays/s figures of one run compare directly. The walls are tessellated as
+// pipewall reconstructs such a scan (marching-cubes cells of 2 × its 0.5 mm spacing: 1 mm rows,
+// 0.2° ≈ 0.96 mm columns), steps the rays' 0.5 and 1 mm do not share, so rays cross triangles
+// rather than run through vertex columns (where every triangle at the vertex reports the crossing).
 void BM_Raycast_EmbreeSamePattern(benchmark::State& state) {
     pipewall::SynthParams p;
     p.length = kLength;
@@ -84,8 +89,8 @@ void BM_Raycast_EmbreeSamePattern(benchmark::State& state) {
     p.outer_pits = p.inner_pits = p.holes = 0;
     const pipewall::PipeModel model = pipewall::MakePipeModel(p);
     const auto caster = pipewall::MakeEmbreeRayCaster(
-        pipewall::TessellateWall(model, pipewall::Wall::kInner, 0.25, 0.05),
-        pipewall::TessellateWall(model, pipewall::Wall::kOuter, 0.25, 0.05));
+        pipewall::TessellateWall(model, pipewall::Wall::kInner, kMeshDx, kMeshDthetaDeg),
+        pipewall::TessellateWall(model, pipewall::Wall::kOuter, kMeshDx, kMeshDthetaDeg));
     const pipewall::MapGrid grid =
         pipewall::NyquistGridForVoxel(5.0, kLength - 5.0, double(state.range(0)) / 10.0, 275.0);
     benchmark::DoNotOptimize(caster->CastRadial(grid).data());  // warm-up
@@ -94,6 +99,6 @@ void BM_Raycast_EmbreeSamePattern(benchmark::State& state) {
     }
     state.SetItemsProcessed(state.iterations() * int64_t(grid.size()));
 }
-BENCHMARK(BM_Raycast_EmbreeSamePattern)->Arg(10)->Arg(20)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Raycast_EmbreeSamePattern)->Arg(6)->Arg(8)->Arg(12)->Arg(20)->Arg(30)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

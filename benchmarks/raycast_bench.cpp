@@ -34,6 +34,9 @@ namespace pipewall {
 namespace {
 
 constexpr double kMeshDx = 0.25;
+/// A cast of one grid takes 0.3–5 s: at least this long per variant, so every figure is a mean
+/// over several casts rather than one cast that a noisy machine can halve.
+constexpr double kMinSeconds = 3.0;
 constexpr double kMeshDthetaDeg = 0.05;
 
 struct BenchPipe {
@@ -204,7 +207,7 @@ void BM_Raycast_BaselineTwoFirstHits(benchmark::State& state) {
         return hit;
     });
 }
-BENCHMARK(BM_Raycast_BaselineTwoFirstHits)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Raycast_BaselineTwoFirstHits)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 
 // Baseline 2: one traversal of both walls per ray; the filter rejects every hit (so traversal
 // goes on) after noting the nearest distance per wall and counting the crossings.
@@ -241,7 +244,7 @@ void BM_Raycast_BaselineOneCollectingPass(benchmark::State& state) {
         return hit;
     });
 }
-BENCHMARK(BM_Raycast_BaselineOneCollectingPass)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Raycast_BaselineOneCollectingPass)->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 
 void BM_Raycast_BuildBvh(benchmark::State& state) {
     const BenchPipe& pipe = Pipe();
@@ -259,29 +262,29 @@ BENCHMARK(BM_Raycast_BuildBvh)->Unit(benchmark::kMillisecond)->Iterations(2)->Us
 
 // One ray at a time (rtcIntersect1 + the multi-hit filter), one thread: the plain-loop baseline.
 void BM_Raycast_EmbreeSingle(benchmark::State& state) { RunCast(state, RayTraversal::kSingle, false); }
-BENCHMARK(BM_Raycast_EmbreeSingle)->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Raycast_EmbreeSingle)->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 
 // Ray packets, one thread; coherent (the product) and without the flag (before issue 12).
 void BM_Raycast_EmbreePacket(benchmark::State& state, RayTraversal traversal, bool coherent) {
     RunCast(state, traversal, false, coherent);
 }
 BENCHMARK_CAPTURE(BM_Raycast_EmbreePacket, 8, RayTraversal::kPacket8, true)
-    ->ArgName("grid")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Raycast_EmbreePacket, 16, RayTraversal::kPacket16, true)
-    ->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Raycast_EmbreePacket, 16_incoherent, RayTraversal::kPacket16, false)
-    ->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 
 // TBB over blocks of rays: what MeasureThickness runs (packet16 coherent is the product caster).
 void BM_Raycast_EmbreeParallel(benchmark::State& state, RayTraversal traversal, bool coherent) {
     RunCast(state, traversal, true, coherent);
 }
 BENCHMARK_CAPTURE(BM_Raycast_EmbreeParallel, single, RayTraversal::kSingle, true)
-    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Raycast_EmbreeParallel, packet16, RayTraversal::kPacket16, true)
-    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Raycast_EmbreeParallel, packet16_incoherent, RayTraversal::kPacket16, false)
-    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgName("grid")->Arg(0)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond)->MinTime(kMinSeconds)->UseRealTime();
 
 }  // namespace
 }  // namespace pipewall

@@ -171,29 +171,55 @@ void CastSingle(RTCScene scene, const RayFan& fan, bool two_meshes, std::size_t 
     }
 }
 
+/// Packets are tiles of rays: kTileColumns neighbouring θ columns of W / kTileColumns
+/// neighbouring rows. A strip of 16 columns along one row spans 16 column steps of arc (24 mm at
+/// the paper's coarsest v = 3 mm), a 4 × 4 tile a quarter of that each way, so its rays share more
+/// of the BVH's nodes.
+constexpr int kTileColumns = 4;
+
+struct TileGrid {
+    std::size_t rows_of_tiles = 0;
+    std::size_t tiles_per_row = 0;
+    std::size_t size() const { return rows_of_tiles * tiles_per_row; }
+};
+
+template <int W>
+TileGrid TilesOf(std::size_t n_x, std::size_t n_theta) {
+    constexpr std::size_t rows = W / kTileColumns;
+    return {(n_x + rows - 1) / rows, (n_theta + kTileColumns - 1) / kTileColumns};
+}
+
 template <int W>
 void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, bool coherent,
-                 std::size_t begin, std::size_t end, RadialHit* out) {
+                 const TileGrid& tiles, std::size_t begin, std::size_t end, RadialHit* out) {
+    constexpr int kTileRows = W / kTileColumns;
+    const std::size_t n_x = fan.origin_x.size();
     Crossings crossings[W];
     CastContext context;
     rtcInitIntersectContext(&context.rtc);
-    // A packet's rays are neighbouring θ columns of one row: one origin, directions a fraction of
-    // a degree apart. Without the flag Embree treats them as incoherent and traverses ray by ray.
+    // A tile's rays start a fraction of a mm apart with directions a fraction of a degree apart.
+    // Without the flag Embree treats them as incoherent and traverses ray by ray.
     if (coherent) context.rtc.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     context.crossings = crossings;
     alignas(64) typename Packet<W>::RayHit rh;
     alignas(64) int valid[W];
-    for (std::size_t k0 = begin; k0 < end; k0 += W) {
+    std::size_t ray_of_lane[W];
+    for (std::size_t tile = begin; tile < end; ++tile) {
+        const std::size_t i0 = (tile / tiles.tiles_per_row) * kTileRows;
+        const std::size_t j0 = (tile % tiles.tiles_per_row) * kTileColumns;
         for (int lane = 0; lane < W; ++lane) {
-            const std::size_t k = std::min(k0 + lane, end - 1);
-            const std::size_t j = k % fan.n_theta;
-            valid[lane] = k0 + lane < end ? -1 : 0;
-            rh.ray.org_x[lane] = fan.origin_x[k / fan.n_theta];
+            const std::size_t i = i0 + lane / kTileColumns, j = j0 + lane % kTileColumns;
+            const bool inside = i < n_x && j < fan.n_theta;
+            // Lanes past the grid's edge repeat its last ray, masked off.
+            const std::size_t ci = std::min(i, n_x - 1), cj = std::min(j, fan.n_theta - 1);
+            valid[lane] = inside ? -1 : 0;
+            ray_of_lane[lane] = inside ? i * fan.n_theta + j : 0;
+            rh.ray.org_x[lane] = fan.origin_x[ci];
             rh.ray.org_y[lane] = 0.0f;
             rh.ray.org_z[lane] = 0.0f;
             rh.ray.dir_x[lane] = 0.0f;
-            rh.ray.dir_y[lane] = fan.dir_y[j];
-            rh.ray.dir_z[lane] = fan.dir_z[j];
+            rh.ray.dir_y[lane] = fan.dir_y[cj];
+            rh.ray.dir_z[lane] = fan.dir_z[cj];
             rh.ray.tnear[lane] = 0.0f;
             rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
             rh.ray.time[lane] = 0.0f;
@@ -205,25 +231,37 @@ void CastPackets(RTCScene scene, const RayFan& fan, bool two_meshes, bool cohere
             crossings[lane] = Crossings{};
         }
         Packet<W>::Intersect(valid, scene, &context.rtc, &rh);
-        for (int lane = 0; lane < W && k0 + lane < end; ++lane) {
-            out[k0 + lane] = ResolveWalls(crossings[lane], two_meshes);
+        for (int lane = 0; lane < W; ++lane) {
+            if (valid[lane]) out[ray_of_lane[lane]] = ResolveWalls(crossings[lane], two_meshes);
         }
     }
 }
 
+// Casts the work units [begin, end): rays for single-ray traversal, tiles (TilesOf) for packets.
 void CastRange(const EmbreeRayCasterParams& params, RTCScene scene, const RayFan& fan,
                bool two_meshes, std::size_t begin, std::size_t end, RadialHit* out) {
     const bool coherent = params.coherent_packets;
+    const std::size_t n_x = fan.origin_x.size(), n_theta = fan.n_theta;
     switch (params.traversal) {
         case RayTraversal::kSingle:
             return CastSingle(scene, fan, two_meshes, begin, end, out);
         case RayTraversal::kPacket4:
-            return CastPackets<4>(scene, fan, two_meshes, coherent, begin, end, out);
+            return CastPackets<4>(scene, fan, two_meshes, coherent, TilesOf<4>(n_x, n_theta), begin, end, out);
         case RayTraversal::kPacket8:
-            return CastPackets<8>(scene, fan, two_meshes, coherent, begin, end, out);
+            return CastPackets<8>(scene, fan, two_meshes, coherent, TilesOf<8>(n_x, n_theta), begin, end, out);
         case RayTraversal::kPacket16:
-            return CastPackets<16>(scene, fan, two_meshes, coherent, begin, end, out);
+            return CastPackets<16>(scene, fan, two_meshes, coherent, TilesOf<16>(n_x, n_theta), begin, end, out);
     }
+}
+
+std::size_t WorkUnits(RayTraversal traversal, std::size_t n_x, std::size_t n_theta) {
+    switch (traversal) {
+        case RayTraversal::kSingle: return n_x * n_theta;
+        case RayTraversal::kPacket4: return TilesOf<4>(n_x, n_theta).size();
+        case RayTraversal::kPacket8: return TilesOf<8>(n_x, n_theta).size();
+        case RayTraversal::kPacket16: return TilesOf<16>(n_x, n_theta).size();
+    }
+    return 0;
 }
 
 class EmbreeRayCaster final : public RayCaster {
@@ -239,10 +277,12 @@ class EmbreeRayCaster final : public RayCaster {
         const RayFan fan(grid, scene_.x_offset());
         std::vector<RadialHit> hits(grid.size());
         RTCScene scene = scene_.scene();
+        const std::size_t units = WorkUnits(params_.traversal, grid.n_x, grid.n_theta);
         if (!params_.parallel || hits.size() < kSerialRays) {
-            CastRange(params_, scene, fan, two_meshes_, 0, hits.size(), hits.data());
+            CastRange(params_, scene, fan, two_meshes_, 0, units, hits.data());
         } else {
-            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, hits.size(), kGrainRays),
+            const std::size_t grain = std::max<std::size_t>(1, kGrainRays * units / hits.size());
+            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, units, grain),
                               [&](const tbb::blocked_range<std::size_t>& r) {
                                   CastRange(params_, scene, fan, two_meshes_, r.begin(), r.end(),
                                             hits.data());

@@ -11,16 +11,17 @@ namespace pipewall {
 /// in speed (benchmarks/raycast_bench.cpp measures them).
 enum class RayTraversal {
     kSingle,    ///< one ray at a time (rtcIntersect1)
-    kPacket4,   ///< packets of 4 neighbouring θ columns (rtcIntersect4)
-    kPacket8,   ///< packets of 8 (rtcIntersect8)
-    kPacket16,  ///< packets of 16 (rtcIntersect16)
+    kPacket4,   ///< packets of 4 neighbouring θ columns of one row (rtcIntersect4)
+    kPacket8,   ///< packets of 4 columns × 2 rows (rtcIntersect8)
+    kPacket16,  ///< packets of 4 columns × 4 rows (rtcIntersect16)
 };
 
 /// Tuning of the Embree caster; the defaults are the fastest configuration measured by
 /// benchmarks/raycast_bench.cpp (AVX-512 host, Embree 3.13.5).
 struct EmbreeRayCasterParams {
-    /// Ray or packet interface used for traversal. Packets of 16 neighbouring θ columns from one
-    /// origin are coherent, and with TBB they measured fastest; every variant gives the same hits.
+    /// Ray or packet interface used for traversal. A packet is a tile of the grid: 4 neighbouring
+    /// θ columns of 1 (kPacket4), 2 or 4 (kPacket16) neighbouring rows, so its rays are coherent
+    /// at any grid spacing; every variant gives the same hits.
     RayTraversal traversal = RayTraversal::kPacket16;
     /// Spread rays over TBB worker threads. Small grids (under a few thousand rays) always run on
     /// the calling thread, where the task overhead would dominate.
@@ -38,7 +39,8 @@ struct EmbreeRayCasterParams {
 /// full float precision in the rays. The scene is RTC_SCENE_FLAG_ROBUST, so rays through shared
 /// edges and vertices are not lost; its high build quality is only a hint that Embree 3 does not
 /// follow for robust triangle scenes (issue 12). Packets are cast as coherent
-/// (RTC_INTERSECT_CONTEXT_FLAG_COHERENT): their rays share an origin and nearly a direction.
+/// (RTC_INTERSECT_CONTEXT_FLAG_COHERENT): their rays start within a few grid steps of each other
+/// with nearly one direction.
 ///
 /// Every surface crossing along the whole ray is collected (not only the first). Crossings of
 /// the same mesh closer than 1e-3 mm are one crossing: a ray through an edge or vertex meets
