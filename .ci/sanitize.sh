@@ -102,7 +102,9 @@ export TSAN_OPTIONS="halt_on_error=1:exitcode=66:second_deadlock_stack=1:suppres
 # deadlines (the recorder sees no gap, every instant completes, a 1000 ms latency is measured
 # within 5 ms). Under TSan's slowdown senders miss them: measured 2026-12-17, 3 gaps in every run
 # of the first, alone or not, and on 2026-12-18, with other work on the machine, 13 of 15
-# instants, 99 of 100 sends and a 1005.5 ms latency in the others; none with a TSan report. So
+# instants, 99 of 100 sends and a 1005.5 ms latency in the others; none with a TSan report;
+# and on 2026-12-18, idle, a capture-to-release latency of 78.6 ms against the 50 ms bound of
+# the merger's clock test (its assembly under TSan's slowdown). So
 # here they run for their threads' races only: a TSan report (exit 66) or a crash fails CI, a
 # failed count (exit 1) does not. The Release suite asserts the counts.
 TIMING_BOUND=(
@@ -111,6 +113,7 @@ TIMING_BOUND=(
     StreamLoopback.AFloodOfHostileMessagesDoesNotStopGenuineCameras
     StreamLoopback.DeadStalledAndGarbageSendersNeverStopTheMerger
     Merger.LatenciesBeyondTheirSampleSizeAreSampledUniformlyInBoundedMemory
+    Merger.TimeStampsNoSenderMakesAreRefusedForEitherClock
 )
 timing_regex=$(printf '%s\n' "${TIMING_BOUND[@]}" | sed 's/[.]/\\./g' | paste -sd '|')
 ctest --test-dir "$tsan" --output-on-failure -j "$jobs" --timeout 1800 -L '^stream$' \
