@@ -277,11 +277,13 @@ BinSplits SplitBins(const BinnedRadii& binned, const std::vector<double>& own,
         const double ref = reference[b];
         std::size_t k = lo;
         while (k < hi && binned.Radius(k) < ref) ++k;
-        double split = ref;
-        if (k > lo && k < hi && binned.Radius(k) - binned.Radius(k - 1) < params.min_gap)
+        const auto wide_gap_below = [&](std::size_t at) {
+            return at > lo && at < hi && binned.Radius(at) - binned.Radius(at - 1) >= params.min_gap;
+        };
+        if (k > lo && k < hi && !wide_gap_below(k))
             k = NearestWideGap(binned, lo, hi, ref, params.min_gap, params.min_points).value_or(k);
-        if (k > lo && k < hi && binned.Radius(k) - binned.Radius(k - 1) >= params.min_gap)
-            split = 0.5 * (binned.Radius(k) + binned.Radius(k - 1));
+        double split = ref;
+        if (wide_gap_below(k)) split = 0.5 * (binned.Radius(k) + binned.Radius(k - 1));
         s.split[b] = split;
         s.first_outer[b] = k;
         s.borrowed[b] = !(std::isfinite(own[b]) && std::abs(own[b] - split) < 1e-9);

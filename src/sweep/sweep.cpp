@@ -295,9 +295,9 @@ SweepResult RunSweep(const PreparedWalls& walls, const SweepParams& params,
         walls.both.empty() ? MakeEmbreeRayCaster(walls.inner, walls.outer, embree)
                            : MakeEmbreeRayCaster(walls.both, embree);
 
-    PointCloud raw, upsampled;
-    raw.points = walls.filtered.points;
-    if (walls.filtered.has_normals()) raw.normals = walls.filtered.normals;
+    // With the scan's normals, if it had any (the octree's surface estimate reads them).
+    const PointCloud& raw = walls.filtered;
+    PointCloud upsampled;
     double upsampled_spacing = 0.0;
     std::vector<std::pair<SweepCloud, const PointCloud*>> clouds;
     if (walls.from_points && !raw.empty()) clouds.emplace_back(SweepCloud::kRaw, &raw);
