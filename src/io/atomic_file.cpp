@@ -173,7 +173,10 @@ OutputTransaction::~OutputTransaction() {
 
 void OutputTransaction::Stage(const std::string& path,
                               const std::function<void(const std::string&)>& write) {
+    // The write runs outside the lock, so that outputs staged from several threads are written
+    // side by side; only the record of the finished temporary is shared.
     const std::string temporary = WriteToTemporary(path, write);
+    const std::lock_guard<std::mutex> lock(staged_mutex_);
     // Registered again until the commit: an interrupt before it must not leave the file behind.
     staged_.push_back({temporary, path, RegisterTemporary(temporary)});
 }

@@ -120,7 +120,10 @@ void WriteExr(const std::string& file, const std::string& path, const ThicknessM
     for (const Channel& c : channels) spec.channelnames.push_back(c.name);
     spec.alpha_channel = -1;
     spec.z_channel = -1;
-    spec.attribute("compression", "zip");
+    // PIZ, lossless like ZIP, for the noisy float layers of a map: on a 2880 x 333 map of 7
+    // layers 12.9 MB in 0.26 s, against ZIP's 15.1 MB in 0.34 s (RLE: 21.3 MB in 0.06 s), and
+    // read back in 0.35 s against 0.40.
+    spec.attribute("compression", "piz");
     for (const auto& [key, value] : map.metadata) spec.attribute(kPrefix + key, value);
     spec.attribute(std::string(kPrefix) + "units", "mm");
     spec.attribute(std::string(kPrefix) + "x_start", ExactString(map.grid.x_start));

@@ -3,9 +3,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 #include <utility>
 
 #include "core/format.h"
@@ -444,14 +446,13 @@ Measured MeasureOctreeMap(const PipelineConfig& config, const PreparedWalls& wal
     return m;
 }
 
-// Where and when a run happened, and what exactly it read.
-json ProvenanceJson(const std::vector<std::string>& inputs, std::chrono::system_clock::time_point start) {
-    json hashes = json::object();
-    for (const std::string& input : inputs) hashes[input] = FileContentHash(input);
+// Where and when a run happened, and what exactly it read: `input_hashes` maps each input file
+// to its FileContentHash.
+json ProvenanceJson(const json& input_hashes, std::chrono::system_clock::time_point start) {
     return {{"host", HostName()},
             {"started", UtcTimestamp(start)},
             {"finished", UtcTimestamp(std::chrono::system_clock::now())},
-            {"input_hashes", hashes}};
+            {"input_hashes", input_hashes}};
 }
 
 }  // namespace
@@ -894,23 +895,66 @@ void StampMetadata(const std::string& config_json, const PreparedWalls& walls, R
     metadata["version"] = kVersion;
 }
 
+// The writes of the output stage, run side by side on TBB's threads into one transaction.
+// PLplot draws one figure at a time (its current stream and error handler are process globals,
+// so PlotStream holds a process-wide lock), and a thread waiting for that lock would leave its
+// core idle: every PLplot figure is drawn, one after another, on the thread that calls Wait(),
+// while the other writes (EXR, meshes, points, tables, the mesh topology, the input hash) run as
+// tasks beside them. A failure cancels the tasks not yet started; Wait() returns once the running
+// ones have finished and rethrows the first failure, whose message names its file, and the
+// transaction then removes every temporary.
+class OutputWriters {
+   public:
+    using Writer = std::function<void(const std::string& temporary_path)>;
+
+    explicit OutputWriters(OutputTransaction& outputs) : outputs_(outputs) {}
+
+    void Run(std::function<void()> work) { tasks_.run(std::move(work)); }
+    void Stage(std::string path, Writer write) {
+        Run([this, path = std::move(path), write = std::move(write)] { outputs_.Stage(path, write); });
+    }
+    void StageText(std::string path, std::function<std::string()> content) {
+        Run([this, path = std::move(path), content = std::move(content)] {
+            outputs_.StageText(path, content());
+        });
+    }
+    /// Work that draws with PLplot; it runs in Wait(), after the plotting queued before it.
+    void RunPlotting(std::function<void()> work) { plotting_.push_back(std::move(work)); }
+    void StagePlot(std::string path, Writer write) {
+        RunPlotting([this, path = std::move(path), write = std::move(write)] {
+            outputs_.Stage(path, write);
+        });
+    }
+
+    void Wait() {
+        tasks_.run_and_wait([this] {
+            for (const auto& work : plotting_) work();
+        });
+    }
+
+   private:
+    OutputTransaction& outputs_;
+    std::vector<std::function<void()>> plotting_;
+    tbb::task_group tasks_;  // last: destroyed (which waits for running tasks) before the rest
+};
+
 // thickness.exr and the map's PNG figures.
 void StageMapImages(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
-                    RunResults& r, OutputTransaction& outputs, RunReport& report) {
+                    RunResults& r, OutputWriters& writers, RunReport& report) {
     const ThicknessMap& map = r.map();
-    outputs.Stage(report.map_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, map); });
+    writers.Stage(report.map_path, [&map](const std::string& tmp) { WriteThicknessExr(tmp, map); });
     if (!config.output.png) return;
     report.png_path = (out / "thickness.png").string();
-    outputs.Stage(report.png_path, [&](const std::string& tmp) {
+    writers.StagePlot(report.png_path, [&map](const std::string& tmp) {
         WriteMapPng(tmp, map.grid, map.thickness, map.filled, MapImageOptions{});
     });
     if (r.normal_thickness) {
-        outputs.Stage((out / "normal_thickness.png").string(), [&](const std::string& tmp) {
+        writers.StagePlot((out / "normal_thickness.png").string(), [&map](const std::string& tmp) {
             MapImageOptions options;
             options.label = "normal thickness [mm]";
             WriteMapPng(tmp, map.grid, map.normal_thickness, {}, options);
         });
-        outputs.Stage((out / "radial_minus_normal.png").string(), [&](const std::string& tmp) {
+        writers.StagePlot((out / "radial_minus_normal.png").string(), [&map](const std::string& tmp) {
             std::vector<float> difference(map.grid.size());
             for (std::size_t k = 0; k < difference.size(); ++k)
                 difference[k] = map.thickness[k] - map.normal_thickness[k];
@@ -921,7 +965,7 @@ void StageMapImages(const PipelineConfig& config, const PreparedWalls& walls, co
         });
     }
     if (walls.from_points && config.measurement.sigma) {
-        outputs.Stage((out / "sigma.png").string(), [&](const std::string& tmp) {
+        writers.StagePlot((out / "sigma.png").string(), [&map](const std::string& tmp) {
             MapImageOptions options;
             options.label = "sigma [mm]";
             options.value_min = 0.0;
@@ -931,15 +975,16 @@ void StageMapImages(const PipelineConfig& config, const PreparedWalls& walls, co
 }
 
 // pits, river bottom and block maxima; their paths for the summary, null when not analysed.
-json StageMetalLoss(const RunResults& r, const fs::path& out, OutputTransaction& outputs) {
+json StageMetalLoss(const RunResults& r, const fs::path& out, OutputWriters& writers) {
     if (!r.metal_loss) return nullptr;
+    const MetalLossReport& loss = *r.metal_loss;
     const std::string pits_csv = (out / "pits.csv").string(), pits_json = (out / "pits.json").string();
     const std::string river = (out / "river_bottom.csv").string();
     const std::string blocks = (out / "block_maxima.csv").string();
-    outputs.StageText(pits_csv, PitTableCsv(*r.metal_loss));
-    outputs.StageText(pits_json, PitTableJson(*r.metal_loss));
-    outputs.StageText(river, RiverBottomCsv(*r.metal_loss));
-    outputs.StageText(blocks, BlockMaximaCsv(*r.metal_loss));
+    writers.StageText(pits_csv, [&loss] { return PitTableCsv(loss); });
+    writers.StageText(pits_json, [&loss] { return PitTableJson(loss); });
+    writers.StageText(river, [&loss] { return RiverBottomCsv(loss); });
+    writers.StageText(blocks, [&loss] { return BlockMaximaCsv(loss); });
     return {{"pits_csv", pits_csv}, {"pits_json", pits_json}, {"river_bottom", river},
             {"block_maxima", blocks}};
 }
@@ -947,26 +992,29 @@ json StageMetalLoss(const RunResults& r, const fs::path& out, OutputTransaction&
 // The octree's map and its difference from Embree's; the comparison for the summary, null when
 // only one mode ran.
 json StageOctreeComparison(const PipelineConfig& config, const MapGrid& grid, const fs::path& out,
-                           const RunResults& r, OutputTransaction& outputs) {
+                           const RunResults& r, OutputWriters& writers) {
     if (!r.both_modes()) return nullptr;
     const MapComparison& comparison = *r.octree_vs_embree;
+    const ThicknessMap& octree = r.octree->map;
     const std::string octree_path = (out / "thickness_octree.exr").string();
     const std::string difference_path = (out / "octree_minus_embree.exr").string();
-    outputs.Stage(octree_path, [&](const std::string& tmp) { WriteThicknessExr(tmp, r.octree->map); });
-    outputs.Stage(difference_path,
-                  [&](const std::string& tmp) { WriteThicknessExr(tmp, comparison.difference); });
+    writers.Stage(octree_path, [&octree](const std::string& tmp) { WriteThicknessExr(tmp, octree); });
+    writers.Stage(difference_path, [&comparison](const std::string& tmp) {
+        WriteThicknessExr(tmp, comparison.difference);
+    });
     if (config.output.png) {
-        outputs.Stage((out / "octree_minus_embree.png").string(), [&](const std::string& tmp) {
-            MapImageOptions options;
-            options.diverging = true;
-            options.label = "octree - embree [mm]";
-            const double range = DifferenceColourRange(comparison.stats);
-            if (range > 0.0) {
-                options.value_min = -range;
-                options.value_max = range;
-            }
-            WriteMapPng(tmp, grid, comparison.difference.thickness, {}, options);
-        });
+        writers.StagePlot((out / "octree_minus_embree.png").string(),
+                          [&grid, &comparison](const std::string& tmp) {
+                              MapImageOptions options;
+                              options.diverging = true;
+                              options.label = "octree - embree [mm]";
+                              const double range = DifferenceColourRange(comparison.stats);
+                              if (range > 0.0) {
+                                  options.value_min = -range;
+                                  options.value_max = range;
+                              }
+                              WriteMapPng(tmp, grid, comparison.difference.thickness, {}, options);
+                          });
     }
     json summary = detail::CompareStatsToJson(comparison.stats, "embree", "octree");
     summary["thickness_octree"] = octree_path;
@@ -985,50 +1033,62 @@ json DecimationJson(const MeshDecimationReport& r) {
 }
 
 // The wall meshes (output.meshes, decimated within output.mesh_tolerance) and points
-// (output.wall_points, output.upsampled_points); the full meshes' topology and each written
-// mesh's decimation for the summary.
-json StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
-                       OutputTransaction& outputs, RunReport& report) {
+// (output.wall_points, output.upsampled_points). Each wall mesh is one task: its topology and its
+// decimation (one core each) for the summary, which land in `wall_meshes` (name, entry), and its
+// file.
+void StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
+                       OutputWriters& writers, RunReport& report,
+                       std::vector<std::pair<std::string, json>>& wall_meshes) {
     std::vector<std::pair<std::string, const TriangleMesh*>> meshes;
     if (!walls.both.empty()) {
         meshes = {{"walls", &walls.both}};
     } else {
         meshes = {{"inner_wall", &walls.inner}, {"outer_wall", &walls.outer}};
     }
-    // One decimation runs on one core, so the walls are decimated side by side.
-    const bool decimate = detail::Decimates(config);
-    std::vector<MeshDecimationResult> decimated(meshes.size());
-    if (decimate) {
-        tbb::parallel_for(std::size_t(0), meshes.size(), [&](std::size_t i) {
-            decimated[i] = DecimateWithinTolerance(*meshes[i].second, config.output.mesh_tolerance);
+    wall_meshes.resize(meshes.size());
+    for (std::size_t i = 0; i < meshes.size(); ++i) {
+        const auto [name, mesh] = meshes[i];
+        wall_meshes[i].first = name;
+        std::string path;
+        if (config.output.meshes) {
+            path = (out / (name + ".ply")).string();
+            report.mesh_paths.push_back(path);
+        }
+        json& entry = wall_meshes[i].second;
+        writers.Run([&config, &writers, &entry, mesh = mesh, path] {
+            entry = MeshTopologyJson(*mesh);
+            if (path.empty()) return;
+            if (!detail::Decimates(config)) {
+                writers.Stage(path, [mesh](const std::string& tmp) { WriteMesh(tmp, *mesh); });
+                return;
+            }
+            auto decimated = std::make_shared<const MeshDecimationResult>(
+                DecimateWithinTolerance(*mesh, config.output.mesh_tolerance));
+            entry["decimation"] = DecimationJson(decimated->report);
+            writers.Stage(path, [decimated](const std::string& tmp) { WriteMesh(tmp, decimated->mesh); });
         });
     }
-    json wall_meshes = json::object();
-    for (std::size_t i = 0; i < meshes.size(); ++i) {
-        const std::string& name = meshes[i].first;
-        wall_meshes[name] = MeshTopologyJson(*meshes[i].second);
-        if (!config.output.meshes) continue;
-        if (decimate) wall_meshes[name]["decimation"] = DecimationJson(decimated[i].report);
-        const TriangleMesh& written = decimate ? decimated[i].mesh : *meshes[i].second;
-        const std::string path = (out / (name + ".ply")).string();
-        outputs.Stage(path, [&](const std::string& tmp) { WriteMesh(tmp, written); });
-        report.mesh_paths.push_back(path);
-    }
-    const auto stage_points = [&](const std::string& name, const PointCloud& points) {
+    const auto stage_points = [&](const std::string& name, OutputWriters::Writer write) {
         const std::string path = (out / name).string();
-        outputs.Stage(path, [&](const std::string& tmp) { WritePointCloud(tmp, points); });
+        writers.Stage(path, std::move(write));
         report.point_paths.push_back(path);
     };
+    const WallReconstruction& reconstruction = walls.reconstruction;
     if (config.output.wall_points && walls.from_points) {
-        stage_points("inner_points.ply", walls.reconstruction.inner_points);
-        stage_points("outer_points.ply", walls.reconstruction.outer_points);
+        stage_points("inner_points.ply", [&reconstruction](const std::string& tmp) {
+            WritePointCloud(tmp, reconstruction.inner_points);
+        });
+        stage_points("outer_points.ply", [&reconstruction](const std::string& tmp) {
+            WritePointCloud(tmp, reconstruction.outer_points);
+        });
     }
     if (config.output.upsampled_points && walls.from_points) {
-        PointCloud upsampled = walls.reconstruction.inner_upsampled;
-        Append(upsampled, walls.reconstruction.outer_upsampled);
-        stage_points("upsampled_points.ply", upsampled);
+        stage_points("upsampled_points.ply", [&reconstruction](const std::string& tmp) {
+            PointCloud upsampled = reconstruction.inner_upsampled;
+            Append(upsampled, reconstruction.outer_upsampled);
+            WritePointCloud(tmp, upsampled);
+        });
     }
-    return wall_meshes;
 }
 
 // Where a run's figures and outputs are recorded, besides the files themselves.
@@ -1036,7 +1096,9 @@ struct RunRecord {
     std::string config_json;
     MapGrid grid;
     ScaleEstimate scale;
-    json metal_loss_outputs, octree_summary, wall_meshes;
+    json metal_loss_outputs, octree_summary, input_hashes;
+    std::vector<std::pair<std::string, json>> wall_meshes;  // (name, entry) in the summary's order
+    std::optional<ReportFigures> report_figures;
     PixelProvenance pixel_sources;
     Clock::time_point started;
     std::chrono::system_clock::time_point started_wall;
@@ -1045,6 +1107,8 @@ struct RunRecord {
 json RunSummaryJson(const PreparedWalls& walls, const RunOptions& options, RunResults& r,
                     const RunRecord& record, const RunReport& report) {
     ThicknessMap& map = r.map();
+    json wall_meshes = json::object();
+    for (const auto& [name, entry] : record.wall_meshes) wall_meshes[name] = entry;
     return {
         {"pipewall_version", kVersion},
         {"input", InputJson(walls, options.inputs)},
@@ -1064,21 +1128,26 @@ json RunSummaryJson(const PreparedWalls& walls, const RunOptions& options, RunRe
         {"metal_loss", r.metal_loss_summary},
         {"map_before_filling", StatsJson(r.before_filling)},
         {"map_after_filling", StatsJson(r.after_filling)},
-        {"wall_meshes", record.wall_meshes},
+        {"wall_meshes", wall_meshes},
         {"outputs",
          {{"thickness_map", report.map_path},
           {"thickness_png", report.png_path},
           {"metal_loss", record.metal_loss_outputs},
           {"meshes", report.mesh_paths},
           {"wall_points", report.point_paths}}},
+        // All of the run but what follows the summary: the report page put together around it,
+        // the summary's own write and the commit (milliseconds; see the "outputs" stage).
         {"seconds_total", detail::SecondsSince(record.started)},
-        {"provenance", ProvenanceJson(options.inputs, record.started_wall)},
+        {"provenance", ProvenanceJson(record.input_hashes, record.started_wall)},
     };
 }
 
-// Writes every output into a staging area and moves them into place together.
+// Writes every output into a staging area, side by side (OutputWriters), and moves them into
+// place together. The summary and the report's page, which show what the other outputs found
+// and how long they took, come last.
 RunReport WriteRunOutputs(const PipelineConfig& config, const PreparedWalls& walls,
                           const RunOptions& options, RunResults& r, RunRecord& record) {
+    const auto start = Clock::now();
     CreateOutputDirectory(options.output_dir);
     const fs::path out(options.output_dir);
     RunReport report;
@@ -1088,10 +1157,27 @@ RunReport WriteRunOutputs(const PipelineConfig& config, const PreparedWalls& wal
     report.summary_path = (out / "summary.json").string();
 
     OutputTransaction outputs;
-    StageMapImages(config, walls, out, r, outputs, report);
-    record.metal_loss_outputs = StageMetalLoss(r, out, outputs);
-    record.octree_summary = StageOctreeComparison(config, record.grid, out, r, outputs);
-    record.wall_meshes = StageWallGeometry(config, walls, out, outputs, report);
+    {
+        OutputWriters writers(outputs);
+        writers.Run([&] {
+            record.input_hashes = json::object();
+            for (const std::string& input : options.inputs) {
+                record.input_hashes[input] = FileContentHash(input);
+            }
+        });
+        StageMapImages(config, walls, out, r, writers, report);
+        record.metal_loss_outputs = StageMetalLoss(r, out, writers);
+        record.octree_summary = StageOctreeComparison(config, record.grid, out, r, writers);
+        StageWallGeometry(config, walls, out, writers, report, record.wall_meshes);
+        if (config.output.report) {
+            writers.RunPlotting(
+                [&] { record.report_figures = RenderReportFigures(r.map(), r.metal_loss); });
+        }
+        writers.Wait();
+    }
+    // What the summary cannot time: its own write, the report page's assembly around it and the
+    // commit, which take milliseconds.
+    r.stages.push_back({{"stage", "outputs"}, {"seconds", detail::SecondsSince(start)}});
     record.pixel_sources = CountPixelProvenance(r.map());
     json summary = RunSummaryJson(walls, options, r, record, report);
     if (config.output.report) {
@@ -1106,8 +1192,8 @@ RunReport WriteRunOutputs(const PipelineConfig& config, const PreparedWalls& wal
         page.provenance = record.pixel_sources;
         page.summary_json = summary_text;
         page.config_json = record.config_json;
-        outputs.Stage(report.report_path,
-                      [&](const std::string& tmp) { WriteHtmlReport(tmp, r.map(), page); });
+        outputs.StageText(report.report_path,
+                          RenderHtmlReport(r.map(), page, *record.report_figures));
     }
     outputs.StageText(report.summary_path, summary_text);
     for (const char* name : kRunOutputNames) outputs.RemoveStale((out / name).string());

@@ -437,18 +437,30 @@ PixelProvenance CountPixelProvenance(const ThicknessMap& map) {
     return p;
 }
 
-std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs) {
+ReportFigures RenderReportFigures(const ThicknessMap& map,
+                                  const std::optional<MetalLossReport>& metal_loss) {
+    CheckMapMatchesGrid(map);
+    const MapStats stats = ComputeMapStats(map);
+    ScratchDir scratch;
+    ReportFigures figures;
+    figures.maps = MapSections(map, scratch);
+    if (stats.finite > 0) figures.histogram = HistogramSection(map, stats, metal_loss, scratch);
+    if (metal_loss) figures.river_bottom = RiverBottomSection(map.grid, *metal_loss, scratch);
+    return figures;
+}
+
+std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs,
+                             const ReportFigures& figures) {
     CheckMapMatchesGrid(map);
     const json summary = ParseJson(inputs.summary_json, "summary_json");
     const json config = ParseJson(inputs.config_json, "config_json");
     const MapStats stats = ComputeMapStats(map);
 
-    ScratchDir scratch;
     std::string html = PageHead(map, inputs.title);
-    html += MapSections(map, scratch);
-    if (stats.finite > 0) html += HistogramSection(map, stats, inputs.metal_loss, scratch);
+    html += figures.maps;
+    html += figures.histogram;
     if (inputs.metal_loss) {
-        html += RiverBottomSection(map.grid, *inputs.metal_loss, scratch);
+        html += figures.river_bottom;
         html += PitsSection(*inputs.metal_loss);
     }
     html += StatisticsSection(stats, inputs.metal_loss, summary);
@@ -458,6 +470,14 @@ std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs
     html += "<p class=\"meta\">Written by pipewall " + Escape(kVersion) + ".</p>\n";
     html += "</body>\n</html>\n";
     return html;
+}
+
+std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs) {
+    // Bad input fails before any figure is drawn.
+    CheckMapMatchesGrid(map);
+    ParseJson(inputs.summary_json, "summary_json");
+    ParseJson(inputs.config_json, "config_json");
+    return RenderHtmlReport(map, inputs, RenderReportFigures(map, inputs.metal_loss));
 }
 
 void WriteHtmlReport(const std::string& path, const ThicknessMap& map,

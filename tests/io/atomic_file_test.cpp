@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <thread>
+#include <vector>
 
 #include "io_test_support.h"
 #include "pipewall/error.h"
@@ -104,6 +107,75 @@ TEST(OutputTransaction, AnUncommittedTransactionLeavesNoTrace) {
     }
     EXPECT_EQ(Contents(dir.File("map.exr")), "old map");
     EXPECT_EQ(Names(dir.path()), (std::vector<std::string>{"map.exr"}));
+}
+
+// `pipewall run` stages its outputs from several threads at once.
+TEST(OutputTransaction, OutputsStagedFromSeveralThreadsAtOnceAllCommit) {
+    TempDir dir;
+    constexpr int kThreads = 8, kFilesEach = 16;
+    {
+        OutputTransaction outputs;
+        std::vector<std::thread> threads;
+        for (int t = 0; t < kThreads; ++t) {
+            threads.emplace_back([&, t] {
+                for (int f = 0; f < kFilesEach; ++f) {
+                    const std::string name = std::to_string(t) + "_" + std::to_string(f) + ".txt";
+                    outputs.StageText(dir.File(name), name);
+                }
+            });
+        }
+        for (std::thread& thread : threads) thread.join();
+        outputs.Commit();
+    }
+    const std::vector<std::string> names = Names(dir.path());
+    ASSERT_EQ(names.size(), std::size_t(kThreads * kFilesEach));
+    for (const std::string& name : names) EXPECT_EQ(Contents(dir.File(name)), name);
+}
+
+// A write failing while others are half-written: once the transaction is gone (as when the
+// run's first error unwinds it) no new output and no temporary is left, the earlier output is
+// untouched, and the failure names its file.
+TEST(OutputTransaction, AWriteFailingWhileOthersAreBeingWrittenLeavesNoOutputAndNoTemporary) {
+    TempDir dir;
+    Write(dir.File("map.exr"), "old map");
+    const std::string failing = dir.File("figure.png");
+    std::string error;
+    {
+        OutputTransaction outputs;
+        constexpr int kWriters = 3;
+        std::atomic<int> writing{0};
+        // Each writer has its temporary half-written when it waits for the others.
+        const auto write_half = [&](const std::string& temporary) {
+            Write(temporary, "half written");
+            ++writing;
+            while (writing.load() < kWriters) std::this_thread::yield();
+        };
+        std::vector<std::thread> threads;
+        for (const char* name : {"map.exr", "mesh.ply"}) {
+            threads.emplace_back([&, name] {
+                outputs.Stage(dir.File(name), [&](const std::string& temporary) {
+                    write_half(temporary);
+                    Write(temporary, std::string("new ") + name);
+                });
+            });
+        }
+        threads.emplace_back([&] {
+            try {
+                outputs.Stage(failing, [&](const std::string& temporary) {
+                    write_half(temporary);
+                    throw IoError(failing + ": PLplot failed: no space left on device");
+                });
+            } catch (const IoError& e) {
+                error = e.what();
+            }
+        });
+        for (std::thread& thread : threads) thread.join();
+        // The two finished writes wait for a commit as temporaries beside the old map.
+        EXPECT_EQ(Names(dir.path()).size(), 3u);
+    }
+    EXPECT_EQ(error, failing + ": PLplot failed: no space left on device");
+    EXPECT_EQ(Names(dir.path()), (std::vector<std::string>{"map.exr"}));
+    EXPECT_EQ(Contents(dir.File("map.exr")), "old map");
 }
 
 // Issue 13: an interrupted run left its temporaries behind.

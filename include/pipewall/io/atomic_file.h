@@ -1,6 +1,7 @@
 #pragma once
 
 #include <functional>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -30,7 +31,9 @@ void RemoveTemporariesOnSignals();
 /// A set of output files that appear together or not at all: each Stage() call writes its file
 /// under a temporary name and flushes it to disk; Commit() moves them all into place. If the
 /// object is destroyed without Commit() (an exception unwound the run), every staged temporary is
-/// removed and nothing in the output folder has changed.
+/// removed and nothing in the output folder has changed. Stage() and StageText() may be called
+/// from several threads at once (each write runs on its caller's thread); RemoveStale(), Commit()
+/// and destruction must come after every Stage() call has returned.
 class OutputTransaction {
    public:
     OutputTransaction() = default;
@@ -56,6 +59,7 @@ class OutputTransaction {
         std::string final_path;
         int slot = -1;  ///< in the table of temporaries removed on a signal
     };
+    std::mutex staged_mutex_;  ///< guards staged_ against concurrent Stage() calls
     std::vector<Staged> staged_;
     std::vector<std::string> stale_;
 };

@@ -53,6 +53,25 @@ struct ReportInputs {
 /// summary_json / config_json is not JSON, IoError when the figures cannot be written.
 std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs);
 
+/// The report's figures as HTML sections with their PNGs embedded: drawn apart from the rest of
+/// the page, so that a caller (`pipewall run`) can draw them while it writes its other outputs,
+/// before the summary the page shows is complete. RenderHtmlReport(map, inputs) is
+/// RenderHtmlReport(map, inputs, RenderReportFigures(map, inputs.metal_loss)).
+struct ReportFigures {
+    std::string maps;          ///< the thickness map, and the normal thickness when the map has it
+    std::string histogram;     ///< empty when the map has no finite thickness
+    std::string river_bottom;  ///< empty when `metal_loss` was not given
+};
+
+/// Draws the figures of a report of `map` (see RenderHtmlReport). Throws as RenderHtmlReport.
+ReportFigures RenderReportFigures(const ThicknessMap& map,
+                                  const std::optional<MetalLossReport>& metal_loss);
+
+/// The page of RenderHtmlReport with figures drawn earlier by RenderReportFigures of the same map
+/// and metal loss.
+std::string RenderHtmlReport(const ThicknessMap& map, const ReportInputs& inputs,
+                             const ReportFigures& figures);
+
 /// RenderHtmlReport written to `path` atomically. Throws as RenderHtmlReport, and IoError naming
 /// `path` when it cannot be written.
 void WriteHtmlReport(const std::string& path, const ThicknessMap& map, const ReportInputs& inputs);
