@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -805,9 +806,11 @@ double MeasureBend(const FitSample& sample, const TwoWallModel& model, double ax
         slices[k].points.push_back(sample.points[i]);
         slices[k].walls.push_back(static_cast<std::int8_t>(f.wall));
     }
-    double bend = 0.0;
-    for (const FitSample& slice : slices) {
-        if (slice.points.size() < 200) continue;
+    // Each slice's centre is fitted on its own, so the slices run in parallel.
+    std::array<double, kSlices> shift{};
+    tbb::parallel_for(0, kSlices, [&](int k) {
+        const FitSample& slice = slices[k];
+        if (slice.points.size() < 200) return;
         TwoWallModel local = model;
         // The slice's own centre: the axis direction, radii and ovality stay the whole scan's.
         for (int it = 0; it < 3; ++it) {
@@ -826,8 +829,10 @@ double MeasureBend(const FitSample& sample, const TwoWallModel& model, double ax
             if (!step.allFinite()) break;
             local.point += step.x() * local.u + step.y() * local.v;
         }
-        bend = std::max(bend, (local.point - model.point).norm());
-    }
+        shift[k] = (local.point - model.point).norm();
+    });
+    double bend = 0.0;
+    for (double s : shift) bend = std::max(bend, s);
     return bend;
 }
 

@@ -1,9 +1,14 @@
 #include "pipewall/frame/pipe_frame.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "frame/detail/cylinder_fit.h"
 #include "pipewall/error.h"
@@ -514,31 +519,37 @@ std::size_t RemoveBeyondEnds(PointCloud& cloud, const PipeFrame& frame, double m
                              Wall wall) {
     const WallEnds& ends = frame.ends;
     if (ends.sectors == 0 || !std::isfinite(margin)) return 0;
+    const std::size_t n = cloud.points.size();
+    // Judged in parallel (two transcendentals per point), then compacted in order.
+    std::vector<std::uint8_t> beyond(n);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            const Eigen::Vector3f& p = cloud.points[i];
+            const double r = std::hypot(double(p.y()), double(p.z()));
+            const int w = wall == Wall::kInner   ? 0
+                          : wall == Wall::kOuter ? 1
+                          : std::abs(r - ends.radius[0]) <= std::abs(r - ends.radius[1]) ? 0
+                                                                                         : 1;
+            double theta = std::atan2(double(p.z()), double(p.y()));
+            if (theta < 0.0) theta += 2.0 * 3.14159265358979323846;
+            const int k = std::min(ends.sectors - 1,
+                                   int(theta / (2.0 * 3.14159265358979323846) * ends.sectors));
+            const double start = ends.start[w][k], end = ends.end[w][k];
+            // NaN edges compare false: such a sector keeps its points.
+            beyond[i] = p.x() < start - margin || p.x() > end + margin;
+        }
+    });
     const bool normals = cloud.has_normals();
     std::size_t kept = 0;
-    for (std::size_t i = 0; i < cloud.points.size(); ++i) {
-        const Eigen::Vector3f& p = cloud.points[i];
-        const double r = std::hypot(double(p.y()), double(p.z()));
-        const int w = wall == Wall::kInner   ? 0
-                      : wall == Wall::kOuter ? 1
-                      : std::abs(r - ends.radius[0]) <= std::abs(r - ends.radius[1]) ? 0
-                                                                                     : 1;
-        double theta = std::atan2(double(p.z()), double(p.y()));
-        if (theta < 0.0) theta += 2.0 * 3.14159265358979323846;
-        const int k = std::min(ends.sectors - 1,
-                               int(theta / (2.0 * 3.14159265358979323846) * ends.sectors));
-        const double start = ends.start[w][k], end = ends.end[w][k];
-        // NaN edges compare false: such a sector keeps its points.
-        const bool beyond = p.x() < start - margin || p.x() > end + margin;
-        if (beyond) continue;
-        cloud.points[kept] = p;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (beyond[i]) continue;
+        cloud.points[kept] = cloud.points[i];
         if (normals) cloud.normals[kept] = cloud.normals[i];
         ++kept;
     }
-    const std::size_t removed = cloud.points.size() - kept;
     cloud.points.resize(kept);
     if (normals) cloud.normals.resize(kept);
-    return removed;
+    return n - kept;
 }
 
 std::vector<Eigen::Vector3f> ToPipeFrame(const std::vector<Eigen::Vector3f>& points,
@@ -547,9 +558,11 @@ std::vector<Eigen::Vector3f> ToPipeFrame(const std::vector<Eigen::Vector3f>& poi
     // The origin's part of the translation is summed once, in double.
     const Eigen::Vector3d b = a * origin + frame.to_pipe.topRightCorner<3, 1>();
     std::vector<Eigen::Vector3f> out(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        out[i] = (a * points[i].cast<double>() + b).cast<float>();
-    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            out[i] = (a * points[i].cast<double>() + b).cast<float>();
+        }
+    });
     return out;
 }
 
@@ -558,9 +571,11 @@ std::vector<Eigen::Vector3f> NormalsToPipeFrame(const std::vector<Eigen::Vector3
     const Eigen::Matrix3d scaled = frame.to_pipe.topLeftCorner<3, 3>();
     const Eigen::Matrix3d r = scaled / scaled.col(0).norm();
     std::vector<Eigen::Vector3f> out(normals.size());
-    for (std::size_t i = 0; i < normals.size(); ++i) {
-        out[i] = (r * normals[i].cast<double>()).normalized().cast<float>();
-    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, normals.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            out[i] = (r * normals[i].cast<double>()).normalized().cast<float>();
+        }
+    });
     return out;
 }
 
