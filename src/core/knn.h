@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "core/kd_tree.h"
@@ -42,6 +43,43 @@ inline KNearest FindKNearest(const std::vector<Eigen::Vector3f>& points, int k) 
                               tree.Nearest(points[i], out.k, &out.indices[i * out.k],
                                          &out.sq_dists[i * out.k]);
                       });
+    return out;
+}
+
+/// `knn` of a point set, restricted to the points a removal kept (`kept`: ascending indices into
+/// that set; `kept_points` their coordinates): what FindKNearest(kept_points, knn.k) finds, with
+/// a search only for the rows that lost a neighbour to the removal. The rest are renumbered.
+inline KNearest KeptNearest(const KNearest& knn, const std::vector<std::uint32_t>& kept,
+                            const std::vector<Eigen::Vector3f>& kept_points) {
+    if (kept_points.size() < static_cast<std::size_t>(knn.k)) return FindKNearest(kept_points, knn.k);
+    constexpr std::uint32_t kRemoved = std::numeric_limits<std::uint32_t>::max();
+    const std::size_t before = knn.k > 0 ? knn.indices.size() / knn.k : 0;
+    std::vector<std::uint32_t> renumbered(before, kRemoved);
+    for (std::size_t i = 0; i < kept.size(); ++i) renumbered[kept[i]] = static_cast<std::uint32_t>(i);
+    KNearest out;
+    out.k = knn.k;
+    out.indices.resize(kept.size() * out.k);
+    out.sq_dists.resize(kept.size() * out.k);
+    std::vector<char> lost(kept.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, kept.size(), 4096),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                              const std::uint32_t* row = knn.Row(kept[i]);
+                              const std::size_t at = i * out.k;
+                              for (int j = 0; j < out.k; ++j) {
+                                  lost[i] |= renumbered[row[j]] == kRemoved;
+                                  out.indices[at + j] = renumbered[row[j]];
+                              }
+                              std::copy_n(&knn.sq_dists[kept[i] * std::size_t(knn.k)], out.k,
+                                          &out.sq_dists[at]);
+                          }
+                      });
+    if (std::find(lost.begin(), lost.end(), 1) == lost.end()) return out;
+    const PointTree tree(kept_points, kKnnLeafSize);
+    tbb::parallel_for(std::size_t{0}, kept.size(), [&](std::size_t i) {
+        if (lost[i])
+            tree.Nearest(kept_points[i], out.k, &out.indices[i * out.k], &out.sq_dists[i * out.k]);
+    });
     return out;
 }
 

@@ -7,6 +7,7 @@
 #include "pipewall/error.h"
 #include "core/knn.h"
 #include "recon/detail/pca_normals.h"
+#include "recon/detail/wall_normals.h"
 #include "recon/detail/str.h"
 
 namespace pipewall {
@@ -48,29 +49,41 @@ void NormalParams::Validate() const {
 }
 
 NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params) {
+    detail::KNearest kept_neighbours;
+    return detail::EstimateWallNormals(wall_points, wall, params, kept_neighbours);
+}
+
+namespace detail {
+
+NormalsReport EstimateWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params,
+                                  KNearest& kept_neighbours) {
     params.Validate();
     CheckWall(wall);
     const std::size_t n = wall_points.size();
     if (n < 3) throw InputError("recon.normals: at least 3 points are needed, got " + Str(n));
-    const detail::KNearest knn = detail::FindKNearest(wall_points.points, params.k);
+    const KNearest knn = FindKNearest(wall_points.points, params.k);
     // Coincident neighbours give no plane: fall back on the radial direction.
     std::vector<float> plane_distances;
-    wall_points.normals = detail::FitPcaNormals(
+    wall_points.normals = FitPcaNormals(
         wall_points.points, knn, [&](std::size_t i) { return RadialOf(wall_points.points[i]); },
         &plane_distances);
     NormalsReport report = Orient(wall_points, wall, params, knn);
-    std::size_t kept = 0;
+    std::vector<std::uint32_t> kept;
+    kept.reserve(n);
     for (std::size_t i = 0; i < n; ++i) {
         if (!(plane_distances[i] <= params.max_plane_distance)) continue;
-        wall_points.points[kept] = wall_points.points[i];
-        wall_points.normals[kept] = wall_points.normals[i];
-        ++kept;
+        wall_points.points[kept.size()] = wall_points.points[i];
+        wall_points.normals[kept.size()] = wall_points.normals[i];
+        kept.push_back(static_cast<std::uint32_t>(i));
     }
-    report.off_surface = n - kept;
-    wall_points.points.resize(kept);
-    wall_points.normals.resize(kept);
+    report.off_surface = n - kept.size();
+    wall_points.points.resize(kept.size());
+    wall_points.normals.resize(kept.size());
+    kept_neighbours = KeptNearest(knn, kept, wall_points.points);
     return report;
 }
+
+}  // namespace detail
 
 NormalsReport OrientWallNormals(PointCloud& wall_points, Wall wall, const NormalParams& params) {
     params.Validate();

@@ -30,6 +30,18 @@ void Require(bool ok, const char* what, double got) {
     if (!ok) throw ConfigError(std::string("recon.rimls: ") + what + ", got " + Str(got));
 }
 
+// Squared distance from sample i to its j-th neighbour in the field's local coordinates, summed
+// as the kd-tree sums it: neighbours found in the input's coordinates then give the h_i a search
+// of the local ones would, to the last bit.
+float LocalSqDist(const std::vector<Eigen::Vector3f>& local, const detail::KNearest& knn,
+                  std::size_t i, int j) {
+    const Eigen::Vector3f& a = local[i];
+    const Eigen::Vector3f& b = local[knn.indices[i * knn.k + j]];
+    float sum = 0.0f;
+    for (int d = 0; d < 3; ++d) sum += (a[d] - b[d]) * (a[d] - b[d]);
+    return sum;
+}
+
 struct Sample {
     float p[3];  // relative to the field's origin
     float n[3];
@@ -192,6 +204,10 @@ struct RimlsField::Impl {
 };
 
 RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
+    : RimlsField(oriented, params, detail::KNearest{}) {}
+
+RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params,
+                       const detail::KNearest& neighbours)
     : impl_(std::make_unique<Impl>()) {
     params.Validate();
     Impl& m = *impl_;
@@ -223,20 +239,24 @@ RimlsField::RimlsField(const PointCloud& oriented, const RimlsParams& params)
     }
 
     // h_i = 2 sqrt(d_k^2 / k) over the k nearest samples counting the sample itself (MeshLab).
-    const detail::KNearest knn = detail::FindKNearest(local, params.density_k);
-    const int k = knn.k;
+    const int k = static_cast<int>(std::min<std::size_t>(params.density_k, n));
+    const bool reuse = neighbours.k >= k && neighbours.indices.size() == n * neighbours.k;
+    const detail::KNearest own = reuse ? detail::KNearest{} : detail::FindKNearest(local, k);
+    const detail::KNearest& knn = reuse ? neighbours : own;
     std::vector<double> h(n);
     double spacing_sum = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
-        h[i] = 2.0 * std::sqrt(double(knn.sq_dists[i * k + k - 1]) / k);
-        spacing_sum += std::sqrt(double(knn.sq_dists[i * k + 1]));
+        h[i] = 2.0 * std::sqrt(double(LocalSqDist(local, knn, i, k - 1)) / k);
+        spacing_sum += std::sqrt(double(LocalSqDist(local, knn, i, 1)));
     }
     m.mean_spacing = spacing_sum / double(n);
-    std::vector<double> sorted_h = h;
-    std::sort(sorted_h.begin(), sorted_h.end());
+    // Two order statistics in linear time; a full sort of h is serial and O(n log n).
+    std::vector<double> ranked_h = h;
     auto percentile = [&](double pct) {
         const auto idx = static_cast<std::size_t>(std::lround(pct / 100.0 * double(n - 1)));
-        return sorted_h[std::min(idx, n - 1)];
+        const auto nth = ranked_h.begin() + static_cast<std::ptrdiff_t>(std::min(idx, n - 1));
+        std::nth_element(ranked_h.begin(), nth, ranked_h.end());
+        return *nth;
     };
     const double h_lo = percentile(params.h_clamp_low_percentile);
     const double h_hi = percentile(params.h_clamp_high_percentile);

@@ -1,9 +1,14 @@
 #include "pipewall/recon/wall_reconstruction.h"
 
+#include <tbb/parallel_invoke.h>
+
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <mutex>
 
 #include "core/timing.h"
+#include "recon/detail/wall_normals.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -24,22 +29,23 @@ MarchingCubesParams ExtractorParams(const ReconstructionParams& params, double m
 }
 
 TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const ReconstructionParams& params,
-                             const UpsamplingParams* upsampling, const std::string& stage,
+                             const UpsamplingParams* upsampling,
                              const ReconstructionProgress& progress,
                              WallReconstructionReport& report, PointCloud& upsampled) {
     const auto report_progress = [&](double fraction) {
-        if (progress) progress(stage, fraction);
+        if (progress) progress("wall", fraction);
     };
     report_progress(0.0);
     report.sheet = RemoveOffSheetPoints(points, wall, params.sheet);
     report.points = points.size();
     auto t = Clock::now();
-    report.normals = EstimateWallNormals(points, wall, params.normals);
+    detail::KNearest neighbours;
+    report.normals = detail::EstimateWallNormals(points, wall, params.normals, neighbours);
     report.normals_seconds = detail::SecondsSince(t);
     report_progress(0.1);
 
     t = Clock::now();
-    const RimlsField field(points, params.rimls);
+    const RimlsField field(points, params.rimls, neighbours);
     report.field_seconds = detail::SecondsSince(t);
     report.mean_spacing = field.mean_spacing();
     report.mean_h = field.mean_h();
@@ -61,17 +67,58 @@ TriangleMesh ReconstructWall(PointCloud& points, Wall wall, const Reconstruction
     return std::move(extracted.mesh);
 }
 
-// The walls are processed separately so that opposite-facing samples never share a support.
+// Both walls' progress as one stage: they are reconstructed at the same time.
+class WallsProgress {
+   public:
+    explicit WallsProgress(const ReconstructionProgress& progress) : progress_(progress) {}
+
+    ReconstructionProgress For(int wall) {
+        if (!progress_) return {};
+        return [this, wall](const std::string&, double fraction) {
+            const std::lock_guard<std::mutex> lock(mutex_);
+            fractions_[wall] = fraction;
+            progress_("walls", 0.5 * (fractions_[0] + fractions_[1]));
+        };
+    }
+
+   private:
+    const ReconstructionProgress& progress_;
+    std::mutex mutex_;
+    double fractions_[2] = {0.0, 0.0};
+};
+
+// The walls are processed separately so that opposite-facing samples never share a support, and
+// side by side: each wall's serial steps (tree builds, its field's grid, the mesh clean-up) then
+// overlap the other's parallel ones.
 void ReconstructBothWalls(WallReconstruction& result, const ReconstructionParams& params,
                           const ReconstructionProgress& progress,
                           const UpsamplingParams* upsampling) {
     result.upsampled = upsampling != nullptr;
-    result.inner =
-        ReconstructWall(result.inner_points, Wall::kInner, params, upsampling, "inner wall",
-                        progress, result.inner_report, result.inner_upsampled);
-    result.outer =
-        ReconstructWall(result.outer_points, Wall::kOuter, params, upsampling, "outer wall",
-                        progress, result.outer_report, result.outer_upsampled);
+    WallsProgress walls_progress(progress);
+    // Each wall's failure is kept, so that the inner wall's is reported first whichever thread
+    // fails first.
+    std::exception_ptr inner_error, outer_error;
+    tbb::parallel_invoke(
+        [&] {
+            try {
+                result.inner = ReconstructWall(result.inner_points, Wall::kInner, params,
+                                               upsampling, walls_progress.For(0),
+                                               result.inner_report, result.inner_upsampled);
+            } catch (...) {
+                inner_error = std::current_exception();
+            }
+        },
+        [&] {
+            try {
+                result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params,
+                                               upsampling, walls_progress.For(1),
+                                               result.outer_report, result.outer_upsampled);
+            } catch (...) {
+                outer_error = std::current_exception();
+            }
+        });
+    if (inner_error) std::rethrow_exception(inner_error);
+    if (outer_error) std::rethrow_exception(outer_error);
     if (result.inner.empty() || result.outer.empty()) {
         throw InputError(std::string("reconstruction: the ") +
                          (result.inner.empty() ? "inner" : "outer") +

@@ -62,6 +62,10 @@ struct RimlsEvaluation {
     double min_normal_weight = 1.0;
 };
 
+namespace detail {
+struct KNearest;
+}
+
 /// The RIMLS implicit surface of one wall's oriented samples: f > 0 on the side the normals point
 /// to, undefined (Evaluate returns false) where fewer than min_neighbors supports reach. All
 /// queries are const and thread-safe; sums are evaluated in double around a local origin and in a
@@ -72,6 +76,10 @@ class RimlsField : public ImplicitField {
     /// Throws ConfigError on bad params, InputError when normals are missing, zero or non-finite,
     /// or the cloud has fewer than max(2, min_neighbors) points.
     explicit RimlsField(const PointCloud& oriented, const RimlsParams& params = {});
+    /// As above, with the samples' nearest neighbours already found (by the normal estimation,
+    /// at least density_k per row) instead of a search of its own.
+    RimlsField(const PointCloud& oriented, const RimlsParams& params,
+               const detail::KNearest& neighbours);
     /// Releases the samples and the neighbour grid.
     ~RimlsField() override;
     /// Movable, not copyable (the grid can be large).

@@ -84,7 +84,8 @@ struct WallReconstruction {
     }
 };
 
-/// Called with a stage name ("classify", "inner wall", "outer wall") and its fraction done.
+/// Called with a stage name ("classify", then "walls": both walls are reconstructed at once) and
+/// its fraction done, from one thread at a time but not always the caller's.
 using ReconstructionProgress = std::function<void(const std::string& stage, double fraction)>;
 
 /// Splits `filtered` (pipe frame, mm) into the inner and outer wall by ClassifyWallPoints,
