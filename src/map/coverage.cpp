@@ -52,14 +52,23 @@ std::vector<float> CoverageRadiiSquared(const PointCloud& cloud, const CoverageP
 // direction from it is long: a rim), only the inner `rim_share` of a disc counts. Within a couple
 // of spacings of the scan's ends (`at_end`) every hit has its points on one side along the axis,
 // so there any covering point counts.
-// `points` holds the grid's points in cell order with their squared coverage radii.
+// `points` holds the grid's points in cell order with their squared coverage radii; `cache` is
+// the calling thread's.
 bool Covered(const detail::PointGrid& grid, const std::vector<Eigen::Vector4f>& points,
-             const Eigen::Vector3d& p, double search_radius, double rim_share, bool at_end) {
+             const Eigen::Vector3d& p, double search_radius, double rim_share, bool at_end,
+             detail::PointGrid::BoxCache& cache) {
+    const double rim2 = rim_share * rim_share;
+    // Any disc whose inner share holds the hit settles it, and most hits have one in their own
+    // cell: look there first, before the full pass (which starts at the box's corner cell).
     bool near = false;
+    grid.ForEachCellInBox(p, p, [&](std::uint32_t begin, std::uint32_t end) {
+        for (std::uint32_t k = begin; k < end && !near; ++k)
+            near = (points[k].head<3>().cast<double>() - p).squaredNorm() <= rim2 * points[k].w();
+    });
+    if (near) return true;
     Eigen::Vector3d directions = Eigen::Vector3d::Zero();
     int covering = 0;
-    const double rim2 = rim_share * rim_share;
-    grid.ForEachCellInBox(p.array() - search_radius, p.array() + search_radius,
+    grid.ForEachCellInBox(p.array() - search_radius, p.array() + search_radius, cache,
                           [&](std::uint32_t begin, std::uint32_t end) {
                               for (std::uint32_t k = begin; k < end && !near; ++k) {
                                   const Eigen::Vector3d d = points[k].head<3>().cast<double>() - p;
@@ -151,6 +160,7 @@ UncoveredPixels FindUncoveredPixels(const ThicknessMap& map, const CoveringWall&
     out.counts = tbb::parallel_reduce(
         tbb::blocked_range<int>(0, g.n_x), Counts{},
         [&](const tbb::blocked_range<int>& rows, Counts c) {
+            detail::PointGrid::BoxCache inner_cache, outer_cache;
             for (int i = rows.begin(); i != rows.end(); ++i) {
                 const double x = g.X(i);
                 for (int j = 0; j < g.n_theta; ++j) {
@@ -165,11 +175,11 @@ UncoveredPixels FindUncoveredPixels(const ThicknessMap& map, const CoveringWall&
                     const bool inner_ok =
                         std::isfinite(r_in) &&
                         Covered(inner.grid, inner.ordered, axis + r_in * dir, radius,
-                                params.rim_share, inner.ends.Near(x, end_zone));
+                                params.rim_share, inner.ends.Near(x, end_zone), inner_cache);
                     const bool outer_ok =
                         std::isfinite(r_out) &&
                         Covered(outer.grid, outer.ordered, axis + r_out * dir, radius,
-                                params.rim_share, outer.ends.Near(x, end_zone));
+                                params.rim_share, outer.ends.Near(x, end_zone), outer_cache);
                     if (inner_ok && outer_ok) continue;
                     c.inner += !inner_ok;
                     c.outer += !outer_ok;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -53,11 +54,17 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
         const double surface = SurfaceRadius(g, radius, p.x(), std::atan2(p.z(), p.y()));
         offsets[q] = static_cast<float>(std::hypot(p.y(), p.z()) - surface);
     });
-    const std::vector<Eigen::Vector4f> points = detail::PointsInCellOrder(grid, cloud, offsets);
+    std::vector<Eigen::Vector4f> points = detail::PointsInCellOrder(grid, cloud, offsets);
+    // A point without an offset (off the map) sits at NaN with offset 0: its weight comes out 0,
+    // so the loop below needs no branch (a third of the points tested fall inside the support, a
+    // branch per point was mispredicted at that rate).
+    for (Eigen::Vector4f& point : points)
+        if (!std::isfinite(point.w())) point << Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()), 0.0f;
     const bool has_filled = map.filled.size() == g.size();
     const double support2 = support * support;
     std::vector<HitStats> stats(g.size());
     tbb::parallel_for(tbb::blocked_range<int>(0, g.n_x), [&](const tbb::blocked_range<int>& rows) {
+        detail::PointGrid::BoxCache cache;
         for (int i = rows.begin(); i != rows.end(); ++i) {
             for (int j = 0; j < g.n_theta; ++j) {
                 const std::size_t k = g.Index(i, j);
@@ -66,14 +73,13 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
                 if (!std::isfinite(r)) continue;
                 const Eigen::Vector3d hit(g.X(i), r * std::cos(g.Theta(j)), r * std::sin(g.Theta(j)));
                 double sw = 0.0, sw2 = 0.0, swe = 0.0, swe2 = 0.0;
-                grid.ForEachCellInBox(hit.array() - support, hit.array() + support,
+                grid.ForEachCellInBox(hit.array() - support, hit.array() + support, cache,
                                       [&](std::uint32_t begin, std::uint32_t end) {
                     for (std::uint32_t q = begin; q < end; ++q) {
                         const double d2 = (points[q].head<3>().cast<double>() - hit).squaredNorm();
-                        if (d2 >= support2) continue;
+                        // 0 beyond the support (and for a NaN point): adds exact zeros.
+                        const double u = std::max(0.0, 1.0 - d2 / support2);
                         const double e = points[q].w();
-                        if (!std::isfinite(e)) continue;
-                        const double u = 1.0 - d2 / support2;
                         const double w = (u * u) * (u * u);
                         sw += w;
                         sw2 += w * w;
