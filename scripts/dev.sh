@@ -20,8 +20,9 @@ packages=(
     libfreenect-dev
     # .ci/sanitize.sh: clang with its sanitizer and libFuzzer runtimes, llvm-symbolizer.
     clang-14 libclang-rt-14-dev llvm-14
-    # Figures: PLplot and its cairo drivers (loaded at run time), with a font for their text.
-    libplplot-dev plplot-driver-cairo fonts-dejavu-core
+    # Figures: PLplot and its cairo drivers (loaded at run time), with a font for their text;
+    # PNGs are drawn on a cairo picture and encoded with libpng.
+    libplplot-dev plplot-driver-cairo fonts-dejavu-core libcairo2-dev libpng-dev
 )
 # Needed by the test suite only: the report is checked in a real headless browser, SVG figures
 # by an XML parser.

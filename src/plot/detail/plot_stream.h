@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cairo.h>
+
 #include <mutex>
 #include <string>
 
@@ -7,12 +9,13 @@
 
 namespace pipewall::detail {
 
-/// A PLplot stream of its own for one figure file (cairo drivers: pngcairo, svgcairo,
-/// pdfcairo). PLplot keeps its current stream and error handlers in process globals, so a
-/// PlotStream holds one process-wide lock from construction until Finish() or destruction:
-/// figures drawn from several threads are drawn one at a time. PLplot calls happen between
-/// construction and Finish() only, in the .cpp files of src/plot (the only ones that include
-/// <plplot.h>).
+/// A PLplot stream of its own for one figure file (cairo drivers: svgcairo, pdfcairo; PNGs are
+/// drawn by extcairo onto an image surface of the stream and encoded by Finish()). PLplot keeps
+/// its current stream and error handlers in process globals, so a PlotStream holds one
+/// process-wide lock from construction until the drawing ends in Finish(), or until destruction:
+/// figures drawn from several threads are drawn one at a time, but a PNG is encoded after the
+/// lock is released, beside the next figure's drawing. PLplot calls happen between construction
+/// and Finish() only, in the .cpp files of src/plot (the only ones that include <plplot.h>).
 class PlotStream {
    public:
     /// Opens `path` for a page of width_px × height_px (pixels for PNG, points for SVG/PDF) on a
@@ -24,8 +27,9 @@ class PlotStream {
     /// Ends the stream if Finish() was not reached (an exception unwound the drawing).
     ~PlotStream();
 
-    /// Ends the stream, which flushes the file. Throws IoError naming the file when PLplot
-    /// reported an error or the file is empty.
+    /// Ends the stream and writes the file (a PNG after releasing the lock). Throws IoError
+    /// naming the file when PLplot reported an error, the PNG cannot be written or the file is
+    /// empty.
     void Finish();
 
     /// Selects `colour` for the lines, fills and text that follow.
@@ -47,6 +51,9 @@ class PlotStream {
    private:
     std::unique_lock<std::mutex> lock_;
     std::string path_;
+    /// PNG only: the picture extcairo draws on, and its drawing context.
+    cairo_surface_t* surface_ = nullptr;
+    cairo_t* context_ = nullptr;
     int width_px_ = 0;
     int height_px_ = 0;
     bool open_ = false;
