@@ -24,7 +24,6 @@ find_package(TBB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(PCL 1.13 REQUIRED COMPONENTS common filters octree kdtree search io)
-find_package(OpenImageIO REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 

@@ -1,4 +1,4 @@
-// libFuzzer target: the thickness-map EXR reader (OpenImageIO underneath) on arbitrary bytes.
+// libFuzzer target: the thickness-map EXR reader (OpenEXR underneath) on arbitrary bytes.
 // The memory limit is libFuzzer's own RSS limit's share: a header claiming more is refused by
 // ReadThicknessExr, not allocated.
 #include <cstdint>

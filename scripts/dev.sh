@@ -13,7 +13,12 @@ esac
 
 packages=(
     build-essential cmake ninja-build pkg-config
-    libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev libopenimageio-dev openimageio-tools
+    libeigen3-dev libtbb-dev libembree-dev libopenmesh-dev libpcl-dev
+    # Maps are OpenEXR files; depth frames 16-bit PNG or TIFF (libpng-dev below).
+    libopenexr-dev libtiff-dev
+    # The tests only: OpenImageIO reads figures back and writes foreign images; oiiotool for
+    # benchmarks/batch_campaign.sh.
+    libopenimageio-dev openimageio-tools
     libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
     libzmq3-dev cppzmq-dev libzstd-dev zlib1g-dev libxxhash-dev
     # `stream send --kinect`: a live Kinect v1; its tests play recordings through fakenect.

@@ -1,3 +1,21 @@
+# OpenImageIO reads the PNG figures back and writes the foreign and hostile EXR and depth images
+# of the tests; pipewall itself does not link it (Debian 12's pulls in about 260 shared libraries,
+# 0.4 s of start-up).
+find_package(OpenImageIO REQUIRED)
+# Debian 12's OpenImageIO config lists /usr/include/opencv4 among its include directories even
+# when OpenCV is not installed, which CMake rejects at generate time: keep only existing ones.
+get_target_property(_oiio_includes OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
+if(_oiio_includes)
+    set(_oiio_existing "")
+    foreach(_dir IN LISTS _oiio_includes)
+        if(_dir MATCHES "^\\$<" OR EXISTS "${_dir}")
+            list(APPEND _oiio_existing "${_dir}")
+        endif()
+    endforeach()
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES
+        INTERFACE_INCLUDE_DIRECTORIES "${_oiio_existing}")
+endif()
+
 # The real scans the tests read live in the repository as tests/data/real/<folder>/files.tar.xz
 # (half their size); they are unpacked into the build tree at configure time, again whenever an
 # archive changes, so a clean clone tests itself with nothing beside it.

@@ -1,16 +1,5 @@
-# Debian 12's OpenImageIO config lists /usr/include/opencv4 among its include directories even
-# when OpenCV is not installed, which CMake rejects at generate time: keep only existing ones.
-get_target_property(_oiio_includes OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
-if(_oiio_includes)
-    set(_oiio_existing "")
-    foreach(_dir IN LISTS _oiio_includes)
-        if(_dir MATCHES "^\\$<" OR EXISTS "${_dir}")
-            list(APPEND _oiio_existing "${_dir}")
-        endif()
-    endforeach()
-    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES
-        INTERFACE_INCLUDE_DIRECTORIES "${_oiio_existing}")
-endif()
+# Debian 12 libopenexr-dev (3.1): maps are OpenEXR files, written and read through its C++ API.
+find_package(OpenEXR CONFIG REQUIRED)
 
 pipewall_add_module(map
     SOURCES
@@ -25,4 +14,4 @@ pipewall_add_module(map
         map_regions.cpp
         coverage.cpp
     PUBLIC_DEPS pipewall_io pipewall_plot
-    PRIVATE_DEPS OpenImageIO::OpenImageIO pipewall_json)
+    PRIVATE_DEPS OpenEXR::OpenEXR pipewall_json)

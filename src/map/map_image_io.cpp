@@ -1,18 +1,30 @@
 #include "pipewall/map/map_image_io.h"
 
-#include <OpenImageIO/imageio.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfPartType.h>
+#include <ImfStdIO.h>
+#include <ImfStringAttribute.h>
+#include <ImfThreading.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
+#include <memory>
 #include <optional>
+#include <thread>
 #include <utility>
-#include <functional>
 
 #include "core/format.h"
 #include "pipewall/error.h"
@@ -31,47 +43,40 @@ bool IsGridKey(const std::string& key) {
     return std::find(std::begin(kGridKeys), std::end(kGridKeys), key) != std::end(kGridKeys);
 }
 
-// OpenImageIO's message for a failure: the reader's or writer's own when it has one, else the
-// global one.
-std::string OiioError(const std::string& specific) {
-    std::string message = specific.empty() ? OIIO::geterror() : specific;
-    if (message.empty()) message = "unknown OpenImageIO error";
-    return message;
-}
-
 // 17 digits round-trip every double exactly, which a float attribute would not.
 std::string ExactString(double value) { return detail::FormatNumber(value, 17); }
 
+// A layer as OpenEXR writes it: a float layer in place, a byte layer as a float copy.
 struct Channel {
     std::string name;
-    std::function<float(std::size_t)> value;
+    const float* layer = nullptr;
+    std::vector<float> converted;
+
+    const float* Values() const { return layer ? layer : converted.data(); }
 };
+
+Channel FloatChannel(const char* name, const std::vector<float>& layer) {
+    return {name, layer.data(), {}};
+}
+
+Channel ByteChannel(const char* name, const std::vector<std::uint8_t>& layer) {
+    return {name, nullptr, std::vector<float>(layer.begin(), layer.end())};
+}
 
 std::vector<Channel> ChannelsOf(const ThicknessMap& map) {
     std::vector<Channel> channels;
-    channels.push_back({"thickness", [&](std::size_t p) { return map.thickness[p]; }});
-    if (!map.inner_radius.empty()) {
-        channels.push_back({"inner_radius", [&](std::size_t p) { return map.inner_radius[p]; }});
-    }
-    if (!map.outer_radius.empty()) {
-        channels.push_back({"outer_radius", [&](std::size_t p) { return map.outer_radius[p]; }});
-    }
-    if (!map.filled.empty()) {
-        channels.push_back({"filled", [&](std::size_t p) { return float(map.filled[p]); }});
-    }
-    if (!map.hole_mask.empty()) {
-        channels.push_back({"hole_mask", [&](std::size_t p) { return float(map.hole_mask[p]); }});
-    }
+    channels.push_back(FloatChannel("thickness", map.thickness));
+    if (!map.inner_radius.empty())
+        channels.push_back(FloatChannel("inner_radius", map.inner_radius));
+    if (!map.outer_radius.empty())
+        channels.push_back(FloatChannel("outer_radius", map.outer_radius));
+    if (!map.filled.empty()) channels.push_back(ByteChannel("filled", map.filled));
+    if (!map.hole_mask.empty()) channels.push_back(ByteChannel("hole_mask", map.hole_mask));
     if (!map.normal_thickness.empty()) {
-        channels.push_back(
-            {"normal_thickness", [&](std::size_t p) { return map.normal_thickness[p]; }});
+        channels.push_back(FloatChannel("normal_thickness", map.normal_thickness));
     }
-    if (!map.sigma.empty()) {
-        channels.push_back({"sigma", [&](std::size_t p) { return map.sigma[p]; }});
-    }
-    if (!map.provenance.empty()) {
-        channels.push_back({"provenance", [&](std::size_t p) { return float(map.provenance[p]); }});
-    }
+    if (!map.sigma.empty()) channels.push_back(FloatChannel("sigma", map.sigma));
+    if (!map.provenance.empty()) channels.push_back(ByteChannel("provenance", map.provenance));
     return channels;
 }
 
@@ -112,49 +117,88 @@ void CheckWritable(const std::string& path, const ThicknessMap& map) {
     }
 }
 
+// The time OpenImageIO stamped its maps with, which pipewall wrote through it until its maps were
+// written with OpenEXR directly: EXIF's DateTime in local time, under OpenEXR's name.
+std::string CaptureDate() {
+    const std::time_t now = std::time(nullptr);
+    std::tm local{};
+    localtime_r(&now, &local);
+    char text[32];
+    std::strftime(text, sizeof text, "%Y:%m:%d %H:%M:%S", &local);
+    return text;
+}
+
+// OpenEXR compresses and decompresses line blocks on its global thread pool, empty unless sized:
+// one thread a core, as OpenImageIO sized it.
+void UseOpenExrThreads() {
+    static const bool sized = [] {
+        Imf::setGlobalThreadCount(
+            static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+        return true;
+    }();
+    (void)sized;
+}
+
 void WriteExr(const std::string& file, const std::string& path, const ThicknessMap& map) {
     const std::vector<Channel> channels = ChannelsOf(map);
-    const int nch = static_cast<int>(channels.size());
-    OIIO::ImageSpec spec(map.grid.n_theta, map.grid.n_x, nch, OIIO::TypeDesc::FLOAT);
-    spec.channelnames.clear();
-    for (const Channel& c : channels) spec.channelnames.push_back(c.name);
-    spec.alpha_channel = -1;
-    spec.z_channel = -1;
+    // The data and display windows are (0, 0) - (n_theta - 1, n_x - 1).
+    Imf::Header header(map.grid.n_theta, map.grid.n_x);
+    header.setType(Imf::SCANLINEIMAGE);
     // PIZ, lossless like ZIP, for the noisy float layers of a map: on a 2880 x 333 map of 7
     // layers 12.9 MB in 0.26 s, against ZIP's 15.1 MB in 0.34 s (RLE: 21.3 MB in 0.06 s), and
     // read back in 0.35 s against 0.40.
-    spec.attribute("compression", "piz");
-    for (const auto& [key, value] : map.metadata) spec.attribute(kPrefix + key, value);
-    spec.attribute(std::string(kPrefix) + "units", "mm");
-    spec.attribute(std::string(kPrefix) + "x_start", ExactString(map.grid.x_start));
-    spec.attribute(std::string(kPrefix) + "dx", ExactString(map.grid.dx));
-    spec.attribute(std::string(kPrefix) + "n_theta", std::to_string(map.grid.n_theta));
+    header.compression() = Imf::PIZ_COMPRESSION;
+    header.insert("capDate", Imf::StringAttribute(CaptureDate()));
+    for (const auto& [key, value] : map.metadata) {
+        header.insert(kPrefix + key, Imf::StringAttribute(value));
+    }
+    header.insert(std::string(kPrefix) + "units", Imf::StringAttribute("mm"));
+    header.insert(std::string(kPrefix) + "x_start",
+                  Imf::StringAttribute(ExactString(map.grid.x_start)));
+    header.insert(std::string(kPrefix) + "dx", Imf::StringAttribute(ExactString(map.grid.dx)));
+    header.insert(std::string(kPrefix) + "n_theta",
+                  Imf::StringAttribute(std::to_string(map.grid.n_theta)));
+    Imf::FrameBuffer frame_buffer;
+    const Imath::Box2i window = header.dataWindow();
+    for (const Channel& c : channels) {
+        header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+        frame_buffer.insert(c.name, Imf::Slice::Make(Imf::FLOAT, c.Values(), window));
+    }
 
-    const std::size_t n = map.grid.size();
-    std::vector<float> interleaved(n * nch);
-    for (std::size_t p = 0; p < n; ++p) {
-        for (int c = 0; c < nch; ++c) interleaved[p * nch + c] = channels[c].value(p);
+    UseOpenExrThreads();
+    // OpenEXR writes the table of line offsets as the file closes, from a destructor that swallows
+    // its own errors: the stream's state after it tells whether the file is whole.
+    std::ofstream stream(file, std::ios::binary | std::ios::trunc);
+    if (!stream) {
+        throw IoError(path + ": cannot open for writing: " + std::strerror(errno));
     }
-    auto out = OIIO::ImageOutput::create(file);
-    if (!out) throw IoError(path + ": cannot create an EXR writer: " + OiioError(""));
-    if (!out->open(file, spec))
-        throw IoError(path + ": cannot open for writing: " + OiioError(out->geterror()));
-    if (!out->write_image(OIIO::TypeDesc::FLOAT, interleaved.data())) {
-        const std::string error = OiioError(out->geterror());
-        out->close();
-        throw IoError(path + ": cannot write EXR pixels: " + error);
+    {
+        Imf::StdOFStream exr_stream(stream,
+                                    file.c_str());  // outlives the file, which closes into it
+        std::unique_ptr<Imf::OutputFile> out;
+        try {
+            out = std::make_unique<Imf::OutputFile>(exr_stream, header);
+        } catch (const std::exception& e) {
+            throw IoError(path + ": cannot open for writing: " + e.what());
+        }
+        try {
+            out->setFrameBuffer(frame_buffer);
+            out->writePixels(map.grid.n_x);
+        } catch (const std::exception& e) {
+            throw IoError(path + ": cannot write EXR pixels: " + e.what());
+        }
     }
-    if (!out->close())
-        throw IoError(path + ": cannot finish EXR file: " + OiioError(out->geterror()));
+    stream.close();
+    if (!stream) throw IoError(path + ": cannot finish EXR file: the write failed");
 }
 
-std::string RequiredAttribute(const OIIO::ImageSpec& spec, const std::string& path,
+std::string RequiredAttribute(const Imf::Header& header, const std::string& path,
                               const std::string& key) {
-    const std::string value = spec.get_string_attribute(kPrefix + key, "");
-    if (value.empty()) {
+    const auto* attribute = header.findTypedAttribute<Imf::StringAttribute>(kPrefix + key);
+    if (!attribute || attribute->value().empty()) {
         throw IoError(path + ": not a pipewall map, missing header attribute " + kPrefix + key);
     }
-    return value;
+    return attribute->value();
 }
 
 double ParseDouble(const std::string& text, const std::string& path, const std::string& key) {
@@ -191,10 +235,12 @@ namespace {
 
 // Entries of an EXR channel list: name\0, then 16 bytes (type, linear, reserved, x and y
 // sampling); a lone \0 ends the list. At least 1, as the image's size is counted in channels.
-double CountChannels(const std::string& channel_list, const std::string& path) {
+double CountChannels(const std::string& channel_list, const std::string& path,
+                     const std::string& attribute) {
     // OpenEXR reads the entries up to the lone \0 whatever the stated size, so a list that ends
     // elsewhere would shift every later attribute between this check and OpenEXR (fuzzing found a
-    // data window hidden that way, 2.16 GB again).
+    // data window hidden that way, 2.16 GB again; and, behind a second list under another name, a
+    // string of 1.85 GB).
     double channels = 0.0;
     std::size_t k = 0;
     while (k < channel_list.size() && channel_list[k] != '\0') {
@@ -204,7 +250,7 @@ double CountChannels(const std::string& channel_list, const std::string& path) {
         ++channels;
     }
     if (k + 1 != channel_list.size()) {
-        throw IoError(path + ": EXR header attribute 'channels' states " +
+        throw IoError(path + ": EXR header attribute '" + attribute + "' states " +
                       std::to_string(channel_list.size()) + " bytes, but its channel list " +
                       (k < channel_list.size() ? "ends after byte " + std::to_string(k + 1)
                                                : std::string("has no end within them")));
@@ -241,10 +287,11 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
             if (!in.read(reinterpret_cast<char*>(box), sizeof box)) return;
             window = {static_cast<long long>(box[2]) - box[0] + 1,
                       static_cast<long long>(box[3]) - box[1] + 1};
-        } else if (name == "channels" && type == "chlist") {
+        } else if (type == "chlist") {
             std::string channel_list(static_cast<std::size_t>(size), '\0');
             if (!in.read(channel_list.data(), size)) return;
-            channels = CountChannels(channel_list, path);
+            const double count = CountChannels(channel_list, path, name);
+            if (name == "channels") channels = count;
         } else {
             in.seekg(size, std::ios::cur);
         }
@@ -261,34 +308,44 @@ void CheckExrHeaderSizes(const std::string& path, double memory_limit_gib) {
     }
 }
 
-// The OpenEXR reader only: ImageInput::open would hand a file the EXR reader refuses to every
-// other format's reader in turn.
-OIIO::ImageInput::unique_ptr OpenExr(const std::string& path) {
-    auto in = OIIO::ImageInput::create("openexr");
-    if (!in) throw IoError(path + ": no OpenEXR reader: " + OiioError(""));
-    OIIO::ImageSpec opened;
-    if (!in->open(path, opened)) {
-        throw IoError(path + ": cannot open as an OpenEXR image: " + OiioError(in->geterror()));
+std::unique_ptr<Imf::InputFile> OpenExr(const std::string& path) {
+    UseOpenExrThreads();
+    try {
+        return std::make_unique<Imf::InputFile>(path.c_str());
+    } catch (const std::exception& e) {
+        throw IoError(path + ": cannot open as an OpenEXR image: " + e.what());
     }
-    return in;
 }
 
-MapGrid GridOf(const OIIO::ImageSpec& spec, const std::string& path) {
+int ChannelCount(const Imf::Header& header) {
+    int count = 0;
+    for (auto it = header.channels().begin(); it != header.channels().end(); ++it) ++count;
+    return count;
+}
+
+MapGrid GridOf(const Imf::Header& header, const std::string& path) {
+    const Imath::Box2i& window = header.dataWindow();
+    const long long width = static_cast<long long>(window.max.x) - window.min.x + 1;
+    const long long height = static_cast<long long>(window.max.y) - window.min.y + 1;
     MapGrid grid;
-    grid.x_start = ParseDouble(RequiredAttribute(spec, path, "x_start"), path, "x_start");
-    grid.dx = ParseDouble(RequiredAttribute(spec, path, "dx"), path, "dx");
-    const double n_theta = ParseDouble(RequiredAttribute(spec, path, "n_theta"), path, "n_theta");
-    if (n_theta != spec.width) {
+    grid.x_start = ParseDouble(RequiredAttribute(header, path, "x_start"), path, "x_start");
+    grid.dx = ParseDouble(RequiredAttribute(header, path, "dx"), path, "dx");
+    const double n_theta = ParseDouble(RequiredAttribute(header, path, "n_theta"), path, "n_theta");
+    if (n_theta != double(width)) {
         throw IoError(path + ": header attribute pipewall:n_theta must equal the image width " +
-                      std::to_string(spec.width) + ", got " + ExactString(n_theta));
+                      std::to_string(width) + ", got " + ExactString(n_theta));
     }
-    grid.n_theta = spec.width;
-    grid.n_x = spec.height;
-    if (spec.depth != 1 || spec.nchannels < 1) {
-        throw IoError(path + ": expected a flat image with at least one channel, got depth " +
-                      std::to_string(spec.depth) + " and " + std::to_string(spec.nchannels) +
-                      " channels");
+    const int channels = ChannelCount(header);
+    if (channels < 1) {
+        throw IoError(path + ": expected a flat image with at least one channel, got depth 1 and " +
+                      std::to_string(channels) + " channels");
     }
+    if (height > std::numeric_limits<int>::max()) {
+        throw IoError(path + ": the EXR header's data window is " + std::to_string(height) +
+                      " rows high, more than a map can have");
+    }
+    grid.n_theta = static_cast<int>(width);  // = n_theta, an int by the check above
+    grid.n_x = static_cast<int>(height);
     try {
         ValidateGrid(grid, path);
     } catch (const ConfigError& e) {
@@ -297,15 +354,16 @@ MapGrid GridOf(const OIIO::ImageSpec& spec, const std::string& path) {
     return grid;
 }
 
-// The free-form "pipewall:" attributes, without the prefix.
-std::map<std::string, std::string> MetadataOf(const OIIO::ImageSpec& spec,
-                                              const std::string& path) {
+// The free-form "pipewall:" attributes, without the prefix. pipewall writes them as strings; an
+// attribute of another type is not one of them.
+std::map<std::string, std::string> MetadataOf(const Imf::Header& header, const std::string& path) {
     std::map<std::string, std::string> metadata;
-    for (const OIIO::ParamValue& attribute : spec.extra_attribs) {
-        const std::string name = attribute.name().string();
-        if (name.rfind(kPrefix, 0) != 0) continue;
+    for (auto it = header.begin(); it != header.end(); ++it) {
+        const std::string name = it.name();
+        const auto* text = dynamic_cast<const Imf::StringAttribute*>(&it.attribute());
+        if (!text || name.rfind(kPrefix, 0) != 0) continue;
         const std::string key = name.substr(std::string(kPrefix).size());
-        if (!IsGridKey(key)) metadata[key] = attribute.get_string();
+        if (!IsGridKey(key)) metadata[key] = text->value();
     }
     if (metadata.count("units") && metadata["units"] != "mm") {
         throw IoError(path + ": maps must be in millimetres, got units '" + metadata["units"] +
@@ -315,7 +373,7 @@ std::map<std::string, std::string> MetadataOf(const OIIO::ImageSpec& spec,
 }
 
 // The size comes from the header, which a damaged or hostile file can make anything: the
-// interleaved pixels and the map's layers (five of floats, three of bytes) are allocated only
+// file's channels and the map's layers (five of floats, three of bytes) are allocated only
 // within the memory limit.
 void CheckReadFitsMemory(const std::string& path, const MapGrid& grid, int nch,
                          double memory_limit_gib) {
@@ -331,90 +389,72 @@ void CheckReadFitsMemory(const std::string& path, const MapGrid& grid, int nch,
     }
 }
 
-// The pixels as OpenImageIO reads them: the nch channels of a pixel next to each other.
-struct InterleavedPixels {
-    std::size_t n = 0;
-    int nch = 0;
-    std::vector<float> values;
-
-    float At(std::size_t p, int c) const { return values[p * nch + c]; }
-
-    std::vector<float> FloatLayer(int c) const {
-        std::vector<float> layer(n);
-        for (std::size_t p = 0; p < n; ++p) layer[p] = At(p, c);
-        return layer;
-    }
-
-    std::vector<std::uint8_t> FlagLayer(int c) const {
-        std::vector<std::uint8_t> layer(n);
-        for (std::size_t p = 0; p < n; ++p) layer[p] = At(p, c) > 0.5f ? 1 : 0;
-        return layer;
-    }
-
-    std::vector<std::uint8_t> ProvenanceLayer(int c, const std::string& path) const {
-        std::vector<std::uint8_t> layer(n);
-        for (std::size_t p = 0; p < n; ++p) {
-            const float code = At(p, c);
-            if (!(code >= 0.0f && code <= float(PixelSource::kOutsideCoverage)) ||
-                code != std::floor(code)) {
-                throw IoError(path + ": channel 'provenance' holds " + std::to_string(code) +
-                              " at pixel " + std::to_string(p) + ", expected a code 0-3");
-            }
-            layer[p] = static_cast<std::uint8_t>(code);
-        }
-        return layer;
-    }
-};
-
-InterleavedPixels ReadPixels(OIIO::ImageInput& in, const MapGrid& grid, const std::string& path,
-                             double memory_limit_gib) {
-    InterleavedPixels pixels;
-    pixels.nch = in.spec().nchannels;
-    pixels.n = grid.size();
-    CheckReadFitsMemory(path, grid, pixels.nch, memory_limit_gib);
-    pixels.values.resize(pixels.n * pixels.nch);
-    if (!in.read_image(0, 0, 0, pixels.nch, OIIO::TypeDesc::FLOAT, pixels.values.data())) {
-        throw IoError(path + ": cannot read EXR pixels: " + OiioError(in.geterror()));
-    }
-    in.close();
-    return pixels;
+std::vector<std::uint8_t> FlagLayer(const std::vector<float>& values) {
+    std::vector<std::uint8_t> layer(values.size());
+    for (std::size_t p = 0; p < values.size(); ++p) layer[p] = values[p] > 0.5f ? 1 : 0;
+    return layer;
 }
 
-// Index of the channel called `name`, -1 when the image has none.
-int ChannelIndex(const OIIO::ImageSpec& spec, const std::string& name) {
-    const auto it = std::find(spec.channelnames.begin(), spec.channelnames.end(), name);
-    return it == spec.channelnames.end() ? -1 : static_cast<int>(it - spec.channelnames.begin());
+std::vector<std::uint8_t> ProvenanceLayer(const std::vector<float>& values,
+                                          const std::string& path) {
+    std::vector<std::uint8_t> layer(values.size());
+    for (std::size_t p = 0; p < values.size(); ++p) {
+        const float code = values[p];
+        if (!(code >= 0.0f && code <= float(PixelSource::kOutsideCoverage)) ||
+            code != std::floor(code)) {
+            throw IoError(path + ": channel 'provenance' holds " + std::to_string(code) +
+                          " at pixel " + std::to_string(p) + ", expected a code 0-3");
+        }
+        layer[p] = static_cast<std::uint8_t>(code);
+    }
+    return layer;
 }
 
 }  // namespace
 
 ThicknessMap ReadThicknessExr(const std::string& path, double memory_limit_gib) {
     CheckExrHeaderSizes(path, memory_limit_gib);
-    const OIIO::ImageInput::unique_ptr in = OpenExr(path);
-    const OIIO::ImageSpec& spec = in->spec();
+    const std::unique_ptr<Imf::InputFile> in = OpenExr(path);
+    const Imf::Header& header = in->header();
     ThicknessMap map;
-    map.grid = GridOf(spec, path);
-    map.metadata = MetadataOf(spec, path);
-    const InterleavedPixels pixels = ReadPixels(*in, map.grid, path, memory_limit_gib);
+    map.grid = GridOf(header, path);
+    map.metadata = MetadataOf(header, path);
+    const Imf::ChannelList& channels = header.channels();
+    const int nch = ChannelCount(header);
+    CheckReadFitsMemory(path, map.grid, nch, memory_limit_gib);
+    if (!channels.findChannel("thickness")) {
+        throw IoError(path + ": not a pipewall map, missing channel 'thickness'");
+    }
 
-    const int thickness = ChannelIndex(spec, "thickness");
-    if (thickness < 0) throw IoError(path + ": not a pipewall map, missing channel 'thickness'");
-    map.thickness = pixels.FloatLayer(thickness);
-    if (const int c = ChannelIndex(spec, "inner_radius"); c >= 0) {
-        map.inner_radius = pixels.FloatLayer(c);
+    // Each channel the map has straight into its float layer; OpenEXR converts half or uint
+    // channels to float as it reads. The masks and provenance go through a float layer first.
+    const std::size_t n = map.grid.size();
+    std::vector<float> filled, hole_mask, provenance;
+    const std::pair<const char*, std::vector<float>*> layers[] = {
+        {"thickness", &map.thickness},
+        {"inner_radius", &map.inner_radius},
+        {"outer_radius", &map.outer_radius},
+        {"normal_thickness", &map.normal_thickness},
+        {"sigma", &map.sigma},
+        {"filled", &filled},
+        {"hole_mask", &hole_mask},
+        {"provenance", &provenance}};
+    Imf::FrameBuffer frame_buffer;
+    const Imath::Box2i& window = header.dataWindow();
+    for (const auto& [name, layer] : layers) {
+        if (!channels.findChannel(name)) continue;
+        layer->resize(n);
+        frame_buffer.insert(name, Imf::Slice::Make(Imf::FLOAT, layer->data(), window));
     }
-    if (const int c = ChannelIndex(spec, "outer_radius"); c >= 0) {
-        map.outer_radius = pixels.FloatLayer(c);
+    try {
+        in->setFrameBuffer(frame_buffer);
+        in->readPixels(window.min.y, window.max.y);
+    } catch (const std::exception& e) {
+        throw IoError(path + ": cannot read EXR pixels: " + e.what());
     }
-    if (const int c = ChannelIndex(spec, "filled"); c >= 0) map.filled = pixels.FlagLayer(c);
-    if (const int c = ChannelIndex(spec, "hole_mask"); c >= 0) map.hole_mask = pixels.FlagLayer(c);
-    if (const int c = ChannelIndex(spec, "normal_thickness"); c >= 0) {
-        map.normal_thickness = pixels.FloatLayer(c);
-    }
-    if (const int c = ChannelIndex(spec, "sigma"); c >= 0) map.sigma = pixels.FloatLayer(c);
-    if (const int c = ChannelIndex(spec, "provenance"); c >= 0) {
-        map.provenance = pixels.ProvenanceLayer(c, path);
-    }
+    if (!filled.empty()) map.filled = FlagLayer(filled);
+    if (!hole_mask.empty()) map.hole_mask = FlagLayer(hole_mask);
+    if (!provenance.empty()) map.provenance = ProvenanceLayer(provenance, path);
     return map;
 }
 

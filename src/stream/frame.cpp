@@ -1,6 +1,5 @@
 #include "pipewall/stream/frame.h"
 
-#include <OpenImageIO/imageio.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -116,24 +115,6 @@ PointCloud ToPointCloud(const Frame& frame) {
         if (IsFinite(p)) cloud.points.push_back(p);
     }
     return cloud;
-}
-
-DepthImage ReadDepthImage(const std::string& path) {
-    auto input = OIIO::ImageInput::open(path);
-    if (!input) throw IoError(path + ": cannot open depth image, got " + OIIO::geterror());
-    const OIIO::ImageSpec& spec = input->spec();
-    if (spec.nchannels != 1) {
-        throw IoError(path + ": a depth image needs 1 channel, got " +
-                      std::to_string(spec.nchannels));
-    }
-    DepthImage depth;
-    depth.width = spec.width;
-    depth.height = spec.height;
-    depth.depth_mm.resize(std::size_t(spec.width) * spec.height);
-    if (!input->read_image(0, 0, 0, 1, OIIO::TypeDesc::UINT16, depth.depth_mm.data())) {
-        throw IoError(path + ": cannot read depth image, got " + input->geterror());
-    }
-    return depth;
 }
 
 CameraIntrinsics ReadIntrinsicsXml(const std::string& path) {

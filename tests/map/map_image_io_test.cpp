@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "pipewall/error.h"
 
@@ -96,6 +97,108 @@ TEST(ThicknessExr, RoundTripIsExact) {
     ExpectSameLayer(m.sigma, r.sigma);
     EXPECT_EQ(m.provenance, r.provenance);
     EXPECT_EQ(m.metadata, r.metadata);
+}
+
+// The image as OpenImageIO reads it: its spec and each channel's values by name.
+struct OiioImage {
+    OIIO::ImageSpec spec;
+    std::map<std::string, std::vector<float>> channels;
+};
+
+OiioImage ReadWithOiio(const std::string& path) {
+    OiioImage image;
+    auto in = OIIO::ImageInput::open(path);
+    EXPECT_TRUE(in) << OIIO::geterror();
+    if (!in) return image;
+    image.spec = in->spec();
+    const int nch = image.spec.nchannels;
+    std::vector<float> pixels(std::size_t(image.spec.width) * image.spec.height * nch);
+    EXPECT_TRUE(in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, pixels.data()));
+    for (int c = 0; c < nch; ++c) {
+        std::vector<float>& layer = image.channels[image.spec.channelnames[c]];
+        for (std::size_t p = c; p < pixels.size(); p += nch) layer.push_back(pixels[p]);
+    }
+    return image;
+}
+
+std::vector<float> AsFloats(const std::vector<std::uint8_t>& layer) {
+    return std::vector<float>(layer.begin(), layer.end());
+}
+
+// tests/data/maps/oiio_run_thickness.exr: a run's map from the OpenImageIO-based writer (ZIP, as
+// it compressed then), which every map written before the OpenEXR writer is.
+TEST(ThicknessExr, AMapWrittenThroughOpenImageIOReadsAsOpenImageIOReadsIt) {
+    const std::string path = std::string(PIPEWALL_TEST_DATA_DIR) + "/maps/oiio_run_thickness.exr";
+    const ThicknessMap map = ReadThicknessExr(path);
+    EXPECT_EQ(map.grid.x_start, 2.0114164943806827);
+    EXPECT_EQ(map.grid.dx, 3.0);
+    EXPECT_EQ(map.grid.n_theta, 30);
+    EXPECT_EQ(map.grid.n_x, 13);
+    EXPECT_EQ(map.metadata.at("units"), "mm");
+    EXPECT_EQ(map.metadata.at("mode"), "embree");
+    EXPECT_EQ(map.metadata.at("version"), "0.1.0");
+    EXPECT_EQ(map.metadata.at("config_hash"), "e23129d3d747a71f");
+    EXPECT_EQ(map.metadata.at("frame_fit_residual_mm"), "0.050279");
+    EXPECT_EQ(
+        map.metadata.count("x_start") + map.metadata.count("dx") + map.metadata.count("n_theta"),
+        0u);
+    EXPECT_EQ(map.metadata.size(), 11u);  // the file's 14 pipewall: attributes less the grid's
+    // Pixel (0, 0) and (9, 3) as oiiotool --dumpdata prints them.
+    EXPECT_FLOAT_EQ(map.thickness[0], 12.000823975f);
+    EXPECT_FLOAT_EQ(map.inner_radius[0], 263.018249512f);
+    EXPECT_FLOAT_EQ(map.sigma[0], 0.044238113f);
+    EXPECT_EQ(map.provenance[0], 1);
+    EXPECT_TRUE(std::isnan(map.thickness[3 * 30 + 9]));
+    EXPECT_FLOAT_EQ(map.outer_radius[3 * 30 + 9], 274.974822998f);
+    EXPECT_EQ(map.provenance[3 * 30 + 9], 0);
+    EXPECT_TRUE(map.hole_mask.empty());  // the file has no such channel
+
+    const OiioImage oiio = ReadWithOiio(path);
+    ASSERT_EQ(oiio.channels.size(), 7u);
+    ExpectSameLayer(oiio.channels.at("thickness"), map.thickness);
+    ExpectSameLayer(oiio.channels.at("inner_radius"), map.inner_radius);
+    ExpectSameLayer(oiio.channels.at("outer_radius"), map.outer_radius);
+    ExpectSameLayer(oiio.channels.at("normal_thickness"), map.normal_thickness);
+    ExpectSameLayer(oiio.channels.at("sigma"), map.sigma);
+    ExpectSameLayer(oiio.channels.at("filled"), AsFloats(map.filled));
+    ExpectSameLayer(oiio.channels.at("provenance"), AsFloats(map.provenance));
+}
+
+// The other way: OpenImageIO, which wrote every older map, reads a map written now as it wrote
+// them: FLOAT channels of the same names, the same windows and string attributes, PIZ.
+TEST(ThicknessExr, OpenImageIOReadsAWrittenMapAsItWroteMaps) {
+    TempDir dir;
+    const ThicknessMap m = FullMap();
+    const std::string path = dir.File("map.exr");
+    WriteThicknessExr(path, m);
+    const OiioImage oiio = ReadWithOiio(path);
+    const OIIO::ImageSpec& spec = oiio.spec;
+    EXPECT_EQ(spec.width, m.grid.n_theta);
+    EXPECT_EQ(spec.height, m.grid.n_x);
+    EXPECT_EQ(spec.x, 0);
+    EXPECT_EQ(spec.y, 0);
+    EXPECT_EQ(spec.full_x, 0);
+    EXPECT_EQ(spec.full_y, 0);
+    EXPECT_EQ(spec.full_width, spec.width);
+    EXPECT_EQ(spec.full_height, spec.height);
+    EXPECT_EQ(spec.format, OIIO::TypeDesc::FLOAT);
+    EXPECT_EQ(spec.get_string_attribute("compression"), "piz");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:x_start"), "0.30000000000000004");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:dx"), "0.33333333333333331");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:n_theta"), "12");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:units"), "mm");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:mode"), "embree");
+    EXPECT_EQ(spec.get_string_attribute("pipewall:frame"), m.metadata.at("frame"));
+    EXPECT_EQ(spec.get_string_attribute("DateTime").size(), 19u);  // "YYYY:MM:DD hh:mm:ss"
+    ASSERT_EQ(oiio.channels.size(), 8u);
+    ExpectSameLayer(oiio.channels.at("thickness"), m.thickness);
+    ExpectSameLayer(oiio.channels.at("inner_radius"), m.inner_radius);
+    ExpectSameLayer(oiio.channels.at("outer_radius"), m.outer_radius);
+    ExpectSameLayer(oiio.channels.at("normal_thickness"), m.normal_thickness);
+    ExpectSameLayer(oiio.channels.at("sigma"), m.sigma);
+    ExpectSameLayer(oiio.channels.at("filled"), AsFloats(m.filled));
+    ExpectSameLayer(oiio.channels.at("hole_mask"), AsFloats(m.hole_mask));
+    ExpectSameLayer(oiio.channels.at("provenance"), AsFloats(m.provenance));
 }
 
 TEST(ThicknessExr, ProvenanceBeyondTheCodesIsRefused) {
@@ -291,6 +394,40 @@ TEST(ThicknessExr, AChannelListEndingElsewhereThanItsSizeIsRefused) {
     } catch (const IoError& e) {
         EXPECT_EQ(std::string(e.what()),
                   path + ": EXR header attribute 'channels' states " + std::to_string(short_size) +
+                      " bytes, but its channel list has no end within them")
+            << e.what();
+    }
+}
+
+// Found by fuzzing the map reader: a second channel list, under another name, stated a byte short
+// (a 1.7 KB file); OpenEXR read past it into a string attribute it then sized at 1.85 GB.
+TEST(ThicknessExr, AnyChannelListEndingElsewhereThanItsSizeIsRefused) {
+    TempDir dir;
+    ThicknessMap map = ThicknessMap::Empty(MapGrid{0.0, 1.0, 4, 8}, false);
+    map.thickness.assign(map.grid.size(), 10.0f);
+    const std::string path = dir.File("second_list.exr");
+    WriteThicknessExr(path, map);
+    std::ifstream in(path, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    const std::string channels = std::string("channels") + '\0' + "chlist" + '\0';
+    const std::size_t at = bytes.find(channels);
+    ASSERT_NE(at, std::string::npos);
+    std::int32_t size = 0;
+    std::memcpy(&size, &bytes[at + channels.size()], sizeof size);
+    // A copy of the list, one byte short by its stated size, as an attribute "extra" before it.
+    std::string extra = std::string("extra") + '\0' + "chlist" + '\0';
+    const std::int32_t short_size = size - 1;
+    extra.append(reinterpret_cast<const char*>(&short_size), sizeof short_size);
+    extra += bytes.substr(at + channels.size() + 4, size);
+    bytes.insert(at, extra);
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ReadThicknessExr(path);
+        ADD_FAILURE() << "read";
+    } catch (const IoError& e) {
+        EXPECT_EQ(std::string(e.what()),
+                  path + ": EXR header attribute 'extra' states " + std::to_string(short_size) +
                       " bytes, but its channel list has no end within them")
             << e.what();
     }

@@ -12,11 +12,12 @@ namespace pipewall {
 
 /// Writes a map as OpenEXR, float32, one image row per map row (x ascending), atomically.
 /// Channels: `thickness` always; `inner_radius`, `outer_radius`, `filled`, `hole_mask`,
-/// `normal_thickness`, `sigma` and `provenance` (PixelSource codes) when the map has them. The grid (`pipewall:x_start`, `pipewall:dx`, `pipewall:n_theta`, units "mm") and every
-/// `metadata` entry go into the header as `pipewall:<key>` string attributes; x_start and dx are
-/// written with 17 significant digits so they read back bit-exactly. Masks are stored as 0/1.
-/// Throws InputError for layers that do not match the grid, a metadata key named like a grid
-/// attribute or `units` other than "mm"; IoError naming the file when OpenImageIO fails.
+/// `normal_thickness`, `sigma` and `provenance` (PixelSource codes) when the map has them. The grid
+/// (`pipewall:x_start`, `pipewall:dx`, `pipewall:n_theta`, units "mm") and every `metadata` entry
+/// go into the header as `pipewall:<key>` string attributes; x_start and dx are written with 17
+/// significant digits so they read back bit-exactly. Masks are stored as 0/1. Throws InputError for
+/// layers that do not match the grid, a metadata key named like a grid attribute or `units` other
+/// than "mm"; IoError naming the file when OpenEXR fails.
 void WriteThicknessExr(const std::string& path, const ThicknessMap& map);
 
 /// Reads a map written by WriteThicknessExr (grid and metadata from the header; `metadata`

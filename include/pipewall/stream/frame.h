@@ -64,7 +64,10 @@ DepthImage ToDepthImage(const Frame& frame);
 /// The finite points of a frame in pixel order (the unorganized cloud the frame stands for).
 PointCloud ToPointCloud(const Frame& frame);
 
-/// Reads a 16-bit greyscale depth image (TIFF, PNG; values in mm). Throws IoError.
+/// Reads a 16-bit greyscale depth image (TIFF, strips or tiles, or PNG, told apart by their
+/// signatures; values in mm). Throws IoError naming the file when it cannot be read, is neither
+/// format, has other than 1 channel or 16-bit unsigned samples, or states a size beyond the
+/// memory limit (MemoryLimitBytes' default).
 DepthImage ReadDepthImage(const std::string& path);
 
 /// Reads the focal lengths and principal point of the depth camera from a PCL `pclzf` intrinsics
