@@ -1,11 +1,14 @@
 #include "pipewall/measure/normal_thickness.h"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
+#include "core/closest_point.h"
 #include "pipewall/error.h"
 #include "pipewall/measure/embree_ray_caster.h"
 #include "pipewall/measure/thickness.h"
@@ -172,6 +175,91 @@ TEST(NormalThickness, SphericalPitFlanksAreThinnerThanTheRaysSay) {
     EXPECT_GT(largest_gap, 1.5);
     EXPECT_NEAR(largest_gap, largest_gap_truth, radial_error_there + 5e-4);
     EXPECT_LT(radial_error_there, 0.02);
+}
+
+// An oval outer wall with two pits (one across θ = 0, where the lattice's seam triangles straddle
+// the angle's wrap), a hole, a triangle with two equal vertices, a flat sliver and a triangle
+// across the axis, as no pipe has.
+TriangleMesh UnevenOuterWall() {
+    const auto pit = [](double x, double phi, double x0, double phi0, double depth) {
+        const double arc = 110.0 * std::remainder(phi - phi0, 2.0 * M_PI);
+        return depth * std::exp(-((x - x0) * (x - x0) + arc * arc) / (2.0 * 1.5 * 1.5));
+    };
+    TriangleMesh wall = test::LatticeWall(
+        [&](double x, double phi) {
+            return 110.0 * (1.0 + 0.01 * std::cos(2.0 * phi)) - pit(x, phi, 10.0, 0.003, 4.0) - pit(x, phi, 14.0, 2.0, 3.0);
+        },
+        0.0, 30.0, 24, 300);
+    std::vector<Eigen::Vector3i> kept;
+    for (const Eigen::Vector3i& t : wall.triangles) {
+        const Eigen::Vector3f c = (wall.vertices[t[0]] + wall.vertices[t[1]] + wall.vertices[t[2]]) / 3.0f;
+        const double phi = std::atan2(c.z(), c.y());
+        if (!(c.x() > 14.0 && c.x() < 17.0 && phi > 1.0 && phi < 1.1)) kept.push_back(t);
+    }
+    wall.triangles = kept;
+    const int v = int(wall.vertices.size());
+    // Beside the pit at θ = 0: a triangle with two equal vertices, a sliver with three in a row.
+    wall.vertices.emplace_back(9.0f, 108.5f, 0.5f);
+    wall.vertices.emplace_back(11.0f, 108.0f, -0.5f);
+    wall.vertices.emplace_back(10.0f, 108.25f, 0.0f);
+    wall.triangles.emplace_back(v, v, v + 1);
+    wall.triangles.emplace_back(v, v + 2, v + 1);
+    // Across the axis, between the last two rows of the map.
+    wall.vertices.emplace_back(29.1f, -300.0f, -300.0f);
+    wall.vertices.emplace_back(29.1f, 300.0f, -300.0f);
+    wall.vertices.emplace_back(29.1f, 0.0f, 300.0f);
+    wall.triangles.emplace_back(v + 3, v + 4, v + 5);
+    return wall;
+}
+
+// The nearest triangle by brute force, as the stage defines it: the least distance the closest-
+// point routine gives (a degenerate triangle's non-finite one aside), and no more than the radial
+// thickness.
+float BruteForceNormal(const TriangleMesh& outer, const Eigen::Vector3d& p, double radial) {
+    double best = radial;
+    for (const Eigen::Vector3i& t : outer.triangles) {
+        const auto vertex = [&](int k) { return outer.vertices[std::size_t(t[k])].cast<double>(); };
+        const double d = (detail::ClosestPointOnTriangle(p, vertex(0), vertex(1), vertex(2)) - p).norm();
+        if (d < best) best = d;
+    }
+    return static_cast<float>(best);
+}
+
+TEST(NormalThickness, IsTheNearestTriangleBitForBitOnAnUnevenWallWithDegenerateAndAxialTriangles) {
+    const TriangleMesh inner = test::CylinderWall(100.0, 0.0, 30.0, 30, 600);
+    const TriangleMesh outer = UnevenOuterWall();
+    const ThicknessMap map = Measure(inner, outer, MapGrid{0.5, 1.0, 30, 600});
+    const std::vector<float> normal = NormalThickness(map, outer);
+    std::vector<float> one_thread;
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        one_thread = NormalThickness(map, outer);
+    }
+    ASSERT_EQ(std::memcmp(normal.data(), one_thread.data(), normal.size() * sizeof(float)), 0);
+    int checked = 0, thinner = 0, on_axial = 0;
+    for (int i = 0; i < map.grid.n_x; ++i) {
+        for (int j = 0; j < map.grid.n_theta; ++j) {
+            if (j > 15 && j < 585 && j % 7 != 0) continue;  // every pixel about θ = 0, a seventh elsewhere
+            const std::size_t k = map.grid.Index(i, j);
+            if (!std::isfinite(map.thickness[k])) {
+                ASSERT_TRUE(std::isnan(normal[k])) << i << " " << j;
+                continue;
+            }
+            const float truth = BruteForceNormal(outer, InnerPoint(map, i, j), map.thickness[k]);
+            ASSERT_EQ(normal[k], truth) << i << " " << j;
+            ++checked;
+            if (std::abs(normal[k] - std::abs(map.grid.X(i) - 29.1)) < 1e-4) {
+                ++on_axial;
+            } else if (normal[k] < map.thickness[k] - 0.05) {
+                ++thinner;
+            }
+        }
+    }
+    // What the mesh makes the test cover: most pixels, the triangle across the axis nearest for
+    // the rows within a wall's thickness of it, elsewhere thinner than radial on the pits' flanks.
+    EXPECT_GT(checked, 3300);
+    EXPECT_GT(thinner, 200);
+    EXPECT_GT(on_axial, 1200);
 }
 
 TEST(NormalThickness, RefusesAMapWithoutRadiiAndAnEmptyMesh) {
