@@ -177,17 +177,18 @@ TEST(NormalThickness, SphericalPitFlanksAreThinnerThanTheRaysSay) {
     EXPECT_LT(radial_error_there, 0.02);
 }
 
-// An oval outer wall with two pits (one across θ = 0, where the lattice's seam triangles straddle
-// the angle's wrap), a hole, a triangle with two equal vertices, a flat sliver and a triangle
-// across the axis, as no pipe has.
+// An oval outer wall, about 4 mm outside the inner one (thin beside the grid's cells, so a loose
+// bound would skip the cell that holds the nearest point), with two pits (one across θ = 0, where
+// the lattice's seam triangles straddle the angle's wrap), a hole, a triangle with two equal
+// vertices, a flat sliver and a triangle across the axis, as no pipe has.
 TriangleMesh UnevenOuterWall() {
     const auto pit = [](double x, double phi, double x0, double phi0, double depth) {
-        const double arc = 110.0 * std::remainder(phi - phi0, 2.0 * M_PI);
+        const double arc = 104.0 * std::remainder(phi - phi0, 2.0 * M_PI);
         return depth * std::exp(-((x - x0) * (x - x0) + arc * arc) / (2.0 * 1.5 * 1.5));
     };
     TriangleMesh wall = test::LatticeWall(
         [&](double x, double phi) {
-            return 110.0 * (1.0 + 0.01 * std::cos(2.0 * phi)) - pit(x, phi, 10.0, 0.003, 4.0) - pit(x, phi, 14.0, 2.0, 3.0);
+            return 104.0 * (1.0 + 0.005 * std::cos(2.0 * phi)) - pit(x, phi, 10.0, -0.01, 2.0) - pit(x, phi, 14.0, 2.0, 1.5);
         },
         0.0, 30.0, 24, 300);
     std::vector<Eigen::Vector3i> kept;
@@ -199,9 +200,9 @@ TriangleMesh UnevenOuterWall() {
     wall.triangles = kept;
     const int v = int(wall.vertices.size());
     // Beside the pit at θ = 0: a triangle with two equal vertices, a sliver with three in a row.
-    wall.vertices.emplace_back(9.0f, 108.5f, 0.5f);
-    wall.vertices.emplace_back(11.0f, 108.0f, -0.5f);
-    wall.vertices.emplace_back(10.0f, 108.25f, 0.0f);
+    wall.vertices.emplace_back(9.0f, 103.5f, 0.5f);
+    wall.vertices.emplace_back(11.0f, 103.0f, -0.5f);
+    wall.vertices.emplace_back(10.0f, 103.25f, 0.0f);
     wall.triangles.emplace_back(v, v, v + 1);
     wall.triangles.emplace_back(v, v + 2, v + 1);
     // Across the axis, between the last two rows of the map.
@@ -239,7 +240,8 @@ TEST(NormalThickness, IsTheNearestTriangleBitForBitOnAnUnevenWallWithDegenerateA
     int checked = 0, thinner = 0, on_axial = 0;
     for (int i = 0; i < map.grid.n_x; ++i) {
         for (int j = 0; j < map.grid.n_theta; ++j) {
-            if (j > 15 && j < 585 && j % 7 != 0) continue;  // every pixel about θ = 0, a seventh elsewhere
+            // Every pixel about the pits (θ = −0.01 and 2), a seventh elsewhere.
+            if (j > 15 && j < 585 && std::abs(j - 191) > 15 && j % 7 != 0) continue;
             const std::size_t k = map.grid.Index(i, j);
             if (!std::isfinite(map.thickness[k])) {
                 ASSERT_TRUE(std::isnan(normal[k])) << i << " " << j;
@@ -257,9 +259,9 @@ TEST(NormalThickness, IsTheNearestTriangleBitForBitOnAnUnevenWallWithDegenerateA
     }
     // What the mesh makes the test cover: most pixels, the triangle across the axis nearest for
     // the rows within a wall's thickness of it, elsewhere thinner than radial on the pits' flanks.
-    EXPECT_GT(checked, 3300);
-    EXPECT_GT(thinner, 200);
-    EXPECT_GT(on_axial, 1200);
+    EXPECT_GT(checked, 4100);
+    EXPECT_GT(thinner, 90);
+    EXPECT_GT(on_axial, 640);
 }
 
 TEST(NormalThickness, RefusesAMapWithoutRadiiAndAnEmptyMesh) {
