@@ -41,7 +41,7 @@ struct Facet {
 struct CylinderRange {
     double x_lo, x_hi;
     double theta_lo, theta_hi;  ///< an arc, theta_lo in [−π, π], theta_hi − theta_lo < π
-    bool all_theta;             ///< the triangle's projection on the yz plane holds (or nears) the axis
+    bool all_theta;  ///< the triangle's projection on the yz plane holds (or nears) the axis
     double r_lo, r_hi;
 };
 
@@ -53,7 +53,8 @@ double OriginToSegment(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
     return (a + t * ab).norm();
 }
 
-CylinderRange RangeOf(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+CylinderRange RangeOf(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                      const Eigen::Vector3d& c) {
     CylinderRange range;
     range.x_lo = std::min({a.x(), b.x(), c.x()}) - kPad * (1.0 + std::abs(a.x()));
     range.x_hi = std::max({a.x(), b.x(), c.x()}) + kPad * (1.0 + std::abs(a.x()));
@@ -62,11 +63,16 @@ CylinderRange RangeOf(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const 
     range.r_hi = r_hi + kPad * (1.0 + r_hi);
     // The radius is convex, so its maximum is at a vertex; the minimum is the projection's
     // distance from the axis, 0 when the projection holds it.
-    const auto cross = [](const Eigen::Vector2d& u, const Eigen::Vector2d& v) { return u.x() * v.y() - u.y() * v.x(); };
+    const auto cross = [](const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
+        return u.x() * v.y() - u.y() * v.x();
+    };
     const double s_ab = cross(pa, pb), s_bc = cross(pb, pc), s_ca = cross(pc, pa);
-    const bool holds_axis = (s_ab >= 0.0 && s_bc >= 0.0 && s_ca >= 0.0) || (s_ab <= 0.0 && s_bc <= 0.0 && s_ca <= 0.0);
+    const bool holds_axis =
+        (s_ab >= 0.0 && s_bc >= 0.0 && s_ca >= 0.0) || (s_ab <= 0.0 && s_bc <= 0.0 && s_ca <= 0.0);
     const double r_lo =
-        holds_axis ? 0.0 : std::min({OriginToSegment(pa, pb), OriginToSegment(pb, pc), OriginToSegment(pc, pa)});
+        holds_axis
+            ? 0.0
+            : std::min({OriginToSegment(pa, pb), OriginToSegment(pb, pc), OriginToSegment(pc, pa)});
     range.r_lo = std::max(0.0, r_lo - kPad * (1.0 + r_hi));
     // Away from the axis the projection sees the axis under less than π, between two vertices.
     range.all_theta = range.r_lo <= 1e-6 * r_hi;
@@ -91,15 +97,17 @@ struct CylinderGrid {
     double x0 = 0.0, hx = 1.0, w = 2.0 * M_PI;
     double cos_w = 1.0, sin_w = 0.0;
     int n_x = 1, n_theta = 1;
-    std::vector<Eigen::Vector2d> edge;     ///< (cos, sin) of column edge jt·w
+    std::vector<Eigen::Vector2d> edge;  ///< (cos, sin) of column edge jt·w
     /// The triangles in the order of their first cell, so that a cell's lie close in memory.
     std::vector<Facet> facets;
-    std::vector<std::uint32_t> start;      ///< cell c lists facets[triangles[start[c], start[c + 1])]
+    std::vector<std::uint32_t> start;  ///< cell c lists facets[triangles[start[c], start[c + 1])]
     std::vector<std::uint32_t> triangles;
-    std::vector<double> r_min, r_max;      ///< per cell; +inf, −inf when empty
+    std::vector<double> r_min, r_max;  ///< per cell; +inf, −inf when empty
     std::vector<double> row_r_min, row_r_max;
 
-    int Row(double x) const { return int(std::clamp(std::floor((x - x0) / hx), 0.0, double(n_x - 1))); }
+    int Row(double x) const {
+        return int(std::clamp(std::floor((x - x0) / hx), 0.0, double(n_x - 1)));
+    }
     int Column(double theta) const { return int(std::floor(theta / w)); }  ///< unwrapped
 };
 
@@ -108,113 +116,124 @@ Facet FacetOf(const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::V
     f.a = a, f.b = b, f.c = c;
     const Eigen::Vector3d da = a.cast<double>(), db = b.cast<double>(), dc = c.cast<double>();
     f.centre = (da + db + dc) / 3.0;
-    f.radius = std::sqrt(
-        std::max({(da - f.centre).squaredNorm(), (db - f.centre).squaredNorm(), (dc - f.centre).squaredNorm()}));
+    f.radius = std::sqrt(std::max({(da - f.centre).squaredNorm(), (db - f.centre).squaredNorm(),
+                                   (dc - f.centre).squaredNorm()}));
     const Eigen::Vector3d normal = (db - da).cross(dc - da);
     const double length = normal.norm();
     f.normal = length > 0.0 ? Eigen::Vector3d(normal / length) : Eigen::Vector3d::Zero();
     return f;
 }
 
-CylinderGrid BuildGrid(const TriangleMesh& mesh) {
-    const std::size_t n = mesh.triangles.size();
-    const auto vertex = [&](std::size_t t, int k) { return mesh.vertices[std::size_t(mesh.triangles[t][k])]; };
-    std::vector<CylinderRange> ranges(n);
-    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t t) {
-        ranges[t] = RangeOf(vertex(t, 0).cast<double>(), vertex(t, 1).cast<double>(), vertex(t, 2).cast<double>());
-    });
+// The rows and columns each triangle covers in a grid.
+struct Coverage {
+    std::vector<int> row_lo, row_hi, col_lo, col_count;
+};
 
-    // Cell size from the mean edge and the mean radius (serial sums: the same grid on any
-    // number of threads).
-    double x_min = std::numeric_limits<double>::infinity(), x_max = -x_min, edges = 0.0, radii = 0.0;
+// Cells about kCellEdges mean edges wide at the mean radius (serial sums: the same grid on any
+// number of threads), at most as many as triangles; a mesh that is no pipe (triangles about the
+// axis or across a large part of it) coarsens the grid, halving the finer axis, until the lists
+// hold at most kMaxEntriesPerTriangle entries a triangle (a 1 × 1 grid holds one each).
+Coverage ShapeGrid(const TriangleMesh& mesh, const std::vector<CylinderRange>& ranges,
+                   CylinderGrid& g) {
+    const std::size_t n = ranges.size();
+    double x_min = std::numeric_limits<double>::infinity(), x_max = -x_min, edges = 0.0;
+    double radii = 0.0;
     for (std::size_t t = 0; t < n; ++t) {
         x_min = std::min(x_min, ranges[t].x_lo);
         x_max = std::max(x_max, ranges[t].x_hi);
-        edges += double((vertex(t, 1) - vertex(t, 0)).norm() + (vertex(t, 2) - vertex(t, 1)).norm() +
-                        (vertex(t, 0) - vertex(t, 2)).norm());
+        const auto vertex = [&](int k) { return mesh.vertices[std::size_t(mesh.triangles[t][k])]; };
+        edges += double((vertex(1) - vertex(0)).norm() + (vertex(2) - vertex(1)).norm() +
+                        (vertex(0) - vertex(2)).norm());
         radii += ranges[t].r_hi;
     }
     const double cell = kCellEdges * edges / (3.0 * double(n));
     const double radius = radii / double(n);
     const double span = x_max - x_min;
-    // At most as many cells as triangles either way.
     const double cap = double(n);
-    CylinderGrid g;
     g.x0 = x_min;
     g.n_x = cell > 0.0 ? int(std::clamp(std::ceil(span / cell), 1.0, cap)) : 1;
-    g.n_theta = cell > 0.0 && radius > 0.0 ? int(std::clamp(std::ceil(2.0 * M_PI * radius / cell), 1.0, cap)) : 1;
+    g.n_theta = cell > 0.0 && radius > 0.0
+                    ? int(std::clamp(std::ceil(2.0 * M_PI * radius / cell), 1.0, cap))
+                    : 1;
     while (double(g.n_x) * g.n_theta > cap) {
         int& larger = g.n_x >= g.n_theta ? g.n_x : g.n_theta;
         larger = std::max(1, larger / 2);
     }
-
-    // Rows and columns a triangle covers; a mesh that is no pipe (triangles about the axis or
-    // across a large part of it) coarsens the grid, halving the finer axis, until the lists hold at
-    // most kMaxEntriesPerTriangle entries a triangle (a 1 × 1 grid holds one each).
-    std::vector<int> row_lo(n), row_hi(n), col_lo(n), col_count(n);
+    Coverage cover{std::vector<int>(n), std::vector<int>(n), std::vector<int>(n),
+                   std::vector<int>(n)};
     for (;;) {
         g.hx = span > 0.0 ? span / g.n_x : 1.0;
         g.w = 2.0 * M_PI / g.n_theta;
         double entries = 0.0;
         for (std::size_t t = 0; t < n; ++t) {
             const CylinderRange& range = ranges[t];
-            row_lo[t] = g.Row(range.x_lo);
-            row_hi[t] = g.Row(range.x_hi);
+            cover.row_lo[t] = g.Row(range.x_lo);
+            cover.row_hi[t] = g.Row(range.x_hi);
             if (range.all_theta) {
-                col_lo[t] = 0;
-                col_count[t] = g.n_theta;
+                cover.col_lo[t] = 0;
+                cover.col_count[t] = g.n_theta;
             } else {
-                col_lo[t] = g.Column(range.theta_lo);
-                col_count[t] = std::min(g.n_theta, g.Column(range.theta_hi) - col_lo[t] + 1);
+                cover.col_lo[t] = g.Column(range.theta_lo);
+                cover.col_count[t] =
+                    std::min(g.n_theta, g.Column(range.theta_hi) - cover.col_lo[t] + 1);
             }
-            entries += double(row_hi[t] - row_lo[t] + 1) * col_count[t];
+            entries += double(cover.row_hi[t] - cover.row_lo[t] + 1) * cover.col_count[t];
         }
         if (entries <= kMaxEntriesPerTriangle * double(n) || (g.n_x == 1 && g.n_theta == 1)) break;
         int& finer = (g.hx <= g.w * radius && g.n_x > 1) || g.n_theta == 1 ? g.n_x : g.n_theta;
         finer = std::max(1, finer / 2);
     }
+    return cover;
+}
 
+// Fills the grid's cell lists, each cell's radius range and each row's, from what every
+// triangle covers; the triangles are stored renumbered by their first cell.
+void FillCells(const TriangleMesh& mesh, const std::vector<CylinderRange>& ranges,
+               const Coverage& cover, CylinderGrid& g) {
+    const std::size_t n = ranges.size();
     const std::size_t cells = std::size_t(g.n_x) * g.n_theta;
     const auto cell_index = [&](int ix, int column) {
-        return std::size_t(ix) * g.n_theta + std::size_t(((column % g.n_theta) + g.n_theta) % g.n_theta);
+        return std::size_t(ix) * g.n_theta +
+               std::size_t(((column % g.n_theta) + g.n_theta) % g.n_theta);
+    };
+    const auto for_each_cell = [&](std::size_t t, const auto& visit) {
+        for (int ix = cover.row_lo[t]; ix <= cover.row_hi[t]; ++ix)
+            for (int m = 0; m < cover.col_count[t]; ++m) visit(cell_index(ix, cover.col_lo[t] + m));
     };
     // Triangles renumbered by their first cell (a counting sort, stable).
     std::vector<std::uint32_t> order(cells + 1, 0), renumber(n);
-    for (std::size_t t = 0; t < n; ++t) ++order[cell_index(row_lo[t], col_lo[t]) + 1];
+    for (std::size_t t = 0; t < n; ++t) ++order[cell_index(cover.row_lo[t], cover.col_lo[t]) + 1];
     for (std::size_t c = 0; c < cells; ++c) order[c + 1] += order[c];
-    for (std::size_t t = 0; t < n; ++t) renumber[t] = order[cell_index(row_lo[t], col_lo[t])]++;
+    for (std::size_t t = 0; t < n; ++t)
+        renumber[t] = order[cell_index(cover.row_lo[t], cover.col_lo[t])]++;
     g.facets.resize(n);
     tbb::parallel_for(std::size_t{0}, n, [&](std::size_t t) {
+        const auto vertex = [&](int k) { return mesh.vertices[std::size_t(mesh.triangles[t][k])]; };
         Facet& f = g.facets[renumber[t]];
-        f = FacetOf(vertex(t, 0), vertex(t, 1), vertex(t, 2));
+        f = FacetOf(vertex(0), vertex(1), vertex(2));
         f.r_lo = ranges[t].r_lo;
     });
     g.start.assign(cells + 1, 0);
     g.r_min.assign(cells, std::numeric_limits<double>::infinity());
     g.r_max.assign(cells, -std::numeric_limits<double>::infinity());
     for (std::size_t t = 0; t < n; ++t) {
-        for (int ix = row_lo[t]; ix <= row_hi[t]; ++ix) {
-            for (int m = 0; m < col_count[t]; ++m) {
-                const std::size_t c = cell_index(ix, col_lo[t] + m);
-                ++g.start[c + 1];
-                g.r_min[c] = std::min(g.r_min[c], ranges[t].r_lo);
-                g.r_max[c] = std::max(g.r_max[c], ranges[t].r_hi);
-            }
-        }
+        for_each_cell(t, [&](std::size_t c) {
+            ++g.start[c + 1];
+            g.r_min[c] = std::min(g.r_min[c], ranges[t].r_lo);
+            g.r_max[c] = std::max(g.r_max[c], ranges[t].r_hi);
+        });
     }
     for (std::size_t c = 0; c < cells; ++c) g.start[c + 1] += g.start[c];
     g.triangles.resize(g.start[cells]);
     std::vector<std::uint32_t> fill(g.start.begin(), g.start.end() - 1);
-    for (std::size_t t = 0; t < n; ++t) {
-        for (int ix = row_lo[t]; ix <= row_hi[t]; ++ix) {
-            for (int m = 0; m < col_count[t]; ++m) g.triangles[fill[cell_index(ix, col_lo[t] + m)]++] = renumber[t];
-        }
-    }
+    for (std::size_t t = 0; t < n; ++t)
+        for_each_cell(t, [&](std::size_t c) { g.triangles[fill[c]++] = renumber[t]; });
     // Each cell's triangles by least radius: a query leaves a cell at the first one too far out.
     tbb::parallel_for(std::size_t{0}, cells, [&](std::size_t c) {
         std::sort(g.triangles.begin() + g.start[c], g.triangles.begin() + g.start[c + 1],
                   [&](std::uint32_t s, std::uint32_t t) {
-                      return g.facets[s].r_lo < g.facets[t].r_lo || (g.facets[s].r_lo == g.facets[t].r_lo && s < t);
+                      return g.facets[s].r_lo < g.facets[t].r_lo ||
+                             (g.facets[s].r_lo == g.facets[t].r_lo && s < t);
                   });
     });
     g.row_r_min.assign(std::size_t(g.n_x), std::numeric_limits<double>::infinity());
@@ -224,9 +243,23 @@ CylinderGrid BuildGrid(const TriangleMesh& mesh) {
         g.row_r_min[ix] = std::min(g.row_r_min[ix], g.r_min[c]);
         g.row_r_max[ix] = std::max(g.row_r_max[ix], g.r_max[c]);
     }
+}
+
+CylinderGrid BuildGrid(const TriangleMesh& mesh) {
+    std::vector<CylinderRange> ranges(mesh.triangles.size());
+    tbb::parallel_for(std::size_t{0}, ranges.size(), [&](std::size_t t) {
+        const auto vertex = [&](int k) {
+            return mesh.vertices[std::size_t(mesh.triangles[t][k])].cast<double>();
+        };
+        ranges[t] = RangeOf(vertex(0), vertex(1), vertex(2));
+    });
+    CylinderGrid g;
+    const Coverage cover = ShapeGrid(mesh, ranges, g);
+    FillCells(mesh, ranges, cover, g);
     g.cos_w = std::cos(g.w), g.sin_w = std::sin(g.w);
     g.edge.resize(std::size_t(g.n_theta));
-    for (int jt = 0; jt < g.n_theta; ++jt) g.edge[std::size_t(jt)] = {std::cos(jt * g.w), std::sin(jt * g.w)};
+    for (int jt = 0; jt < g.n_theta; ++jt)
+        g.edge[std::size_t(jt)] = {std::cos(jt * g.w), std::sin(jt * g.w)};
     return g;
 }
 
@@ -247,12 +280,14 @@ class NearestOnWall {
     // distance, and in each the columns outward from p's while a bound from the row's radii at the
     // column's nearest edge, stays within the best so far; a cell's triangles are tested while the
     // bound at their least radius does.
-    double Distance(const Eigen::Vector3d& p, double rho, const Eigen::Vector2d& u, double theta, double reach) {
+    double Distance(const Eigen::Vector3d& p, double rho, const Eigen::Vector2d& u, double theta,
+                    double reach) {
         p_ = p;
         rho_ = rho;
         u_ = u;
         best_ = reach;
-        std::fill(std::begin(recent_), std::end(recent_), std::numeric_limits<std::uint32_t>::max());
+        std::fill(std::begin(recent_), std::end(recent_),
+                  std::numeric_limits<std::uint32_t>::max());
         const CylinderGrid& g = grid_;
         column_ = std::clamp(g.Column(theta), 0, g.n_theta - 1);  // theta in [0, 2π)
         const int row = g.Row(p.x());
@@ -278,7 +313,8 @@ class NearestOnWall {
     void VisitRow(int ix, double dx2) {
         const CylinderGrid& g = grid_;
         const double row_lo = g.row_r_min[std::size_t(ix)], row_hi = g.row_r_max[std::size_t(ix)];
-        if (!(row_lo <= row_hi) || dx2 + RadialBound2(rho_, 1.0, 0.0, row_lo, row_hi) > Limit2()) return;
+        if (!(row_lo <= row_hi) || dx2 + RadialBound2(rho_, 1.0, 0.0, row_lo, row_hi) > Limit2())
+            return;
         const std::size_t base = std::size_t(ix) * g.n_theta;
         VisitCell(base + column_, dx2, 1.0, 0.0);
         // Columns up to half a turn either way cover the row once. Their nearest edge is at an
@@ -335,8 +371,8 @@ class NearestOnWall {
             if (recent_[r] == t) return;
         }
         recent_[next_recent_++ % kRecent] = t;
-        const Eigen::Vector3d nearest = detail::ClosestPointOnTriangle(p_, bound.a.cast<double>(),
-                                                                       bound.b.cast<double>(), bound.c.cast<double>());
+        const Eigen::Vector3d nearest = detail::ClosestPointOnTriangle(
+            p_, bound.a.cast<double>(), bound.b.cast<double>(), bound.c.cast<double>());
         // A degenerate triangle may give no point (NaN): its points belong to its neighbours.
         const double d = (nearest - p_).norm();
         if (d < best_) best_ = d;
@@ -358,13 +394,15 @@ std::vector<float> NormalThickness(const ThicknessMap& map, const TriangleMesh& 
     const MapGrid& g = map.grid;
     ValidateGrid(g, kWhere);
     if (map.inner_radius.size() != g.size() || map.thickness.size() != g.size()) {
-        throw InputError(std::string(kWhere) + ": the map needs its thickness and inner_radius layers");
+        throw InputError(std::string(kWhere) +
+                         ": the map needs its thickness and inner_radius layers");
     }
     detail::CheckMesh(outer_wall, kWhere, "outer_wall");
     const CylinderGrid grid = BuildGrid(outer_wall);
     std::vector<float> normal(g.size(), std::numeric_limits<float>::quiet_NaN());
     std::vector<Eigen::Vector2d> direction(std::size_t(g.n_theta));
-    for (int j = 0; j < g.n_theta; ++j) direction[std::size_t(j)] = {std::cos(g.Theta(j)), std::sin(g.Theta(j))};
+    for (int j = 0; j < g.n_theta; ++j)
+        direction[std::size_t(j)] = {std::cos(g.Theta(j)), std::sin(g.Theta(j))};
     tbb::parallel_for(tbb::blocked_range<int>(0, g.n_x), [&](const tbb::blocked_range<int>& rows) {
         NearestOnWall nearest(grid);
         for (int i = rows.begin(); i < rows.end(); ++i) {
@@ -379,7 +417,8 @@ std::vector<float> NormalThickness(const ThicknessMap& map, const TriangleMesh& 
                 // A negative radius (no real map has one) puts the point across the axis.
                 const double distance =
                     r_in >= 0.0 ? nearest.Distance(p, r_in, u, g.Theta(j), reach)
-                                : nearest.Distance(p, -r_in, -u, std::fmod(g.Theta(j) + M_PI, 2.0 * M_PI), reach);
+                                : nearest.Distance(p, -r_in, -u,
+                                                   std::fmod(g.Theta(j) + M_PI, 2.0 * M_PI), reach);
                 normal[k] = static_cast<float>(std::min(distance, radial));
             }
         }

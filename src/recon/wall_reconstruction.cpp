@@ -98,24 +98,24 @@ void ReconstructBothWalls(WallReconstruction& result, const ReconstructionParams
     // Each wall's failure is kept, so that the inner wall's is reported first whichever thread
     // fails first.
     std::exception_ptr inner_error, outer_error;
+    const auto reconstruct = [&](PointCloud& points, Wall wall, int slot,
+                                 WallReconstructionReport& report, PointCloud& upsampled,
+                                 TriangleMesh& mesh, std::exception_ptr& error) {
+        try {
+            mesh = ReconstructWall(points, wall, params, upsampling, walls_progress.For(slot),
+                                   report, upsampled);
+        } catch (...) {
+            error = std::current_exception();
+        }
+    };
     tbb::parallel_invoke(
         [&] {
-            try {
-                result.inner = ReconstructWall(result.inner_points, Wall::kInner, params,
-                                               upsampling, walls_progress.For(0),
-                                               result.inner_report, result.inner_upsampled);
-            } catch (...) {
-                inner_error = std::current_exception();
-            }
+            reconstruct(result.inner_points, Wall::kInner, 0, result.inner_report,
+                        result.inner_upsampled, result.inner, inner_error);
         },
         [&] {
-            try {
-                result.outer = ReconstructWall(result.outer_points, Wall::kOuter, params,
-                                               upsampling, walls_progress.For(1),
-                                               result.outer_report, result.outer_upsampled);
-            } catch (...) {
-                outer_error = std::current_exception();
-            }
+            reconstruct(result.outer_points, Wall::kOuter, 1, result.outer_report,
+                        result.outer_upsampled, result.outer, outer_error);
         });
     if (inner_error) std::rethrow_exception(inner_error);
     if (outer_error) std::rethrow_exception(outer_error);

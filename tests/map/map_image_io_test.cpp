@@ -8,7 +8,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
+#include <stdexcept>
+#include <string>
 
 #include "pipewall/error.h"
 
@@ -367,70 +370,71 @@ TEST(ThicknessExr, AHeaderClaimingMoreThanTheMemoryLimitIsRefusedBeforeAllocatin
     EXPECT_NO_THROW(ReadThicknessExr(small, 1.0));
 }
 
-// Found by fuzzing the map reader: OpenEXR reads a channel list up to its closing \0, whatever
-// size the attribute states; one stated a byte short hid the data window behind it from the
-// header check, and OpenEXR sized its buffers from that window (2.16 GB).
-TEST(ThicknessExr, AChannelListEndingElsewhereThanItsSizeIsRefused) {
-    TempDir dir;
-    ThicknessMap map = ThicknessMap::Empty(MapGrid{0.0, 1.0, 4, 8}, false);
-    map.thickness.assign(map.grid.size(), 10.0f);
-    const std::string path = dir.File("short_list.exr");
-    WriteThicknessExr(path, map);
-    std::ifstream in(path, std::ios::binary);
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    in.close();
-    const std::string channels = std::string("channels") + '\0' + "chlist" + '\0';
-    const std::size_t at = bytes.find(channels);
-    ASSERT_NE(at, std::string::npos);
-    std::int32_t size = 0;
-    std::memcpy(&size, &bytes[at + channels.size()], sizeof size);
-    ASSERT_EQ(bytes[at + channels.size() + 4 + size - 1], '\0');  // the list's own end
-    const std::int32_t short_size = size - 1;
-    std::memcpy(&bytes[at + channels.size()], &short_size, sizeof short_size);
-    std::ofstream(path, std::ios::binary) << bytes;
+// A small map's bytes as written, and where its "channels" attribute's size field sits.
+struct WrittenMap {
+    std::string bytes;
+    std::size_t size_at = 0;  ///< offset of the attribute's int32 size
+    std::int32_t size = 0;    ///< the channel list's stated size
+
+    explicit WrittenMap(const std::string& path) {
+        ThicknessMap map = ThicknessMap::Empty(MapGrid{0.0, 1.0, 4, 8}, false);
+        map.thickness.assign(map.grid.size(), 10.0f);
+        WriteThicknessExr(path, map);
+        std::ifstream in(path, std::ios::binary);
+        bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+        const std::string channels = std::string("channels") + '\0' + "chlist" + '\0';
+        const std::size_t at = bytes.find(channels);
+        if (at == std::string::npos) throw std::runtime_error(path + ": no channel list");
+        size_at = at + channels.size();
+        std::memcpy(&size, &bytes[size_at], sizeof size);
+    }
+    std::string List() const { return bytes.substr(size_at + 4, size); }
+};
+
+void ExpectShortListRefused(const std::string& path, const std::string& attribute,
+                            std::int32_t short_size) {
     try {
         ReadThicknessExr(path);
         ADD_FAILURE() << "read";
     } catch (const IoError& e) {
         EXPECT_EQ(std::string(e.what()),
-                  path + ": EXR header attribute 'channels' states " + std::to_string(short_size) +
+                  path + ": EXR header attribute '" + attribute + "' states " +
+                      std::to_string(short_size) +
                       " bytes, but its channel list has no end within them")
             << e.what();
     }
+}
+
+// Found by fuzzing the map reader: OpenEXR reads a channel list up to its closing \0, whatever
+// size the attribute states; one stated a byte short hid the data window behind it from the
+// header check, and OpenEXR sized its buffers from that window (2.16 GB).
+TEST(ThicknessExr, AChannelListEndingElsewhereThanItsSizeIsRefused) {
+    TempDir dir;
+    const std::string path = dir.File("short_list.exr");
+    WrittenMap written(path);
+    ASSERT_EQ(written.List().back(), '\0');  // the list's own end
+    const std::int32_t short_size = written.size - 1;
+    std::memcpy(&written.bytes[written.size_at], &short_size, sizeof short_size);
+    std::ofstream(path, std::ios::binary) << written.bytes;
+    ExpectShortListRefused(path, "channels", short_size);
 }
 
 // Found by fuzzing the map reader: a second channel list, under another name, stated a byte short
 // (a 1.7 KB file); OpenEXR read past it into a string attribute it then sized at 1.85 GB.
 TEST(ThicknessExr, AnyChannelListEndingElsewhereThanItsSizeIsRefused) {
     TempDir dir;
-    ThicknessMap map = ThicknessMap::Empty(MapGrid{0.0, 1.0, 4, 8}, false);
-    map.thickness.assign(map.grid.size(), 10.0f);
     const std::string path = dir.File("second_list.exr");
-    WriteThicknessExr(path, map);
-    std::ifstream in(path, std::ios::binary);
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    in.close();
-    const std::string channels = std::string("channels") + '\0' + "chlist" + '\0';
-    const std::size_t at = bytes.find(channels);
-    ASSERT_NE(at, std::string::npos);
-    std::int32_t size = 0;
-    std::memcpy(&size, &bytes[at + channels.size()], sizeof size);
+    WrittenMap written(path);
     // A copy of the list, one byte short by its stated size, as an attribute "extra" before it.
     std::string extra = std::string("extra") + '\0' + "chlist" + '\0';
-    const std::int32_t short_size = size - 1;
+    const std::int32_t short_size = written.size - 1;
     extra.append(reinterpret_cast<const char*>(&short_size), sizeof short_size);
-    extra += bytes.substr(at + channels.size() + 4, size);
-    bytes.insert(at, extra);
-    std::ofstream(path, std::ios::binary) << bytes;
-    try {
-        ReadThicknessExr(path);
-        ADD_FAILURE() << "read";
-    } catch (const IoError& e) {
-        EXPECT_EQ(std::string(e.what()),
-                  path + ": EXR header attribute 'extra' states " + std::to_string(short_size) +
-                      " bytes, but its channel list has no end within them")
-            << e.what();
-    }
+    extra += written.List();
+    const std::size_t attribute_at = written.size_at - std::string("channels").size() - 1 -
+                                     std::string("chlist").size() - 1;
+    written.bytes.insert(attribute_at, extra);
+    std::ofstream(path, std::ios::binary) << written.bytes;
+    ExpectShortListRefused(path, "extra", short_size);
 }
 
 TEST(ThicknessExr, UnwritablePathIsIoErrorNamingFile) {
