@@ -51,11 +51,13 @@ inline KNearest FindKNearest(const std::vector<Eigen::Vector3f>& points, int k) 
 /// a search only for the rows that lost a neighbour to the removal. The rest are renumbered.
 inline KNearest KeptNearest(const KNearest& knn, const std::vector<std::uint32_t>& kept,
                             const std::vector<Eigen::Vector3f>& kept_points) {
-    if (kept_points.size() < static_cast<std::size_t>(knn.k)) return FindKNearest(kept_points, knn.k);
+    if (kept_points.size() < static_cast<std::size_t>(knn.k))
+        return FindKNearest(kept_points, knn.k);
     constexpr std::uint32_t kRemoved = std::numeric_limits<std::uint32_t>::max();
     const std::size_t before = knn.k > 0 ? knn.indices.size() / knn.k : 0;
     std::vector<std::uint32_t> renumbered(before, kRemoved);
-    for (std::size_t i = 0; i < kept.size(); ++i) renumbered[kept[i]] = static_cast<std::uint32_t>(i);
+    for (std::size_t i = 0; i < kept.size(); ++i)
+        renumbered[kept[i]] = static_cast<std::uint32_t>(i);
     KNearest out;
     out.k = knn.k;
     out.indices.resize(kept.size() * out.k);

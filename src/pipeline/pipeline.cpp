@@ -1,13 +1,14 @@
 #include "pipewall/pipeline/pipeline.h"
 
+#include <tbb/task_group.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <functional>
 #include <memory>
-#include <optional>
 #include <nlohmann/json.hpp>
-#include <tbb/task_group.h>
+#include <optional>
 #include <utility>
 
 #include "core/format.h"
@@ -20,21 +21,21 @@
 #include "pipewall/io/file_hash.h"
 #include "pipewall/io/mesh_io.h"
 #include "pipewall/io/point_cloud_io.h"
-#include "pipewall/map/hole_filling.h"
-#include "pipewall/map/metal_loss.h"
-#include "pipewall/measure/normal_thickness.h"
+#include "pipewall/map/compare.h"
 #include "pipewall/map/coverage.h"
+#include "pipewall/map/hole_filling.h"
+#include "pipewall/map/map_image_io.h"
+#include "pipewall/map/metal_loss.h"
+#include "pipewall/measure/embree_ray_caster.h"
+#include "pipewall/measure/normal_thickness.h"
+#include "pipewall/measure/thickness.h"
+#include "pipewall/memory_limit.h"
+#include "pipewall/octree/octree_ray_caster.h"
+#include "pipewall/provenance.h"
 #include "pipewall/recon/mesh_cleanup.h"
 #include "pipewall/recon/mesh_decimation.h"
 #include "pipewall/recon/uncertainty.h"
 #include "pipewall/report/html_report.h"
-#include "pipewall/map/map_image_io.h"
-#include "pipewall/measure/embree_ray_caster.h"
-#include "pipewall/measure/thickness.h"
-#include "pipewall/memory_limit.h"
-#include "pipewall/map/compare.h"
-#include "pipewall/octree/octree_ray_caster.h"
-#include "pipewall/provenance.h"
 #include "pipewall/units.h"
 #include "pipewall/version.h"
 
@@ -911,7 +912,9 @@ class OutputWriters {
 
     void Run(std::function<void()> work) { tasks_.run(std::move(work)); }
     void Stage(std::string path, Writer write) {
-        Run([this, path = std::move(path), write = std::move(write)] { outputs_.Stage(path, write); });
+        Run([this, path = std::move(path), write = std::move(write)] {
+            outputs_.Stage(path, write);
+        });
     }
     void StageText(std::string path, std::function<std::string()> content) {
         Run([this, path = std::move(path), content = std::move(content)] {
@@ -954,15 +957,16 @@ void StageMapImages(const PipelineConfig& config, const PreparedWalls& walls, co
             options.label = "normal thickness [mm]";
             WriteMapPng(tmp, map.grid, map.normal_thickness, {}, options);
         });
-        writers.StagePlot((out / "radial_minus_normal.png").string(), [&map](const std::string& tmp) {
-            std::vector<float> difference(map.grid.size());
-            for (std::size_t k = 0; k < difference.size(); ++k)
-                difference[k] = map.thickness[k] - map.normal_thickness[k];
-            MapImageOptions options;
-            options.label = "radial - normal [mm]";
-            options.value_min = 0.0;
-            WriteMapPng(tmp, map.grid, difference, {}, options);
-        });
+        writers.StagePlot((out / "radial_minus_normal.png").string(),
+                          [&map](const std::string& tmp) {
+                              std::vector<float> difference(map.grid.size());
+                              for (std::size_t k = 0; k < difference.size(); ++k)
+                                  difference[k] = map.thickness[k] - map.normal_thickness[k];
+                              MapImageOptions options;
+                              options.label = "radial - normal [mm]";
+                              options.value_min = 0.0;
+                              WriteMapPng(tmp, map.grid, difference, {}, options);
+                          });
     }
     if (walls.from_points && config.measurement.sigma) {
         writers.StagePlot((out / "sigma.png").string(), [&map](const std::string& tmp) {
@@ -998,7 +1002,8 @@ json StageOctreeComparison(const PipelineConfig& config, const MapGrid& grid, co
     const ThicknessMap& octree = r.octree->map;
     const std::string octree_path = (out / "thickness_octree.exr").string();
     const std::string difference_path = (out / "octree_minus_embree.exr").string();
-    writers.Stage(octree_path, [&octree](const std::string& tmp) { WriteThicknessExr(tmp, octree); });
+    writers.Stage(octree_path,
+                  [&octree](const std::string& tmp) { WriteThicknessExr(tmp, octree); });
     writers.Stage(difference_path, [&comparison](const std::string& tmp) {
         WriteThicknessExr(tmp, comparison.difference);
     });
@@ -1036,8 +1041,8 @@ json DecimationJson(const MeshDecimationReport& r) {
 // (output.wall_points, output.upsampled_points). Each wall mesh is one task: its topology and its
 // decimation (one core each) for the summary, which land in `wall_meshes` (name, entry), and its
 // file.
-void StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls, const fs::path& out,
-                       OutputWriters& writers, RunReport& report,
+void StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls,
+                       const fs::path& out, OutputWriters& writers, RunReport& report,
                        std::vector<std::pair<std::string, json>>& wall_meshes) {
     std::vector<std::pair<std::string, const TriangleMesh*>> meshes;
     if (!walls.both.empty()) {
@@ -1065,7 +1070,8 @@ void StageWallGeometry(const PipelineConfig& config, const PreparedWalls& walls,
             auto decimated = std::make_shared<const MeshDecimationResult>(
                 DecimateWithinTolerance(*mesh, config.output.mesh_tolerance));
             entry["decimation"] = DecimationJson(decimated->report);
-            writers.Stage(path, [decimated](const std::string& tmp) { WriteMesh(tmp, decimated->mesh); });
+            writers.Stage(path,
+                          [decimated](const std::string& tmp) { WriteMesh(tmp, decimated->mesh); });
         });
     }
     const auto stage_points = [&](const std::string& name, OutputWriters::Writer write) {

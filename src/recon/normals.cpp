@@ -4,11 +4,11 @@
 #include <sstream>
 #include <string>
 
-#include "pipewall/error.h"
 #include "core/knn.h"
+#include "pipewall/error.h"
 #include "recon/detail/pca_normals.h"
-#include "recon/detail/wall_normals.h"
 #include "recon/detail/str.h"
+#include "recon/detail/wall_normals.h"
 
 namespace pipewall {
 

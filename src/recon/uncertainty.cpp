@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "pipewall/error.h"
 #include "core/point_grid.h"
+#include "pipewall/error.h"
 
 namespace pipewall {
 
@@ -59,7 +59,8 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
     // so the loop below needs no branch (a third of the points tested fall inside the support, a
     // branch per point was mispredicted at that rate).
     for (Eigen::Vector4f& point : points)
-        if (!std::isfinite(point.w())) point << Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()), 0.0f;
+        if (!std::isfinite(point.w()))
+            point << Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()), 0.0f;
     const bool has_filled = map.filled.size() == g.size();
     const double support2 = support * support;
     std::vector<HitStats> stats(g.size());
@@ -73,20 +74,22 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
                 if (!std::isfinite(r)) continue;
                 const Eigen::Vector3d hit(g.X(i), r * std::cos(g.Theta(j)), r * std::sin(g.Theta(j)));
                 double sw = 0.0, sw2 = 0.0, swe = 0.0, swe2 = 0.0;
-                grid.ForEachCellInBox(hit.array() - support, hit.array() + support, cache,
-                                      [&](std::uint32_t begin, std::uint32_t end) {
-                    for (std::uint32_t q = begin; q < end; ++q) {
-                        const double d2 = (points[q].head<3>().cast<double>() - hit).squaredNorm();
-                        // 0 beyond the support (and for a NaN point): adds exact zeros.
-                        const double u = std::max(0.0, 1.0 - d2 / support2);
-                        const double e = points[q].w();
-                        const double w = (u * u) * (u * u);
-                        sw += w;
-                        sw2 += w * w;
-                        swe += w * e;
-                        swe2 += w * e * e;
-                    }
-                });
+                grid.ForEachCellInBox(
+                    hit.array() - support, hit.array() + support, cache,
+                    [&](std::uint32_t begin, std::uint32_t end) {
+                        for (std::uint32_t q = begin; q < end; ++q) {
+                            const double d2 =
+                                (points[q].head<3>().cast<double>() - hit).squaredNorm();
+                            // 0 beyond the support (and for a NaN point): adds exact zeros.
+                            const double u = std::max(0.0, 1.0 - d2 / support2);
+                            const double e = points[q].w();
+                            const double w = (u * u) * (u * u);
+                            sw += w;
+                            sw2 += w * w;
+                            swe += w * e;
+                            swe2 += w * e * e;
+                        }
+                    });
                 if (!(sw > 0.0)) continue;
                 HitStats& s = stats[k];
                 s.count = static_cast<float>(sw * sw / sw2);

@@ -278,7 +278,8 @@ BinSplits SplitBins(const BinnedRadii& binned, const std::vector<double>& own,
         std::size_t k = lo;
         while (k < hi && binned.Radius(k) < ref) ++k;
         const auto wide_gap_below = [&](std::size_t at) {
-            return at > lo && at < hi && binned.Radius(at) - binned.Radius(at - 1) >= params.min_gap;
+            return at > lo && at < hi &&
+                   binned.Radius(at) - binned.Radius(at - 1) >= params.min_gap;
         };
         if (k > lo && k < hi && !wide_gap_below(k))
             k = NearestWideGap(binned, lo, hi, ref, params.min_gap, params.min_points).value_or(k);

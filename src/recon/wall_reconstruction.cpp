@@ -8,8 +8,8 @@
 #include <mutex>
 
 #include "core/timing.h"
-#include "recon/detail/wall_normals.h"
 #include "pipewall/error.h"
+#include "recon/detail/wall_normals.h"
 
 namespace pipewall {
 namespace {

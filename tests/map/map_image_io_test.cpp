@@ -397,10 +397,9 @@ void ExpectShortListRefused(const std::string& path, const std::string& attribut
         ReadThicknessExr(path);
         ADD_FAILURE() << "read";
     } catch (const IoError& e) {
-        EXPECT_EQ(std::string(e.what()),
-                  path + ": EXR header attribute '" + attribute + "' states " +
-                      std::to_string(short_size) +
-                      " bytes, but its channel list has no end within them")
+        EXPECT_EQ(std::string(e.what()), path + ": EXR header attribute '" + attribute +
+                                             "' states " + std::to_string(short_size) +
+                                             " bytes, but its channel list has no end within them")
             << e.what();
     }
 }
@@ -430,8 +429,8 @@ TEST(ThicknessExr, AnyChannelListEndingElsewhereThanItsSizeIsRefused) {
     const std::int32_t short_size = written.size - 1;
     extra.append(reinterpret_cast<const char*>(&short_size), sizeof short_size);
     extra += written.List();
-    const std::size_t attribute_at = written.size_at - std::string("channels").size() - 1 -
-                                     std::string("chlist").size() - 1;
+    const std::size_t attribute_at =
+        written.size_at - std::string("channels").size() - 1 - std::string("chlist").size() - 1;
     written.bytes.insert(attribute_at, extra);
     std::ofstream(path, std::ios::binary) << written.bytes;
     ExpectShortListRefused(path, "extra", short_size);

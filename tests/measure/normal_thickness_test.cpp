@@ -188,12 +188,14 @@ TriangleMesh UnevenOuterWall() {
     };
     TriangleMesh wall = test::LatticeWall(
         [&](double x, double phi) {
-            return 104.0 * (1.0 + 0.005 * std::cos(2.0 * phi)) - pit(x, phi, 10.0, -0.01, 2.0) - pit(x, phi, 14.0, 2.0, 1.5);
+            return 104.0 * (1.0 + 0.005 * std::cos(2.0 * phi)) - pit(x, phi, 10.0, -0.01, 2.0) -
+                   pit(x, phi, 14.0, 2.0, 1.5);
         },
         0.0, 30.0, 24, 300);
     std::vector<Eigen::Vector3i> kept;
     for (const Eigen::Vector3i& t : wall.triangles) {
-        const Eigen::Vector3f c = (wall.vertices[t[0]] + wall.vertices[t[1]] + wall.vertices[t[2]]) / 3.0f;
+        const Eigen::Vector3f c =
+            (wall.vertices[t[0]] + wall.vertices[t[1]] + wall.vertices[t[2]]) / 3.0f;
         const double phi = std::atan2(c.z(), c.y());
         if (!(c.x() > 14.0 && c.x() < 17.0 && phi > 1.0 && phi < 1.1)) kept.push_back(t);
     }
@@ -220,7 +222,8 @@ float BruteForceNormal(const TriangleMesh& outer, const Eigen::Vector3d& p, doub
     double best = radial;
     for (const Eigen::Vector3i& t : outer.triangles) {
         const auto vertex = [&](int k) { return outer.vertices[std::size_t(t[k])].cast<double>(); };
-        const double d = (detail::ClosestPointOnTriangle(p, vertex(0), vertex(1), vertex(2)) - p).norm();
+        const double d =
+            (detail::ClosestPointOnTriangle(p, vertex(0), vertex(1), vertex(2)) - p).norm();
         if (d < best) best = d;
     }
     return static_cast<float>(best);

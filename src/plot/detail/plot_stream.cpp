@@ -60,10 +60,12 @@ PngRows RowsOf(cairo_surface_t* surface) {
     const int stride = cairo_image_surface_get_stride(surface);
     const unsigned char* data = cairo_image_surface_get_data(surface);
     const auto pixel = [&](int x, int y) {
-        return reinterpret_cast<const std::uint32_t*>(data + static_cast<std::size_t>(y) * stride)[x];
+        return reinterpret_cast<const std::uint32_t*>(data +
+                                                      static_cast<std::size_t>(y) * stride)[x];
     };
     for (int y = 0; y < rows.height && !rows.alpha; ++y) {
-        for (int x = 0; x < rows.width && !rows.alpha; ++x) rows.alpha = (pixel(x, y) >> 24) != 0xff;
+        for (int x = 0; x < rows.width && !rows.alpha; ++x)
+            rows.alpha = (pixel(x, y) >> 24) != 0xff;
     }
     const int channels = rows.alpha ? 4 : 3;
     rows.bytes.resize(static_cast<std::size_t>(rows.width) * rows.height * channels);
@@ -95,7 +97,8 @@ void RecordPngError(png_structp png, png_const_charp message) {
 // 129 KB instead of 138 (sigma: 218 KB in 15 ms instead of 268 KB in 52 ms); level 1 is no
 // faster, level 3 and above or any filter cost more time than they save in size.
 bool EncodePng(std::FILE* file, const PngRows& rows, char* error) {
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, error, RecordPngError, nullptr);
+    png_structp png =
+        png_create_write_struct(PNG_LIBPNG_VER_STRING, error, RecordPngError, nullptr);
     if (png == nullptr) {
         std::snprintf(error, 256, "out of memory");
         return false;
@@ -106,8 +109,9 @@ bool EncodePng(std::FILE* file, const PngRows& rows, char* error) {
         return false;
     }
     png_init_io(png, file);
-    png_set_IHDR(png, info, static_cast<png_uint_32>(rows.width), static_cast<png_uint_32>(rows.height),
-                 8, rows.alpha ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+    png_set_IHDR(png, info, static_cast<png_uint_32>(rows.width),
+                 static_cast<png_uint_32>(rows.height), 8,
+                 rows.alpha ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_set_compression_level(png, 2);
     png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_NONE);
