@@ -102,6 +102,8 @@ struct CylinderGrid {
     std::vector<Facet> facets;
     std::vector<std::uint32_t> start;  ///< cell c lists facets[triangles[start[c], start[c + 1])]
     std::vector<std::uint32_t> triangles;
+    /// Each list entry's least radius, rounded down: the lists' bound reads it without the facet.
+    std::vector<float> entry_r_lo;
     std::vector<double> r_min, r_max;  ///< per cell; +inf, −inf when empty
     std::vector<double> row_r_min, row_r_max;
 
@@ -236,6 +238,13 @@ void FillCells(const TriangleMesh& mesh, const std::vector<CylinderRange>& range
                              (g.facets[s].r_lo == g.facets[t].r_lo && s < t);
                   });
     });
+    g.entry_r_lo.resize(g.triangles.size());
+    tbb::parallel_for(std::size_t{0}, g.triangles.size(), [&](std::size_t e) {
+        const double r_lo = g.facets[g.triangles[e]].r_lo;
+        float r = float(r_lo);
+        if (double(r) > r_lo) r = std::nextafter(r, -std::numeric_limits<float>::infinity());
+        g.entry_r_lo[e] = r;
+    });
     g.row_r_min.assign(std::size_t(g.n_x), std::numeric_limits<double>::infinity());
     g.row_r_max.assign(std::size_t(g.n_x), -std::numeric_limits<double>::infinity());
     for (std::size_t c = 0; c < cells; ++c) {
@@ -285,7 +294,7 @@ class NearestOnWall {
         p_ = p;
         rho_ = rho;
         u_ = u;
-        best_ = reach;
+        SetBest(reach);
         std::fill(std::begin(recent_), std::end(recent_),
                   std::numeric_limits<std::uint32_t>::max());
         const CylinderGrid& g = grid_;
@@ -296,24 +305,30 @@ class NearestOnWall {
         for (int k = 1; up || down; ++k) {
             if (up && (up = row + k < g.n_x)) {
                 const double dx = std::max(0.0, g.x0 + (row + k) * g.hx - p.x());
-                if ((up = dx * dx <= Limit2())) VisitRow(row + k, dx * dx);
+                if ((up = dx * dx <= limit2_)) VisitRow(row + k, dx * dx);
             }
             if (down && (down = row - k >= 0)) {
                 const double dx = std::max(0.0, p.x() - (g.x0 + (row - k + 1) * g.hx));
-                if ((down = dx * dx <= Limit2())) VisitRow(row - k, dx * dx);
+                if ((down = dx * dx <= limit2_)) VisitRow(row - k, dx * dx);
             }
         }
         return best_;
     }
 
    private:
-    // The bounds are exact up to rounding orders of magnitude below this margin.
-    double Limit2() const { return best_ * best_ * (1.0 + 1e-9) + 1e-12 * (1.0 + rho_ * rho_); }
+    // The grid's bounds are exact up to rounding orders of magnitude below the margin of
+    // limit2_; tri_limit2_'s keeps every triangle whose distance could tie the best within
+    // rounding. Both change only with the best.
+    void SetBest(double best) {
+        best_ = best;
+        limit2_ = best * best * (1.0 + 1e-9) + 1e-12 * (1.0 + rho_ * rho_);
+        tri_limit2_ = best * best * (1.0 + 1e-12);
+    }
 
     void VisitRow(int ix, double dx2) {
         const CylinderGrid& g = grid_;
         const double row_lo = g.row_r_min[std::size_t(ix)], row_hi = g.row_r_max[std::size_t(ix)];
-        if (!(row_lo <= row_hi) || dx2 + RadialBound2(rho_, 1.0, 0.0, row_lo, row_hi) > Limit2())
+        if (!(row_lo <= row_hi) || dx2 + RadialBound2(rho_, 1.0, 0.0, row_lo, row_hi) > limit2_)
             return;
         const std::size_t base = std::size_t(ix) * g.n_theta;
         VisitCell(base + column_, dx2, 1.0, 0.0);
@@ -326,19 +341,21 @@ class NearestOnWall {
             const Eigen::Vector2d& e = g.edge[std::size_t(nearest_edge)];
             double c = u_.dot(e), s = std::abs(u_.x() * e.y() - u_.y() * e.x());
             if (c < c_limit) c = c_limit, s = s_limit;
-            if (dx2 + RadialBound2(rho_, c, s, row_lo, row_hi) > Limit2()) return false;
+            if (dx2 + RadialBound2(rho_, c, s, row_lo, row_hi) > limit2_) return false;
             VisitCell(base + std::size_t(column), dx2, c, s);
             return true;
         };
         bool go_right = right > 0, go_left = left > 0;
+        int column_right = column_, column_left = column_;
         for (int m = 1; go_right || go_left; ++m) {
             if (go_right) {
-                const int column = (column_ + m) % g.n_theta;
-                go_right = visit(column, column) && m < right;
+                if (++column_right == g.n_theta) column_right = 0;
+                go_right = visit(column_right, column_right) && m < right;
             }
             if (go_left) {
-                const int column = (column_ - m + g.n_theta) % g.n_theta;
-                go_left = visit(column, (column + 1) % g.n_theta) && m < left;
+                const int edge = column_left;
+                column_left = (column_left == 0 ? g.n_theta : column_left) - 1;
+                go_left = visit(column_left, edge) && m < left;
             }
         }
     }
@@ -346,26 +363,23 @@ class NearestOnWall {
     // (c, s): cosine and sine of the least angle between u and the cell's columns.
     void VisitCell(std::size_t cell, double dx2, double c, double s) {
         const CylinderGrid& g = grid_;
-        if (dx2 + RadialBound2(rho_, c, s, g.r_min[cell], g.r_max[cell]) > Limit2()) return;
+        if (dx2 + RadialBound2(rho_, c, s, g.r_min[cell], g.r_max[cell]) > limit2_) return;
         // The bound at the triangle's least radius grows along the list.
         const double foot = rho_ * c, across2 = dx2 + rho_ * rho_ * s * s;
         for (std::uint32_t e = g.start[cell], end = g.start[cell + 1]; e < end; ++e) {
-            const std::uint32_t t = g.triangles[e];
-            const double out = std::max(foot, g.facets[t].r_lo) - foot;
-            if (across2 + out * out > Limit2()) break;
-            VisitTriangle(t);
+            const double out = std::max(foot, double(g.entry_r_lo[e])) - foot;
+            if (across2 + out * out > limit2_) break;
+            VisitTriangle(g.triangles[e]);
         }
     }
 
     void VisitTriangle(std::uint32_t t) {
         const Facet& bound = grid_.facets[t];
-        // The margin keeps every triangle whose distance could tie the best within rounding.
-        const double limit2 = best_ * best_ * (1.0 + 1e-12);
         const Eigen::Vector3d pc = p_ - bound.centre;
         const double h = bound.normal.dot(pc);
-        if (h * h > limit2) return;
+        if (h * h > tri_limit2_) return;
         const double m = std::sqrt(std::max(0.0, pc.squaredNorm() - h * h)) - bound.radius;
-        if (m > 0.0 && h * h + m * m > limit2) return;
+        if (m > 0.0 && h * h + m * m > tri_limit2_) return;
         // A triangle listed in several cells the query visits passes again: its distance is known.
         for (int r = 0; r < kRecent; ++r) {
             if (recent_[r] == t) return;
@@ -375,7 +389,7 @@ class NearestOnWall {
             p_, bound.a.cast<double>(), bound.b.cast<double>(), bound.c.cast<double>());
         // A degenerate triangle may give no point (NaN): its points belong to its neighbours.
         const double d = (nearest - p_).norm();
-        if (d < best_) best_ = d;
+        if (d < best_) SetBest(d);
     }
 
     static constexpr int kRecent = 8;
@@ -384,7 +398,7 @@ class NearestOnWall {
     unsigned next_recent_ = 0;
     Eigen::Vector3d p_;
     Eigen::Vector2d u_;
-    double best_ = 0.0, rho_ = 0.0;
+    double best_ = 0.0, limit2_ = 0.0, tri_limit2_ = 0.0, rho_ = 0.0;
     int column_ = 0;
 };
 
