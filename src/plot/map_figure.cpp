@@ -132,7 +132,8 @@ MapFigureFrame WriteMapFigure(const std::string& path, const MapPatch& patch,
         PlotStream stream(temporary, options.format, frame.width_px, frame.height_px);
         detail::SetColourMap(options.diverging);
         stream.SetPixelViewport(frame.left, frame.top, frame.right, frame.bottom, x0, x1, t0, t1);
-        detail::DrawLayer(stream, d.rows, d.cols, d.values, x0, x1, t0, t1, range.lo, range.hi);
+        detail::DrawLayer(stream, d.rows, d.cols, d.values, x0, x1, t0, t1, range.lo, range.hi,
+                          options.diverging);
         if (any_filled) {
             stream.SetColour(kWhite);
             detail::HatchFlagged(d.rows, d.cols, d.filled, x0, x1, t0, t1,

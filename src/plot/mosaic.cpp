@@ -47,7 +47,8 @@ void DrawPanel(const PlotStream& stream, double x0, double y0, const MapPatch& p
                     patch.values[static_cast<std::size_t>(i) * patch.cols + j];
             }
         }
-        detail::DrawLayer(stream, patch.cols, patch.rows, across, 0.0, 1.0, 0.0, 1.0, lo, hi);
+        detail::DrawLayer(stream, patch.cols, patch.rows, across, 0.0, 1.0, 0.0, 1.0, lo, hi,
+                          o.diverging);
     }
     // The border runs just outside the panel, which keeps all of its pixels.
     stream.SetPixelViewport(x0 - 1, y0 - 1, x0 + w + 1, y0 + h + 1, 0.0, 1.0, 0.0, 1.0);

@@ -112,6 +112,51 @@ TEST(MapFigure, PutsEachValueAtItsXAndThetaInItsColour) {
                      colour(0.5 * (2.0 + 5.95)), 6));
 }
 
+// Every picture pixel of the map shows the cell its centre lies in: cells of 13.9 px, edges
+// between pixels, a value pattern that changes from each cell to the next and no-data cells.
+// Pixels whose centres lie within 0.1 px of a cell edge, and those within 20 px of the frame
+// (its ticks), are left out.
+TEST(MapFigure, EveryPixelShowsTheCellItsCentreLiesIn) {
+    TempDir dir("map_figure");
+    Sample s;
+    for (int i = 0; i < 40; ++i) {
+        for (int j = 0; j < 72; ++j) {
+            const int v = (i * 7 + j * 13) % 50;
+            s.patch.values[i * 72 + j] = v == 3 ? NAN : static_cast<float>(v);
+        }
+    }
+    const std::string path = dir.File("cells.png");
+    const MapFigureFrame frame = WriteMapFigure(path, s.patch, {}, MapFigureOptions{});
+    ASSERT_EQ(frame.value_min, 0.0);
+    ASSERT_EQ(frame.value_max, 49.0);
+    const Png png = ReadPng(path);
+    const double cell_w = (frame.right - frame.left) / 40;
+    const double cell_h = (frame.bottom - frame.top) / 72;
+    const auto cell_of = [](double at, double size, int& cell) {
+        cell = static_cast<int>(std::floor(at / size));
+        const double from_edge = std::min(at - cell * size, (cell + 1) * size - at);
+        return from_edge > 0.1;
+    };
+    int checked = 0;
+    for (int y = static_cast<int>(frame.top) + 20; y < frame.bottom - 20; ++y) {
+        for (int x = static_cast<int>(frame.left) + 20; x < frame.right - 20; ++x) {
+            int i = 0;
+            int j = 0;
+            if (!cell_of(x + 0.5 - frame.left, cell_w, i) ||
+                !cell_of(frame.bottom - (y + 0.5), cell_h, j)) {
+                continue;
+            }
+            const float v = s.patch.values[i * 72 + j];
+            const auto expected = std::isfinite(v) ? Rgb(Viridis(v / 49.0)) : Rgb(kNoDataColour);
+            ASSERT_TRUE(Near(png.At(x, y), expected, 3))
+                << "pixel " << x << ", " << y << " in cell " << i << ", " << j << ": "
+                << testing::PrintToString(png.At(x, y));
+            ++checked;
+        }
+    }
+    EXPECT_GT(checked, 470000);  // of 516 x 960 pixels
+}
+
 TEST(MapFigure, DivergingMapIsCentredOnZeroAndLargeMapsAreAveraged) {
     TempDir dir("map_figure");
     MapPatch patch;

@@ -32,6 +32,42 @@ void FillRectangle(double x0, double x1, double y0, double y1) {
     plfill(4, x, y);
 }
 
+// Entry k of the continuous colour map.
+PlotColour MapColour(int k, bool diverging) {
+    const double t = static_cast<double>(k) / (kColourMapSize - 1);
+    return diverging ? Diverging(t) : Viridis(t);
+}
+
+std::uint32_t Argb(PlotColour c) {
+    return 0xff000000u | static_cast<std::uint32_t>(c[0]) << 16 |
+           static_cast<std::uint32_t>(c[1]) << 8 | c[2];
+}
+
+// The cells as picture pixels, rows of the map across and its columns up (the last column in
+// the top row): no data grey, a value the colour-map entry plimagefr gives it (plcol1 takes
+// entry floor(t · 256) of the value's place t in [lo, hi], the last one for t = 1).
+std::vector<std::uint32_t> CellPixels(int rows, int cols, const std::vector<double>& values,
+                                      double lo, double hi, bool diverging) {
+    std::uint32_t table[kColourMapSize];
+    for (int k = 0; k < kColourMapSize; ++k) table[k] = Argb(MapColour(k, diverging));
+    const std::uint32_t no_data = Argb(kNoDataColour);
+    std::vector<std::uint32_t> pixels(values.size());
+    for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+            const double v = values[static_cast<std::size_t>(i) * cols + j];
+            std::uint32_t& pixel = pixels[static_cast<std::size_t>(cols - 1 - j) * rows + i];
+            if (!std::isfinite(v)) {
+                pixel = no_data;
+                continue;
+            }
+            const double t = (std::clamp(v, lo, hi) - lo) / (hi - lo);
+            const int k = static_cast<int>(t * kColourMapSize);
+            pixel = table[std::min(k, kColourMapSize - 1)];
+        }
+    }
+    return pixels;
+}
+
 }  // namespace
 
 void SetColourMap(bool diverging) {
@@ -39,8 +75,7 @@ void SetColourMap(bool diverging) {
     PLINT g[kColourMapSize];
     PLINT b[kColourMapSize];
     for (int k = 0; k < kColourMapSize; ++k) {
-        const double t = static_cast<double>(k) / (kColourMapSize - 1);
-        const PlotColour c = diverging ? Diverging(t) : Viridis(t);
+        const PlotColour c = MapColour(k, diverging);
         r[k] = c[0];
         g[k] = c[1];
         b[k] = c[2];
@@ -50,7 +85,14 @@ void SetColourMap(bool diverging) {
 }
 
 void DrawLayer(const PlotStream& stream, int rows, int cols, const std::vector<double>& values,
-               double x0, double x1, double y0, double y1, double lo, double hi) {
+               double x0, double x1, double y0, double y1, double lo, double hi, bool diverging) {
+    // On a PNG one picture of the cells: plimagefr fills a polygon per cell through cairo, which
+    // took 0.08 of the 0.1 CPU-s of each 111 x 960-cell map figure of a 2 M-point scan.
+    if (stream.has_picture()) {
+        stream.PaintPixels(CellPixels(rows, cols, values, lo, hi, diverging), rows, cols, x0, x1,
+                           y0, y1);
+        return;
+    }
     stream.SetColour(kNoDataColour);
     FillRectangle(x0, x1, y0, y1);
     // plimagefr leaves cells outside [zmin, zmax] undrawn, so no data goes below lo and shows

@@ -14,10 +14,11 @@ namespace pipewall::detail {
 /// Loads viridis (or the diverging map) as PLplot's continuous colour map.
 void SetColourMap(bool diverging);
 
-/// Fills the viewport [x0, x1] × [y0, y1] with the no-data grey, then draws the finite values
-/// over it, clamped to [lo, hi] and coloured by the continuous colour map.
+/// Draws the rows × cols cells over the viewport [x0, x1] × [y0, y1]: the finite values clamped
+/// to [lo, hi] and coloured by the continuous colour map SetColourMap(diverging) loaded, the
+/// others in the no-data grey.
 void DrawLayer(const PlotStream& stream, int rows, int cols, const std::vector<double>& values,
-               double x0, double x1, double y0, double y1, double lo, double hi);
+               double x0, double x1, double y0, double y1, double lo, double hi, bool diverging);
 
 /// Hatches the cells flagged 1 in the current colour: diagonal lines a few pixels apart, for
 /// cells of `cell_px` pixels on screen.

@@ -212,4 +212,34 @@ void PlotStream::SetPageViewport() const {
     SetPixelViewport(0.0, 0.0, width_px_, height_px_, 0.0, width_px_, 0.0, height_px_);
 }
 
+void PlotStream::PaintPixels(const std::vector<std::uint32_t>& argb, int width, int height,
+                             double x0, double x1, double y0, double y1) const {
+    // The world rectangle in picture pixels, through the viewport and window as PLplot holds
+    // them (its window is a little wider than the one asked for, see plwind).
+    PLFLT vx0, vx1, vy0, vy1, wx0, wx1, wy0, wy1;
+    plgvpd(&vx0, &vx1, &vy0, &vy1);
+    plgvpw(&wx0, &wx1, &wy0, &wy1);
+    const double px_per_x = (vx1 - vx0) * width_px_ / (wx1 - wx0);
+    const double px_per_y = (vy1 - vy0) * height_px_ / (wy1 - wy0);
+    const double left = vx0 * width_px_ + (x0 - wx0) * px_per_x;
+    const double top = (1.0 - vy0) * height_px_ - (y1 - wy0) * px_per_y;
+    cairo_surface_t* image = cairo_image_surface_create_for_data(
+        reinterpret_cast<unsigned char*>(const_cast<std::uint32_t*>(argb.data())),
+        CAIRO_FORMAT_ARGB32, width, height, width * 4);
+    // extcairo's transform (y up, PLplot's device units) stays PLplot's: draw in pixels between
+    // save and restore. Without antialiasing the block's edges cover the pixels whose centres
+    // they enclose, and the nearest filter gives each the colour of that block.
+    cairo_save(context_);
+    cairo_identity_matrix(context_);
+    cairo_translate(context_, left, top);
+    cairo_scale(context_, (x1 - x0) * px_per_x / width, (y1 - y0) * px_per_y / height);
+    cairo_set_source_surface(context_, image, 0.0, 0.0);
+    cairo_pattern_set_filter(cairo_get_source(context_), CAIRO_FILTER_NEAREST);
+    cairo_set_antialias(context_, CAIRO_ANTIALIAS_NONE);
+    cairo_rectangle(context_, 0.0, 0.0, width, height);
+    cairo_fill(context_);
+    cairo_restore(context_);
+    cairo_surface_destroy(image);
+}
+
 }  // namespace pipewall::detail

@@ -2,8 +2,10 @@
 
 #include <cairo.h>
 
+#include <cstdint>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "pipewall/plot/figure.h"
 
@@ -44,6 +46,16 @@ class PlotStream {
     /// The whole page as viewport with world coordinates in pixels, y up: world (x, height_px - y)
     /// is pixel (x, y). (Text in a y-down window would be mirrored.)
     void SetPageViewport() const;
+
+    /// True for PNG: the stream draws on a cairo picture of its own, which PaintPixels can paint.
+    bool has_picture() const { return context_ != nullptr; }
+
+    /// PNG only (has_picture()): paints `width` × `height` opaque ARGB32 pixels (0xffRRGGBB,
+    /// rows top down as in the picture) over the world rectangle [x0, x1] × [y0, y1] of the
+    /// current viewport, each as a sharp-edged block: a picture pixel takes the colour of the
+    /// block its centre lies in, as PLplot's fills do. Lands in order with PLplot's drawing.
+    void PaintPixels(const std::vector<std::uint32_t>& argb, int width, int height, double x0,
+                     double x1, double y0, double y1) const;
 
     int width_px() const { return width_px_; }
     int height_px() const { return height_px_; }
