@@ -211,6 +211,7 @@ class BlockPolygoniser {
           state_(static_cast<std::size_t>(n_) * n_ * n_),
           value_(state_.size()),
           gradient_(state_.size()),
+          defined_rows_(static_cast<std::size_t>(n_) * n_),
           edge_vertex_(
               static_cast<std::size_t>(grid.block + 1) * (grid.block + 1) * (grid.block + 1) * 3,
               -1) {}
@@ -226,16 +227,26 @@ class BlockPolygoniser {
         for (const std::uint32_t* b = ball_begin; b != ball_end; ++b) Mark(balls, *b);
         const int B = grid_.block;
         for (int u = 1; u <= B + 1; ++u)
-            for (int v = 1; v <= B + 1; ++v)
-                for (int w = 1; w <= B + 1; ++w) Evaluate(Index(u, v, w));
+            for (int v = 1; v <= B + 1; ++v) {
+                std::pair<int, int>& defined = defined_rows_[static_cast<std::size_t>(u) * n_ + v];
+                defined = {B + 2, 0};
+                for (int w = 1; w <= B + 1; ++w) {
+                    Evaluate(Index(u, v, w));
+                    if (state_[Index(u, v, w)] != kDefined) continue;
+                    defined.first = std::min(defined.first, w);
+                    defined.second = w;
+                }
+            }
         MarkNeededCorners();
         for (int u = 1; u <= B + 1; ++u)
             for (int v = 1; v <= B + 1; ++v)
                 for (int w = 1; w <= B + 1; ++w)
                     if (state_[Index(u, v, w)] == kNeeded) Extrapolate(u, v, w);
         for (int u = 1; u <= B; ++u)
-            for (int v = 1; v <= B; ++v)
-                for (int w = 1; w <= B; ++w) Polygonise(u, v, w);
+            for (int v = 1; v <= B; ++v) {
+                const std::pair<int, int> cells = CellsWithDefinedCorners(u, v);
+                for (int w = cells.first; w <= cells.second; ++w) Polygonise(u, v, w);
+            }
         for (std::size_t e : touched_edges_) edge_vertex_[e] = -1;
         touched_edges_.clear();
     }
@@ -245,6 +256,20 @@ class BlockPolygoniser {
         return (static_cast<std::size_t>(u) * n_ + v) * n_ + w;
     }
     std::int64_t Global(int axis, int u) const { return start_[axis] + u - 1; }
+
+    // Cells w of column (u, v) with a defined corner: only they can reach min_valid_corners >= 1.
+    // A wall crosses a block as a thin slab, so most cells of an active block have none, and
+    // testing all their corners twice cost as much as a third of the field evaluations.
+    std::pair<int, int> CellsWithDefinedCorners(int u, int v) const {
+        int lo = grid_.block + 2, hi = 0;
+        for (int du = 0; du <= 1; ++du)
+            for (int dv = 0; dv <= 1; ++dv) {
+                const auto& rows = defined_rows_[static_cast<std::size_t>(u + du) * n_ + v + dv];
+                lo = std::min(lo, rows.first);
+                hi = std::max(hi, rows.second);
+            }
+        return {std::max(1, lo - 1), std::min(grid_.block, hi)};
+    }
 
     void Mark(const Balls& balls, std::uint32_t b) {
         std::int64_t lo[3], hi[3];
@@ -319,14 +344,16 @@ class BlockPolygoniser {
         const int B = grid_.block;
         std::size_t idx[8];
         for (int u = 1; u <= B; ++u)
-            for (int v = 1; v <= B; ++v)
-                for (int w = 1; w <= B; ++w) {
+            for (int v = 1; v <= B; ++v) {
+                const std::pair<int, int> cells = CellsWithDefinedCorners(u, v);
+                for (int w = cells.first; w <= cells.second; ++w) {
                     CellCorners(u, v, w, idx);
                     const int n = CountDefined(idx);
                     if (n < min_valid_ || n == 8) continue;
                     for (int c = 0; c < 8; ++c)
                         if (state_[idx[c]] != kDefined) state_[idx[c]] = kNeeded;
                 }
+            }
     }
 
     // First-order extrapolation from every defined corner of the 3×3×3 neighbourhood, in a fixed
@@ -413,6 +440,8 @@ class BlockPolygoniser {
     std::vector<std::uint8_t> state_;
     std::vector<double> value_;
     std::vector<Eigen::Vector3d> gradient_;
+    // Per column (u, v): first and last w in [1, B + 1] of a defined corner (first > last: none).
+    std::vector<std::pair<int, int>> defined_rows_;
     std::vector<int> edge_vertex_;
     std::vector<std::size_t> touched_edges_;
     BlockOutput* out_ = nullptr;

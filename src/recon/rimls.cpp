@@ -102,30 +102,40 @@ struct RimlsField::Impl {
         // rho_i are stored as float: widen the box by a hair so a float-rounded ball is never cut.
         const Eigen::Vector3d reach = Eigen::Vector3d::Constant(rho_max * (1.0 + 1e-6));
         thread_local detail::PointGrid::BoxCache cells;
+        // Most samples of the box lie outside their support: a branch-free first pass lists the
+        // others, so that the test does not mispredict at every hit.
+        thread_local std::vector<std::uint32_t> hits;
+        std::size_t count = 0;
         grid.ForEachCellInBox(
             xl - reach, xl + reach, cells, [&](std::uint32_t begin, std::uint32_t end) {
+                if (hits.size() < count + (end - begin)) hits.resize(2 * (count + (end - begin)));
+                std::uint32_t* out = hits.data();
                 for (std::uint32_t k = begin; k < end; ++k) {
                     const Sample& s = samples[k];
                     const double dx = xl.x() - s.p[0], dy = xl.y() - s.p[1], dz = xl.z() - s.p[2];
-                    const double d2 = dx * dx + dy * dy + dz * dz;
-                    const double rho2 = s.rho2;
+                    out[count] = k;
                     // The clamp t > 0 is the support test: outside rho_i the weight is exactly 0.
-                    if (!(d2 < rho2)) continue;
-                    const double inv_rho2 = 1.0 / rho2;
-                    const double t = 1.0 - d2 * inv_rho2;
-                    const double t3 = t * t * t;
-                    Neighbour q;
-                    q.d[0] = dx, q.d[1] = dy, q.d[2] = dz;
-                    q.n[0] = s.n[0], q.n[1] = s.n[1], q.n[2] = s.n[2];
-                    q.phi = t3 * t;
-                    q.dphi = -8.0 * t3 * inv_rho2;
-                    q.r = dx * q.n[0] + dy * q.n[1] + dz * q.n[2];
-                    q.inv_residual_sq = sigma_r > 0.0 ? inv_rho2 / (sigma_r * sigma_r) : 0.0;
-                    q.h = s.h;
-                    if (!near_enough && d2 <= domain_scale2 * double(s.h) * s.h) near_enough = true;
-                    nb.push_back(q);
+                    count += dx * dx + dy * dy + dz * dz < double(s.rho2);
                 }
             });
+        for (std::size_t j = 0; j < count; ++j) {
+            const Sample& s = samples[hits[j]];
+            const double dx = xl.x() - s.p[0], dy = xl.y() - s.p[1], dz = xl.z() - s.p[2];
+            const double d2 = dx * dx + dy * dy + dz * dz;
+            const double inv_rho2 = 1.0 / double(s.rho2);
+            const double t = 1.0 - d2 * inv_rho2;
+            const double t3 = t * t * t;
+            Neighbour q;
+            q.d[0] = dx, q.d[1] = dy, q.d[2] = dz;
+            q.n[0] = s.n[0], q.n[1] = s.n[1], q.n[2] = s.n[2];
+            q.phi = t3 * t;
+            q.dphi = -8.0 * t3 * inv_rho2;
+            q.r = dx * q.n[0] + dy * q.n[1] + dz * q.n[2];
+            q.inv_residual_sq = sigma_r > 0.0 ? inv_rho2 / (sigma_r * sigma_r) : 0.0;
+            q.h = s.h;
+            if (!near_enough && d2 <= domain_scale2 * double(s.h) * s.h) near_enough = true;
+            nb.push_back(q);
+        }
         return near_enough && static_cast<int>(nb.size()) >= params.min_neighbors;
     }
 
