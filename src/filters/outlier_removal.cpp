@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/format.h"
+#include "core/point_grid.h"
 #include "core/sor_threshold.h"
 #include "filters/detail/filter_support.h"
 #include "filters/detail/kd_tree.h"
@@ -28,6 +29,57 @@ std::vector<std::uint32_t> KeptIndices(const std::vector<std::uint8_t>& keep) {
         if (keep[i]) kept.push_back(static_cast<std::uint32_t>(i));
     }
     return kept;
+}
+
+// Whether each point has at least k points (itself included) within `radius`: PCL's dense-cloud
+// test that the k nearest all lie within it, the same float d² (nanoflann's and FLANN's sum of
+// squares in x, y, z order) against the double r², so the same points pass. Counted in a grid of
+// cells at least `radius` wide, the point's own cell first, stopping at k: most points are kept
+// and reach k in their own cell, where a k-NN search visited several tree leaves.
+std::vector<std::uint8_t> HaveNeighboursWithin(const PointCloud& cloud, double radius,
+                                               std::size_t k) {
+    const Aabb bounds = BoundsOf(cloud.points);
+    if (!bounds.valid()) return {};
+    const double diagonal = double((bounds.max - bounds.min).norm());
+    // Within the grid's 2^20 cells of its origin whatever the radius; a radius beyond the
+    // diagonal reaches no point the diagonal does not.
+    const double reach = std::min(radius, diagonal);
+    const detail::PointGrid grid(cloud.points, std::max(reach, std::ldexp(diagonal, -19)),
+                                 bounds.min.cast<double>());
+    std::vector<Eigen::Vector3f> ordered(cloud.size());
+    for (std::size_t q = 0; q < ordered.size(); ++q) ordered[q] = cloud.points[grid.order()[q]];
+    const double squared_radius = radius * radius;
+    std::vector<std::uint8_t> keep(cloud.size(), 0);
+    // In cell order, the points of a cell ask about the same cells one after the other.
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, ordered.size(), 1024), [&](const auto& range) {
+            detail::PointGrid::BoxCache own_cache, box_cache;
+            for (std::size_t q = range.begin(); q != range.end(); ++q) {
+                const Eigen::Vector3f& p = ordered[q];
+                std::size_t within = 0;
+                const auto count = [&](std::uint32_t begin, std::uint32_t end) {
+                    for (std::uint32_t j = begin; j < end && within < k; ++j) {
+                        const float dx = p.x() - ordered[j].x(), dy = p.y() - ordered[j].y(),
+                                    dz = p.z() - ordered[j].z();
+                        within += !(squared_radius < double(dx * dx + dy * dy + dz * dz));
+                    }
+                };
+                const Eigen::Vector3d at = p.cast<double>();
+                std::uint32_t own = 0;
+                grid.ForEachCellInBox(at, at, own_cache,
+                                      [&](std::uint32_t begin, std::uint32_t end) {
+                                          own = begin;
+                                          count(begin, end);
+                                      });
+                if (within < k)
+                    grid.ForEachCellInBox(at.array() - reach, at.array() + reach, box_cache,
+                                          [&](std::uint32_t begin, std::uint32_t end) {
+                                              if (begin != own) count(begin, end);
+                                          });
+                keep[grid.order()[q]] = within >= k;
+            }
+        });
+    return keep;
 }
 
 // Median over the sample of the number of other points within radius_factor x resolution.
@@ -68,7 +120,6 @@ FilterResult RemoveRadiusOutliers(const PointCloud& cloud, const RadiusOutlierPa
     const auto start = std::chrono::steady_clock::now();
     params.Validate();
     detail::CheckFilterInput(cloud, kRorWhere);
-    const detail::PointTree tree(cloud);
     std::ostringstream summary;
     double radius = params.radius;
     if (radius == 0.0) {
@@ -76,6 +127,7 @@ FilterResult RemoveRadiusOutliers(const PointCloud& cloud, const RadiusOutlierPa
             throw InputError(std::string(kRorWhere) + ": auto radius needs at least 2 points, got " +
                              std::to_string(cloud.size()));
         }
+        const detail::PointTree tree(cloud);
         const double resolution = detail::SampleResolution(tree, params.resolution).resolution;
         radius = params.radius_factor * resolution;
         if (!(radius > 0.0)) {
@@ -91,19 +143,8 @@ FilterResult RemoveRadiusOutliers(const PointCloud& cloud, const RadiusOutlierPa
     }
     summary << ", min_neighbors=" << params.min_neighbors;
 
-    // PCL's dense-cloud path: the k = min_neighbors + 1 nearest points (the query included) all
-    // lie within the radius, tested as float d² against the double r².
-    const std::size_t k = static_cast<std::size_t>(params.min_neighbors) + 1;
-    const double squared_radius = radius * radius;
-    std::vector<std::uint8_t> keep(cloud.size(), 0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cloud.size()), [&](const auto& range) {
-        std::vector<std::uint32_t> index(k);
-        std::vector<float> squared(k);
-        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            const std::size_t found = tree.Nearest(cloud.points[i], k, index.data(), squared.data());
-            keep[i] = found == k && !(squared_radius < double(squared[k - 1]));
-        }
-    });
+    const std::vector<std::uint8_t> keep =
+        HaveNeighboursWithin(cloud, radius, static_cast<std::size_t>(params.min_neighbors) + 1);
     std::vector<std::uint32_t> kept = KeptIndices(keep);
     if (kept.empty()) {
         throw InputError(std::string(kRorWhere) + ": every point was removed; use a larger " +

@@ -142,6 +142,20 @@ TEST(OutlierRemoval, MatchesPclOnNoisyPipe) {
     ExpectSorMatchesPcl(cloud, 16, 2.0);
 }
 
+TEST(OutlierRemoval, RadiusBeyondTheCloudKeepsAllAndOneFarBelowItsSpacingKeepsNone) {
+    const PointCloud cloud = test::MakeNoisyPipe(3000, 5);
+    RadiusOutlierParams params;
+    params.min_neighbors = 20;
+    params.radius = 1e12;
+    const FilterResult all = RemoveRadiusOutliers(cloud, params);
+    EXPECT_EQ(all.points_out, cloud.size());
+    EXPECT_EQ(all.kept_indices, PclRor(cloud, params.radius, params.min_neighbors));
+    // Smaller than a millionth of the cloud's size: finer than the search grid can be.
+    params.radius = 1e-6;
+    EXPECT_TRUE(PclRor(cloud, params.radius, params.min_neighbors).empty());
+    EXPECT_THROW(RemoveRadiusOutliers(cloud, params), InputError);
+}
+
 std::size_t CountOffWall(const PointCloud& cloud) {
     std::size_t off = 0;
     for (const auto& p : cloud.points) off += std::abs(std::hypot(p.y(), p.z()) - 275.0f) > 5.0f;
