@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +10,6 @@
 #include <string>
 #include <vector>
 
-#include "core/point_grid.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -42,62 +42,159 @@ double SurfaceRadius(const MapGrid& grid, const std::vector<float>& radius, doub
     return weights > 0.0 ? sum / weights : std::numeric_limits<double>::quiet_NaN();
 }
 
-// The statistics of every measured pixel's hit on one wall.
+// One wall's points sorted along the pipe axis, with what a map row needs to place each of them.
+struct AxialPoint {
+    float x, y, z;
+    float offset;   // radial offset from the surface, mm
+    double column;  // θ / dθ, θ = atan2(z, y) in [−π, π]
+    double inv_4r;  // 1 / (4 r), r its radius shrunk by a margin for rounding; inf at r = 0
+};
+
+// Adds one point's kernel weight w = (1 − d²/ρ²)⁴ to the sums of columns [begin, end) of a row,
+// whose hits are at (x, hy, hz); 0 beyond the support, exact zeros. The columns are independent,
+// so this vectorises without reordering any column's sums (__restrict: the arrays do not overlap).
+void AddToColumns(int begin, int end, double dx2, double py, double pz, double e,
+                  double inv_support2, const double* __restrict hy, const double* __restrict hz,
+                  double* __restrict sw, double* __restrict sw2, double* __restrict swe,
+                  double* __restrict swe2) {
+    for (int j = begin; j < end; ++j) {
+        const double dy = py - hy[j], dz = pz - hz[j];
+        const double t = 1.0 - (dx2 + dy * dy + dz * dz) * inv_support2;
+        // max(t, 0) exactly, without the comparison that would keep the loop scalar (it may
+        // trap, so GCC does not if-convert it).
+        const double u = 0.5 * (t + std::fabs(t));
+        const double w = (u * u) * (u * u);
+        sw[j] += w;
+        sw2[j] += w * w;
+        swe[j] += w * e;
+        swe2[j] += w * e * e;
+    }
+}
+
+// The statistics of every measured pixel's hit on one wall. Each map row gathers the points
+// within the support of its axial position; each point then adds its weight to the row's
+// columns within the support's angular reach at its radius and axial distance, a contiguous
+// run that vectorises across columns (each column's sums still add the points one at a time in
+// axial order, so the result does not depend on the threads). Cubic grid cells around each hit
+// had tested three times as many points as lay in the support, one at a time.
 std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<float>& radius,
                                    const PointCloud& cloud, double support, const char* wall) {
-    const detail::PointGrid grid = detail::WallPointGrid(cloud, support, kWhere, wall);
+    for (std::size_t q = 0; q < cloud.points.size(); ++q)
+        if (!cloud.points[q].allFinite())
+            throw InputError(std::string(kWhere) + ": " + wall + " point " + std::to_string(q) +
+                             " must be finite, got a NaN or infinite coordinate");
     const MapGrid& g = map.grid;
-    // Each point's radial offset from the surface, once: every hit within a support reuses it.
-    std::vector<float> offsets(cloud.points.size());
+    const int n = g.n_theta;
+    const double inv_dtheta = 1.0 / g.dtheta();
+    std::vector<AxialPoint> points(cloud.points.size());
     tbb::parallel_for(std::size_t{0}, cloud.points.size(), [&](std::size_t q) {
-        const Eigen::Vector3d p = cloud.points[q].cast<double>();
-        const double surface = SurfaceRadius(g, radius, p.x(), std::atan2(p.z(), p.y()));
-        offsets[q] = static_cast<float>(std::hypot(p.y(), p.z()) - surface);
+        const Eigen::Vector3f& p = cloud.points[q];
+        points[q] = {p.x(), p.y(), p.z(), 0.0f, 0.0, 0.0};
     });
-    std::vector<Eigen::Vector4f> points = detail::PointsInCellOrder(grid, cloud, offsets);
-    // A point without an offset (off the map) sits at NaN with offset 0: its weight comes out 0,
-    // so the loop below needs no branch (a third of the points tested fall inside the support, a
-    // branch per point was mispredicted at that rate).
-    for (Eigen::Vector4f& point : points)
-        if (!std::isfinite(point.w()))
-            point << Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()), 0.0f;
+    // By x, ties by y and z (points at one place add alike): a fixed order for each column's sums.
+    tbb::parallel_sort(points.begin(), points.end(), [](const AxialPoint& a, const AxialPoint& b) {
+        if (a.x != b.x) return a.x < b.x;
+        return a.y < b.y || (a.y == b.y && a.z < b.z);
+    });
+    // Each point's radial offset from the surface, once: every hit within a support reuses it.
+    // In axial order the radius layer is read a few rows at a time, not all over.
+    tbb::parallel_for(std::size_t{0}, points.size(), [&](std::size_t q) {
+        AxialPoint& p = points[q];
+        const double theta = std::atan2(double{p.z}, double{p.y});
+        const double r = std::hypot(double{p.y}, double{p.z});
+        p.offset = static_cast<float>(r - SurfaceRadius(g, radius, p.x, theta));
+        p.column = theta * inv_dtheta;
+        p.inv_4r = 0.25 / (r * (1.0 - 1e-6));
+    });
+    // A point off the map has no offset: it counts for no hit.
+    points.erase(std::remove_if(points.begin(), points.end(),
+                                [](const AxialPoint& p) { return !std::isfinite(p.offset); }),
+                 points.end());
+    std::vector<double> cos_theta(n), sin_theta(n);
+    for (int j = 0; j < n; ++j) {
+        cos_theta[j] = std::cos(g.Theta(j));
+        sin_theta[j] = std::sin(g.Theta(j));
+    }
     const bool has_filled = map.filled.size() == g.size();
     const double support2 = support * support;
+    const double inv_support2 = 1.0 / support2;
     std::vector<HitStats> stats(g.size());
     tbb::parallel_for(tbb::blocked_range<int>(0, g.n_x), [&](const tbb::blocked_range<int>& rows) {
-        detail::PointGrid::BoxCache cache;
+        // The row's hits (y, z) and each column's sums Σw, Σw², Σwe, Σwe².
+        std::vector<double> hit_y(n), hit_z(n), sums(4 * static_cast<std::size_t>(n));
+        std::vector<char> measured(n);
+        double* const hy = hit_y.data();
+        double* const hz = hit_z.data();
+        double* const sw = sums.data();
+        double* const sw2 = sw + n;
+        double* const swe = sw2 + n;
+        double* const swe2 = swe + n;
         for (int i = rows.begin(); i != rows.end(); ++i) {
-            for (int j = 0; j < g.n_theta; ++j) {
+            // The smallest hit radius of the row bounds every point's angular reach.
+            double r_row = std::numeric_limits<double>::infinity();
+            for (int j = 0; j < n; ++j) {
                 const std::size_t k = g.Index(i, j);
-                if (!std::isfinite(map.thickness[k]) || (has_filled && map.filled[k])) continue;
                 const double r = radius[k];
-                if (!std::isfinite(r)) continue;
-                const Eigen::Vector3d hit(g.X(i), r * std::cos(g.Theta(j)), r * std::sin(g.Theta(j)));
-                double sw = 0.0, sw2 = 0.0, swe = 0.0, swe2 = 0.0;
-                grid.ForEachCellInBox(
-                    hit.array() - support, hit.array() + support, cache,
-                    [&](std::uint32_t begin, std::uint32_t end) {
-                        for (std::uint32_t q = begin; q < end; ++q) {
-                            const double d2 =
-                                (points[q].head<3>().cast<double>() - hit).squaredNorm();
-                            // 0 beyond the support (and for a NaN point): adds exact zeros.
-                            const double u = std::max(0.0, 1.0 - d2 / support2);
-                            const double e = points[q].w();
-                            const double w = (u * u) * (u * u);
-                            sw += w;
-                            sw2 += w * w;
-                            swe += w * e;
-                            swe2 += w * e * e;
-                        }
-                    });
-                if (!(sw > 0.0)) continue;
-                HitStats& s = stats[k];
-                s.count = static_cast<float>(sw * sw / sw2);
-                s.offset = static_cast<float>(swe / sw);
-                if (s.count >= kMinCountForScatter) {
+                measured[j] = std::isfinite(map.thickness[k]) && !(has_filled && map.filled[k]) &&
+                              std::isfinite(r);
+                // An unmeasured column's sums are not read; its hit only needs to be finite.
+                hy[j] = measured[j] ? r * cos_theta[j] : 0.0;
+                hz[j] = measured[j] ? r * sin_theta[j] : 0.0;
+                if (measured[j]) r_row = std::min(r_row, r);
+            }
+            if (!std::isfinite(r_row)) continue;
+            std::fill(sums.begin(), sums.end(), 0.0);
+            const double x = g.X(i);
+            const auto first =
+                std::lower_bound(points.begin(), points.end(), x - support,
+                                 [](const AxialPoint& p, double v) { return p.x < v; });
+            const double inv_r_row =
+                r_row > 0.0 ? 1.0 / r_row : std::numeric_limits<double>::infinity();
+            for (auto p = first; p != points.end() && p->x <= x + support; ++p) {
+                const double dx = p->x - x;
+                const double dx2 = dx * dx;
+                const double chord2 = support2 - dx2;
+                if (!(chord2 > 0.0)) continue;
+                // A point at radius r within the support of a hit at radius >= r_row lies
+                // |Δθ| <= 2·asin(√s) from it, s = (support² − dx²) / (4·r·r_row), and
+                // asin(√s) <= √(s / (1 − s)); s < 1/4 keeps the reach under a half turn.
+                const double sin2 = chord2 * p->inv_4r * inv_r_row;
+                int j0 = 0, j1 = n - 1;  // the columns reached, inclusive, before wrapping
+                if (sin2 < 0.25) {
+                    const double reach =
+                        2.0 * std::sqrt(sin2 / (1.0 - sin2)) * inv_dtheta * (1.0 + 1e-6) + 1e-3;
+                    // Shifted by n to be positive, so that truncation floors.
+                    j0 = static_cast<int>(p->column - reach + n);
+                    j1 = static_cast<int>(p->column + reach + n);
+                    if (j1 - j0 >= n - 1) {  // every column (a grid of very few): each once
+                        j0 = 0;
+                        j1 = n - 1;
+                    } else if (j0 >= n) {
+                        j0 -= n;
+                        j1 -= n;
+                    }
+                }
+                const auto add = [&](int begin, int end) {
+                    AddToColumns(begin, end, dx2, p->y, p->z, p->offset, inv_support2, hy, hz, sw,
+                                 sw2, swe, swe2);
+                };
+                if (j1 < n) {
+                    add(j0, j1 + 1);
+                } else {
+                    add(j0, n);
+                    add(0, j1 - n + 1);
+                }
+            }
+            for (int j = 0; j < n; ++j) {
+                if (!measured[j] || !(sw[j] > 0.0)) continue;
+                HitStats& h = stats[g.Index(i, j)];
+                h.count = static_cast<float>(sw[j] * sw[j] / sw2[j]);
+                h.offset = static_cast<float>(swe[j] / sw[j]);
+                if (h.count >= kMinCountForScatter) {
                     // Bessel's correction for the effective count.
-                    const double var = std::max(0.0, swe2 / sw - (swe / sw) * (swe / sw));
-                    s.scatter = static_cast<float>(std::sqrt(var * s.count / (s.count - 1.0)));
+                    const double mean = swe[j] / sw[j];
+                    const double var = std::max(0.0, swe2[j] / sw[j] - mean * mean);
+                    h.scatter = static_cast<float>(std::sqrt(var * h.count / (h.count - 1.0)));
                 }
             }
         }

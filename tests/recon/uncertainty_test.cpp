@@ -127,6 +127,118 @@ TEST(EstimateThicknessSigma, OnlyMeasuredPixelsGetSigma) {
     EXPECT_EQ(report.pixels, map.grid.size() - 2);
 }
 
+// σ by the definition, every point against every measured pixel with no search structure: the
+// weights, effective counts, offsets, scatters, wall noise and their sum.
+std::vector<float> BruteForceSigma(const ThicknessMap& map, const PointCloud& inner,
+                                   const PointCloud& outer, double support) {
+    const MapGrid& g = map.grid;
+    struct Stats {  // as the estimator keeps them, in float
+        float count = 0.0f, offset = 0.0f, scatter = std::numeric_limits<float>::quiet_NaN();
+    };
+    const auto wall_stats = [&](const PointCloud& cloud, const std::vector<float>& radius) {
+        std::vector<Eigen::Vector4d> points;  // x, y, z, offset
+        for (const Eigen::Vector3f& p : cloud.points) {
+            const double theta = std::atan2(double{p.z()}, double{p.y()});
+            BilinearTaps taps;
+            if (!BilinearTapsAt(g, p.x(), theta, taps)) continue;
+            double surface = 0.0;
+            for (int t = 0; t < 4; ++t) surface += taps.weight[t] * radius[taps.index[t]];
+            const double offset = std::hypot(double{p.y()}, double{p.z()}) - surface;
+            points.emplace_back(p.x(), p.y(), p.z(), float(offset));
+        }
+        std::vector<Stats> stats(g.size());
+        for (int i = 0; i < g.n_x; ++i)
+            for (int j = 0; j < g.n_theta; ++j) {
+                const std::size_t k = g.Index(i, j);
+                const double r = radius[k];
+                const Eigen::Vector3d hit(g.X(i), r * std::cos(g.Theta(j)),
+                                          r * std::sin(g.Theta(j)));
+                double sw = 0.0, sw2 = 0.0, swe = 0.0, swe2 = 0.0;
+                for (const Eigen::Vector4d& p : points) {
+                    const double d2 = (p.head<3>() - hit).squaredNorm();
+                    if (d2 >= support * support) continue;
+                    const double w = std::pow(1.0 - d2 / (support * support), 4);
+                    sw += w;
+                    sw2 += w * w;
+                    swe += w * p.w();
+                    swe2 += w * p.w() * p.w();
+                }
+                if (sw == 0.0) continue;
+                Stats& s = stats[k];
+                s.count = float(sw * sw / sw2);
+                s.offset = float(swe / sw);
+                const double var = std::max(0.0, swe2 / sw - (swe / sw) * (swe / sw));
+                if (s.count >= 3.0f) s.scatter = float(std::sqrt(var * s.count / (s.count - 1.0)));
+            }
+        return stats;
+    };
+    const auto noise = [](const std::vector<Stats>& stats) {
+        std::vector<float> scatters;
+        for (const Stats& s : stats) scatters.push_back(s.scatter);
+        return MedianOf(scatters);
+    };
+    const auto variance = [](const Stats& s, double wall_noise) {
+        const double scatter =
+            std::isfinite(s.scatter) ? std::max(double{s.scatter}, wall_noise) : wall_noise;
+        return scatter * scatter / std::max(1.0, double{s.count}) + double{s.offset} * s.offset;
+    };
+    const std::vector<Stats> in = wall_stats(inner, map.inner_radius);
+    const std::vector<Stats> out = wall_stats(outer, map.outer_radius);
+    const double in_noise = noise(in), out_noise = noise(out);
+    std::vector<float> sigma(g.size());
+    for (std::size_t k = 0; k < g.size(); ++k)
+        sigma[k] = float(std::sqrt(variance(in[k], in_noise) + variance(out[k], out_noise)));
+    return sigma;
+}
+
+// The search for each hit's points in its support (by rows, and by the angular reach at each
+// point's radius) finds exactly the points within it: σ equals the brute-force sum, across the
+// θ = ±π seam, on an oval wall (hits at several radii in one row) and on a pipe narrower than
+// its support (hits reached from all around).
+TEST(EstimateThicknessSigma, EqualsTheSumOverAllPoints) {
+    for (const double r_in : {50.0, 1.5}) {
+        SCOPED_TRACE(r_in);
+        const double r_out = r_in + 1.0, oval = r_in > 10.0 ? 0.4 : 0.0;
+        std::mt19937 rng(13);
+        std::uniform_real_distribution<double> ux(-2.0, 12.0), ut(-M_PI, M_PI);
+        std::normal_distribution<double> noise(0.0, kNoise);
+        ThicknessMap map;
+        map.grid.x_start = 0.25;
+        map.grid.dx = 0.5;
+        map.grid.n_x = 20;
+        map.grid.n_theta = 180;
+        map.thickness.assign(map.grid.size(), float(r_out - r_in));
+        for (int i = 0; i < map.grid.n_x; ++i)
+            for (int j = 0; j < map.grid.n_theta; ++j) {
+                const double bulge = oval * std::cos(2.0 * map.grid.Theta(j));
+                map.inner_radius.push_back(float(r_in + bulge));
+                map.outer_radius.push_back(float(r_out + bulge));
+            }
+        const auto wall = [&](double r) {
+            PointCloud cloud;
+            const auto count = static_cast<std::size_t>(1.5 * 14.0 * 2.0 * M_PI * r) + 200;
+            for (std::size_t q = 0; q < count; ++q) {
+                const double x = ux(rng), t = ut(rng);
+                const double rr = r + oval * std::cos(2.0 * t) + noise(rng);
+                cloud.points.emplace_back(float(x), float(rr * std::cos(t)),
+                                          float(rr * std::sin(t)));
+            }
+            return cloud;
+        };
+        const PointCloud inner = wall(r_in), outer = wall(r_out);
+        const std::vector<float> expected = BruteForceSigma(map, inner, outer, kSupport);
+        EstimateThicknessSigma(map, inner, outer, Support());
+        std::size_t off = 0;
+        double worst = 0.0;
+        for (std::size_t k = 0; k < expected.size(); ++k) {
+            const double relative = std::abs(double{map.sigma[k]} - expected[k]) / expected[k];
+            if (!(relative < 1e-6)) ++off;  // NaN included
+            if (relative > worst) worst = relative;
+        }
+        EXPECT_EQ(off, 0u) << "worst relative difference " << worst;
+    }
+}
+
 TEST(EstimateThicknessSigma, RejectsBadInput) {
     ThicknessMap map = WallMap();
     PointCloud points;
