@@ -171,14 +171,20 @@ class PointGrid {
     std::uint64_t id_ = 0;  ///< tells grids apart in a BoxCache; 0 = empty grid
 };
 
-/// A PointGrid of cell `cell_size` over one wall's points, anchored at their bounds' corner.
 /// Throws InputError (`<where>: <wall> point <i> must be finite ...`) for a NaN or infinite point.
-inline PointGrid WallPointGrid(const PointCloud& cloud, double cell_size, const std::string& where,
-                               const char* wall) {
+inline void CheckWallPointsFinite(const PointCloud& cloud, const std::string& where,
+                                  const char* wall) {
     for (std::size_t i = 0; i < cloud.points.size(); ++i)
         if (!cloud.points[i].allFinite())
             throw InputError(where + ": " + wall + " point " + std::to_string(i) +
                              " must be finite, got a NaN or infinite coordinate");
+}
+
+/// A PointGrid of cell `cell_size` over one wall's points, anchored at their bounds' corner.
+/// Throws InputError as CheckWallPointsFinite does.
+inline PointGrid WallPointGrid(const PointCloud& cloud, double cell_size, const std::string& where,
+                               const char* wall) {
+    CheckWallPointsFinite(cloud, where, wall);
     const Aabb box = BoundsOf(cloud.points);
     const Eigen::Vector3d origin =
         box.valid() ? Eigen::Vector3d(box.min.cast<double>()) : Eigen::Vector3d::Zero();

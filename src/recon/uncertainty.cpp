@@ -8,8 +8,10 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "core/point_grid.h"
 #include "pipewall/error.h"
 
 namespace pipewall {
@@ -71,33 +73,23 @@ void AddToColumns(int begin, int end, double dx2, double py, double pz, double e
     }
 }
 
-// The statistics of every measured pixel's hit on one wall. Each map row gathers the points
-// within the support of its axial position; each point then adds its weight to the row's
-// columns within the support's angular reach at its radius and axial distance, a contiguous
-// run that vectorises across columns (each column's sums still add the points one at a time in
-// axial order, so the result does not depend on the threads). Cubic grid cells around each hit
-// had tested three times as many points as lay in the support, one at a time.
-std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<float>& radius,
-                                   const PointCloud& cloud, double support, const char* wall) {
-    for (std::size_t q = 0; q < cloud.points.size(); ++q)
-        if (!cloud.points[q].allFinite())
-            throw InputError(std::string(kWhere) + ": " + wall + " point " + std::to_string(q) +
-                             " must be finite, got a NaN or infinite coordinate");
-    const MapGrid& g = map.grid;
-    const int n = g.n_theta;
-    const double inv_dtheta = 1.0 / g.dtheta();
+// The wall's points with their offsets, sorted along the axis (ties by y and z: points at one
+// place add alike), so that each column's sums add them in a fixed order; a point off the map
+// has no offset and counts for no hit.
+std::vector<AxialPoint> AxialPoints(const MapGrid& g, const std::vector<float>& radius,
+                                    const PointCloud& cloud) {
     std::vector<AxialPoint> points(cloud.points.size());
     tbb::parallel_for(std::size_t{0}, cloud.points.size(), [&](std::size_t q) {
         const Eigen::Vector3f& p = cloud.points[q];
         points[q] = {p.x(), p.y(), p.z(), 0.0f, 0.0, 0.0};
     });
-    // By x, ties by y and z (points at one place add alike): a fixed order for each column's sums.
     tbb::parallel_sort(points.begin(), points.end(), [](const AxialPoint& a, const AxialPoint& b) {
         if (a.x != b.x) return a.x < b.x;
         return a.y < b.y || (a.y == b.y && a.z < b.z);
     });
     // Each point's radial offset from the surface, once: every hit within a support reuses it.
     // In axial order the radius layer is read a few rows at a time, not all over.
+    const double inv_dtheta = 1.0 / g.dtheta();
     tbb::parallel_for(std::size_t{0}, points.size(), [&](std::size_t q) {
         AxialPoint& p = points[q];
         const double theta = std::atan2(double{p.z}, double{p.y});
@@ -106,97 +98,139 @@ std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<fl
         p.column = theta * inv_dtheta;
         p.inv_4r = 0.25 / (r * (1.0 - 1e-6));
     });
-    // A point off the map has no offset: it counts for no hit.
     points.erase(std::remove_if(points.begin(), points.end(),
                                 [](const AxialPoint& p) { return !std::isfinite(p.offset); }),
                  points.end());
+    return points;
+}
+
+// The columns [j0, j1] (inclusive, j1 past n - 1 when the run wraps) a point can reach within
+// the support of a row's hits at radius >= r_row, `chord2` = support² − dx² > 0. A point at
+// radius r lies |Δθ| <= 2·asin(√s) from such a hit, s = chord2 / (4·r·r_row), and
+// asin(√s) <= √(s / (1 − s)); s < 1/4 keeps the reach under a half turn, else every column.
+std::pair<int, int> ColumnsReached(const AxialPoint& p, double chord2, double inv_r_row,
+                                   double inv_dtheta, int n) {
+    const double sin2 = chord2 * p.inv_4r * inv_r_row;
+    if (!(sin2 < 0.25)) return {0, n - 1};
+    const double reach = 2.0 * std::sqrt(sin2 / (1.0 - sin2)) * inv_dtheta * (1.0 + 1e-6) + 1e-3;
+    // Shifted by n to be positive, so that truncation floors.
+    int j0 = static_cast<int>(p.column - reach + n);
+    int j1 = static_cast<int>(p.column + reach + n);
+    if (j1 - j0 >= n - 1) return {0, n - 1};  // every column (a grid of very few): each once
+    if (j0 >= n) {
+        j0 -= n;
+        j1 -= n;
+    }
+    return {j0, j1};
+}
+
+// One map row's hits (y, z), which of them are measured, and each column's sums Σw, Σw², Σwe,
+// Σwe², for one thread to reuse row after row.
+class RowSums {
+   public:
+    explicit RowSums(int n)
+        : n_(n), hit_y_(n), hit_z_(n), sums_(4 * static_cast<std::size_t>(n)), measured_(n) {}
+
+    // Loads row i's hits and clears the sums; returns the smallest measured hit radius (inf
+    // when none is measured).
+    double Load(const ThicknessMap& map, const std::vector<float>& radius, int i,
+                const std::vector<double>& cos_theta, const std::vector<double>& sin_theta) {
+        const bool has_filled = map.filled.size() == map.grid.size();
+        double r_row = std::numeric_limits<double>::infinity();
+        for (int j = 0; j < n_; ++j) {
+            const std::size_t k = map.grid.Index(i, j);
+            const double r = radius[k];
+            measured_[j] = std::isfinite(map.thickness[k]) && !(has_filled && map.filled[k]) &&
+                           std::isfinite(r);
+            // An unmeasured column's sums are not read; its hit only needs to be finite.
+            hit_y_[j] = measured_[j] ? r * cos_theta[j] : 0.0;
+            hit_z_[j] = measured_[j] ? r * sin_theta[j] : 0.0;
+            if (measured_[j]) r_row = std::min(r_row, r);
+        }
+        std::fill(sums_.begin(), sums_.end(), 0.0);
+        return r_row;
+    }
+
+    // Adds the point to columns [j0, j1] (wrapping past n - 1), dx2 its squared axial distance.
+    void Add(const AxialPoint& p, double dx2, double inv_support2, std::pair<int, int> columns) {
+        const auto [j0, j1] = columns;
+        double* sw = sums_.data();
+        const auto add = [&](int begin, int end) {
+            AddToColumns(begin, end, dx2, p.y, p.z, p.offset, inv_support2, hit_y_.data(),
+                         hit_z_.data(), sw, sw + n_, sw + 2 * n_, sw + 3 * n_);
+        };
+        if (j1 < n_) {
+            add(j0, j1 + 1);
+        } else {
+            add(j0, n_);
+            add(0, j1 - n_ + 1);
+        }
+    }
+
+    // The statistics of row i's measured hits that have a point in their support.
+    void Store(const MapGrid& g, int i, std::vector<HitStats>& stats) const {
+        const double *sw = sums_.data(), *sw2 = sw + n_, *swe = sw + 2 * n_, *swe2 = sw + 3 * n_;
+        for (int j = 0; j < n_; ++j) {
+            if (!measured_[j] || !(sw[j] > 0.0)) continue;
+            HitStats& h = stats[g.Index(i, j)];
+            h.count = static_cast<float>(sw[j] * sw[j] / sw2[j]);
+            h.offset = static_cast<float>(swe[j] / sw[j]);
+            if (h.count >= kMinCountForScatter) {
+                // Bessel's correction for the effective count.
+                const double mean = swe[j] / sw[j];
+                const double var = std::max(0.0, swe2[j] / sw[j] - mean * mean);
+                h.scatter = static_cast<float>(std::sqrt(var * h.count / (h.count - 1.0)));
+            }
+        }
+    }
+
+   private:
+    int n_;
+    std::vector<double> hit_y_, hit_z_, sums_;
+    std::vector<char> measured_;
+};
+
+// The statistics of every measured pixel's hit on one wall. Each map row gathers the points
+// within the support of its axial position; each point then adds its weight to the row's
+// columns within the support's angular reach at its radius and axial distance, a contiguous
+// run that vectorises across columns (each column's sums still add the points one at a time in
+// axial order, so the result does not depend on the threads). Cubic grid cells around each hit
+// had tested three times as many points as lay in the support, one at a time.
+std::vector<HitStats> WallHitStats(const ThicknessMap& map, const std::vector<float>& radius,
+                                   const PointCloud& cloud, double support, const char* wall) {
+    detail::CheckWallPointsFinite(cloud, kWhere, wall);
+    const MapGrid& g = map.grid;
+    const int n = g.n_theta;
+    const double inv_dtheta = 1.0 / g.dtheta();
+    const std::vector<AxialPoint> points = AxialPoints(g, radius, cloud);
     std::vector<double> cos_theta(n), sin_theta(n);
     for (int j = 0; j < n; ++j) {
         cos_theta[j] = std::cos(g.Theta(j));
         sin_theta[j] = std::sin(g.Theta(j));
     }
-    const bool has_filled = map.filled.size() == g.size();
     const double support2 = support * support;
     const double inv_support2 = 1.0 / support2;
     std::vector<HitStats> stats(g.size());
     tbb::parallel_for(tbb::blocked_range<int>(0, g.n_x), [&](const tbb::blocked_range<int>& rows) {
-        // The row's hits (y, z) and each column's sums Σw, Σw², Σwe, Σwe².
-        std::vector<double> hit_y(n), hit_z(n), sums(4 * static_cast<std::size_t>(n));
-        std::vector<char> measured(n);
-        double* const hy = hit_y.data();
-        double* const hz = hit_z.data();
-        double* const sw = sums.data();
-        double* const sw2 = sw + n;
-        double* const swe = sw2 + n;
-        double* const swe2 = swe + n;
+        RowSums row(n);
         for (int i = rows.begin(); i != rows.end(); ++i) {
-            // The smallest hit radius of the row bounds every point's angular reach.
-            double r_row = std::numeric_limits<double>::infinity();
-            for (int j = 0; j < n; ++j) {
-                const std::size_t k = g.Index(i, j);
-                const double r = radius[k];
-                measured[j] = std::isfinite(map.thickness[k]) && !(has_filled && map.filled[k]) &&
-                              std::isfinite(r);
-                // An unmeasured column's sums are not read; its hit only needs to be finite.
-                hy[j] = measured[j] ? r * cos_theta[j] : 0.0;
-                hz[j] = measured[j] ? r * sin_theta[j] : 0.0;
-                if (measured[j]) r_row = std::min(r_row, r);
-            }
+            const double r_row = row.Load(map, radius, i, cos_theta, sin_theta);
             if (!std::isfinite(r_row)) continue;
-            std::fill(sums.begin(), sums.end(), 0.0);
             const double x = g.X(i);
+            const double inv_r_row =
+                r_row > 0.0 ? 1.0 / r_row : std::numeric_limits<double>::infinity();
             const auto first =
                 std::lower_bound(points.begin(), points.end(), x - support,
                                  [](const AxialPoint& p, double v) { return p.x < v; });
-            const double inv_r_row =
-                r_row > 0.0 ? 1.0 / r_row : std::numeric_limits<double>::infinity();
             for (auto p = first; p != points.end() && p->x <= x + support; ++p) {
                 const double dx = p->x - x;
                 const double dx2 = dx * dx;
                 const double chord2 = support2 - dx2;
                 if (!(chord2 > 0.0)) continue;
-                // A point at radius r within the support of a hit at radius >= r_row lies
-                // |Δθ| <= 2·asin(√s) from it, s = (support² − dx²) / (4·r·r_row), and
-                // asin(√s) <= √(s / (1 − s)); s < 1/4 keeps the reach under a half turn.
-                const double sin2 = chord2 * p->inv_4r * inv_r_row;
-                int j0 = 0, j1 = n - 1;  // the columns reached, inclusive, before wrapping
-                if (sin2 < 0.25) {
-                    const double reach =
-                        2.0 * std::sqrt(sin2 / (1.0 - sin2)) * inv_dtheta * (1.0 + 1e-6) + 1e-3;
-                    // Shifted by n to be positive, so that truncation floors.
-                    j0 = static_cast<int>(p->column - reach + n);
-                    j1 = static_cast<int>(p->column + reach + n);
-                    if (j1 - j0 >= n - 1) {  // every column (a grid of very few): each once
-                        j0 = 0;
-                        j1 = n - 1;
-                    } else if (j0 >= n) {
-                        j0 -= n;
-                        j1 -= n;
-                    }
-                }
-                const auto add = [&](int begin, int end) {
-                    AddToColumns(begin, end, dx2, p->y, p->z, p->offset, inv_support2, hy, hz, sw,
-                                 sw2, swe, swe2);
-                };
-                if (j1 < n) {
-                    add(j0, j1 + 1);
-                } else {
-                    add(j0, n);
-                    add(0, j1 - n + 1);
-                }
+                row.Add(*p, dx2, inv_support2,
+                        ColumnsReached(*p, chord2, inv_r_row, inv_dtheta, n));
             }
-            for (int j = 0; j < n; ++j) {
-                if (!measured[j] || !(sw[j] > 0.0)) continue;
-                HitStats& h = stats[g.Index(i, j)];
-                h.count = static_cast<float>(sw[j] * sw[j] / sw2[j]);
-                h.offset = static_cast<float>(swe[j] / sw[j]);
-                if (h.count >= kMinCountForScatter) {
-                    // Bessel's correction for the effective count.
-                    const double mean = swe[j] / sw[j];
-                    const double var = std::max(0.0, swe2[j] / sw[j] - mean * mean);
-                    h.scatter = static_cast<float>(std::sqrt(var * h.count / (h.count - 1.0)));
-                }
-            }
+            row.Store(g, i, stats);
         }
     });
     return stats;
