@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include "core/radix_sort.h"
+
 namespace pipewall::detail {
 namespace {
 
@@ -56,13 +58,22 @@ struct Circle {
 
 // Kasa's algebraic circle fit: x² + y² + D x + E y + F = 0 in the least-squares sense.
 Circle KasaFit(const std::vector<Eigen::Vector2d>& xy) {
-    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    // The sums of the normal equations of the rows (x, y, 1), each in point order, in registers:
+    // Eigen's 3x3 temporaries went through the stack with a store-forwarding stall per point.
+    double xx = 0.0, xy_sum = 0.0, x = 0.0, yy = 0.0, y = 0.0, ones = 0.0;
     Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
     for (const Eigen::Vector2d& p : xy) {
-        const Eigen::Vector3d row(p.x(), p.y(), 1.0);
-        normal += row * row.transpose();
-        rhs -= p.squaredNorm() * row;
+        xx += p.x() * p.x();
+        xy_sum += p.x() * p.y();
+        x += p.x();
+        yy += p.y() * p.y();
+        y += p.y();
+        ones += 1.0;
+        const double squared = p.x() * p.x() + p.y() * p.y();
+        rhs -= squared * Eigen::Vector3d(p.x(), p.y(), 1.0);
     }
+    Eigen::Matrix3d normal;
+    normal << xx, xy_sum, x, xy_sum, yy, y, x, y, ones;
     const Eigen::Vector3d def = normal.ldlt().solve(rhs);
     Circle c;
     c.a = -0.5 * def.x();
@@ -93,29 +104,50 @@ struct Projection {
 // ScoreDirection's working arrays, kept from call to call.
 struct ScoreBuffers {
     std::vector<Eigen::Vector2d> xy;
-    std::vector<double> residuals;
+    // The radial distances as bit patterns: distances are >= 0, so these order as unsigned
+    // integers.
     std::vector<std::uint64_t> keys, scratch;
+    std::vector<double> sum, sum_sq, squares;
 };
 
-// Sorts non-negative doubles ascending: their bit patterns order as unsigned integers, so an LSD
-// radix sort (8-bit digits, skipping the digits every value shares) gives std::sort's sequence.
-// Linear: on a two-wall-like array of 10 000 residuals (the pattern search's) it took 75 us where
-// std::sort took 470 us on the 2-core machine of issue 12 (1 500, the coarse search's: 12 us
-// against 7); SearchAxis went from 0.20 to 0.075 s on the 2 M-point scan of that issue.
-void SortNonNegative(std::vector<double>& values, ScoreBuffers& buffers) {
-    const std::size_t n = values.size();
+// Fills buffers.keys with the distances of buffers.xy from `centre`; returns the bits in which
+// they differ.
+std::uint64_t RadialKeys(const Eigen::Vector2d& centre, ScoreBuffers& buffers) {
+    const std::vector<Eigen::Vector2d>& xy = buffers.xy;
     std::vector<std::uint64_t>& keys = buffers.keys;
-    std::vector<std::uint64_t>& scratch = buffers.scratch;
-    keys.resize(n);
-    scratch.resize(n);
+    keys.resize(xy.size());
     std::uint64_t all_or = 0, all_and = ~std::uint64_t{0};
-    for (std::size_t i = 0; i < n; ++i) {
-        std::memcpy(&keys[i], &values[i], sizeof(double));
+    for (std::size_t i = 0; i < xy.size(); ++i) {
+        const double distance = (xy[i] - centre).norm();
+        std::memcpy(&keys[i], &distance, sizeof(double));
         all_or |= keys[i];
         all_and &= keys[i];
     }
-    const std::uint64_t varying = all_or ^ all_and;
-    for (int shift = 0; shift < 64; shift += 8) {
+    return all_or ^ all_and;
+}
+
+double Distance(std::uint64_t key) {
+    double d;
+    std::memcpy(&d, &key, sizeof(double));
+    return d;
+}
+
+// Bits, from the highest in which the keys differ down, that SortKeys sorts by radix.
+constexpr int kRadixBits = 24;
+
+// Sorts buffers.keys ascending, `varying` the bits in which they differ: an LSD radix sort (8-bit
+// digits) of their top kRadixBits varying bits, then an insertion sort, which only has to swap
+// the few keys equal in those bits. It gives std::sort's sequence in 3 passes where every varying
+// digit took 7 (walls' residuals differ down to their last bits). The earlier 7-pass sort took
+// 75 us where std::sort took 470 on the pattern search's 10 000 residuals (issue 12).
+void SortKeys(std::uint64_t varying, ScoreBuffers& buffers) {
+    std::vector<std::uint64_t>& keys = buffers.keys;
+    std::vector<std::uint64_t>& scratch = buffers.scratch;
+    const std::size_t n = keys.size();
+    scratch.resize(n);
+    const int width = BitWidth(varying);
+    const int low = std::max(0, width - kRadixBits);
+    for (int shift = low; shift < width; shift += 8) {
         if (((varying >> shift) & 0xff) == 0) continue;
         std::array<std::size_t, 256> offset{};
         for (std::uint64_t k : keys) ++offset[(k >> shift) & 0xff];
@@ -124,13 +156,35 @@ void SortNonNegative(std::vector<double>& values, ScoreBuffers& buffers) {
         for (std::uint64_t k : keys) scratch[offset[(k >> shift) & 0xff]++] = k;
         keys.swap(scratch);
     }
-    for (std::size_t i = 0; i < n; ++i) std::memcpy(&values[i], &keys[i], sizeof(double));
+    if (low == 0) return;
+    for (std::size_t i = 1; i < n; ++i) {
+        const std::uint64_t key = keys[i];
+        std::size_t j = i;
+        for (; j > 0 && key < keys[j - 1]; --j) keys[j] = keys[j - 1];
+        keys[j] = key;
+    }
+}
+
+// The prefix sums of the sorted distances and of their squares, in order, accumulated in
+// registers (through memory each step waited on a store).
+void PrefixSums(ScoreBuffers& buffers) {
+    const std::size_t n = buffers.keys.size();
+    buffers.sum.resize(n + 1);
+    buffers.sum_sq.resize(n + 1);
+    double sum = 0.0, sum_sq = 0.0;
+    buffers.sum[0] = buffers.sum_sq[0] = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double r = Distance(buffers.keys[i]);
+        sum += r;
+        sum_sq += r * r;
+        buffers.sum[i + 1] = sum;
+        buffers.sum_sq[i + 1] = sum_sq;
+    }
 }
 
 Projection ScoreDirection(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& d,
                           ScoreBuffers& buffers) {
     std::vector<Eigen::Vector2d>& xy = buffers.xy;
-    std::vector<double>& residuals = buffers.residuals;
     const Eigen::Vector3d u = AnyPerpendicular(d);
     const Eigen::Vector3d v = d.cross(u);
     xy.resize(points.size());
@@ -138,18 +192,11 @@ Projection ScoreDirection(const std::vector<Eigen::Vector3d>& points, const Eige
     Projection result;
     result.circle = KasaFit(xy);
     if (!result.circle.ok) return result;
-    residuals.resize(xy.size());
-    for (std::size_t i = 0; i < xy.size(); ++i) {
-        residuals[i] = (xy[i] - Eigen::Vector2d(result.circle.a, result.circle.b)).norm();
-    }
-    SortNonNegative(residuals, buffers);  // distances: >= 0
-    const std::size_t n = residuals.size();
-    // Prefix sums make every split's within-part spread O(1).
-    std::vector<double> sum(n + 1, 0.0), sum_sq(n + 1, 0.0);
-    for (std::size_t i = 0; i < n; ++i) {
-        sum[i + 1] = sum[i] + residuals[i];
-        sum_sq[i + 1] = sum_sq[i] + residuals[i] * residuals[i];
-    }
+    SortKeys(RadialKeys({result.circle.a, result.circle.b}, buffers), buffers);
+    PrefixSums(buffers);
+    const std::vector<double>& sum = buffers.sum;
+    const std::vector<double>& sum_sq = buffers.sum_sq;
+    const std::size_t n = xy.size();
     const auto spread = [&](std::size_t a, std::size_t b) {  // sum of squares about the mean
         const double m = double(b - a);
         return m > 0 ? sum_sq[b] - sum_sq[a] - (sum[b] - sum[a]) * (sum[b] - sum[a]) / m : 0.0;
@@ -165,14 +212,16 @@ Projection ScoreDirection(const std::vector<Eigen::Vector3d>& points, const Eige
     }
     const double low = split > 0 ? sum[split] / double(split) : 0.0;
     const double high = split < n ? (sum[n] - sum[split]) / double(n - split) : low;
+    std::vector<double>& squares = buffers.squares;
+    squares.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-        const double e = residuals[i] - (i < split ? low : high);
-        residuals[i] = e * e;
+        const double e = Distance(buffers.keys[i]) - (i < split ? low : high);
+        squares[i] = e * e;
     }
-    const std::size_t kept = std::max<std::size_t>(1, std::size_t(kKeptShare * residuals.size()));
-    std::nth_element(residuals.begin(), residuals.begin() + (kept - 1), residuals.end());
+    const std::size_t kept = std::max<std::size_t>(1, std::size_t(kKeptShare * n));
+    std::nth_element(squares.begin(), squares.begin() + (kept - 1), squares.end());
     double total = 0.0;
-    for (std::size_t i = 0; i < kept; ++i) total += residuals[i];
+    for (std::size_t i = 0; i < kept; ++i) total += squares[i];
     result.score = total / double(kept);
     return result;
 }
@@ -355,10 +404,8 @@ TwoWallModel SearchAxis(const FitSample& sample) {
 
 bool FindWalls(const FitSample& sample, TwoWallModel& model) {
     const bool labelled = !sample.walls.empty() && sample.walls.front() >= 0;
-    std::vector<PointFit> fits(sample.points.size());
     std::vector<double> rho(sample.points.size());
     for (std::size_t i = 0; i < sample.points.size(); ++i) {
-        fits[i] = MeasurePoint(model, sample.points[i], -1);
         const Eigen::Vector3d q = sample.points[i] - model.point;
         rho[i] = (q - q.dot(model.direction) * model.direction).norm();
     }
@@ -387,6 +434,11 @@ bool FindWalls(const FitSample& sample, TwoWallModel& model) {
         // An ovality larger than the wall gap merges the walls' peaks: take the dominant wall's
         // shape (its points within 2 % of its radius) out and look again.
         const double level = median + peaks.main;
+        // Measured only here: the points' angles are needed on this path alone.
+        std::vector<PointFit> fits(sample.points.size());
+        for (std::size_t i = 0; i < sample.points.size(); ++i) {
+            fits[i] = MeasurePoint(model, sample.points[i], -1);
+        }
         shape = FitWallShape(fits, rho, level, 0.02 * level);
         for (std::size_t i = 0; i < rho.size(); ++i) {
             const double c = fits[i].cos_theta, s = fits[i].sin_theta;
@@ -412,7 +464,7 @@ constexpr std::size_t kRefineChunk = 8192;
 
 // The Huber-weighted Gauss-Newton normal equations of RefineModel over some points, in the
 // unknowns (centre along u, v; tilt toward u, v; inner and outer radius; c2; s2), with each
-// wall's absolute residuals for its new spread. Only the lower triangle of `normal` is summed.
+// wall's absolute residuals for its new spread. Only the lower triangle of `normal` is read.
 struct NormalEquations {
     Matrix8 normal = Matrix8::Zero();
     Vector8 gradient = Vector8::Zero();
@@ -441,7 +493,10 @@ struct NormalEquations {
         row << -eu, -ev, -f.axial * eu, -f.axial * ev, 0.0, 0.0, -model.radius[f.wall] * cos2,
             -model.radius[f.wall] * sin2;
         row[4 + f.wall] = -shape;
-        normal.selfadjointView<Eigen::Lower>().rankUpdate(row, weight);
+        // Every column j gains (weight row_j) row: in the lower triangle that is rankUpdate(row,
+        // weight) term for term, without its dynamic-size column maps (60 % of the refinement's
+        // instructions); the upper triangle is never read.
+        normal.noalias() += row * (weight * row).transpose();
         gradient += weight * e * row;
     }
 };

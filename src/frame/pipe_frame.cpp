@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -414,6 +415,44 @@ WallEnds EndsInPipeFrame(const WorkingFit& work, const Eigen::Vector3d& origin, 
     return ends;
 }
 
+// The x span, mm, that no sector of the walls a point may belong to cuts: the largest start less
+// `margin` and the smallest end plus it, over the sectors whose edges are known (NaN edges keep
+// their points). Compared with the same doubles as BeyondItsSector, so a point inside it is one
+// that test keeps.
+struct KeptSpan {
+    double low = -std::numeric_limits<double>::infinity();
+    double high = std::numeric_limits<double>::infinity();
+};
+
+KeptSpan KeptBySector(const WallEnds& ends, double margin, Wall wall) {
+    KeptSpan span;
+    for (int w = 0; w < 2; ++w) {
+        if ((wall == Wall::kInner && w == 1) || (wall == Wall::kOuter && w == 0)) continue;
+        for (int k = 0; k < ends.sectors; ++k) {
+            const double low = ends.start[w][k] - margin, high = ends.end[w][k] + margin;
+            if (low > span.low) span.low = low;
+            if (high < span.high) span.high = high;
+        }
+    }
+    return span;
+}
+
+// Whether `p` lies more than `margin` beyond its wall's end in its sector.
+bool BeyondItsSector(const Eigen::Vector3f& p, const WallEnds& ends, double margin, Wall wall) {
+    const double r = std::hypot(double(p.y()), double(p.z()));
+    const int w = wall == Wall::kInner   ? 0
+                  : wall == Wall::kOuter ? 1
+                  : std::abs(r - ends.radius[0]) <= std::abs(r - ends.radius[1]) ? 0
+                                                                                 : 1;
+    double theta = std::atan2(double(p.z()), double(p.y()));
+    if (theta < 0.0) theta += 2.0 * 3.14159265358979323846;
+    const int k =
+        std::min(ends.sectors - 1, int(theta / (2.0 * 3.14159265358979323846) * ends.sectors));
+    const double start = ends.start[w][k], end = ends.end[w][k];
+    // NaN edges compare false: such a sector keeps its points.
+    return p.x() < start - margin || p.x() > end + margin;
+}
+
 }  // namespace
 
 void FrameParams::Validate() const {
@@ -520,23 +559,16 @@ std::size_t RemoveBeyondEnds(PointCloud& cloud, const PipeFrame& frame, double m
     const WallEnds& ends = frame.ends;
     if (ends.sectors == 0 || !std::isfinite(margin)) return 0;
     const std::size_t n = cloud.points.size();
-    // Judged in parallel (two transcendentals per point), then compacted in order.
+    const KeptSpan kept_span = KeptBySector(ends, margin, wall);
+    // Judged in parallel, then compacted in order.
     std::vector<std::uint8_t> beyond(n);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             const Eigen::Vector3f& p = cloud.points[i];
-            const double r = std::hypot(double(p.y()), double(p.z()));
-            const int w = wall == Wall::kInner   ? 0
-                          : wall == Wall::kOuter ? 1
-                          : std::abs(r - ends.radius[0]) <= std::abs(r - ends.radius[1]) ? 0
-                                                                                         : 1;
-            double theta = std::atan2(double(p.z()), double(p.y()));
-            if (theta < 0.0) theta += 2.0 * 3.14159265358979323846;
-            const int k = std::min(ends.sectors - 1,
-                                   int(theta / (2.0 * 3.14159265358979323846) * ends.sectors));
-            const double start = ends.start[w][k], end = ends.end[w][k];
-            // NaN edges compare false: such a sector keeps its points.
-            beyond[i] = p.x() < start - margin || p.x() > end + margin;
+            // Most points lie between the ends of every sector: no angle (two transcendentals)
+            // is needed to keep them.
+            if (!(p.x() < kept_span.low) && !(p.x() > kept_span.high)) continue;
+            beyond[i] = BeyondItsSector(p, ends, margin, wall);
         }
     });
     const bool normals = cloud.has_normals();
@@ -552,18 +584,18 @@ std::size_t RemoveBeyondEnds(PointCloud& cloud, const PipeFrame& frame, double m
     return n - kept;
 }
 
-std::vector<Eigen::Vector3f> ToPipeFrame(const std::vector<Eigen::Vector3f>& points,
+std::vector<Eigen::Vector3f> ToPipeFrame(std::vector<Eigen::Vector3f> points,
                                          const Eigen::Vector3d& origin, const PipeFrame& frame) {
     const Eigen::Matrix3d a = frame.to_pipe.topLeftCorner<3, 3>();
     // The origin's part of the translation is summed once, in double.
     const Eigen::Vector3d b = a * origin + frame.to_pipe.topRightCorner<3, 1>();
-    std::vector<Eigen::Vector3f> out(points.size());
+    // In place: a moved-in cloud needs no fresh pages (2 M points: 24 MB, ~6 000 page faults).
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size()), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            out[i] = (a * points[i].cast<double>() + b).cast<float>();
+            points[i] = (a * points[i].cast<double>() + b).cast<float>();
         }
     });
-    return out;
+    return points;
 }
 
 std::vector<Eigen::Vector3f> NormalsToPipeFrame(const std::vector<Eigen::Vector3f>& normals,

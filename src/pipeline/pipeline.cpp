@@ -584,14 +584,14 @@ void BringIntoPipeFrame(const PipelineConfig& config, const std::vector<std::str
     }
     for (std::size_t i = 0; i < read.clouds.size(); ++i) {
         PointCloud& cloud = read.clouds[i].cloud;
-        cloud.points = ToPipeFrame(cloud.points, read.clouds[i].origin, walls.frame);
+        cloud.points = ToPipeFrame(std::move(cloud.points), read.clouds[i].origin, walls.frame);
         if (cloud.has_normals()) cloud.normals = NormalsToPipeFrame(cloud.normals, walls.frame);
         walls.removed_beyond_ends += RemoveBeyondEnds(cloud, walls.frame, config.frame.end_margin,
                                                       WallOfInput(inputs.size(), i));
     }
     for (std::size_t i = 0; i < read.meshes.size(); ++i) {
         read.meshes[i]->vertices =
-            ToPipeFrame(read.meshes[i]->vertices, read.mesh_origins[i], walls.frame);
+            ToPipeFrame(std::move(read.meshes[i]->vertices), read.mesh_origins[i], walls.frame);
     }
 }
 

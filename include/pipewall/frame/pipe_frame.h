@@ -175,8 +175,8 @@ PipeFrame FitPipeFrame(const std::vector<FrameInput>& inputs, const FrameParams&
                        const UnitsParams& units);
 
 /// `points` (file coordinates origin + point) in the pipe frame, computed in double and stored
-/// as float: kilometre offsets cost no precision.
-std::vector<Eigen::Vector3f> ToPipeFrame(const std::vector<Eigen::Vector3f>& points,
+/// as float: kilometre offsets cost no precision. Moved in, the points are transformed in place.
+std::vector<Eigen::Vector3f> ToPipeFrame(std::vector<Eigen::Vector3f> points,
                                          const Eigen::Vector3d& origin, const PipeFrame& frame);
 
 /// Removes the points of `cloud` (pipe frame, mm) that lie more than `margin` mm beyond the end
