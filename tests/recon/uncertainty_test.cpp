@@ -15,15 +15,15 @@ namespace {
 
 constexpr double kRin = 50.0, kRout = 56.0, kNoise = 0.05, kSupport = 2.0;
 
-ThicknessMap WallMap() {
+ThicknessMap WallMap(int n_x = 80, int n_theta = 360, double r_in = kRin, double r_out = kRout) {
     ThicknessMap map;
     map.grid.x_start = 0.25;
     map.grid.dx = 0.5;
-    map.grid.n_x = 80;
-    map.grid.n_theta = 360;
-    map.thickness.assign(map.grid.size(), float(kRout - kRin));
-    map.inner_radius.assign(map.grid.size(), float(kRin));
-    map.outer_radius.assign(map.grid.size(), float(kRout));
+    map.grid.n_x = n_x;
+    map.grid.n_theta = n_theta;
+    map.thickness.assign(map.grid.size(), float(r_out - r_in));
+    map.inner_radius.assign(map.grid.size(), float(r_in));
+    map.outer_radius.assign(map.grid.size(), float(r_out));
     return map;
 }
 
@@ -202,17 +202,12 @@ TEST(EstimateThicknessSigma, EqualsTheSumOverAllPoints) {
         std::mt19937 rng(13);
         std::uniform_real_distribution<double> ux(-2.0, 12.0), ut(-M_PI, M_PI);
         std::normal_distribution<double> noise(0.0, kNoise);
-        ThicknessMap map;
-        map.grid.x_start = 0.25;
-        map.grid.dx = 0.5;
-        map.grid.n_x = 20;
-        map.grid.n_theta = 180;
-        map.thickness.assign(map.grid.size(), float(r_out - r_in));
+        ThicknessMap map = WallMap(20, 180, r_in, r_out);
         for (int i = 0; i < map.grid.n_x; ++i)
             for (int j = 0; j < map.grid.n_theta; ++j) {
                 const double bulge = oval * std::cos(2.0 * map.grid.Theta(j));
-                map.inner_radius.push_back(float(r_in + bulge));
-                map.outer_radius.push_back(float(r_out + bulge));
+                map.inner_radius[map.grid.Index(i, j)] += float(bulge);
+                map.outer_radius[map.grid.Index(i, j)] += float(bulge);
             }
         const auto wall = [&](double r) {
             PointCloud cloud;
