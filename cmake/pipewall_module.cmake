@@ -30,11 +30,21 @@ function(pipewall_add_module name)
     set_target_properties(pipewall_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
 endfunction()
 
-# One GoogleTest executable per module: pipewall_<name>_tests.
+# One GoogleTest executable per module: pipewall_<name>_tests. The tests named in SERIAL (real-time
+# ones, which count frames sent at a fixed rate) run alone (ctest RUN_SERIAL): beside other tests
+# on a busy 2-core machine their senders miss periods.
 function(pipewall_add_tests name)
-    cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+    cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;SERIAL" ${ARGN})
     add_executable(pipewall_${name}_tests ${ARG_SOURCES})
     target_link_libraries(pipewall_${name}_tests PRIVATE ${ARG_DEPS} pipewall_test_support
         GTest::gtest_main pipewall_warnings)
-    gtest_discover_tests(pipewall_${name}_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS ${name})
+    if(NOT ARG_SERIAL)
+        gtest_discover_tests(pipewall_${name}_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS ${name})
+        return()
+    endif()
+    list(JOIN ARG_SERIAL ":" serial)
+    gtest_discover_tests(pipewall_${name}_tests DISCOVERY_TIMEOUT 120 TEST_FILTER "-${serial}"
+        PROPERTIES LABELS ${name})
+    gtest_discover_tests(pipewall_${name}_tests DISCOVERY_TIMEOUT 120 TEST_FILTER "${serial}"
+        PROPERTIES LABELS ${name} RUN_SERIAL TRUE)
 endfunction()

@@ -3,7 +3,9 @@ pipewall_add_tests(stream
             stream_output_test.cpp stream_settings_test.cpp filter_sweep_settings_test.cpp
             serial_tbb_under_tsan.cpp
     DEPS pipewall_stream pipewall_reference pipewall_filters pipewall_io PkgConfig::PIPEWALL_ZMQ
-        TBB::tbb nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+        TBB::tbb nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO
+    SERIAL StreamLoopback.AFloodOfHostileMessagesDoesNotStopGenuineCameras
+           StreamOutput.ASubscriberGetsEveryInstantAsMergedAndARecordingReplaysIt)
 # The Kinect source against libfreenect's fakenect playback (FAKENECT_LIBRARY_DIR, tests/).
 if(PIPEWALL_WITH_FREENECT)
     add_executable(pipewall_kinect_tests kinect_test.cpp)
