@@ -44,8 +44,9 @@ std::vector<std::uint8_t> HaveNeighboursWithin(const PointCloud& cloud, double r
     // Within the grid's 2^20 cells of its origin whatever the radius; a radius beyond the
     // diagonal reaches no point the diagonal does not.
     const double reach = std::min(radius, diagonal);
-    const detail::PointGrid grid(cloud.points, std::max(reach, std::ldexp(diagonal, -19)),
-                                 bounds.min.cast<double>());
+    // Points all at one place (diagonal 0) share any cell; a cell must not be 0 wide.
+    const double cell = diagonal > 0.0 ? std::max(reach, std::ldexp(diagonal, -19)) : 1.0;
+    const detail::PointGrid grid(cloud.points, cell, bounds.min.cast<double>());
     std::vector<Eigen::Vector3f> ordered(cloud.size());
     for (std::size_t q = 0; q < ordered.size(); ++q) ordered[q] = cloud.points[grid.order()[q]];
     const double squared_radius = radius * radius;

@@ -156,6 +156,17 @@ TEST(OutlierRemoval, RadiusBeyondTheCloudKeepsAllAndOneFarBelowItsSpacingKeepsNo
     EXPECT_THROW(RemoveRadiusOutliers(cloud, params), InputError);
 }
 
+TEST(OutlierRemoval, PointsAllAtOnePlaceAreEachOthersNeighbours) {
+    PointCloud cloud;
+    cloud.points.assign(30, Eigen::Vector3f(1.0f, 2.0f, 3.0f));
+    RadiusOutlierParams params;
+    params.radius = 0.5;
+    params.min_neighbors = 10;
+    const FilterResult ours = RemoveRadiusOutliers(cloud, params);
+    EXPECT_EQ(ours.points_out, cloud.size());
+    EXPECT_EQ(ours.kept_indices, PclRor(cloud, params.radius, params.min_neighbors));
+}
+
 std::size_t CountOffWall(const PointCloud& cloud) {
     std::size_t off = 0;
     for (const auto& p : cloud.points) off += std::abs(std::hypot(p.y(), p.z()) - 275.0f) > 5.0f;
